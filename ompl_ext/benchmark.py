@@ -1,0 +1,164 @@
+"""Glue over ``ompl.tools.Benchmark``: our Python planners and OMPL's C++ planners side by side.
+
+``run_benchmark`` runs every planner on the same ``SimpleSetup`` (same problem, objective and
+validity checker), writes OMPL's benchmark log, converts it to the SQLite database that
+Planner Arena (plannerarena.org) reads, and returns a per-planner summary read back from that
+database.  Python planners must not override ``getPlannerData`` (Benchmark calls it from C++;
+a Python override aborts the interpreter in OMPL 2.0.1) — :class:`ompl_ext.planner_base.TampPlanner`
+does not.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import math
+import sqlite3
+import statistics
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import tools as ot
+
+from ompl_tamp.errors import InvalidInputError
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["BenchmarkRequest", "PlannerSummary", "log_to_database", "run_benchmark", "summarize_database"]
+
+PlannerAllocator = Callable[[ob.SpaceInformation], ob.Planner]
+
+
+@dataclass(frozen=True)
+class BenchmarkRequest:
+    """What each planner gets per run."""
+
+    max_time_s: float = 1.0
+    """Time limit of one run (s)."""
+    runs: int = 10
+    """Runs per planner."""
+    max_memory_mb: float = 4096.0
+    """Memory limit of one run (MB), as OMPL's Benchmark understands it."""
+    time_between_updates_s: float = 0.05
+    """Sampling period of progress properties (s)."""
+    simplify: bool = False
+    """Whether OMPL simplifies each solution after the run (off: measure the planner alone)."""
+
+    def __post_init__(self) -> None:
+        if not (self.max_time_s > 0 and math.isfinite(self.max_time_s)):
+            raise InvalidInputError(f"max_time_s: expected a finite number > 0, got {self.max_time_s}")
+        if self.runs < 1:
+            raise InvalidInputError(f"runs: expected at least 1, got {self.runs}")
+
+
+@dataclass(frozen=True)
+class PlannerSummary:
+    """Medians over the runs of one planner, read from the benchmark database."""
+
+    planner: str
+    runs: int
+    solved: int
+    exact: int
+    median_time_s: float
+    median_best_cost: float | None
+
+
+def log_to_database(log_paths: Sequence[str | Path], db_path: str | Path) -> Path:
+    """Convert OMPL benchmark logs into a Planner Arena SQLite database (appends if it exists)."""
+    for path in log_paths:
+        if not Path(path).is_file():
+            raise InvalidInputError(f"benchmark log: expected an existing file, got '{path}'")
+    captured = io.StringIO()
+    with contextlib.redirect_stdout(captured):  # the converter prints progress lines
+        ot.readBenchmarkLog(str(db_path), [str(p) for p in log_paths], False)
+    for line in captured.getvalue().splitlines():
+        logger.debug("readBenchmarkLog: %s", line)
+    return Path(db_path)
+
+
+def summarize_database(db_path: str | Path) -> dict[str, PlannerSummary]:
+    """Per-planner medians (time, best cost) and solved counts from a benchmark database."""
+    connection = sqlite3.connect(str(db_path))
+    try:
+        columns = {row[1] for row in connection.execute("PRAGMA table_info(runs)")}
+        cost_column = "best_cost" if "best_cost" in columns else None
+        rows = connection.execute(
+            "SELECT plannerConfigs.name, runs.time, runs.solved, runs.status"
+            + (f", runs.{cost_column}" if cost_column else ", NULL")
+            + " FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id"
+        ).fetchall()
+        exact_code = None
+        for value, description in connection.execute("SELECT value, description FROM enums WHERE name='status'"):
+            if str(description).lower().startswith("exact"):
+                exact_code = int(value)
+    finally:
+        connection.close()
+    by_planner: dict[str, list[tuple[float, int, int | None, float | None]]] = {}
+    for name, run_time, solved, status, cost in rows:
+        by_planner.setdefault(str(name), []).append((float(run_time), int(solved or 0), status, cost))
+    summary: dict[str, PlannerSummary] = {}
+    for name, runs in by_planner.items():
+        costs = [float(c) for _, s, _, c in runs if s and c is not None and math.isfinite(float(c))]
+        summary[name] = PlannerSummary(
+            planner=name,
+            runs=len(runs),
+            solved=sum(s for _, s, _, _ in runs),
+            exact=sum(1 for _, _, st, _ in runs if exact_code is not None and st == exact_code),
+            median_time_s=statistics.median(t for t, _, _, _ in runs),
+            median_best_cost=statistics.median(costs) if costs else None,
+        )
+    return summary
+
+
+def run_benchmark(
+    setup: og.SimpleSetup,
+    planners: Mapping[str, PlannerAllocator],
+    request: BenchmarkRequest,
+    log_path: str | Path,
+    db_path: str | Path | None = None,
+    experiment: str = "ompl-tamp",
+) -> dict[str, PlannerSummary]:
+    """Run each planner ``request.runs`` times on ``setup``; write the log (and database).
+
+    ``planners`` maps a display name to an allocator ``si -> planner``; the planner's own
+    ``getName()`` is what OMPL records, so allocators should name their planner (e.g.
+    ``lambda si: make_ompl_planner("BITstar", si)``).  Returns the per-planner summary.
+    """
+    if not planners:
+        raise InvalidInputError("planners: expected at least one planner allocator")
+    benchmark = ot.Benchmark(setup, experiment)
+    keep_alive: list[ob.Planner] = []
+
+    def wrap(allocate: PlannerAllocator) -> PlannerAllocator:
+        def allocator(si: ob.SpaceInformation) -> ob.Planner:
+            planner = allocate(si)
+            keep_alive.append(planner)  # C++ holds the planner; Python must too
+            return planner
+
+        return allocator
+
+    for name, allocate in planners.items():
+        logger.info("benchmark: adding planner %s", name)
+        benchmark.addPlannerAllocator(wrap(allocate))
+    ot_request = ot.Request(
+        request.max_time_s,
+        request.max_memory_mb,
+        request.runs,
+        request.time_between_updates_s,
+        False,
+        False,
+        request.simplify,
+    )
+    benchmark.benchmark(ot_request)
+    log = Path(log_path)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    benchmark.saveResultsToFile(str(log))
+    database = Path(db_path) if db_path is not None else log.with_suffix(".db")
+    if database.exists():
+        database.unlink()
+    log_to_database([log], database)
+    return summarize_database(database)

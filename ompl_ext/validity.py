@@ -1,0 +1,169 @@
+"""OMPL validity checking backed by any :class:`robots.protocols.BatchCollisionChecker`.
+
+``install_validity(si, checker, resolution)`` gives OMPL's own planners a state validity
+checker and a motion validator that call the (coal-backed) checker; our Python planners use
+:func:`check_edges` instead, which checks many edges in one batch call.
+
+Edge resolution is an absolute distance in state units (world units for the 2-D robot, rad
+for arms): an edge of length L is checked at ``ceil(L / resolution)`` evenly spaced interior
+points plus its end point.  OMPL's own fractional resolution is set to the same spacing.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from ompl import base as ob
+
+from ompl_ext.spaces import ensure_setup, state_to_array
+from ompl_tamp.errors import InvalidInputError
+from robots.protocols import BatchCollisionChecker
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "CheckerMotionValidator",
+    "CheckerStateValidityChecker",
+    "check_edges",
+    "edge_sample_points",
+    "install_validity",
+]
+
+
+def edge_sample_points(starts: FloatArray, ends: FloatArray, resolution: float) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Points along each edge ``starts[k] -> ends[k]`` at spacing <= ``resolution``.
+
+    Returns ``(points, counts)``: the points of edge k (excluding its start, including its end)
+    are ``points[offsets[k]:offsets[k] + counts[k]]`` with ``offsets = cumsum(counts) - counts``.
+    """
+    a = np.asarray(starts, dtype=np.float64)
+    b = np.asarray(ends, dtype=np.float64)
+    if a.ndim == 1:
+        a, b = a[None], b[None]
+    if a.shape != b.shape or a.ndim != 2:
+        raise InvalidInputError(f"edges: expected starts and ends of one shape (E, d), got {a.shape} and {b.shape}")
+    if not resolution > 0:
+        raise InvalidInputError(f"resolution: expected a number > 0, got {resolution}")
+    lengths = np.linalg.norm(b - a, axis=1)
+    counts = np.maximum(1, np.ceil(lengths / resolution)).astype(np.intp)
+    edge_of = np.repeat(np.arange(len(a)), counts)
+    offsets = np.cumsum(counts) - counts
+    step = np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 1
+    frac = step / np.repeat(counts, counts)
+    points = a[edge_of] + frac[:, None] * (b[edge_of] - a[edge_of])
+    return points, counts
+
+
+def check_edges(checker: BatchCollisionChecker, starts: ArrayLike, ends: ArrayLike, resolution: float) -> BoolArray:
+    """Validity of each straight edge (start state assumed checked), in one batch call.
+
+    Returns a bool array of shape (E,): True when every sample point of the edge is valid.
+    """
+    a = np.asarray(starts, dtype=np.float64)
+    b = np.asarray(ends, dtype=np.float64)
+    if a.ndim == 1:
+        a, b = a[None], b[None]
+    if len(a) == 0:
+        return np.zeros(0, dtype=bool)
+    points, counts = edge_sample_points(a, b, resolution)
+    valid = checker.is_valid_batch(points)
+    offsets = np.cumsum(counts) - counts
+    return np.asarray(np.logical_and.reduceat(valid, offsets), dtype=bool)
+
+
+class CheckerStateValidityChecker(ob.StateValidityChecker):
+    """An OMPL state validity checker that asks a BatchCollisionChecker."""
+
+    def __init__(self, si: ob.SpaceInformation, checker: BatchCollisionChecker) -> None:
+        super().__init__(si)
+        self._checker = checker
+        self._dim = int(si.getStateDimension())
+        if checker.dimension != self._dim:
+            raise InvalidInputError(
+                f"validity checker: expected a checker for {self._dim}-D states, got one for {checker.dimension}-D"
+            )
+
+    def isValid(self, state: object) -> bool:
+        return bool(self._checker.is_valid(state_to_array(state, self._dim)))
+
+    def clearance(self, state: object) -> float:
+        return float(self._checker.clearance(state_to_array(state, self._dim)))
+
+
+class CheckerMotionValidator(ob.MotionValidator):
+    """An OMPL motion validator that checks a whole edge in one batch call."""
+
+    def __init__(self, si: ob.SpaceInformation, checker: BatchCollisionChecker, resolution: float) -> None:
+        super().__init__(si)
+        self._checker = checker
+        self._dim = int(si.getStateDimension())
+        self.resolution = float(resolution)
+
+    def checkMotion(self, s1: object, s2: object, last_valid: object = None) -> bool:
+        a = state_to_array(s1, self._dim)
+        b = state_to_array(s2, self._dim)
+        return bool(check_edges(self._checker, a[None], b[None], self.resolution)[0])
+
+
+def install_validity(si: ob.SpaceInformation, checker: BatchCollisionChecker, resolution: float) -> None:
+    """Install a checker-backed state validity checker and motion validator on ``si``, then set it up.
+
+    The OMPL objects are kept referenced on ``si`` (a validator collected by Python while C++
+    still holds it would crash the planner).
+    """
+    if not (isinstance(resolution, int | float) and math.isfinite(resolution) and resolution > 0):
+        raise InvalidInputError(f"resolution: expected a number > 0, got {resolution}")
+    state_checker = CheckerStateValidityChecker(si, checker)
+    motion_validator = CheckerMotionValidator(si, checker, resolution)
+    si.setStateValidityChecker(state_checker)
+    si.setMotionValidator(motion_validator)
+    extent = float(si.getStateSpace().getMaximumExtent())
+    if extent > 0 and math.isfinite(extent):
+        si.setStateValidityCheckingResolution(min(1.0, resolution / extent))
+    ensure_setup(si)
+    # keep Python owners alive for as long as si lives
+    _KEEP_ALIVE[id(si)] = (si, state_checker, motion_validator)
+
+
+_KEEP_ALIVE: dict[int, tuple[object, ...]] = {}
+
+
+def checker_of(si: ob.SpaceInformation) -> BatchCollisionChecker | None:
+    """The BatchCollisionChecker installed on ``si`` by :func:`install_validity`, if any."""
+    kept = _KEEP_ALIVE.get(id(si))
+    if kept is None or kept[0] is not si:
+        return None
+    validity = kept[1]
+    assert isinstance(validity, CheckerStateValidityChecker)
+    return validity._checker
+
+
+def resolution_of(si: ob.SpaceInformation) -> float | None:
+    """The absolute edge resolution installed on ``si`` by :func:`install_validity`, if any."""
+    kept = _KEEP_ALIVE.get(id(si))
+    if kept is None or kept[0] is not si:
+        return None
+    validator = kept[2]
+    assert isinstance(validator, CheckerMotionValidator)
+    return validator.resolution
+
+
+def states_valid(si: ob.SpaceInformation, states: ArrayLike) -> BoolArray:
+    """Validity of each row through the installed checker (batch) or OMPL's (one by one)."""
+    arr = np.asarray(states, dtype=np.float64)
+    checker = checker_of(si)
+    if checker is not None:
+        return np.asarray(checker.is_valid_batch(arr), dtype=bool)
+    from ompl_ext.spaces import array_to_state
+
+    return np.array([bool(si.isValid(array_to_state(si, row))) for row in arr], dtype=bool)
+
+
+__all__ += ["checker_of", "resolution_of", "states_valid"]
+logger.debug("ompl_ext.validity loaded")

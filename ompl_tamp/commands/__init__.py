@@ -1,0 +1,1 @@
+"""Subcommands of the ompl-tamp command, one module each."""

@@ -1,0 +1,1 @@
+"""Planning algorithms as OMPL planners (Multi-T-RRT*, tree repair, dynamic roadmaps)."""

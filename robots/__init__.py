@@ -1,0 +1,1 @@
+"""Robot models, kinematics and worlds (physics only; this layer never imports OMPL)."""

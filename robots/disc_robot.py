@@ -1,0 +1,374 @@
+"""The 2-D disc robot (a point robot at radius 0) and its collision checker.
+
+Exactness with speed: the single-state query is a coal broadphase query (the robot is a coal
+cylinder against the world's coal objects).  The batch query first looks at a signed-distance
+grid computed once from the world: the signed distance ``s`` to the obstacle union is
+1-Lipschitz, so for a query ``q`` whose nearest grid node is ``n``,
+``s(n) - |q - n| <= s(q) <= s(n) + |q - n|``.  When that interval lies entirely above or below
+the robot radius the answer is certain; only the remaining states (within about half a cell of
+an obstacle boundary) go to the exact coal query.  Batch and single answers therefore agree.
+
+The grid values are computed analytically (numpy, per obstacle) for boxes, discs and convex
+polygons; meshes are not allowed in a 2-D world.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ompl_tamp.errors import InvalidInputError
+from robots.world import Box, Cylinder, Obstacle, Polygon, Sphere, World, obstacle_to_coal
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["DiscRobotChecker", "DistanceGrid", "signed_distance_2d"]
+
+_POINT_ROBOT_RADIUS = 1e-6
+"""coal has no point geometry: a zero-radius robot is a thin cylinder of this radius (units)."""
+
+
+def _as_points(points: FloatArray, what: str = "points") -> FloatArray:
+    arr = np.asarray(points, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidInputError(f"{what}: expected an array of shape (N, 2), got shape {np.shape(points)}")
+    return arr
+
+
+def _obstacle_signed_distance(obstacle: Obstacle, points: FloatArray) -> FloatArray:
+    """Exact signed distance (negative inside) from 2-D points to one obstacle's footprint."""
+    pose = obstacle.pose
+    rot = pose[:2, :2]
+    local = (points - pose[:2, 3]) @ rot  # R^T (p - c), row-wise
+    shape = obstacle.shape
+    if isinstance(shape, Box):
+        q = np.abs(local) - np.asarray(shape.half_extents[:2])
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+        inside = np.minimum(np.max(q, axis=1), 0.0)
+        return np.asarray(outside + inside, dtype=np.float64)
+    if isinstance(shape, Sphere | Cylinder):
+        return np.asarray(np.linalg.norm(local, axis=1) - shape.radius, dtype=np.float64)
+    if isinstance(shape, Polygon):
+        verts = np.asarray(shape.vertices, dtype=np.float64)
+        a = verts
+        b = np.roll(verts, -1, axis=0)
+        ab = b - a  # (K, 2)
+        ap = local[:, None, :] - a[None, :, :]  # (N, K, 2)
+        t = np.clip(np.einsum("nkj,kj->nk", ap, ab) / np.einsum("kj,kj->k", ab, ab), 0.0, 1.0)
+        closest = a[None] + t[..., None] * ab[None]
+        dist = np.min(np.linalg.norm(local[:, None, :] - closest, axis=2), axis=1)
+        cross = ab[None, :, 0] * ap[..., 1] - ab[None, :, 1] * ap[..., 0]
+        orientation = np.sign(
+            np.sum(ab[:, 0] * np.roll(ab, -1, axis=0)[:, 1] - ab[:, 1] * np.roll(ab, -1, axis=0)[:, 0])
+        )
+        inside = np.all(cross * orientation >= 0.0, axis=1)
+        return np.where(inside, -dist, dist)
+    raise InvalidInputError(
+        f"obstacle '{obstacle.name}': a 2-D world takes boxes, circles, cylinders and polygons, "
+        f"not {type(shape).__name__}"
+    )
+
+
+def signed_distance_2d(obstacles: tuple[Obstacle, ...] | list[Obstacle], points: FloatArray) -> FloatArray:
+    """Signed distance (negative inside) from each 2-D point to the union of ``obstacles``.
+
+    Outside the obstacles this is the exact Euclidean distance; inside it is negative (the
+    minimum of the per-obstacle signed distances, exact for a single obstacle).  ``inf`` when
+    there are no obstacles.
+    """
+    pts = _as_points(points)
+    result = np.full(len(pts), np.inf)
+    for obstacle in obstacles:
+        np.minimum(result, _obstacle_signed_distance(obstacle, pts), out=result)
+    return result
+
+
+@dataclass(frozen=True)
+class DistanceGrid:
+    """Signed distance to the obstacles sampled on a regular grid.
+
+    ``values[iy, ix]`` is the signed distance at ``(low[0] + ix * spacing, low[1] + iy * spacing)``:
+    exact within the checker's ``exact_band`` of an obstacle, from a distance transform beyond.
+    """
+
+    values: FloatArray
+    low: FloatArray
+    spacing: float
+
+    def nearest_node(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Signed distance at each point's nearest node, and the point-to-node distance."""
+        ny, nx = self.values.shape
+        idx = np.rint((points - self.low) / self.spacing)
+        ix = np.clip(idx[:, 0], 0, nx - 1).astype(np.intp)
+        iy = np.clip(idx[:, 1], 0, ny - 1).astype(np.intp)
+        node = self.low + np.stack([ix, iy], axis=1) * self.spacing
+        gap = np.linalg.norm(points - node, axis=1)
+        return self.values[iy, ix], gap
+
+    def interpolate(self, points: FloatArray) -> FloatArray:
+        """Bilinear interpolation of the signed distance (continuous, piecewise bilinear)."""
+        ny, nx = self.values.shape
+        rel = (points - self.low) / self.spacing
+        rel = np.clip(rel, 0.0, np.array([nx - 1, ny - 1], dtype=np.float64))
+        i0 = np.minimum(np.floor(rel), np.array([nx - 2, ny - 2])).astype(np.intp)
+        frac = rel - i0
+        v = self.values
+        x0, y0 = i0[:, 0], i0[:, 1]
+        top = v[y0, x0] * (1 - frac[:, 0]) + v[y0, x0 + 1] * frac[:, 0]
+        bottom = v[y0 + 1, x0] * (1 - frac[:, 0]) + v[y0 + 1, x0 + 1] * frac[:, 0]
+        return np.asarray(top * (1 - frac[:, 1]) + bottom * frac[:, 1], dtype=np.float64)
+
+
+class DiscRobotChecker:
+    """Collision checker for a disc robot of a given radius in a 2-D :class:`World`.
+
+    Implements :class:`robots.protocols.BatchCollisionChecker`.  Only the known obstacles are
+    used unless ``include_hidden``; :meth:`add_obstacles` inserts newly sensed ones (the grid is
+    updated in place, O(grid nodes) per obstacle).  States outside the world bounds are invalid.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        radius: float | None = None,
+        grid_spacing: float | None = None,
+        include_hidden: bool = False,
+        exact_band: float | None = None,
+    ) -> None:
+        if world.dimension != 2:
+            raise InvalidInputError(
+                f"DiscRobotChecker needs a 2-D world, '{world.name}' has dimension {world.dimension}"
+            )
+        import coal
+
+        self._coal = coal
+        self.world = world
+        self.radius = float(world.robot_radius if radius is None else radius)
+        if not math.isfinite(self.radius) or self.radius < 0:
+            raise InvalidInputError(f"robot radius: expected a finite number >= 0, got {radius}")
+        self.low = np.asarray(world.low, dtype=np.float64)
+        self.high = np.asarray(world.high, dtype=np.float64)
+        extent = float(np.max(self.high - self.low))
+        if grid_spacing is None:
+            # fine enough that few states fall in the undecided band next to a boundary, at
+            # most ~1.5 M nodes (12 MB) for the 300 x 300 worlds
+            grid_spacing = min(0.25, extent / 200.0) if extent >= 50 else extent / 200.0
+        if exact_band is None:
+            exact_band = max(3.0 * float(grid_spacing), self.radius + 2.0 * float(grid_spacing), extent / 60.0)
+        if not grid_spacing > 0:
+            raise InvalidInputError(f"grid_spacing: expected a number > 0, got {grid_spacing}")
+        self.grid_spacing = float(grid_spacing)
+        self.exact_band = float(exact_band)
+        """Distance (world units) from each obstacle within which grid values are exact."""
+        if not self.exact_band > self.radius:
+            raise InvalidInputError(f"exact_band: expected a number > the robot radius {self.radius}, got {exact_band}")
+        self.obstacles: list[Obstacle] = list(world.obstacles if include_hidden else world.known_obstacles)
+        self.checks = 0
+        """Number of states checked so far (single and batch), for checks-per-second reports."""
+        self.exact_checks = 0
+        """Number of those answered by an exact coal query."""
+        robot_geom = coal.Cylinder(max(self.radius, _POINT_ROBOT_RADIUS), 4.0)
+        self._robot = coal.CollisionObject(robot_geom, coal.Transform3s(np.eye(3), np.zeros(3)))
+        self._manager = coal.DynamicAABBTreeCollisionManager()
+        self._coal_objects: list[object] = []
+        for obstacle in self.obstacles:
+            self._register(obstacle)
+        self._manager.setup()
+        self.grid = self._build_grid()
+
+    # ------------------------------------------------------------------ construction
+
+    @property
+    def dimension(self) -> int:
+        return 2
+
+    def _register(self, obstacle: Obstacle) -> None:
+        if isinstance(obstacle.shape, Box):
+            # a 2-D box is a prism: make it taller than the robot cylinder so that their z
+            # ranges overlap by construction
+            hx, hy, _ = obstacle.shape.half_extents
+            obstacle = Obstacle(obstacle.name, Box((hx, hy, 4.0)), obstacle.pose, obstacle.hidden, obstacle.trajectory)
+        elif isinstance(obstacle.shape, Cylinder):
+            obstacle = Obstacle(
+                obstacle.name, Cylinder(obstacle.shape.radius, 4.0), obstacle.pose, obstacle.hidden, obstacle.trajectory
+            )
+        elif isinstance(obstacle.shape, Polygon):
+            obstacle = Obstacle(
+                obstacle.name,
+                Polygon(obstacle.shape.vertices, 4.0),
+                obstacle.pose,
+                obstacle.hidden,
+                obstacle.trajectory,
+            )
+        elif not isinstance(obstacle.shape, Sphere):
+            raise InvalidInputError(
+                f"obstacle '{obstacle.name}': a 2-D world takes boxes, circles, cylinders and polygons, "
+                f"not {type(obstacle.shape).__name__}"
+            )
+        geom, transform = obstacle_to_coal(obstacle)
+        if isinstance(obstacle.shape, Sphere):
+            # a disc in 2-D: a tall cylinder rather than a ball, so that its footprint is exact
+            geom = self._coal.Cylinder(obstacle.shape.radius, 8.0)
+        pose = np.array(transform.getRotation()), np.array(transform.getTranslation())
+        translation = pose[1].copy()
+        translation[2] = 0.0
+        obj = self._coal.CollisionObject(geom, self._coal.Transform3s(pose[0], translation))
+        obj.computeAABB()
+        self._coal_objects.append(obj)
+        self._manager.registerObject(obj)
+
+    def _grid_nodes(self) -> tuple[FloatArray, FloatArray]:
+        h = self.grid_spacing
+        counts = np.floor((self.high - self.low) / h + 1e-9).astype(int) + 1
+        return self.low[0] + np.arange(counts[0]) * h, self.low[1] + np.arange(counts[1]) * h
+
+    def _paint_exact(self, values: FloatArray, xs: FloatArray, ys: FloatArray, obstacles: list[Obstacle]) -> None:
+        """Lower ``values`` to the exact signed distance within ``exact_band`` of each obstacle."""
+        from robots.generators import _reach  # local: generators imports this module
+
+        band = self.exact_band
+        for obstacle in obstacles:
+            reach = _reach(obstacle) + band
+            cx, cy = obstacle.pose[0, 3], obstacle.pose[1, 3]
+            ix = np.flatnonzero((xs >= cx - reach) & (xs <= cx + reach))
+            iy = np.flatnonzero((ys >= cy - reach) & (ys <= cy + reach))
+            if ix.size == 0 or iy.size == 0:
+                continue
+            gx, gy = np.meshgrid(xs[ix], ys[iy])
+            sd = _obstacle_signed_distance(obstacle, np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(gx.shape)
+            window = values[np.ix_(iy, ix)]
+            values[np.ix_(iy, ix)] = np.minimum(window, sd)
+
+    def _finish_far_field(self, exact: FloatArray) -> FloatArray:
+        """Fill nodes farther than ``exact_band`` from every obstacle from a distance transform.
+
+        The far field only feeds the smooth clearance (cost maps); validity decisions use
+        ``min(value, exact_band)``, which is exact (a node outside every obstacle's window is
+        at least ``exact_band`` from all of them).
+        """
+        from scipy import ndimage
+
+        values = exact.copy()
+        far = values > self.exact_band
+        if not np.any(far):
+            return values
+        inside = values <= 0.0
+        if np.any(inside):
+            transform = np.asarray(ndimage.distance_transform_edt(~inside), dtype=np.float64) * self.grid_spacing
+        else:
+            transform = np.full(values.shape, float(np.max(self.high - self.low)))
+        values[far] = np.maximum(transform[far], self.exact_band)
+        return values
+
+    def _build_grid(self) -> DistanceGrid:
+        xs, ys = self._grid_nodes()
+        exact = np.full((len(ys), len(xs)), np.inf)
+        self._paint_exact(exact, xs, ys, self.obstacles)
+        self._exact_values = exact
+        logger.debug("distance grid %s x %s at spacing %.4g", len(xs), len(ys), self.grid_spacing)
+        return DistanceGrid(values=self._finish_far_field(exact), low=self.low.copy(), spacing=self.grid_spacing)
+
+    def add_obstacles(self, obstacles: list[Obstacle] | tuple[Obstacle, ...]) -> None:
+        """Insert newly known obstacles (e.g. just sensed) into the coal world and the grid."""
+        if not obstacles:
+            return
+        for obstacle in obstacles:
+            self._register(obstacle)
+            self.obstacles.append(obstacle)
+        self._manager.update()
+        xs, ys = self._grid_nodes()
+        self._paint_exact(self._exact_values, xs, ys, list(obstacles))
+        self.grid = DistanceGrid(
+            values=self._finish_far_field(self._exact_values), low=self.low.copy(), spacing=self.grid_spacing
+        )
+
+    # ------------------------------------------------------------------ exact queries
+
+    def _in_bounds(self, points: FloatArray) -> BoolArray:
+        return np.all((points >= self.low) & (points <= self.high), axis=1) & np.all(np.isfinite(points), axis=1)
+
+    def _place_robot(self, q: FloatArray) -> None:
+        self._robot.setTranslation(np.array([q[0], q[1], 0.0]))
+        self._robot.computeAABB()
+
+    def _coal_collides(self, q: FloatArray) -> bool:
+        self._place_robot(q)
+        callback = self._coal.CollisionCallBackDefault()
+        self._manager.collide(self._robot, callback)
+        return bool(callback.data.result.isCollision())
+
+    def is_valid(self, q: FloatArray) -> bool:
+        """Exact validity of one state through coal (in bounds and not in collision)."""
+        point = np.asarray(q, dtype=np.float64).reshape(-1)
+        if point.shape != (2,):
+            raise InvalidInputError(f"state: expected 2 coordinates, got shape {np.shape(q)}")
+        self.checks += 1
+        self.exact_checks += 1
+        if not bool(self._in_bounds(point[None])[0]):
+            return False
+        if not self.obstacles:
+            return True
+        return not self._coal_collides(point)
+
+    def clearance(self, q: FloatArray) -> float:
+        """Exact distance from the robot's boundary to the nearest obstacle (<= 0 in collision)."""
+        point = np.asarray(q, dtype=np.float64).reshape(-1)
+        if point.shape != (2,):
+            raise InvalidInputError(f"state: expected 2 coordinates, got shape {np.shape(q)}")
+        if not self.obstacles:
+            return math.inf
+        self._place_robot(point)
+        callback = self._coal.DistanceCallBackDefault()
+        self._manager.distance(self._robot, callback)
+        distance = float(callback.data.result.min_distance)
+        if self.radius == 0.0:
+            distance += _POINT_ROBOT_RADIUS
+        return distance
+
+    # ------------------------------------------------------------------ batch queries
+
+    def is_valid_batch(self, qs: FloatArray) -> BoolArray:
+        """Validity of each row of ``qs`` (N, 2): grid-decided where certain, coal elsewhere."""
+        points = _as_points(qs, "states")
+        self.checks += len(points)
+        valid = self._in_bounds(points)
+        if not self.obstacles or not np.any(valid):
+            return valid
+        inside = np.flatnonzero(valid)
+        node_sd, gap = self.grid.nearest_node(points[inside])
+        node_sd = np.minimum(node_sd, self.exact_band)  # beyond the band only a lower bound is exact
+        # guard band: a few ulps of the world's scale against rounding in the grid values
+        eps = 1e-9 * (1.0 + float(np.max(np.abs(self.high))))
+        certainly_free = node_sd - gap > self.radius + eps
+        certainly_hit = node_sd + gap < self.radius - eps
+        undecided = ~(certainly_free | certainly_hit)
+        result = certainly_free.copy()
+        if np.any(undecided):
+            for k in np.flatnonzero(undecided):
+                result[k] = not self._coal_collides(points[inside[k]])
+            self.exact_checks += int(np.count_nonzero(undecided))
+        valid[inside] = result
+        return valid
+
+    def clearance_batch(self, qs: FloatArray) -> FloatArray:
+        """Exact clearance of each row (analytic signed distance minus the radius)."""
+        points = _as_points(qs, "states")
+        return signed_distance_2d(self.obstacles, points) - self.radius
+
+    def interpolated_clearance(self, qs: FloatArray) -> FloatArray:
+        """Clearance from the bilinear interpolation of the grid: smooth and O(1) per state.
+
+        This is the field that continuous cost maps use; it differs from the exact clearance
+        by at most half a grid cell diagonal.
+        """
+        points = _as_points(qs, "states")
+        return self.grid.interpolate(points.copy()) - self.radius

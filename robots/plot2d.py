@@ -1,0 +1,102 @@
+"""Pictures of 2-D worlds, trees and paths (matplotlib, headless-safe)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robots.world import Box, Cylinder, Polygon, Sphere, World
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["draw_paths", "draw_tree_edges", "draw_world", "new_figure", "save_figure"]
+
+
+def new_figure(world: World, width_inches: float = 7.0) -> tuple[Any, Any]:
+    """A figure and axes sized to the world's aspect ratio (Agg backend, no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    extent = world.extent
+    aspect = float(extent[1] / extent[0])
+    fig, ax = plt.subplots(figsize=(width_inches, max(2.5, width_inches * aspect)))
+    return fig, ax
+
+
+def draw_world(ax: Any, world: World, show_hidden: bool = True, label_landmarks: bool = True) -> None:
+    """Draw bounds, height map, obstacles (hidden ones dashed) and landmarks on ``ax``."""
+    from matplotlib import patches
+
+    low, high = world.low, world.high
+    if world.height_map is not None:
+        hm = world.height_map
+        image = ax.imshow(
+            hm.values, origin="lower", extent=(hm.low[0], hm.high[0], hm.low[1], hm.high[1]), cmap="terrain", alpha=0.8
+        )
+        ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="elevation")
+    for obstacle in world.obstacles:
+        if obstacle.hidden and not show_hidden:
+            continue
+        style: dict[str, Any] = (
+            {"facecolor": "none", "edgecolor": "tab:red", "linestyle": "--", "linewidth": 1.0}
+            if obstacle.hidden
+            else {"facecolor": "0.35", "edgecolor": "0.2", "linewidth": 0.3}
+        )
+        pose = obstacle.pose
+        shape = obstacle.shape
+        if isinstance(shape, Box):
+            hx, hy = shape.half_extents[0], shape.half_extents[1]
+            corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ pose[:2, :2].T + pose[:2, 3]
+            ax.add_patch(patches.Polygon(corners, closed=True, **style))
+        elif isinstance(shape, Sphere | Cylinder):
+            ax.add_patch(patches.Circle((pose[0, 3], pose[1, 3]), shape.radius, **style))
+        elif isinstance(shape, Polygon):
+            corners = np.asarray(shape.vertices) @ pose[:2, :2].T + pose[:2, 3]
+            ax.add_patch(patches.Polygon(corners, closed=True, **style))
+    if len(world.landmarks):
+        ax.scatter(world.landmarks[:, 0], world.landmarks[:, 1], s=60, c="tab:orange", edgecolors="k", zorder=5)
+        if label_landmarks:
+            for name, p in zip(world.landmark_names, world.landmarks, strict=False):
+                ax.annotate(name, (p[0], p[1]), textcoords="offset points", xytext=(5, 5), fontsize=8, zorder=6)
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+    ax.set_aspect("equal")
+    ax.set_title(world.name)
+
+
+def draw_tree_edges(ax: Any, parents_xy: FloatArray, children_xy: FloatArray, color: Any = "tab:blue") -> None:
+    """Draw tree edges given as parallel arrays of parent and child positions."""
+    from matplotlib.collections import LineCollection
+
+    if len(parents_xy) == 0:
+        return
+    segments = np.stack([parents_xy[:, :2], children_xy[:, :2]], axis=1)
+    ax.add_collection(LineCollection(list(segments), colors=[color], linewidths=0.3, alpha=0.5, zorder=2))
+
+
+def draw_paths(ax: Any, paths: Sequence[FloatArray], colors: Sequence[Any] | None = None, width: float = 1.8) -> None:
+    """Draw piecewise-linear paths (each an (N, >=2) array)."""
+    for k, path in enumerate(paths):
+        arr = np.asarray(path)
+        if len(arr) == 0:
+            continue
+        color = colors[k % len(colors)] if colors else f"C{k % 10}"
+        ax.plot(arr[:, 0], arr[:, 1], "-", color=color, linewidth=width, zorder=4)
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
+    """Save and close a figure; returns the path."""
+    import matplotlib.pyplot as plt
+
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out

@@ -1,0 +1,1 @@
+"""Task layers on top of the planners (Cluster-RTSP, DA-TPP)."""
