@@ -38,6 +38,7 @@ __all__ = [
     "generate_maze",
     "generate_mountain",
     "generate_office",
+    "extra_worlds",
     "generate_world",
     "occupancy_fraction",
     "thesis_world",
@@ -442,3 +443,13 @@ def thesis_world(name: str, landmarks: int = 5, seed: int = 0) -> World:
 def thesis_worlds(landmarks: int = 5, seed: int = 0) -> list[World]:
     """The 15 worlds of thesis 4.5.1, in the order of :func:`thesis_world_names`."""
     return [thesis_world(name, landmarks, seed) for name in thesis_world_names()]
+
+
+def extra_worlds() -> list[World]:
+    """Worlds beyond the thesis family, so that results do not rest on one lucky layout:
+    other seeds of the 100 and 300 clutter worlds, and more landmarks (8 and 10)."""
+    worlds = [thesis_world("clutter25_100", landmarks=5, seed=s) for s in (1, 2, 3)]
+    worlds.append(thesis_world("clutter25_300", landmarks=5, seed=1))
+    worlds.append(replace(thesis_world("clutter20_100", landmarks=8, seed=4), name="clutter20_100_m8"))
+    worlds.append(replace(thesis_world("maze2_300", landmarks=10, seed=5), name="maze2_300_m10"))
+    return worlds

@@ -71,3 +71,13 @@ def test_mountain_and_office() -> None:
     # the file form keeps the hidden flags
     again = world_from_dict(world_to_dict(office))
     assert len(again.hidden_obstacles) == len(office.hidden_obstacles)
+
+
+def test_extra_worlds_have_valid_landmarks() -> None:
+    from robots.generators import extra_worlds
+
+    worlds = extra_worlds()
+    assert len({w.name for w in worlds}) == len(worlds)
+    assert max(len(w.landmarks) for w in worlds) >= 10
+    for world in worlds:
+        assert DiscRobotChecker(world).is_valid_batch(world.landmarks).all()

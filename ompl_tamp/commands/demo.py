@@ -56,6 +56,14 @@ def run(args: argparse.Namespace) -> int:
     problem.set_pair(args.start, args.goal)
     planner = make_ompl_planner(args.planner, problem.si)
     problem.setup.setPlanner(planner)
+    # BITstar warns that informed sampling lacks a cost-to-go function: our objective's
+    # costToGo is a Python override, which its C++ check cannot see.  Set up quietly.
+    from ompl import util as ou
+
+    previous = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_ERROR)
+    problem.setup.setup()
+    ou.setLogLevel(previous)
     print(
         f"planning {world.landmark_names[args.start]} -> {world.landmark_names[args.goal]} in '{world.name}' "
         f"with {planner.getName()} for {args.time:g} s ...",
