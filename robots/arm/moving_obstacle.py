@@ -1,0 +1,84 @@
+"""Simulated moving obstacles for dynamic scenarios (the thesis' quadrotor flying through the cell).
+
+Both builders return a :class:`robots.world.Obstacle` with a scripted
+:class:`robots.world.Trajectory` (translation offsets at times, linear in between), so the
+obstacle is placed at any time with ``obstacle.pose_at(t)`` and an
+:class:`~robots.arm.collision.ArmCollisionChecker` follows it with ``set_time(t)``:
+
+- :func:`scripted_obstacle` flies through given waypoints at a constant speed (optionally
+  looping back to the start);
+- :func:`random_walk_obstacle` flies a seeded random walk inside a box: every ``dt`` seconds
+  the heading turns by a random angle (normal, ``turn_sigma`` rad) and reflects at the box.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ompl_tamp.errors import InvalidInputError
+from robots.world import Obstacle, Shape, Trajectory, pose_from_xyz_rpy
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["random_walk_obstacle", "scripted_obstacle"]
+
+
+def scripted_obstacle(name: str, shape: Shape, waypoints: object, speed: float, loop: bool = False) -> Obstacle:
+    """An obstacle flying through ``waypoints`` (K, 3) (m) at ``speed`` (m/s)."""
+    W = np.asarray(waypoints, dtype=np.float64)
+    if W.ndim != 2 or W.shape[1] != 3 or W.shape[0] < 1 or not np.all(np.isfinite(W)):
+        raise InvalidInputError(f"waypoints must be a finite (K, 3) array, got shape {W.shape}")
+    if not (math.isfinite(speed) and speed > 0):
+        raise InvalidInputError(f"speed must be > 0 m/s, got {speed}")
+    if loop and W.shape[0] > 1:
+        W = np.vstack([W, W[:1]])
+    seg = np.linalg.norm(np.diff(W, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-12])
+    W = W[keep]
+    times = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(W, axis=0), axis=1)) / speed])
+    offsets = W - W[0]
+    traj = Trajectory(
+        tuple(float(t) for t in times), tuple(tuple(float(v) for v in o) for o in offsets), loop=loop and W.shape[0] > 1
+    )
+    return Obstacle(name, shape, pose_from_xyz_rpy(W[0]), trajectory=traj)
+
+
+def random_walk_obstacle(
+    name: str,
+    shape: Shape,
+    low: object,
+    high: object,
+    speed: float,
+    duration: float,
+    rng: np.random.Generator,
+    dt: float = 0.1,
+    turn_sigma: float = 0.5,
+) -> Obstacle:
+    """An obstacle on a random walk inside the box [low, high] (m) at ``speed`` for ``duration`` s."""
+    lo = np.asarray(low, dtype=np.float64).reshape(3)
+    hi = np.asarray(high, dtype=np.float64).reshape(3)
+    if np.any(hi <= lo):
+        raise InvalidInputError(f"high must exceed low, got low={lo} high={hi}")
+    if not (speed > 0 and duration > 0 and dt > 0):
+        raise InvalidInputError("speed, duration and dt must be > 0")
+    steps = max(1, math.ceil(duration / dt))
+    pos = rng.uniform(lo, hi)
+    heading = rng.normal(size=3)
+    heading /= np.linalg.norm(heading)
+    points = [pos.copy()]
+    for _ in range(steps):
+        heading = heading + turn_sigma * rng.normal(size=3)
+        heading /= np.linalg.norm(heading)
+        pos = pos + speed * dt * heading
+        for k in range(3):  # reflect at the walls of the box
+            if pos[k] < lo[k] or pos[k] > hi[k]:
+                pos[k] = np.clip(2 * np.clip(pos[k], lo[k], hi[k]) - pos[k], lo[k], hi[k])
+                heading[k] = -heading[k]
+        points.append(pos.copy())
+    W = np.asarray(points)
+    times = tuple(float(k * dt) for k in range(W.shape[0]))
+    offsets = tuple(tuple(float(v) for v in o) for o in W - W[0])
+    return Obstacle(name, shape, pose_from_xyz_rpy(W[0]), trajectory=Trajectory(times, offsets, loop=False))

@@ -1,0 +1,139 @@
+"""Online trajectory generation with Ruckig: jerk-limited motion from any state to a new target.
+
+Thesis 3.5 (robot control): the controller must accept a new target while moving and switch
+to it from the current position, velocity and acceleration without a jump (the RSI-based
+approach of the ITRA toolbox, built on Kroeger's online trajectory generation).  Ruckig
+(Berscheid and Kroeger, "Jerk-limited real-time trajectory generation with arbitrary target
+states", RSS 2021) computes exactly that, time-optimally, within velocity, acceleration and
+jerk limits.  Intermediate waypoints need Ruckig Pro, so motions are point-to-point: a path
+is followed by switching targets (see :mod:`robots.arm.executor`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ompl_tamp.errors import InvalidInputError
+from robots.arm.model import ArmModel
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["MotionState", "OnlineTrajectoryGenerator", "point_to_point"]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MotionState:
+    """Joint position (rad), velocity (rad/s) and acceleration (rad/s^2), each (dof,)."""
+
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+
+
+class OnlineTrajectoryGenerator:
+    """A Ruckig generator stepping at a fixed control period; the target can change any time."""
+
+    def __init__(self, model: ArmModel, control_period: float = 0.004, scale: float = 0.5) -> None:
+        from ruckig import InputParameter, OutputParameter, Ruckig
+
+        if not control_period > 0:
+            raise InvalidInputError(f"control_period must be > 0 s, got {control_period}")
+        if not (0 < scale <= 1):
+            raise InvalidInputError(f"scale must be in (0, 1], got {scale}")
+        self.model = model
+        self.control_period = float(control_period)
+        self._otg = Ruckig(model.dof, self.control_period)
+        self._inp = InputParameter(model.dof)
+        self._out = OutputParameter(model.dof)
+        self._inp.max_velocity = list(model.velocity_limits * scale)
+        self._inp.max_acceleration = list(model.acceleration_limits * scale)
+        self._inp.max_jerk = list(model.jerk_limits * scale)
+        self.reset(model.home)
+        self._finished = True
+
+    def reset(self, position: object, velocity: object | None = None, acceleration: object | None = None) -> None:
+        """Set the current state (velocity and acceleration default to zero); target = position."""
+        q = self.model.check_q(position)
+        zeros = np.zeros(self.model.dof)
+        v = zeros if velocity is None else self.model.check_q(velocity)
+        a = zeros if acceleration is None else self.model.check_q(acceleration)
+        self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = (
+            list(q),
+            list(v),
+            list(a),
+        )
+        self.set_target(q)
+
+    def set_target(self, position: object, velocity: object | None = None) -> None:
+        """A new target position (and velocity, default 0), taken from the current state on."""
+        q = self.model.check_q(position)
+        if np.any(q < self.model.lower - 1e-9) or np.any(q > self.model.upper + 1e-9):
+            raise InvalidInputError(f"target {q} is outside the joint limits of {self.model.name}")
+        v = np.zeros(self.model.dof) if velocity is None else self.model.check_q(velocity)
+        self._inp.target_position = list(q)
+        self._inp.target_velocity = list(v)
+        self._inp.target_acceleration = [0.0] * self.model.dof
+        self._finished = False
+
+    @property
+    def state(self) -> MotionState:
+        """The current state."""
+        return MotionState(
+            np.array(self._inp.current_position, dtype=np.float64),
+            np.array(self._inp.current_velocity, dtype=np.float64),
+            np.array(self._inp.current_acceleration, dtype=np.float64),
+        )
+
+    @property
+    def finished(self) -> bool:
+        """True once the current target is reached."""
+        return self._finished
+
+    def step(self) -> MotionState:
+        """Advance one control period and return the new state."""
+        from ruckig import Result
+
+        if self._finished:
+            return self.state
+        result = self._otg.update(self._inp, self._out)
+        if result not in (Result.Working, Result.Finished):
+            raise InvalidInputError(f"Ruckig rejected the motion ({result}); check limits and target")
+        self._out.pass_to_input(self._inp)
+        self._finished = result == Result.Finished
+        return self.state
+
+
+def point_to_point(
+    model: ArmModel, start: MotionState, target: object, scale: float = 0.5
+) -> tuple[float, FloatArray, FloatArray, FloatArray]:
+    """Time-optimal jerk-limited motion from ``start`` to rest at ``target``, sampled at 4 ms.
+
+    Returns the duration (s) and positions, velocities, accelerations (T, dof).
+    """
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    q = model.check_q(target)
+    inp = InputParameter(model.dof)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = (
+        list(start.position),
+        list(start.velocity),
+        list(start.acceleration),
+    )
+    inp.target_position = list(q)
+    inp.max_velocity = list(model.velocity_limits * scale)
+    inp.max_acceleration = list(model.acceleration_limits * scale)
+    inp.max_jerk = list(model.jerk_limits * scale)
+    traj = Trajectory(model.dof)
+    result = Ruckig(model.dof).calculate(inp, traj)
+    if result not in (Result.Working, Result.Finished):
+        raise InvalidInputError(f"Ruckig rejected the motion ({result})")
+    ts = np.arange(0.0, traj.duration + 1e-12, 0.004)
+    samples = [traj.at_time(float(t)) for t in ts]
+    pos, vel, acc = (np.array([s[k] for s in samples], dtype=np.float64) for k in range(3))
+    return float(traj.duration), pos, vel, acc

@@ -1,0 +1,78 @@
+"""Work cells: generated A-D and pipe cells, the ERICA scenario folder, schema errors."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ompl_tamp.errors import ScenarioError, UnknownNameError
+from robots.arm.cells import load_cell
+from robots.arm.ik import solve_task_points
+from robots.arm.scenario import find_erica_folder, load_scenario
+
+
+@pytest.mark.parametrize("robot", ["kr6", "ur5"])
+def test_generated_cells_share_points_and_have_free_homes(robot: str) -> None:
+    cells = {name: load_cell(name, robot=robot, points=40, seed=3) for name in "ABCD"}
+    for cell in cells.values():
+        assert cell.points.shape == (40, 3) and cell.normals.shape == (40, 3)
+        assert np.allclose(np.linalg.norm(cell.normals, axis=1), 1.0)
+        assert cell.checker.is_valid(cell.home)
+        assert cell.arm.name == robot
+        assert np.allclose(cell.points, cells["A"].points)  # same task points in every environment
+    assert len(cells["A"].obstacles) == 0
+    assert len(cells["B"].obstacles) == 3 and len(cells["C"].obstacles) == 1
+    assert len(cells["D"].obstacles) > 5
+    reach = {}
+    for name, cell in cells.items():
+        sols = solve_task_points(cell.arm, cell.checker, cell.points, cell.normals, cell.yaw_step, cell.standoff)
+        reach[name] = sum(s.shape[0] > 0 for s in sols)
+    assert reach["A"] == 40  # clutter-free: every point reachable
+    assert reach["D"] < reach["A"]
+
+
+def test_pipe_cell_points_lie_on_pipe_surfaces() -> None:
+    cell = load_cell("pipe", points=30)
+    assert cell.arm.name == "ur5" and cell.points.shape == (30, 3)
+    pipes = [o for o in cell.obstacles if o.name.startswith("pipe")]
+    assert len(pipes) == 4
+    for p in cell.points:
+        gaps = [abs(np.hypot(*(p[:2] - o.pose[:2, 3])) - o.shape.radius) for o in pipes]  # type: ignore[union-attr]
+        assert min(gaps) < 1e-9
+
+
+def test_erica_scenario_folder() -> None:
+    folder = find_erica_folder()
+    scenario = load_scenario(folder)
+    assert scenario.points.shape == (1113, 3)
+    assert len(scenario.obstacles) == 11
+    assert scenario.standoff == pytest.approx(1e-6)
+    assert scenario.yaw_step == pytest.approx(math.pi / 6)
+    cell = load_cell(str(folder), points=100, seed=1)
+    assert cell.points.shape == (100, 3) and cell.arm.name == "kr6"
+    again = load_cell(str(folder), points=100, seed=1)
+    assert np.array_equal(cell.points, again.points)
+
+
+def test_scenario_errors_name_the_field(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match=r"cell\.json"):
+        load_scenario(tmp_path)
+    (tmp_path / "cell.json").write_text(json.dumps({"name": "x", "robot": {"urdf": "nope.urdf"}}))
+    with pytest.raises(ScenarioError, match=r"robot\.urdf"):
+        load_scenario(tmp_path)
+    (tmp_path / "cell.json").write_text("{not json")
+    with pytest.raises(ScenarioError, match="invalid JSON"):
+        load_scenario(tmp_path)
+    with pytest.raises(UnknownNameError):
+        load_cell(str(tmp_path / "missing_folder"))
+
+
+def test_other_robot_on_the_scenario_mount() -> None:
+    cell = load_cell("erica", robot="ur5", points=20)
+    assert cell.arm.name == "ur5"
+    assert cell.arm.base_pose[2, 3] == pytest.approx(0.59)
+    assert cell.checker.is_valid(cell.home)

@@ -1,0 +1,75 @@
+"""The ``ompl-tamp ik`` contract and the IK benchmark script's JSON."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ompl_tamp.cli import main
+from robots.arm.model import load_arm
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_ik_command_writes_the_contract(tmp_path: Path) -> None:
+    out = tmp_path / "ik.json"
+    code = main(
+        [
+            "ik",
+            "ur5",
+            "--point",
+            "0.5",
+            "0.1",
+            "0.3",
+            "--normal",
+            "-1",
+            "0",
+            "0",
+            "--yaw-step",
+            "1.0",
+            "--json",
+            str(out),
+        ]
+    )
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert set(data) >= {"solutions", "reachable", "max_position_error_m", "max_orientation_error_rad"}
+    assert data["reachable"] and len(data["solutions"]) > 0
+    assert data["max_position_error_m"] < 1e-6
+    ur5 = load_arm("ur5")
+    T = ur5.fk_batch(np.array(data["solutions"]))
+    assert np.allclose(T[:, :3, 3], [0.5, 0.1, 0.3], atol=1e-6)
+    assert np.allclose(T[:, :3, 2], [1.0, 0.0, 0.0], atol=1e-6)
+
+
+def test_ik_command_unreachable_and_bad_robot(tmp_path: Path) -> None:
+    out = tmp_path / "far.json"
+    assert (
+        main(["ik", "kr6", "--point", "5", "5", "5", "--normal", "0", "0", "1", "--cell", "erica", "--json", str(out)])
+        == 0
+    )
+    data = json.loads(out.read_text())
+    assert data["reachable"] is False and data["solutions"] == []
+    assert main(["ik", "no_such_robot", "--point", "0", "0", "0", "--normal", "0", "0", "1"]) == 2
+
+
+def test_bench_script_json(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "bench_ik.py"), "--poses", "20", "--json", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = {r["robot"]: r for r in json.loads(out.read_text())["robots"]}
+    assert set(rows) >= {"ur5", "kr6"}
+    for row in rows.values():
+        assert row["poses"] == 20
+        assert row["mean_solutions_per_pose"] > 0 and row["mean_time_per_pose_s"] > 0
+        assert row["max_position_error_m"] < 1e-6

@@ -1,0 +1,109 @@
+"""Collision checking: known configurations, batch == single, moving obstacles, protocol."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robots.arm.cells import Cell, load_cell
+from robots.arm.collision import ArmCollisionChecker
+from robots.arm.ik import solve_task_points
+from robots.arm.model import load_arm
+from robots.arm.moving_obstacle import random_walk_obstacle, scripted_obstacle
+from robots.protocols import BatchCollisionChecker
+from robots.world import Sphere
+
+
+@pytest.fixture(scope="module")
+def erica() -> Cell:
+    return load_cell("erica", points=50)
+
+
+def test_checker_implements_the_protocol(erica: Cell) -> None:
+    assert isinstance(erica.checker, BatchCollisionChecker)
+    assert erica.checker.dimension == 6
+
+
+def test_home_is_free_and_a_tool_driven_into_a_pipe_collides(erica: Cell) -> None:
+    checker = erica.checker
+    assert checker.is_valid(erica.home)
+    assert checker.clearance(erica.home) > 0
+    # TCP 3 cm inside the small pipe (axis at x 0.40, y -0.16, radius 0.0375)
+    inside = solve_task_points(
+        erica.arm, None, np.array([[0.41, -0.16, 0.70]]), np.array([[1.0, 0.0, 0.0]]), math.pi / 6, 0.0
+    )[0]
+    assert inside.shape[0] > 0
+    assert not np.any(checker.is_valid_batch(inside))
+    assert any("pipe_small" in b for _a, b in checker.colliding_pairs(inside[0]))
+    assert checker.clearance(inside[0]) <= 0
+
+
+def test_batch_agrees_with_single_and_limits_are_enforced(erica: Cell) -> None:
+    arm = erica.arm
+    Q = np.random.default_rng(7).uniform(arm.lower, arm.upper, (60, 6))
+    batch = erica.checker.is_valid_batch(Q)
+    assert batch.dtype == np.bool_ and batch.shape == (60,)
+    assert np.array_equal(batch, [erica.checker.is_valid(q) for q in Q])
+    assert 0 < batch.sum() < 60
+    outside = erica.home.copy()
+    outside[0] = arm.upper[0] + 0.1
+    assert not erica.checker.is_valid(outside)
+    assert not erica.checker.is_valid_batch(outside[None])[0]
+
+
+def test_self_collision_of_a_folded_arm() -> None:
+    ur5 = load_arm("ur5", lower=[-math.pi] * 6, upper=[math.pi] * 6)
+    checker = ArmCollisionChecker(ur5, ())
+    assert checker.is_valid(ur5.home)
+    Q = np.random.default_rng(8).uniform(ur5.lower, ur5.upper, (300, 6))
+    valid = checker.is_valid_batch(Q)
+    assert not np.all(valid)  # some random configurations fold the arm into itself
+    pairs = checker.colliding_pairs(Q[np.flatnonzero(~valid)[0]])
+    assert pairs and all(not a.startswith("obstacle") and not b.startswith("obstacle") for a, b in pairs)
+
+
+def test_moving_obstacles_follow_time() -> None:
+    ur5 = load_arm("ur5")
+    tcp = ur5.fk(ur5.home)[:3, 3]
+    ball = scripted_obstacle(
+        "ball", Sphere(0.05), [tcp + np.array([0.0, 0.0, 0.5]), tcp, tcp + np.array([0.0, 0.0, 0.5])], speed=0.5
+    )
+    checker = ArmCollisionChecker(ur5, [ball])
+    assert checker.is_valid(ur5.home)
+    checker.set_time(1.0)  # 0.5 m at 0.5 m/s: the ball sits on the TCP
+    assert not checker.is_valid(ur5.home)
+    assert not checker.is_valid_batch(ur5.home[None])[0]
+    checker.set_time(2.0)
+    assert checker.is_valid(ur5.home)
+    walk = random_walk_obstacle("drone", Sphere(0.1), [0, 0, 0], [1, 1, 1], 0.5, 5.0, np.random.default_rng(0))
+    offsets = np.array([walk.pose_at(t)[:3, 3] for t in np.linspace(0, 5, 30)])
+    assert np.all(offsets >= -1e-9) and np.all(offsets <= 1 + 1e-9)
+    assert np.ptp(offsets, axis=0).max() > 0.1
+
+
+def test_checker_from_a_world_file(tmp_path: Path) -> None:
+
+    ur5 = load_arm("ur5")
+    tcp = ur5.fk(ur5.home)[:3, 3]
+    world = {
+        "name": "table",
+        "dimension": 3,
+        "bounds": {"low": [-2, -2, -1], "high": [2, 2, 2]},
+        "obstacles": [
+            {"type": "box", "center": [0.0, 0.0, -0.06], "size": [1.0, 1.0, 0.1]},
+            {"type": "sphere", "center": list(tcp), "radius": 0.05, "hidden": True},
+        ],
+    }
+    path = tmp_path / "table.json"
+    path.write_text(json.dumps(world))
+    checker = ArmCollisionChecker.from_world(ur5, str(path))
+    assert checker.obstacle_names == ("box0",)  # the hidden sphere is unknown to the planner
+    assert checker.is_valid(ur5.home)
+    from robots.arm.collision import CollisionOptions
+
+    sensed = ArmCollisionChecker.from_world(ur5, path, CollisionOptions(include_hidden=True))
+    assert not sensed.is_valid(ur5.home)
