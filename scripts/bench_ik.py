@@ -1,10 +1,13 @@
 """Benchmark the all-solutions analytic IK of the UR5 (Hawkins closed form) and the KR6 (OPW).
 
 For each robot, random reachable TCP poses (FK of seeded random configurations within the
-limits) are solved (1) in one vectorised batch, (2) one call per pose, and (3) in one batch
-followed by collision filtering in a cell (UR5: the generated ``pipe`` cell, KR6: the ERICA
-pipe cell).  Reported per robot: poses, mean solutions per pose, mean time per pose, solutions
-per second, the collision-filtered figures and the largest FK errors of returned solutions.
+limits) are solved (1) in one vectorised batch, (2) one ``solve_ik`` call per pose, timed call
+by call (median and 90th percentile: the machine may be shared, medians are the robust
+figure), and (3) in one batch followed by collision filtering in a cell (UR5: the generated
+``pipe`` cell, KR6: the ERICA pipe cell).  Reported per robot: poses, mean solutions per pose,
+batch time per pose, single-call median / p90, solutions per second, the collision-filtered
+figures, the largest FK errors of returned solutions, whether the single calls returned the
+batch's solutions, and the functions that dominate a single call now (cProfile self time).
 
     python scripts/bench_ik.py --quick --json bench.json
 """
@@ -12,7 +15,9 @@ per second, the collision-filtered figures and the largest FK errors of returned
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import sys
 import time
 from pathlib import Path
@@ -20,8 +25,46 @@ from typing import Any
 
 import numpy as np
 
+LESSON = """\
+profile of one solve_ik call (what dominates):
+  before: solve_ik was solve_ik_batch on a batch of one: ~100 numpy calls of 1-3 us fixed cost
+    each on 8-row arrays, 0.3-1 ms per pose.  No single hot spot: the vectorised UR closed form
+    at P = 1 (~1/3 of a UR5 call, ~130 us), FK through the per-joint Rodrigues loop (~13 %),
+    pose validation run twice (det, R R^T: ~12 %), the per-joint extra-turn loop, the rotation
+    error, and batch bookkeeping (setdiff1d / isin / lexsort / argsort / searchsorted).
+  now: a single-pose path with per-model constants: the UR closed form in scalar math (~20 us)
+    or one py-opw-kinematics reach call (~14 us), FK of all 8 branches through the chain with
+    the joint placements folded in (8 numpy calls, ~13 us), then a few us per step (limits,
+    errors, turns, merge in Python for the few rows); the batch path is unchanged in speed."""
 
-def bench_robot(name: str, poses: int, seed: int, cell: str, single: int) -> dict[str, Any]:
+
+def _profile_top(arm: Any, T: np.ndarray, count: int = 5) -> list[tuple[str, float]]:
+    """Functions with the largest self time over single calls (cProfile; Python-heavy code is inflated)."""
+    from robots.arm.ik import solve_ik
+
+    prof = cProfile.Profile()
+    prof.enable()
+    for pose in T:
+        solve_ik(arm, pose)
+    prof.disable()
+    stats: dict[Any, Any] = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+    total = sum(v[2] for v in stats.values()) or 1.0
+    own = sorted(
+        ((v[2], k[2] if k[0] == "~" else f"{Path(k[0]).name}:{k[2]}") for k, v in stats.items()), reverse=True
+    )[:count]
+    return [(name, round(t / total, 3)) for t, name in own]
+
+
+def _same_sets(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> bool:
+    if a.shape != b.shape:
+        return False
+    if a.shape[0] == 0:
+        return True
+    d = np.abs(a[:, None, :] - b[None, :, :]).max(axis=2)
+    return bool(d.min(axis=1).max() < tol and d.min(axis=0).max() < tol)
+
+
+def bench_robot(name: str, poses: int, seed: int, cell: str, single: int, rounds: int) -> dict[str, Any]:
     from robots.arm.cells import load_cell
     from robots.arm.ik import IKOptions, solve_ik, solve_ik_batch
 
@@ -31,6 +74,7 @@ def bench_robot(name: str, poses: int, seed: int, cell: str, single: int) -> dic
     Q = rng.uniform(arm.lower, arm.upper, (poses, arm.dof))
     T = arm.fk_batch(Q)
     solve_ik_batch(arm, T[:2])  # derive and cache the solver outside the timing
+    solve_ik(arm, T[0])
     row: dict[str, Any] = {"robot": name, "poses": poses, "cell": c.name}
     for label, opts in (("", IKOptions()), ("no_extra_turns_", IKOptions(extra_turns=False))):
         t0 = time.perf_counter()
@@ -41,20 +85,42 @@ def bench_robot(name: str, poses: int, seed: int, cell: str, single: int) -> dic
         row[f"{label}mean_time_per_pose_s"] = dt / poses
         row[f"{label}solutions_per_s"] = float(counts.sum() / dt)
         if not label:
+            row["batch_time_per_pose_s"] = dt / poses
             row["method"] = results[0].method
             row["max_position_error_m"] = max(r.max_position_error for r in results)
             row["max_orientation_error_rad"] = max(r.max_orientation_error for r in results)
             all_solutions = np.concatenate([r.solutions for r in results])
+            batch_results = results
         print(
             f"  {name}: batch{' ' + label.rstrip('_') if label else ''}: {dt / poses * 1e6:.1f} us/pose, "
             f"{counts.mean():.1f} solutions/pose",
             flush=True,
         )
-    t0 = time.perf_counter()
-    for k in range(single):
-        solve_ik(arm, T[k])
-    row["single_call_time_per_pose_s"] = (time.perf_counter() - t0) / single
-    print(f"  {name}: one call per pose: {row['single_call_time_per_pose_s'] * 1e6:.1f} us/pose", flush=True)
+    # One call per pose, each timed on its own: on a shared machine the median is the figure.
+    times = []
+    for _ in range(rounds):
+        for k in range(single):
+            t0 = time.perf_counter()
+            solve_ik(arm, T[k])
+            times.append(time.perf_counter() - t0)
+    per_call = np.asarray(times)
+    row["single_call_calls"] = int(per_call.size)
+    row["single_call_median_s"] = float(np.median(per_call))
+    row["single_call_p90_s"] = float(np.percentile(per_call, 90))
+    row["single_call_time_per_pose_s"] = float(per_call.mean())
+    row["single_call_matches_batch"] = all(
+        _same_sets(solve_ik(arm, T[k]).solutions, batch_results[k].solutions) for k in range(single)
+    )
+    row["single_call_profile_top"] = _profile_top(arm, T[:single])
+    print(
+        f"  {name}: one call per pose: median {row['single_call_median_s'] * 1e6:.1f} us, "
+        f"p90 {row['single_call_p90_s'] * 1e6:.1f} us, mean {row['single_call_time_per_pose_s'] * 1e6:.1f} us "
+        f"({per_call.size} calls; batch {row['batch_time_per_pose_s'] * 1e6:.1f} us/pose); "
+        f"same solutions as the batch: {row['single_call_matches_batch']}",
+        flush=True,
+    )
+    top = ", ".join(f"{fn} {share:.0%}" for fn, share in row["single_call_profile_top"])
+    print(f"  {name}: single-call self time now (cProfile): {top}", flush=True)
     t0 = time.perf_counter()
     valid = c.checker.is_valid_batch(all_solutions)
     dt_check = time.perf_counter() - t0
@@ -75,15 +141,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="100 poses per robot instead of 1000")
     parser.add_argument("--poses", type=int, default=None, help="poses per robot (overrides --quick)")
+    parser.add_argument("--rounds", type=int, default=None, help="timed rounds of single calls (default 5, quick 3)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
     args = parser.parse_args(argv)
     poses = args.poses or (100 if args.quick else 1000)
-    single = min(poses, 100)
+    single = min(poses, 200)
+    rounds = args.rounds or (3 if args.quick else 5)
     rows = []
     for name, cell in (("ur5", "pipe"), ("kr6", "erica")):
         print(f"{name}: {poses} poses", flush=True)
-        rows.append(bench_robot(name, poses, args.seed, cell, single))
+        rows.append(bench_robot(name, poses, args.seed, cell, single, rounds))
+    print(LESSON, flush=True)
     out = {"robots": rows}
     if args.json is not None:
         args.json.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")

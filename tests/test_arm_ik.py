@@ -177,3 +177,101 @@ def test_wrist_singular_poses_still_get_solutions(kr6: ArmModel, ur5: ArmModel) 
         assert np.abs(got[:, :3, 3] - pose[:3, 3]).max() < 1e-6
         assert np.abs(got[:, :3, :3] - pose[:3, :3]).max() < 1e-5
         assert np.all(arm.within_limits(res.solutions))
+
+
+def _same_solution_sets(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> bool:
+    if a.shape != b.shape:
+        return False
+    if a.shape[0] == 0:
+        return True
+    d = np.abs(a[:, None, :] - b[None, :, :]).max(axis=2)
+    return bool(d.min(axis=1).max() < tol and d.min(axis=0).max() < tol)
+
+
+def _mixed_poses(arm: ArmModel, n: int, seed: int) -> np.ndarray:
+    """Reachable poses, wrist-singular ones (q5 = 0) and random ones (many out of reach)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(arm.lower, arm.upper, (n, arm.dof))
+    Q[: n // 10, 4] = 0.0
+    reachable = arm.fk_batch(Q)
+    wild = np.tile(np.eye(4), (n // 4, 1, 1))
+    wild[:, :3, :3] = Rotation.random(n // 4, random_state=seed).as_matrix()
+    wild[:, :3, 3] = rng.uniform(-1.2, 1.2, (n // 4, 3))
+    return np.concatenate([reachable, wild])
+
+
+@pytest.mark.parametrize(
+    ("name", "limits"),
+    [("ur5", "pi"), ("ur5", "urdf"), ("kr6", "urdf")],
+)
+def test_single_pose_path_matches_batch(name: str, limits: str, ur5: ArmModel, kr6: ArmModel) -> None:
+    """solve_ik (its own single-pose path) returns the batch path's solutions, errors and flags."""
+    arm = ur5 if name == "ur5" else kr6
+    if limits == "pi":  # the benchmark cells' UR5; the URDF's +-2 pi gives ~200 extra-turn copies
+        arm = arm.with_limits(lower=[-math.pi] * 6, upper=[math.pi] * 6)
+    poses = _mixed_poses(arm, 80 if limits == "urdf" and name == "ur5" else 300, seed=11)
+    for opts in (IKOptions(), IKOptions(extra_turns=False)):
+        batch = solve_ik_batch(arm, poses, opts)
+        for pose, ref in zip(poses, batch, strict=True):
+            got = solve_ik(arm, pose, opts)
+            assert (got.complete, got.method) == (ref.complete, ref.method)
+            assert _same_solution_sets(got.solutions, ref.solutions)
+            assert got.solutions.flags.c_contiguous and got.solutions.dtype == np.float64
+            assert np.allclose(np.sort(got.position_errors), np.sort(ref.position_errors), rtol=0, atol=1e-12)
+            assert np.allclose(np.sort(got.orientation_errors), np.sort(ref.orientation_errors), rtol=0, atol=1e-12)
+            assert got.max_position_error <= opts.position_tolerance
+            assert got.max_orientation_error <= opts.orientation_tolerance
+
+
+def test_single_pose_input_forms(ur5: ArmModel) -> None:
+    pose = ur5.fk(ur5.home + 0.3)
+    ref = solve_ik(ur5, pose)
+    assert ref.reachable
+    assert _same_solution_sets(solve_ik(ur5, pose[None]).solutions, ref.solutions)
+    assert _same_solution_sets(solve_ik(ur5, pose.tolist()).solutions, ref.solutions)
+    with pytest.raises(InvalidInputError, match="use solve_ik_batch"):
+        solve_ik(ur5, np.stack([pose, pose]))
+    with pytest.raises(InvalidInputError, match="non-finite"):
+        solve_ik(ur5, np.full((2, 4, 4), math.nan))
+    flipped = pose.copy()
+    flipped[:3, 0] *= -1.0  # orthogonal, determinant -1
+    with pytest.raises(InvalidInputError, match="proper rotation"):
+        solve_ik(ur5, flipped)
+
+
+@pytest.mark.parametrize("name", ["ur5", "kr6"])
+def test_solver_single_pose_branches_match_batch(name: str, ur5: ArmModel, kr6: ArmModel) -> None:
+    """The closed forms' solve_one gives solve's branches (same slots, NaN where missing)."""
+    from robots.arm.ik import get_solver
+
+    arm = ur5 if name == "ur5" else kr6
+    solver = get_solver(arm)
+    poses = _mixed_poses(arm, 200, seed=12)
+    batch = solver.solve(poses)
+    for pose, ref in zip(poses, batch, strict=True):
+        one = solver.solve_one(pose)  # type: ignore[attr-defined]
+        assert one.shape == ref.shape
+        assert np.array_equal(np.isnan(one), np.isnan(ref))
+        diff = np.abs(one - ref)[~np.isnan(ref)]
+        assert np.all(np.minimum(diff, 2 * math.pi - diff) < 1e-9)  # equal modulo the [-pi, pi) wrap
+
+
+def test_chain_fk_matches_model_fk(ur5: ArmModel, kr6: ArmModel) -> None:
+    from robots.arm.ik import _chain, _chain_fk
+
+    for arm in (ur5, kr6, load_arm("panda")):
+        Q = np.random.default_rng(13).uniform(arm.lower, arm.upper, (50, arm.dof))
+        assert np.abs(_chain_fk(_chain(arm), Q) - arm.fk_batch(Q)).max() < 1e-12
+
+
+def test_singular_pose_result_does_not_depend_on_the_batch(kr6: ArmModel) -> None:
+    """A wrist-singular pose whose raw branches all lie outside the limits still gets its retry alone."""
+    q = np.clip(np.array([0.0, math.pi / 2, math.pi, math.pi, 0.0, 1.0]), kr6.lower, kr6.upper)
+    pose = kr6.fk(q)
+    alone = solve_ik(kr6, pose)
+    assert alone.reachable
+    in_batch = solve_ik_batch(kr6, np.stack([pose, kr6.fk(kr6.home)]))[0]
+    assert _same_solution_sets(alone.solutions, in_batch.solutions)
+    assert _same_solution_sets(solve_ik_batch(kr6, pose[None])[0].solutions, in_batch.solutions)

@@ -10,11 +10,15 @@ collision-free solution of many (point, normal) task targets with a discretised 
 2. every branch is mapped into the joint limits, with one copy per extra turn of the joints
    whose range exceeds 2 pi (``q + 2 pi k`` inside the limits);
 3. every candidate is verified by the model's FK against its target (position and rotation
-   errors below :class:`IKOptions` tolerances) and near-duplicates are merged; a pose for which
+   errors below :class:`IKOptions` tolerances; the model's chain evaluated with its joint
+   placements folded in, :class:`_Chain`) and near-duplicates are merged; a pose for which
    a closed form yields nothing verified (an exact wrist singularity, where the closed forms
    divide by ``sin(theta5) = 0``) is retried tilted by 1 mrad and pulled back by damped Newton
    steps (:func:`_singular_retry`);
 4. :func:`solve_task_points` then keeps the collision-free ones (batch checker).
+
+:func:`solve_ik` runs the same steps on one pose without the batch machinery
+(:func:`_solve_one`): at one pose the cost is fixed per-call overhead, not arithmetic.
 
 Unreachable targets give empty results (``reachable == False``), never exceptions; malformed
 input (wrong shape, NaN, non-rotation) raises :class:`~ompl_tamp.errors.InvalidInputError`.
@@ -22,11 +26,12 @@ input (wrong shape, NaN, non-rotation) raises :class:`~ompl_tamp.errors.InvalidI
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import weakref
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,7 +62,12 @@ _TWO_PI = 2.0 * math.pi
 
 
 class IKSolver(Protocol):
-    """A solver: raw branches (P, branches, dof), NaN rows where a branch does not exist."""
+    """A solver: raw branches (P, branches, dof), NaN rows where a branch does not exist.
+
+    A solver may also offer ``solve_one(pose) -> (branches, dof)`` for one (4, 4) pose, which
+    :func:`solve_ik` then uses (the closed forms do: scalar code beats numpy's per-call overhead
+    at one pose); without it :func:`solve_ik` calls ``solve`` on a batch of one.
+    """
 
     branches: int
     complete: bool
@@ -123,6 +133,9 @@ class IKResult:
         return float(self.orientation_errors.max()) if self.orientation_errors.size else 0.0
 
 
+_DEFAULT_OPTIONS = IKOptions()
+"""Shared default (frozen): building an ``IKOptions`` costs as much as solving one pose."""
+
 _SOLVERS: weakref.WeakKeyDictionary[ArmModel, dict[str, Any]] = weakref.WeakKeyDictionary()
 
 
@@ -174,15 +187,29 @@ def _check_poses(poses: object) -> FloatArray:
     return T
 
 
+def _wrap(
+    Q: FloatArray, lower: FloatArray, upper: FloatArray, span: FloatArray | None = None
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Each row's smallest representative modulo 2 pi that is >= lower, and which rows have one <= upper.
+
+    NaN rows stay NaN (and are not ok); rows not ok are returned too, for the caller to drop.
+    ``span`` is ``upper - lower + 1e-9`` when the caller has it precomputed.
+    """
+    rel = np.mod(Q - lower, _TWO_PI)
+    # A value a hair below ``lower`` (modulo 2 pi) wraps to almost lower + 2 pi: keep it at lower.
+    np.subtract(rel, _TWO_PI, out=rel, where=rel > _TWO_PI - 1e-9)
+    # logical_and.reduce is ndarray.all without its Python-level wrapper.
+    ok = cast(NDArray[np.bool_], np.logical_and.reduce(rel <= (upper - lower + 1e-9 if span is None else span), axis=1))
+    # minimum(maximum()) is np.clip without its Python-level dispatch (a few us per call).
+    return np.minimum(np.maximum(rel + lower, lower), upper), ok
+
+
 def _wrap_into_limits(
     Q: FloatArray, idx: IntArray, lower: FloatArray, upper: FloatArray
 ) -> tuple[FloatArray, IntArray]:
-    """Each row's smallest representative modulo 2 pi that is >= lower; rows with none <= upper dropped."""
-    base = lower + np.mod(Q - lower, _TWO_PI)
-    # A value a hair below ``lower`` (modulo 2 pi) wraps to almost lower + 2 pi: keep it at lower.
-    base = np.where(base - lower > _TWO_PI - 1e-9, base - _TWO_PI, base)
-    ok = np.all(base <= upper + 1e-9, axis=1)
-    return np.clip(base[ok], lower, upper), idx[ok]
+    """The rows of ``Q`` that fit the limits (:func:`_wrap`), with their pose index ``idx``."""
+    rows, ok = _wrap(Q, lower, upper)
+    return rows[ok], idx[ok]
 
 
 def _expand_turns(
@@ -208,13 +235,18 @@ def _expand_turns(
     return rows, ids, carried
 
 
-def _rotation_angle(Ra: FloatArray, Rb: FloatArray) -> FloatArray:
-    """Angle (rad) of Ra^T Rb, via atan2 of its skew and symmetric parts (precise near 0)."""
-    M = Ra.transpose(0, 2, 1) @ Rb
-    cos = (np.trace(M, axis1=1, axis2=2) - 1.0) / 2.0
-    skew = np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], axis=1)
-    sin = np.linalg.norm(skew, axis=1) / 2.0
-    return np.asarray(np.arctan2(sin, cos), dtype=np.float64)
+def _pose_errors(got: FloatArray, want: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Position (m) and rotation angle (rad) errors of poses ``got`` (N, 4, 4) against ``want``.
+
+    ``want`` is (N, 4, 4) or one (4, 4) pose.  The angle comes from the chordal distance,
+    ``|Ra - Rb|_F = 2 sqrt(2) sin(angle / 2)``: precise near 0, where the tolerances act, and
+    a handful of numpy calls (trace and skew-part formulas cost twice as many).
+    """
+    d = got[:, :3, :] - want[..., :3, :]  # (N, 3, 4): rotation columns, then position
+    d *= d
+    pos = np.sqrt(np.add.reduce(d[:, :, 3], axis=1))
+    chord = np.sqrt(np.add.reduce(d[:, :, :3], axis=(1, 2)) / 8.0)
+    return pos, 2.0 * np.arcsin(np.minimum(chord, 1.0))
 
 
 def _candidates(
@@ -228,16 +260,12 @@ def _candidates(
     idx = np.repeat(np.arange(P, dtype=np.int64), B)
     keep = np.all(np.isfinite(flat), axis=1)
     rows, ids = _wrap_into_limits(flat[keep], idx[keep], model.lower, model.upper)
-    if rows.shape[0] == 0:
-        empty = np.zeros(0)
-        return np.zeros((0, dof)), np.zeros(0, dtype=np.int64), empty, empty, solver
     # Verify once per branch: FK is 2 pi periodic, so the extra turns inherit the errors.
-    got = model.fk_batch(rows)
-    want = poses[ids]
-    pos_err = np.linalg.norm(got[:, :3, 3] - want[:, :3, 3], axis=1)
-    rot_err = _rotation_angle(got[:, :3, :3], want[:, :3, :3])
+    pos_err, rot_err = _pose_errors(_chain_fk(_chain(model), rows), poses[ids])
     good = (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance)
     rows, ids, pos_err, rot_err = rows[good], ids[good], pos_err[good], rot_err[good]
+    # No early exit when nothing is left: a singular pose whose finite branches all lie outside
+    # the limits still gets its retry (an early exit here made it depend on the other poses).
     if solver.complete:
         finite_per_pose = keep.reshape(P, B).sum(axis=1)
         missing = _singular_poses(
@@ -247,6 +275,9 @@ def _candidates(
             extra = _singular_retry(model, solver, poses, missing, options)
             rows, ids = np.concatenate([rows, extra[0]]), np.concatenate([ids, extra[1]])
             pos_err, rot_err = np.concatenate([pos_err, extra[2]]), np.concatenate([rot_err, extra[3]])
+    if rows.shape[0] == 0:
+        empty = np.zeros(0)
+        return np.zeros((0, dof)), np.zeros(0, dtype=np.int64), empty, empty, solver
     if options.extra_turns:
         rows, ids, (pos_err, rot_err) = _expand_turns(rows, ids, model.upper, model.lower, pos_err, rot_err)
     if rows.shape[0] > 1:
@@ -325,12 +356,191 @@ def _singular_retry(
     rows, ids = _wrap_into_limits(rows, ids, model.lower, model.upper)
     if rows.shape[0] == 0:
         return np.zeros((0, dof)), np.zeros(0, dtype=np.int64), empty, empty
-    got = model.fk_batch(rows)
-    want = poses[ids]
-    pos_err = np.linalg.norm(got[:, :3, 3] - want[:, :3, 3], axis=1)
-    rot_err = _rotation_angle(got[:, :3, :3], want[:, :3, :3])
+    pos_err, rot_err = _pose_errors(_chain_fk(_chain(model), rows), poses[ids])
     good = (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance)
     return rows[good], ids[good], pos_err[good], rot_err[good]
+
+
+@dataclass(frozen=True, eq=False)
+class _Chain:
+    """Per-model constants of the verification and turn steps, derived once per model.
+
+    The model's kinematic chain (:meth:`ArmModel.joint_frames_batch`: joint placement ``P_i``
+    then Rodrigues' rotation ``I + sin q K_i + (1 - cos q) K_i^2`` about the joint axis) with
+    the placement folded in, joint ``i`` being ``P_i + sin q (P_i K_i) + (1 - cos q) (P_i K_i^2)``
+    (the TCP folded into the last joint the same way): FK of N rows is three broadcasts and
+    ``dof - 1`` batched 4 x 4 products instead of about ten numpy calls per joint.  Agrees with
+    ``fk_batch`` to rounding (tested).  Models are frozen (``with_limits`` returns a copy), so
+    the constants stay valid; like the solver cache they are keyed weakly by the model.
+    """
+
+    fixed: FloatArray
+    """(dof, 4, 4) joint placements ``P_i`` (the last one times the TCP)."""
+    sin_term: FloatArray
+    """(dof, 4, 4) ``P_i K_i`` (the last one times the TCP)."""
+    cos_term: FloatArray
+    """(dof, 4, 4) ``P_i K_i^2`` (the last one times the TCP)."""
+    span: FloatArray
+    """``upper - lower + 1e-9``, the test of :func:`_wrap`."""
+    wide: IntArray
+    """Joints spanning at least 2 pi, those :func:`_expand_turns` copies."""
+    wide_slack: FloatArray
+    """Upper limits of the ``wide`` joints plus the 1e-9 slack of :func:`_expand_turns`."""
+    turn_patterns: dict[tuple[float, ...], list[tuple[float, ...]]] = field(default_factory=dict)
+    """Cache of :func:`_turn_pattern` by extra-turn counts of the wide joints (a few keys per arm)."""
+
+
+_CHAINS: weakref.WeakKeyDictionary[ArmModel, _Chain] = weakref.WeakKeyDictionary()
+
+
+def _chain(model: ArmModel) -> _Chain:
+    chain = _CHAINS.get(model)
+    if chain is None:
+        k = np.zeros((model.dof, 4, 4))
+        for i, (ax, ay, az) in enumerate(model.joint_axes.tolist()):
+            k[i, :3, :3] = [[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]]
+        fixed = np.array(model.joint_placements, dtype=np.float64)
+        sin_term, cos_term = fixed @ k, fixed @ k @ k
+        for term in (fixed, sin_term, cos_term):
+            term[-1] = term[-1] @ model.tcp_in_last_joint
+        wide = np.flatnonzero(model.upper - model.lower >= _TWO_PI - 1e-12).astype(np.int64)
+        span = model.upper - model.lower + 1e-9
+        chain = _Chain(fixed, sin_term, cos_term, span, wide, model.upper[wide] + 1e-9)
+        _CHAINS[model] = chain
+    return chain
+
+
+def _chain_fk(chain: _Chain, rows: FloatArray) -> FloatArray:
+    """TCP poses (N, 4, 4) of ``rows`` (N, dof) through the model's chain (:class:`_Chain`)."""
+    sin = np.sin(rows)[:, :, None, None]
+    vers = (1.0 - np.cos(rows))[:, :, None, None]
+    joints = chain.fixed + sin * chain.sin_term + vers * chain.cos_term  # (N, dof, 4, 4)
+    acc = joints[:, 0]
+    for i in range(1, rows.shape[1]):
+        acc = acc @ joints[:, i]
+    return np.asarray(acc, dtype=np.float64)
+
+
+def _check_pose(pose: object) -> FloatArray:
+    """One pose target as a (4, 4) array, with the checks (and messages) of :func:`_check_poses`.
+
+    Written out for 3 x 3: ``np.linalg.det`` and the batched orthogonality test cost more than
+    the whole closed form of one pose.
+    """
+    T = np.asarray(pose, dtype=np.float64)
+    if T.shape == (1, 4, 4):
+        T = T[0]
+    elif T.shape != (4, 4):
+        many = _check_poses(T)  # raises on a bad shape or values first, as before
+        raise InvalidInputError(f"solve_ik takes one (4, 4) pose, got {many.shape[0]}; use solve_ik_batch")
+    if not np.isfinite(T).all():
+        raise InvalidInputError("pose target has non-finite values (NaN or inf)")
+    (a, b, c, _), (d, e, f, _), (g, h, i, _), _ = T.tolist()
+    ortho = max(
+        abs(a * a + b * b + c * c - 1.0),
+        abs(d * d + e * e + f * f - 1.0),
+        abs(g * g + h * h + i * i - 1.0),
+        abs(a * d + b * e + c * f),
+        abs(a * g + b * h + c * i),
+        abs(d * g + e * h + f * i),
+    )
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if ortho > 1e-6 or det < 0:
+        raise InvalidInputError(f"pose target rotation is not a proper rotation (orthogonality error {ortho:.2e})")
+    return T
+
+
+def _turn_copies(rows: FloatArray, chain: _Chain, upper: FloatArray) -> tuple[FloatArray, list[int]] | None:
+    """:func:`_expand_turns` for the few rows of one pose, or None when no row has an extra turn.
+
+    The same copies in the same order (rows in order; of a row's copies, the earlier wide joint's
+    turn varies slowest), built by one gather and one broadcast instead of a loop of numpy calls
+    per joint; the turn patterns of each combination of extra-turn counts are cached on the
+    chain.  Returns the rows and the source row of each.
+    """
+    counts = np.floor((chain.wide_slack - rows[:, chain.wide]) / _TWO_PI).tolist()
+    if not any(map(any, counts)):
+        return None
+    src: list[int] = []
+    turns: list[tuple[float, ...]] = []
+    patterns = chain.turn_patterns
+    for r, extra in enumerate(counts):
+        key = tuple(extra)
+        shifts = patterns.get(key)
+        if shifts is None:
+            shifts = patterns[key] = _turn_pattern(chain, rows.shape[1], key)
+        src.extend([r] * len(shifts))
+        turns.extend(shifts)
+    # Columns without a turn get + 0 and min(q, upper) = q: the rows are within the limits.
+    return np.minimum(rows[src] + np.array(turns), upper), src
+
+
+def _turn_pattern(chain: _Chain, dof: int, counts: tuple[float, ...]) -> list[tuple[float, ...]]:
+    """The shifts ``2 pi k`` (one per joint) of every combination of 0..count turns of the wide joints."""
+    out = []
+    for ks in itertools.product(*(range(int(n) + 1) for n in counts)):
+        shift = [0.0] * dof
+        for j, k in zip(chain.wide.tolist(), ks, strict=True):
+            shift[j] = _TWO_PI * k
+        out.append(tuple(shift))
+    return out
+
+
+_SMALL_DEDUP = 64
+"""Up to this many solutions the single-pose merge sorts in Python (cheaper than lexsort and gathers)."""
+
+
+def _dedup_order(rows: FloatArray, distance: float) -> list[int] | IntArray:
+    """Indices of the rows kept by the batch path's merge, in its order (lexicographic in the rounded rows).
+
+    The rounded rows compare as floats (integral, exact); Python's stable sort of them keeps,
+    like ``lexsort``, the first of equal keys in row order.
+    """
+    key = np.round(rows / distance)
+    if rows.shape[0] <= _SMALL_DEDUP:
+        keys = key.tolist()
+        order = sorted(range(len(keys)), key=keys.__getitem__)
+        return [order[0]] + [b for a, b in itertools.pairwise(order) if keys[a] != keys[b]]
+    order_a = np.lexsort(key.T[::-1])
+    first = np.ones(rows.shape[0], dtype=bool)
+    first[1:] = np.any(key[order_a[1:]] != key[order_a[:-1]], axis=1)
+    return np.asarray(order_a[first], dtype=np.int64)
+
+
+def _solve_one(model: ArmModel, T: FloatArray, options: IKOptions) -> IKResult:
+    """:func:`solve_ik_batch` for one checked pose (4, 4): the same steps and the same solutions.
+
+    The batch pipeline costs ~70 numpy calls whatever the batch size (0.3-1 ms for one pose);
+    here each step runs on the few rows of one pose with per-model constants (:class:`_Chain`),
+    and the errors are gathered once at the end.  A pose with finite branches none of which is
+    kept (outside the limits or failing verification: near an exact singularity) goes through
+    the batch pipeline, which owns the singular retry; a pose without finite branches is
+    unreachable, as in the batch pipeline.
+    """
+    solver = get_solver(model, options.method, options.numeric)
+    one = getattr(solver, "solve_one", None)
+    raw = one(T) if one is not None else solver.solve(T[None])[0]
+    # All branches at once: NaN rows (missing branches) fail every test below, which is cheaper
+    # than dropping them first (boolean row selections cost more than the FK of a few rows).
+    chain = _chain(model)
+    rows, ok = _wrap(raw, model.lower, model.upper, chain.span)
+    pos_err, rot_err = _pose_errors(_chain_fk(chain, rows), T)
+    good = np.flatnonzero(ok & (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance))
+    if good.size == 0:
+        if solver.complete and np.isfinite(raw).all(axis=1).any():
+            return solve_ik_batch(model, T[None], options)[0]
+        empty = np.zeros(0)
+        return IKResult(np.zeros((0, raw.shape[1])), solver.complete, solver.method, empty, empty.copy())
+    rows = rows[good]
+    src: IntArray | list[int] = good
+    copies = _turn_copies(rows, chain, model.upper) if options.extra_turns and chain.wide.size else None
+    if copies is not None:
+        rows, turn_src = copies
+        src = good[turn_src]
+    if rows.shape[0] > 1:
+        keep = _dedup_order(rows, options.dedup_distance)
+        rows, src = rows[keep], np.asarray(src)[keep]
+    return IKResult(rows, solver.complete, solver.method, pos_err[src], rot_err[src])
 
 
 def _split(rows: FloatArray, ids: IntArray, count: int) -> list[FloatArray]:
@@ -342,7 +552,7 @@ def _split(rows: FloatArray, ids: IntArray, count: int) -> list[FloatArray]:
 
 def solve_ik_batch(model: ArmModel, poses: object, options: IKOptions | None = None) -> list[IKResult]:
     """Every verified solution of each TCP pose of ``poses`` (P, 4, 4), in one vectorised pass."""
-    opts = options or IKOptions()
+    opts = options or _DEFAULT_OPTIONS
     T = _check_poses(poses)
     rows, ids, pos_err, rot_err, solver = _candidates(model, T, opts)
     order = np.argsort(ids, kind="stable")
@@ -361,11 +571,12 @@ def solve_ik_batch(model: ArmModel, poses: object, options: IKOptions | None = N
 
 
 def solve_ik(model: ArmModel, pose: object, options: IKOptions | None = None) -> IKResult:
-    """Every verified solution (within the joint limits) of one TCP pose (4, 4) in the world frame."""
-    T = _check_poses(pose)
-    if T.shape[0] != 1:
-        raise InvalidInputError(f"solve_ik takes one (4, 4) pose, got {T.shape[0]}; use solve_ik_batch")
-    return solve_ik_batch(model, T, options)[0]
+    """Every verified solution (within the joint limits) of one TCP pose (4, 4) in the world frame.
+
+    The same solutions as ``solve_ik_batch(model, [pose], options)[0]``, through a single-pose
+    path with a fraction of its fixed cost (:func:`_solve_one`).
+    """
+    return _solve_one(model, _check_pose(pose), options or _DEFAULT_OPTIONS)
 
 
 def solve_task_points(
@@ -385,7 +596,7 @@ def solve_task_points(
     ``checker.is_valid_batch`` (pass ``checker=None`` to skip collision filtering).  An
     unreachable point gets a ``(0, dof)`` array.  Rows of a point are ordered by yaw sample.
     """
-    opts = options or IKOptions()
+    opts = options or _DEFAULT_OPTIONS
     poses = poses_for_targets(points, normals, yaw_step, standoff)
     n_points, k = poses.shape[:2]
     if n_points == 0:

@@ -219,6 +219,12 @@ class OpwSolver:
         self._inv_base = np.linalg.inv(params.base)
         self._inv_tcp = np.linalg.inv(params.tcp_correction)
 
+    def solve_one(self, pose: FloatArray) -> FloatArray:
+        """Raw branches (8, 6) of one world TCP pose (4, 4): :meth:`solve` without the (P, 4, 4) broadcasts."""
+        local = (self._inv_base @ pose @ self._inv_tcp).reshape(1, 16)
+        joints = self._robot.reach(local, None, None, 1)[0]
+        return np.asarray(joints, dtype=np.float64).reshape(8, 6)
+
     def solve(self, poses: FloatArray) -> FloatArray:
         """Raw branches (P, 8, 6) for world TCP poses (P, 4, 4); NaN rows where a branch does not exist."""
         local = self._inv_base @ poses @ self._inv_tcp

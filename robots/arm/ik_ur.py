@@ -50,6 +50,9 @@ _log = logging.getLogger(__name__)
 _EPS = 1e-7
 VERIFY_TOLERANCE = 1e-8
 _ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+_SCALAR_BAND = 1e-6
+"""Half-width of the band around +-1 of the asin/acos arguments in which :meth:`UrSolver.solve_one`
+defers to the vectorised :meth:`UrSolver.solve` (outside it the two agree to ~1e-12 rad)."""
 
 
 @dataclass(frozen=True)
@@ -212,6 +215,74 @@ class UrSolver:
         self._inv_tcp = np.linalg.inv(params.tcp_correction)
         self._signs = np.asarray(params.signs)
         self._offsets = np.asarray(params.offsets)
+
+    def solve_one(self, pose: FloatArray) -> FloatArray:
+        """Raw branches (8, 6) of one world TCP pose (4, 4): :meth:`solve` for ``P = 1``.
+
+        The same closed form and branch layout in scalar ``math``: at one pose numpy's per-call
+        overhead (~1 us) would dominate the ~100 operations involved.  Step 4 is written out:
+        ``T14 = A1^-1 T04`` where ``T04 = T06 A6^-1 A5^-1`` has origin
+        ``p05 + d5 (s6 x06 + c6 y06)`` and x axis ``c5 (c6 x06 - s6 y06) - s5 z06`` (columns of
+        ``R06``), and frame 1 has axes ``x1 = (c1, s1, 0)``, ``y1 = (0, 0, 1)`` and origin
+        ``(0, 0, d1)``.  Agrees with :meth:`solve` to rounding (tested on random poses).
+
+        Near a singularity (an ``asin``/``acos`` argument within :data:`_SCALAR_BAND` of +-1:
+        wrist singular, elbow stretched, shoulder at the ``d4`` cylinder) the closed form
+        turns rounding into ~1e-8 rad and the branch tests become knife-edge, so such a pose
+        goes through :meth:`solve`: the single-pose results there are exactly the batch's.
+        """
+        p = self.p
+        T = self._inv_base @ pose @ self._inv_tcp  # DH flange pose T06
+        (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), _ = T.tolist()
+        theta = np.full((8, 6), np.nan)
+        # Step 1, theta1: p05 . z1 = d4.
+        x5, y5, z5 = px - p.d6 * r02, py - p.d6 * r12, pz - p.d6 * r22
+        r = math.hypot(x5, y5)
+        ratio = p.d4 / r if r > 0.0 else math.inf
+        if abs(abs(ratio) - 1.0) < _SCALAR_BAND:
+            return self.solve(pose[None])[0]
+        if not abs(ratio) <= 1.0 + 1e-8:
+            return theta
+        asin_r = math.asin(min(1.0, max(-1.0, ratio)))
+        psi = math.atan2(y5, x5)
+        a2, a3, d1, d4, d5, d6 = p.a2, p.a3, p.d1, p.d4, p.d5, p.d6
+        for i1, th1 in enumerate((psi + asin_r, psi + math.pi - asin_r)):
+            s1, c1 = math.sin(th1), math.cos(th1)
+            # Step 2, theta5: p06 . z1 = d4 + d6 cos(theta5).
+            cos5 = (px * s1 - py * c1 - d4) / d6
+            if abs(abs(cos5) - 1.0) < _SCALAR_BAND:
+                return self.solve(pose[None])[0]
+            if not abs(cos5) <= 1.0 + 1e-8:
+                continue
+            acos5 = math.acos(min(1.0, max(-1.0, cos5)))
+            # Step 3, theta6 from w = R06^T z1 = (s5 c6, -s5 s6, c5).
+            wx, wy = r00 * s1 - r10 * c1, r01 * s1 - r11 * c1
+            for i5, th5 in enumerate((acos5, -acos5)):
+                s5, c5 = math.sin(th5), math.cos(th5)
+                th6 = 0.0 if abs(s5) < 1e-7 else math.atan2(-wy / s5, wx / s5)
+                s6, c6 = math.sin(th6), math.cos(th6)
+                # Step 4: the planar 2R chain T14 (origin x, y and x axis angle phi).
+                ox = x5 + d5 * (s6 * r00 + c6 * r01)
+                oy = y5 + d5 * (s6 * r10 + c6 * r11)
+                oz = z5 + d5 * (s6 * r20 + c6 * r21)
+                ax = c5 * (c6 * r00 - s6 * r01) - s5 * r02
+                ay = c5 * (c6 * r10 - s6 * r11) - s5 * r12
+                az = c5 * (c6 * r20 - s6 * r21) - s5 * r22
+                x, y = c1 * ox + s1 * oy, oz - d1
+                cos3 = (x * x + y * y - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+                if abs(abs(cos3) - 1.0) < _SCALAR_BAND:
+                    return self.solve(pose[None])[0]
+                if not abs(cos3) <= 1.0 + 1e-8:
+                    continue
+                acos3 = math.acos(min(1.0, max(-1.0, cos3)))
+                phi = math.atan2(az, c1 * ax + s1 * ay)
+                psi2 = math.atan2(y, x)
+                for i3, th3 in enumerate((acos3, -acos3)):
+                    th2 = psi2 - math.atan2(a3 * math.sin(th3), a2 + a3 * math.cos(th3))
+                    theta[4 * i1 + 2 * i5 + i3] = (th1, th2, th3, phi - th2 - th3, th5, th6)
+        # Joint values as in solve: q = (theta - offset) * sign, wrapped to [-pi, pi).
+        q = (theta - self._offsets) * self._signs
+        return np.mod(q + math.pi, 2 * math.pi) - math.pi
 
     def solve(self, poses: FloatArray) -> FloatArray:
         """Raw branches (P, 8, 6) for world TCP poses; NaN rows where a branch does not exist.
