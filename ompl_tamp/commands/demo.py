@@ -1,7 +1,8 @@
 """``ompl-tamp demo``: the first end-to-end 2-D job on the embedded default world.
 
-Plans between two landmarks under the clearance objective (Eq. 4.1) with an OMPL optimizing
-planner (BITstar by default) and writes ``summary.json``, ``path.json`` and ``demo.png``.
+Plans between two landmarks under the clearance objective (Eq. 4.1) with our T-RRT* (the
+single-pair form of Multi-T-RRT*) or any OMPL optimizing planner by name, and writes
+``summary.json``, ``path.json`` and ``demo.png``.
 """
 
 from __future__ import annotations
@@ -29,7 +30,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser = subparsers.add_parser("demo", help="plan between two landmarks of a 2-D world and draw the result")
     parser.add_argument("--out", default="ompl_tamp_demo", help="output folder (created)")
     parser.add_argument("--world", default=None, help="world file (default: the embedded default world)")
-    parser.add_argument("--planner", default="BITstar", help="an OMPL geometric planner by name (default BITstar)")
+    parser.add_argument(
+        "--planner",
+        default="trrt-star",
+        help="one of our planners (trrt-star, the default; multi-trrt-star) or an OMPL geometric planner "
+        "by name (BITstar, RRTstar, ...)",
+    )
     parser.add_argument("--time", type=float, default=2.0, help="planning time (s)")
     parser.add_argument("--start", type=int, default=0, help="start landmark index")
     parser.add_argument("--goal", type=int, default=1, help="goal landmark index")
@@ -54,7 +60,13 @@ def run(args: argparse.Namespace) -> int:
     seed_ompl(args.seed)
     problem = setup_for_world(world)
     problem.set_pair(args.start, args.goal)
-    planner = make_ompl_planner(args.planner, problem.si)
+    from planners.registry import MULTIGOAL_PLANNERS, allocate_planner
+
+    ours = set(MULTIGOAL_PLANNERS) | {"trrt-star"}
+    if args.planner in ours:
+        planner = allocate_planner(args.planner, problem.si, args.seed)
+    else:
+        planner = make_ompl_planner(args.planner, problem.si)
     problem.setup.setPlanner(planner)
     # BITstar warns that informed sampling lacks a cost-to-go function: our objective's
     # costToGo is a Python override, which its C++ check cannot see.  Set up quietly.

@@ -34,7 +34,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument("--time", type=float, default=None, help="planning time in seconds (default 10)")
     budget.add_argument("--iterations", type=int, default=None, help="iterations of Algorithm 1 instead of a time")
-    parser.add_argument("--seed", type=int, default=0, help="planner seed (and generator seed of a named world)")
+    parser.add_argument("--seed", type=int, default=0, help="planner seed")
+    parser.add_argument(
+        "--world-seed", type=int, default=0, help="generator seed of a named world (the same world for every --seed)"
+    )
     parser.add_argument("--landmarks", type=int, default=5, help="landmarks of a generated world")
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="planner parameter (repeatable)"
@@ -75,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from ompl_tamp.errors import InvalidInputError
     from planners.registry import allocate_planner
 
-    world = load_named_world(args.world, args.seed, args.landmarks)
+    world = load_named_world(args.world, args.world_seed, args.landmarks)
     if world.dimension != 2:
         raise InvalidInputError(f"multigoal: expected a 2-D world, '{world.name}' has dimension {world.dimension}")
     if len(world.landmarks) < 2:
