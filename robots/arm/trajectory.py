@@ -120,7 +120,8 @@ def time_parameterize(
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    toppra.setup_logging("WARNING")
+    # quiet toppra's per-call info logs; never toppra.setup_logging(), which adds a handler per call
+    logging.getLogger("toppra").setLevel(logging.WARNING)
     chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
     ss = chord / chord[-1]
     geometric = toppra.SplineInterpolator(ss, P, bc_type="clamped")

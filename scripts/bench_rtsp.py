@@ -1,0 +1,234 @@
+"""RTSP benchmark: Cluster-RTSP vs RoboTSP vs plain TSP (k = 1), side by side (thesis 6.3.4, 6.4).
+
+For every cell, robot and point count the collision-free IK solutions are computed once and
+shared by the methods (each method's planning time includes that IK time, as each would have
+to compute it); every method then assigns, sequences, plans every segment with OMPL and
+time-parameterises it with TOPP-RA (50% of the limits).  Reported per run: execution time (sum
+of trajectory durations), planning time, points reached, clusters; per case the ratios
+Cluster-RTSP / RoboTSP, and medians per cell.
+
+Methods: cluster-rtsp (the thesis's settings), cluster-rtsp+ (with the exact straight-move
+duration as TSP metric, collision-aware tour re-solves, the layered-graph refinement of the
+configurations for the final order and Eq. 6.3 in closed form), robotsp, tsp (k = 1, thesis
+settings).
+
+Cells: the generated environments A-D (thesis Fig. 6.3) with the chosen robots, and the ERICA
+pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 1113 points).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tasks.rtsp.motion import PLANNERS, MotionOptions
+from tasks.rtsp.pipeline import ClusterRTSP, plan_task
+from tasks.rtsp.result import RTSPResult
+from tasks.rtsp.tsp import SOLVERS
+
+METHODS = ("cluster-rtsp", "cluster-rtsp+", "robotsp", "tsp")
+VARIANTS: dict[str, dict[str, Any]] = {
+    # the thesis's algorithm with its settings (Table 6.3)
+    "cluster-rtsp": {"method": "cluster-rtsp"},
+    # ours on top: exact-duration TSP metric, layered-graph refinement for the order, Eq. 6.3 closed form
+    "cluster-rtsp+": {
+        "method": "cluster-rtsp",
+        "metric": "trapezoid",
+        "refine": True,
+        "population": "exact",
+        "edge_rounds": 3,
+    },
+    "robotsp": {"method": "robotsp"},
+    "tsp": {"method": "tsp"},
+}
+
+
+def _cases(args: argparse.Namespace) -> list[tuple[str, str | None, int | None]]:
+    cases: list[tuple[str, str | None, int | None]] = []
+    for cell in args.cells:
+        for robot in args.robots:
+            for n in args.points:
+                cases.append((cell, robot, n))
+    if args.erica is not None:
+        for n in args.erica_points:
+            cases.append((str(args.erica), None, None if n == 0 else n))
+    return cases
+
+
+def _load(cell: str, robot: str | None, n: int | None, seed: int) -> Any:
+    from robots.arm.cells import load_cell
+
+    return load_cell(cell, robot=robot, points=n, seed=seed)
+
+
+def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Namespace) -> list[dict[str, Any]]:
+    """All methods on one case; returns one row per method."""
+    from robots.arm.ik import solve_task_points
+
+    cell = _load(cell_name, robot, n, args.seed)
+    pts = np.asarray(cell.points, dtype=np.float64)
+    nrm = np.asarray(cell.normals, dtype=np.float64)
+    if n is not None and pts.shape[0] > n:
+        keep = np.linspace(0, pts.shape[0] - 1, n).round().astype(np.intp)
+        pts, nrm = pts[keep], nrm[keep]
+    t0 = time.perf_counter()
+    sets = solve_task_points(cell.arm, cell.checker, pts, nrm, yaw_step=cell.yaw_step, standoff=cell.standoff)
+    t_ik = time.perf_counter() - t0
+
+    def cached(*_a: Any, **_k: Any) -> list[Any]:
+        return sets
+
+    label = Path(cell_name).name if Path(cell_name).exists() else cell_name
+    rows = []
+    motion = MotionOptions(planner=args.planner, time_limit=args.time_limit, simplify_time=args.simplify_time)
+    for method in args.methods:
+        settings: dict[str, Any] = {"solver": args.solver, "metric": args.metric, "population": args.population}
+        settings.update(VARIANTS[method])
+        opts = ClusterRTSP(plan_motion=not args.no_motion, motion=motion, seed=args.seed, **settings)
+        try:
+            res: RTSPResult = plan_task(
+                cell.arm,
+                cell.checker,
+                pts,
+                nrm,
+                opts,
+                home=np.asarray(cell.home, dtype=np.float64),
+                yaw_step=float(cell.yaw_step),
+                standoff=float(cell.standoff),
+                ik=cached,
+            )
+        except Exception as exc:  # a benchmark reports every case, failed or not
+            print(f"  {label} {method}: error {exc}", flush=True)
+            rows.append(
+                {
+                    "cell": label,
+                    "robot": cell.arm.name,
+                    "points": int(pts.shape[0]),
+                    "method": method,
+                    "status": "error",
+                    "message": str(exc),
+                }
+            )
+            continue
+        planning = res.planning_time_s + t_ik
+        breakdown = dict(res.breakdown_s)
+        breakdown["ik"] = t_ik
+        row = {
+            "cell": label,
+            "robot": cell.arm.name,
+            "points": int(pts.shape[0]),
+            "method": method,
+            "status": res.status,
+            "execution_time_s": None if math.isnan(res.execution_time_s) else res.execution_time_s,
+            "planning_time_s": planning,
+            "planning_time_excl_ik_s": res.planning_time_s,
+            "points_reached": res.points_reached,
+            "clusters": res.clusters,
+            "estimated_time_s": res.estimated_cost,
+            "breakdown_s": breakdown,
+            "segments": res.extra.get("segments", {}),
+            "unverified": sum(1 for s in res.segments if s.status != "failed" and not s.verified),
+        }
+        rows.append(row)
+        exe = "-" if row["execution_time_s"] is None else f"{row['execution_time_s']:.2f}"
+        print(
+            f"  {label:>16} {cell.arm.name:>6} n={pts.shape[0]:<5} {method:>12}: exec {exe:>8} s  "
+            f"(est {res.estimated_cost:6.2f})  plan {planning:7.2f} s  reached {res.points_reached:5d}  "
+            f"k {res.clusters:2d}  {res.status} {row['segments']}",
+            flush=True,
+        )
+    return rows
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Ratios of both Cluster-RTSP variants to RoboTSP and TSP per case, and their medians per cell."""
+    key = "execution_time_s"
+    cases: dict[tuple[str, str, int], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        cases.setdefault((r["cell"], r["robot"], r["points"]), {})[r["method"]] = r
+    ratios = []
+    for (cell, robot, n), by in cases.items():
+        entry: dict[str, Any] = {"cell": cell, "robot": robot, "points": n}
+        for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_")):
+            c = by.get(mine)
+            if c is None or c.get("status") == "error":
+                continue
+            for other in ("robotsp", "tsp"):
+                o = by.get(other)
+                if o is None or o.get("status") == "error":
+                    continue
+                for metric in (key, "estimated_time_s", "planning_time_s", "planning_time_excl_ik_s"):
+                    if c.get(metric) is not None and o.get(metric):
+                        entry[f"{tag}{metric}_vs_{other}"] = c[metric] / o[metric]
+        ratios.append(entry)
+    medians: dict[str, dict[str, float]] = {}
+    for cell in sorted({e["cell"] for e in ratios}):
+        sel = [e for e in ratios if e["cell"] == cell]
+        med: dict[str, float] = {}
+        for metric in sorted({k for e in sel for k in e if k.endswith(("_vs_robotsp", "_vs_tsp"))}):
+            vals = [e[metric] for e in sel if metric in e]
+            if vals:
+                med[metric] = statistics.median(vals)
+        medians[cell] = med
+    return {"ratios": ratios, "medians": medians}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cells", nargs="*", default=["A", "B", "C", "D"], help="generated cells")
+    ap.add_argument("--robots", nargs="+", default=["ur5", "kr6"])
+    ap.add_argument("--points", nargs="+", type=int, default=[224, 561, 919])
+    ap.add_argument("--erica", type=Path, default=None, help="ERICA pipe cell folder (read in place)")
+    ap.add_argument("--erica-points", nargs="+", type=int, default=[425, 645, 948, 0], help="0: all points")
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    ap.add_argument("--solver", choices=SOLVERS, default="2opt")
+    ap.add_argument(
+        "--metric",
+        choices=("euclidean", "weighted", "max_time", "trapezoid"),
+        default="euclidean",
+        help="non-+ methods",
+    )
+    ap.add_argument("--population", choices=("xmeans", "exact"), default="xmeans")
+    ap.add_argument("--planner", choices=PLANNERS, default="RRTConnect")
+    ap.add_argument("--time-limit", type=float, default=5.0, help="planning time per segment attempt (s)")
+    ap.add_argument("--simplify-time", type=float, default=0.2, help="path shortening per segment (s)")
+    ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
+    ap.add_argument("--quick", action="store_true", help="cells A and C, kr6, 150 points; pipe 425")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    from ompl_ext.logs import set_ompl_log_level
+
+    set_ompl_log_level("warn")  # OMPL's per-query INFO lines would drown the table
+    if args.quick:
+        args.cells = [c for c in args.cells if c in ("A", "C")] or ["A", "C"]
+        args.robots = args.robots[-1:]
+        args.points = [150]
+        args.erica_points = [425]
+    rows: list[dict[str, Any]] = []
+    cases = _cases(args)
+    for i, (cell, robot, n) in enumerate(cases, start=1):
+        print(f"[{i}/{len(cases)}] {cell} {robot or ''} {n or 'all'} points", flush=True)
+        try:
+            rows.extend(run_case(cell, robot, n, args))
+        except Exception as exc:
+            print(f"  case failed: {exc}", flush=True)
+    summary = summarise(rows)
+    for cell, med in summary["medians"].items():
+        text = "  ".join(f"{k} {v:.3f}" for k, v in med.items())
+        print(f"median ratios {cell}: {text}", flush=True)
+    if args.json is not None:
+        args.json.write_text(json.dumps({"runs": rows, "summary": summary}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

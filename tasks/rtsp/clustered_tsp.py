@@ -1,0 +1,142 @@
+"""The clustered TSP of Cluster-RTSP (thesis 6.2.2.3, Algorithm 4 lines 7-14).
+
+A free CTSP: every cluster is visited contiguously, in any order.
+
+1. Global TSP over the clusters plus two dummy clusters holding the home node, fixed as the start
+   and the end; the distance between two clusters is the distance of their closest pair of nodes.
+2. Entry and exit nodes from those closest pairs along the global order (home -> first cluster,
+   cluster -> next, last cluster -> home).  When the closest pair would make a cluster's exit equal
+   to its entry (and the cluster has more nodes), the exit is the closest node other than the entry.
+3. An open TSP inside each cluster from its entry to its exit.
+
+With one cluster this is the plain TSP: one closed tour through home (thesis 6.3.2, k = 1).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ompl_tamp.errors import InvalidInputError
+from tasks.rtsp.tsp import check_distance_matrix, path_length, solve_path
+
+__all__ = ["ClusteredTour", "clustered_tour"]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class ClusteredTour:
+    """``order``: node indices from home back to home; ``cluster_order``: cluster labels in visiting
+    order; ``entries``/``exits``: entry and exit node of each visited cluster; ``length``: sum of the
+    distances along ``order``."""
+
+    order: IntArray
+    cluster_order: IntArray
+    entries: IntArray
+    exits: IntArray
+    length: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form."""
+        return {
+            "order": self.order.tolist(),
+            "cluster_order": self.cluster_order.tolist(),
+            "entries": self.entries.tolist(),
+            "exits": self.exits.tolist(),
+            "length": self.length,
+        }
+
+
+def _closest_pair(dist: FloatArray, a: IntArray, b: IntArray) -> tuple[float, int, int]:
+    sub = dist[np.ix_(a, b)]
+    flat = int(np.argmin(sub))
+    i, j = divmod(flat, b.size)
+    return float(sub[i, j]), int(a[i]), int(b[j])
+
+
+def clustered_tour(
+    dist: FloatArray,
+    labels: NDArray[Any],
+    home: int,
+    *,
+    solver: str = "2opt",
+    seed: int = 0,
+    check: bool = True,
+) -> ClusteredTour:
+    """Solve the free CTSP on the symmetric matrix ``dist`` (N,N).
+
+    ``labels`` (N,) gives each node's cluster (any integers; the entry of ``home`` is ignored);
+    ``home`` is the node where the tour starts and ends.  ``solver`` is a :func:`solve_path`
+    solver name used for both levels; ``seed`` seeds LKH.
+    """
+    d = check_distance_matrix(dist) if check else np.asarray(dist, dtype=np.float64)
+    n = d.shape[0]
+    lab = np.asarray(labels).reshape(-1)
+    if lab.size != n:
+        raise InvalidInputError(f"labels must have one entry per node ({n}), got {lab.size}")
+    if not 0 <= home < n:
+        raise InvalidInputError(f"home node {home} out of range [0, {n})")
+    others = np.flatnonzero(np.arange(n) != home)
+    if others.size == 0:
+        return ClusteredTour(
+            np.array([home, home]), np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.intp), 0.0
+        )
+    names, inverse = np.unique(lab[others], return_inverse=True)
+    members = [others[inverse == c] for c in range(names.size)]
+    k = len(members)
+    if k == 1:  # plain TSP: a closed tour through home
+        order = solve_path(d, np.append(others, home), start=home, end=home, solver=solver, seed=seed, check=False)
+        return ClusteredTour(
+            order, names.astype(np.intp), np.array([order[1]]), np.array([order[-2]]), path_length(d, order)
+        )
+    # 1. global TSP over [home-start, clusters..., home-end] with closest-pair distances
+    home_arr = np.array([home], dtype=np.intp)
+    groups = [home_arr, *members, home_arr]
+    g = k + 2
+    dc = np.zeros((g, g))
+    for a in range(g):
+        for b in range(a + 1, g):
+            if a == 0 and b == g - 1:
+                continue  # the two home dummies are never adjacent in a path through k >= 1 clusters
+            dc[a, b] = dc[b, a] = _closest_pair(d, groups[a], groups[b])[0]
+    gorder = solve_path(dc, None, start=0, end=g - 1, solver=solver, seed=seed, check=False)
+    visit = [int(c) for c in gorder[1:-1]]  # indices into groups (1..k)
+    # 2. entry/exit nodes from the closest pairs along the global order
+    entries: list[int] = []
+    exits: list[int] = []
+    _, _, entry = _closest_pair(d, home_arr, groups[visit[0]])
+    for t, c in enumerate(visit):
+        nxt = groups[visit[t + 1]] if t + 1 < len(visit) else home_arr
+        cand = groups[c]
+        if cand.size > 1:
+            cand = cand[cand != entry]
+        _, ex, next_entry = _closest_pair(d, cand, nxt)
+        entries.append(entry)
+        exits.append(ex)
+        entry = next_entry
+    # 3. open TSP inside each cluster between its entry and exit
+    seq: list[int] = [home]
+    for c, en, ex in zip(visit, entries, exits, strict=True):
+        nodes = groups[c]
+        if nodes.size == 1:
+            seq.append(en)
+            continue
+        part = solve_path(d, nodes, start=en, end=ex, solver=solver, seed=seed, check=False)
+        seq.extend(part.tolist())
+    seq.append(home)
+    order = np.asarray(seq, dtype=np.intp)
+    return ClusteredTour(
+        order,
+        names[np.asarray(visit) - 1].astype(np.intp),
+        np.asarray(entries, dtype=np.intp),
+        np.asarray(exits, dtype=np.intp),
+        path_length(d, order),
+    )

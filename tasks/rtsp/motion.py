@@ -1,0 +1,449 @@
+"""Pose-to-pose motion of an RTSP plan (Algorithm 4, lines 16-18) through OMPL.
+
+Each consecutive pair of configurations becomes one OMPL ``ProblemDefinition`` solved by a C++
+geometric planner (RRT-Connect by default, any ``ompl.geometric`` planner by name).  When the
+straight joint-space segment is collision-free (checked by the OMPL motion validator) it is used
+as is (status ``"direct"``) - every sampling planner would return it anyway, only slower.  The
+path is shortened with OMPL's ``PathSimplifier``, time-parameterised with TOPP-RA at a fraction of
+the rated limits (the thesis uses 50%), and re-checked independently: the trajectory is sampled
+densely, every sample tested for collision with the batch checker and against the joint limits,
+and finite-difference speeds and accelerations compared with the scaled limits.  When TOPP-RA's
+spline cuts a corner into an obstacle the path is densified and parameterised again.
+
+An expected failure (no path in the time limit) is a segment with status ``"failed"``, never an
+exception.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from ompl import base as ob
+from ompl import geometric as og
+
+from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from tasks.rtsp.result import SegmentResult
+
+__all__ = ["PLANNERS", "MotionOptions", "SegmentPlanner", "densify", "verify_trajectory"]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+
+PLANNERS: tuple[str, ...] = tuple(
+    n
+    for n in (
+        "RRTConnect",
+        "RRT",
+        "RRTstar",
+        "InformedRRTstar",
+        "BITstar",
+        "AORRTC",
+        "PRM",
+        "PRMstar",
+        "KPIECE1",
+        "BKPIECE1",
+        "LBKPIECE1",
+        "FMT",
+        "BFMT",
+        "SORRTstar",
+    )
+    if hasattr(og, n)
+)
+"""OMPL geometric planners accepted by name."""
+
+
+@dataclass(frozen=True)
+class MotionOptions:
+    """Options of :class:`SegmentPlanner`.
+
+    ``planner``: OMPL geometric planner name; ``time_limit``: planning time per attempt (s);
+    ``attempts``: further tries after the first (OMPL between tool retreats); ``try_direct``: use the straight segment
+    when valid; ``simplify_time``: PathSimplifier budget per path (s, 0 disables shortening);
+    ``resolution``: collision-checking step along edges (rad); ``velocity_scale`` /
+    ``acceleration_scale``: fraction of the rated limits used by TOPP-RA (thesis: 0.5);
+    ``verify``: run the independent re-check; ``verify_period``: its sampling period (s);
+    ``limit_tolerance``: relative slack of the speed/acceleration check; ``range``: the planner's
+    maximum extension step (rad; None keeps OMPL's default of 20% of the space extent).  Task
+    configurations touch the workpiece (the stand-off is ~0), so only short first steps stay
+    free: 0.5 rad made RRT-Connect solve pipe-cell segments it failed with the default range;
+    ``retreat_distance``: how far (m) the tool backs out along its axis in the retreat attempts.
+    """
+
+    planner: str = "RRTConnect"
+    time_limit: float = 5.0
+    attempts: int = 2
+    try_direct: bool = True
+    simplify_time: float = 0.2
+    resolution: float = 0.02
+    velocity_scale: float = 0.5
+    acceleration_scale: float = 0.5
+    verify: bool = True
+    verify_period: float = 0.005
+    limit_tolerance: float = 0.05
+    range: float | None = 0.5
+    retreat_distance: float = 0.03
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.retreat_distance) and self.retreat_distance >= 0):
+            raise InvalidInputError(f"retreat_distance must be >= 0 m, got {self.retreat_distance}")
+        if self.range is not None and not self.range > 0:
+            raise InvalidInputError(f"range must be > 0 rad or None, got {self.range}")
+        if self.planner not in PLANNERS:
+            raise UnknownNameError("OMPL planner", self.planner, PLANNERS)
+        for name in ("time_limit", "resolution", "verify_period"):
+            if not getattr(self, name) > 0:
+                raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.attempts < 1:
+            raise InvalidInputError(f"attempts must be >= 1, got {self.attempts}")
+        if self.simplify_time < 0:
+            raise InvalidInputError(f"simplify_time must be >= 0, got {self.simplify_time}")
+        for name in ("velocity_scale", "acceleration_scale"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise InvalidInputError(f"{name} must lie in (0, 1], got {getattr(self, name)}")
+
+
+def densify(path: FloatArray, step: float) -> FloatArray:
+    """Insert linear interpolation points so consecutive rows are at most ``step`` apart (inf-norm)."""
+    p = np.asarray(path, dtype=np.float64)
+    rows = [p[:1]]
+    for a, b in itertools.pairwise(p):
+        m = max(1, math.ceil(float(np.max(np.abs(b - a))) / step))
+        f = np.arange(1, m + 1)[:, None] / m
+        rows.append(a + f * (b - a))
+    return np.vstack(rows)
+
+
+def _make_space_information(model: Any, checker: Any, resolution: float) -> ob.SpaceInformation:
+    """The arm's SpaceInformation: the arm helper's builder when present, else one built here."""
+    try:
+        from ompl_ext.arm import make_arm_space_information
+
+        return make_arm_space_information(model, checker, resolution)
+    except ImportError:
+        pass
+    from ompl_ext.spaces import make_real_vector_space
+    from ompl_ext.validity import install_validity
+
+    space = make_real_vector_space(model.lower, model.upper)
+    si = ob.SpaceInformation(space)
+    install_validity(si, checker, resolution)
+    _KEEP[id(si)] = (space, si)
+    return si
+
+
+_KEEP: dict[int, tuple[object, ...]] = {}
+
+
+def _parameterize(path: FloatArray, vel: FloatArray, acc: FloatArray, scale_v: float, scale_a: float) -> Any:
+    """TOPP-RA through the arm's ``time_parameterize``, with toppra's per-failure warnings muted
+    (an infeasible retiming is an expected outcome, reported as a segment status)."""
+    from robots.arm.trajectory import time_parameterize
+
+    algo_log = logging.getLogger("toppra.algorithm")
+    previous = algo_log.level
+    algo_log.setLevel(logging.ERROR)
+    try:
+        if abs(scale_v - scale_a) < 1e-12:
+            return time_parameterize(path, vel, acc, scale=scale_v)
+        return time_parameterize(path, vel * scale_v, acc * scale_a, scale=1.0)
+    finally:
+        algo_log.setLevel(previous)
+
+
+def _sample(traj: Any, t: FloatArray) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+    """Positions (and velocities, accelerations when the trajectory gives them) at times ``t``."""
+    out = traj.sample(t)
+    if isinstance(out, tuple):
+        q, qd, qdd = (np.asarray(o, dtype=np.float64).reshape(t.size, -1) for o in out[:3])
+        return q, qd, qdd
+    return np.asarray(out, dtype=np.float64).reshape(t.size, -1), None, None
+
+
+def verify_trajectory(
+    traj: Any,
+    checker: Any,
+    lower: FloatArray,
+    upper: FloatArray,
+    vel: FloatArray,
+    acc: FloatArray,
+    *,
+    period: float,
+    tolerance: float,
+) -> tuple[bool, str]:
+    """Independent re-check of a time-parameterised trajectory: collisions, position, speed and
+    acceleration limits (``vel``/``acc`` already scaled), on samples ``period`` apart.
+
+    Speeds and accelerations are the trajectory's own derivatives when it gives them, else
+    finite differences of the sampled positions.
+    """
+    status = getattr(traj, "status", "ok")
+    if status != "ok":
+        return False, f"time parameterisation {status}"
+    duration = float(traj.duration)
+    if not math.isfinite(duration) or duration < 0:
+        return False, f"bad duration {duration}"
+    if duration == 0.0:
+        return True, ""
+    n = max(3, math.ceil(duration / period) + 1)
+    t = np.linspace(0.0, duration, n)
+    q, qd, qdd = _sample(traj, t)
+    if np.any(q < lower - 1e-6) or np.any(q > upper + 1e-6):
+        return False, "position limits exceeded"
+    valid = np.asarray(checker.is_valid_batch(q), dtype=bool)
+    if not np.all(valid):
+        return False, f"collision at t = {float(t[np.argmin(valid)]):.3f} s"
+    h = t[1] - t[0]
+    v = np.diff(q, axis=0) / h if qd is None else qd
+    if np.any(np.abs(v) > vel * (1.0 + tolerance) + 1e-6):
+        return False, "speed limits exceeded"
+    if qdd is not None:
+        if np.any(np.abs(qdd) > acc * (1.0 + tolerance) + 1e-6):
+            return False, "acceleration limits exceeded"
+    else:
+        a = np.diff(q, 2, axis=0) / (h * h)
+        # finite differences of a piecewise-constant acceleration profile blur over one step
+        if np.any(np.abs(a) > acc * (1.0 + tolerance) * 1.5 + 1e-3):
+            return False, "acceleration limits exceeded"
+    return True, ""
+
+
+class SegmentPlanner:
+    """Plans, shortens, time-parameterises and verifies pose-to-pose motions of one arm.
+
+    ``model`` is an ``ArmModel`` (``lower``, ``upper``, ``velocity_limits``,
+    ``acceleration_limits``), ``checker`` a ``BatchCollisionChecker`` for it.
+    """
+
+    def __init__(self, model: Any, checker: Any, options: MotionOptions | None = None) -> None:
+        self.options = options if options is not None else MotionOptions()
+        self.model = model
+        self.checker = checker
+        self.si = _make_space_information(model, checker, self.options.resolution)
+        self.lower = np.asarray(model.lower, dtype=np.float64)
+        self.upper = np.asarray(model.upper, dtype=np.float64)
+        self.vel = np.asarray(model.velocity_limits, dtype=np.float64)
+        self.acc = np.asarray(model.acceleration_limits, dtype=np.float64)
+        self._simplifier = og.PathSimplifier(self.si)
+
+    def _straight_valid(self, qa: FloatArray, qb: FloatArray) -> bool:
+        from ompl_ext.validity import check_edges
+
+        return bool(check_edges(self.checker, qa[None], qb[None], self.options.resolution)[0])
+
+    def _plan_ompl(self, qa: FloatArray, qb: FloatArray) -> FloatArray | None:
+        """One OMPL query qa -> qb through a ``ProblemDefinition``; the shortened path or None."""
+        from ompl_ext.spaces import array_to_state, path_to_array
+
+        opts = self.options
+        sa = array_to_state(self.si, qa)
+        sb = array_to_state(self.si, qb)
+        pdef = ob.ProblemDefinition(self.si)
+        pdef.setStartAndGoalStates(sa, sb)
+        planner = getattr(og, opts.planner)(self.si)  # kept referenced until the path is copied out
+        if opts.range is not None and hasattr(planner, "setRange"):
+            planner.setRange(opts.range)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        planner.solve(opts.time_limit)
+        out: FloatArray | None = None
+        if pdef.hasExactSolution():
+            path = pdef.getSolutionPath()
+            if opts.simplify_time > 0:
+                self._simplifier.simplify(path, opts.simplify_time)
+            out = path_to_array(path, self.si)
+            out[0], out[-1] = qa, qb
+        del planner, pdef, sa, sb
+        return out
+
+    def retreat(self, q: FloatArray) -> FloatArray | None:
+        """The configuration with the tool backed off ``retreat_distance`` along its own axis.
+
+        Task configurations touch the workpiece, where most short joint moves collide; backing the
+        tool straight out (resolved-rate steps through the pseudo-inverse of the TCP Jacobian,
+        orientation held) opens the free space the planner needs; when blocked further out the
+        free part of the retreat is kept.  None when the arm model gives no Jacobian or not even
+        the first step is free.
+        """
+        opts = self.options
+        if opts.retreat_distance <= 0 or not hasattr(self.model, "jacobian_batch"):
+            return None
+        cur = np.asarray(q, dtype=np.float64).copy()
+        moved = False
+        steps = 4
+        for _ in range(steps):
+            tcp, jac = self.model.jacobian_batch(cur[None, :])
+            twist = np.zeros(6)
+            twist[:3] = -tcp[0, :3, 2] * (opts.retreat_distance / steps)  # tool z points into the surface
+            free = np.ones(cur.size, dtype=bool)
+            nxt = cur + np.linalg.pinv(jac[0]) @ twist
+            for _ in range(2):  # a joint at its limit: solve with the others (least squares)
+                out = (nxt < self.lower) | (nxt > self.upper)
+                if not np.any(out):
+                    break
+                free &= ~out
+                dq = np.zeros(cur.size)
+                dq[free] = np.linalg.pinv(jac[0][:, free]) @ twist
+                nxt = cur + dq
+            if np.any(nxt < self.lower) or np.any(nxt > self.upper) or not self._straight_valid(cur, nxt):
+                break  # blocked further out: keep the part of the retreat that is free
+            cur = nxt
+            moved = True
+        return cur if moved else None
+
+    def _path(self, qa: FloatArray, qb: FloatArray, attempt: int) -> tuple[str, FloatArray | None]:
+        """A geometric path: direct when free (first attempt), else OMPL, else OMPL between retreats."""
+        opts = self.options
+        if attempt == 0 and opts.try_direct and self._straight_valid(qa, qb):
+            return "direct", np.vstack([qa, qb])
+        if attempt == 0 or opts.retreat_distance <= 0:
+            path = self._plan_ompl(qa, qb)
+            if path is not None:
+                return "planned", path
+        ra, rb = self.retreat(qa), self.retreat(qb)
+        if ra is None and rb is None:
+            return "planned", None
+        start = qa if ra is None else ra
+        goal = qb if rb is None else rb
+        middle = np.vstack([start, goal]) if self._straight_valid(start, goal) else self._plan_ompl(start, goal)
+        if middle is None:
+            return "planned", None
+        parts = [qa[None, :]] if ra is not None else []
+        parts.append(middle)
+        if rb is not None:
+            parts.append(qb[None, :])
+        return "planned", np.vstack(parts)
+
+    def _time(self, path: FloatArray) -> tuple[Any, bool, str, FloatArray]:
+        """TOPP-RA on ``path`` and the independent check; densify when the spline cuts a corner."""
+        opts = self.options
+        vs, as_ = self.vel * opts.velocity_scale, self.acc * opts.acceleration_scale
+
+        def check(tr: Any) -> tuple[bool, str]:
+            if not opts.verify:
+                return getattr(tr, "status", "ok") == "ok", ""
+            return verify_trajectory(
+                tr,
+                self.checker,
+                self.lower,
+                self.upper,
+                vs,
+                as_,
+                period=opts.verify_period,
+                tolerance=opts.limit_tolerance,
+            )
+
+        traj = _parameterize(path, self.vel, self.acc, opts.velocity_scale, opts.acceleration_scale)
+        ok, why = check(traj)
+        step = 0.1
+        while not ok and step >= 0.02:  # the spline left the checked polyline: pin it down
+            dense = densify(path, step)
+            cand = _parameterize(dense, self.vel, self.acc, opts.velocity_scale, opts.acceleration_scale)
+            ok, why = check(cand)
+            if ok or getattr(traj, "status", "ok") == "failed":
+                traj, path = cand, dense
+            step /= 2.5
+        if not ok and path.shape[0] > 2:
+            # last resort: follow the checked polyline exactly, stopping at every waypoint
+            pieces = [
+                _parameterize(path[k : k + 2], self.vel, self.acc, opts.velocity_scale, opts.acceleration_scale)
+                for k in range(path.shape[0] - 1)
+            ]
+            if all(getattr(p, "status", "ok") == "ok" for p in pieces):
+                cand = _Piecewise(pieces)
+                ok, why = check(cand)
+                if ok:
+                    traj = cand
+        return traj, ok, why, path
+
+    def plan(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
+        """One segment from ``qa`` to ``qb`` (both assumed valid).
+
+        Up to ``attempts`` geometric paths are tried (direct, then OMPL, then OMPL between tool
+        retreats); the first that parameterises and passes the independent check is returned.
+        """
+        opts = self.options
+        qa = np.asarray(qa, dtype=np.float64)
+        qb = np.asarray(qb, dtype=np.float64)
+        if np.allclose(qa, qb, atol=1e-12):
+            return SegmentResult("direct", np.vstack([qa, qb]), 0.0, 0.0, 0.0, True, _Stationary(qa))
+        t_plan = t_param = 0.0
+        best: SegmentResult | None = None
+        why = ""
+        for attempt in range(opts.attempts + 1):
+            t0 = time.perf_counter()
+            status, path = self._path(qa, qb, attempt)
+            t_plan += time.perf_counter() - t0
+            if path is None:
+                continue
+            t1 = time.perf_counter()
+            traj, ok, why, path = self._time(path)
+            t_param += time.perf_counter() - t1
+            if getattr(traj, "status", "ok") == "failed":
+                continue
+            best = SegmentResult(status, path, float(traj.duration), t_plan, t_param, ok, traj)  # type: ignore[arg-type]
+            if ok:
+                return best
+            log.info("segment attempt %d failed the independent check: %s", attempt, why)
+        if best is not None:
+            log.warning("segment failed the independent check after %d attempts: %s", opts.attempts + 1, why)
+            return SegmentResult(best.status, best.waypoints, best.duration_s, t_plan, t_param, False, best.trajectory)
+        return SegmentResult("failed", np.vstack([qa, qb]), math.nan, t_plan, t_param, False)
+
+
+class _Piecewise:
+    """Rest-to-rest trajectories along consecutive straight pieces, one after the other.
+
+    Each two-waypoint spline is the straight joint segment itself, so the motion stays exactly
+    on the polyline the planner checked (at the price of a stop at every waypoint).
+    """
+
+    status = "ok"
+
+    def __init__(self, pieces: list[Any]) -> None:
+        self._pieces = pieces
+        self._ends = np.cumsum([float(p.duration) for p in pieces])
+        self.duration = float(self._ends[-1])
+
+    def sample(self, t: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+        ts = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, self.duration)
+        which = np.minimum(np.searchsorted(self._ends, ts, side="left"), len(self._pieces) - 1)
+        starts = self._ends - np.array([float(p.duration) for p in self._pieces])
+        dof = None
+        out: list[FloatArray] = []
+        for kind in range(3):
+            arr: FloatArray | None = None
+            for k in np.unique(which):
+                sel = which == k
+                vals = _sample(self._pieces[int(k)], ts[sel] - starts[int(k)])
+                part = vals[kind]
+                if part is None:
+                    part = np.zeros_like(vals[0])
+                if arr is None:
+                    dof = part.shape[1]
+                    arr = np.zeros((ts.size, dof))
+                arr[sel] = part
+            assert arr is not None
+            out.append(arr)
+        return out[0], out[1], out[2]
+
+
+class _Stationary:
+    """The trajectory of a zero-length segment."""
+
+    def __init__(self, q: FloatArray) -> None:
+        self._q = q
+        self.duration = 0.0
+
+    status = "ok"
+
+    def sample(self, t: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+        q = np.tile(self._q, (np.size(t), 1))
+        return q, np.zeros_like(q), np.zeros_like(q)

@@ -1,0 +1,221 @@
+"""Configuration sequencing: Cluster-RTSP (Algorithm 4, lines 5-15) and its baselines.
+
+Given the collision-free IK solutions of the reachable task points and the home configuration:
+
+* ``"cluster-rtsp"``: configuration assignment (Algorithm 5), X-means clustering of the assigned
+  configurations in joint space (Eq. 6.6-6.9), then the clustered TSP (6.2.2.3);
+* ``"fixed-k"``: the same with k-means at a given k (thesis 6.3.2);
+* ``"tsp"``: the same assignment, then one TSP over all configurations (k = 1);
+* ``"robotsp"``: the RoboTSP baseline (task-space tour, then the layered-graph assignment).
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from tasks.rtsp.assignment import AssignmentOptions, assign_configurations
+from tasks.rtsp.clustered_tsp import ClusteredTour, clustered_tour
+from tasks.rtsp.metrics import METRICS, configuration_distances
+from tasks.rtsp.result import SequenceResult
+from tasks.rtsp.robotsp import layered_graph_assignment, robotsp_sequence
+from tasks.rtsp.tsp import SOLVERS, path_length
+from tasks.rtsp.xmeans import XMeansOptions, kmeans, xmeans
+
+__all__ = ["METHODS", "MethodName", "SequencingOptions", "sequence_configurations", "time_metric_cost"]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+MethodName = Literal["cluster-rtsp", "robotsp", "tsp", "fixed-k"]
+METHODS: tuple[str, ...] = ("cluster-rtsp", "robotsp", "tsp", "fixed-k")
+
+
+@dataclass(frozen=True)
+class SequencingOptions:
+    """Options of :func:`sequence_configurations`.
+
+    ``method``: one of :data:`METHODS`; ``k``: clusters of ``"fixed-k"``; ``solver``: TSP solver
+    (``"2opt"`` as the thesis, ``"lkh"`` LKH-3, ``"nn"`` nearest neighbour only); ``metric``: joint
+    distance of the clustered TSP (``"euclidean"`` rad as the thesis, ``"weighted"`` Eq. 6.1,
+    ``"max_time"`` s, ``"trapezoid"`` s: exact straight-move duration); ``assignment``: Algorithm 5
+    options; ``clustering``: X-means bounds of step 3 (thesis Table 6.3: K_min 3, K_max 40);
+    ``refine``: after sequencing, re-choose every point's configuration among all its IK solutions
+    by the exact layered-graph shortest path for the fixed order (RoboTSP's step 2, with the
+    ``"trapezoid"`` duration as weight when acceleration limits are given, else ``"max_time"``);
+    ``edge_rounds``: collision-aware sequencing - after each tour its straight edges are checked
+    (``edge_valid``) and the blocked ones made dearer, ``d' = (1 + edge_penalty) d + edge_penalty
+    * median nearest-neighbour distance``, for up to this many re-solves; the tour cheapest under
+    the final penalties is kept (0: off, the thesis);
+    ``seed``: seeds every random component.
+    """
+
+    method: MethodName = "cluster-rtsp"
+    k: int = 3
+    solver: str = "2opt"
+    metric: str = "euclidean"
+    assignment: AssignmentOptions = field(default_factory=AssignmentOptions)
+    clustering: XMeansOptions = field(default_factory=XMeansOptions)
+    refine: bool = False
+    edge_rounds: int = 0
+    edge_penalty: float = 2.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise UnknownNameError("RTSP method", self.method, METHODS)
+        if self.solver not in SOLVERS:
+            raise UnknownNameError("TSP solver", self.solver, SOLVERS)
+        if self.metric not in METRICS:
+            raise UnknownNameError("configuration metric", self.metric, METRICS)
+        if self.k < 1:
+            raise InvalidInputError(f"k must be >= 1, got {self.k}")
+        if self.edge_rounds < 0 or not self.edge_penalty >= 0:
+            raise InvalidInputError("edge_rounds and edge_penalty must be >= 0")
+
+
+def time_metric_cost(
+    configurations: FloatArray,
+    home: FloatArray,
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray | None = None,
+) -> float:
+    """Estimated execution time (s) along home -> configurations -> home with straight joint moves:
+    the sum of the rest-to-rest trapezoid durations (``"trapezoid"`` metric), or of
+    ``max_j |dq_j| / v_max_j`` when no acceleration limits are given."""
+    q = np.vstack([home[None, :], configurations, home[None, :]])
+    if acceleration_limits is None:
+        return float((np.abs(np.diff(q, axis=0)) / velocity_limits).max(axis=1).sum())
+    total = 0.0
+    for a, b in itertools.pairwise(q):
+        total += float(
+            configuration_distances(
+                a, b, metric="trapezoid", velocity_limits=velocity_limits, acceleration_limits=acceleration_limits
+            )[0, 0]
+        )
+    return total
+
+
+def _collision_aware_tour(
+    tour: ClusteredTour,
+    dist: FloatArray,
+    nodes: FloatArray,
+    labels: IntArray,
+    edge_valid: Callable[[FloatArray, FloatArray], NDArray[np.bool_]],
+    opts: SequencingOptions,
+) -> ClusteredTour:
+    """Re-solve the tour with its blocked straight edges made dearer (``edge_rounds`` times)."""
+    pen = dist.copy()
+    off = dist + np.diag(np.full(dist.shape[0], np.inf))
+    scale = float(np.median(off.min(axis=1)))
+    tried = [tour]
+    known: set[tuple[int, int]] = set()
+    for _round in range(opts.edge_rounds):
+        seq = tried[-1].order
+        ok = np.asarray(edge_valid(nodes[seq[:-1]], nodes[seq[1:]]), dtype=bool)
+        new = [(int(a), int(b)) for a, b, v in zip(seq[:-1], seq[1:], ok, strict=True) if not v]
+        new = [e for e in new if e not in known and e[::-1] not in known]
+        if not new:
+            break
+        for a, b in new:
+            known.add((a, b))
+            pen[a, b] = pen[b, a] = (1.0 + opts.edge_penalty) * dist[a, b] + opts.edge_penalty * scale
+        tried.append(clustered_tour(pen, labels, home=0, solver=opts.solver, seed=opts.seed, check=False))
+    best = min(tried, key=lambda t: path_length(pen, t.order))
+    log.debug("collision-aware tour: %d blocked edges found in %d tours", len(known), len(tried))
+    return best
+
+
+def sequence_configurations(
+    ik_sets: Sequence[FloatArray],
+    home: FloatArray,
+    *,
+    options: SequencingOptions | None = None,
+    points: FloatArray | None = None,
+    home_point: FloatArray | None = None,
+    velocity_limits: FloatArray | None = None,
+    acceleration_limits: FloatArray | None = None,
+    joint_weights: FloatArray | None = None,
+    edge_valid: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None = None,
+) -> SequenceResult:
+    """Order the task points and choose one configuration for each.
+
+    ``ik_sets``: one non-empty (S_i, d) array per reachable task point; ``home``: q_0 (d,).
+    ``points`` (n,3) and ``home_point`` (3,) are needed by ``"robotsp"``; ``velocity_limits`` by
+    ``"robotsp"`` and the ``"max_time"``/``"trapezoid"`` metrics, ``acceleration_limits`` by
+    ``"trapezoid"`` (pass the scaled limits the trajectories will use); ``joint_weights`` are
+    Eq. 6.1's w_j (ones if None); ``edge_valid(A, B)`` tells which straight joint moves
+    ``A[k] -> B[k]`` are collision-free (used by ``edge_rounds``).
+    """
+    opts = options if options is not None else SequencingOptions()
+    q0 = np.asarray(home, dtype=np.float64)
+    if len(ik_sets) == 0:
+        raise InvalidInputError("no reachable task point to sequence")
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    if opts.method == "robotsp":
+        if points is None or home_point is None or velocity_limits is None:
+            raise InvalidInputError("method 'robotsp' needs points, home_point and velocity_limits")
+        rs = robotsp_sequence(points, ik_sets, q0, home_point, velocity_limits, solver=opts.solver, seed=opts.seed)
+        times["tsp"] = time.perf_counter() - t0
+        n = rs.order.size
+        return SequenceResult(rs.order, rs.configurations, np.zeros(n, dtype=np.intp), 1, rs.cost, times)
+    assign_opts = opts.assignment
+    if assign_opts.seed != opts.seed:
+        assign_opts = replace(assign_opts, seed=opts.seed)
+    assigned = assign_configurations(ik_sets, q0, joint_weights, assign_opts)
+    times["assignment"] = time.perf_counter() - t0
+    q = assigned.configurations
+    t1 = time.perf_counter()
+    scale = np.ones(q0.size)
+    if opts.metric == "weighted" and joint_weights is not None:
+        scale = np.sqrt(np.asarray(joint_weights, dtype=np.float64))
+    elif opts.metric in ("max_time", "trapezoid") and velocity_limits is not None:
+        scale = 1.0 / np.asarray(velocity_limits, dtype=np.float64)
+    if opts.method == "tsp" or q.shape[0] < 2:
+        labels = np.zeros(q.shape[0], dtype=np.intp)
+    elif opts.method == "fixed-k":
+        labels = kmeans(q * scale, opts.k, seed=opts.seed).labels
+    else:
+        labels = xmeans(q * scale, replace(opts.clustering, seed=opts.seed)).labels
+    times["clustering"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    nodes = np.vstack([q0[None, :], q])
+    dist = configuration_distances(
+        nodes,
+        metric=opts.metric,
+        weights=joint_weights,
+        velocity_limits=velocity_limits,
+        acceleration_limits=acceleration_limits,
+    )
+    node_labels = np.concatenate(([-1], labels))
+    tour = clustered_tour(dist, node_labels, home=0, solver=opts.solver, seed=opts.seed, check=False)
+    if opts.edge_rounds > 0 and edge_valid is not None:
+        tour = _collision_aware_tour(tour, dist, nodes, node_labels, edge_valid, opts)
+    times["tsp"] = time.perf_counter() - t2
+    order = tour.order[1:-1] - 1
+    k = int(np.unique(labels).size)
+    configs = q[order]
+    if opts.refine and velocity_limits is not None:
+        t3 = time.perf_counter()
+        metric = "trapezoid" if acceleration_limits is not None else "max_time"
+        choice, _cost = layered_graph_assignment(
+            [np.asarray(ik_sets[i], dtype=np.float64) for i in order],
+            q0,
+            velocity_limits,
+            metric=metric,
+            acceleration_limits=acceleration_limits,
+        )
+        configs = np.vstack([np.asarray(ik_sets[i], dtype=np.float64)[c] for i, c in zip(order, choice, strict=True)])
+        times["assignment"] += time.perf_counter() - t3
+    log.info("%s: %d points, %d clusters, tour cost %.3f", opts.method, order.size, k, tour.length)
+    return SequenceResult(order.astype(np.intp), configs, labels[order], k, tour.length, times)

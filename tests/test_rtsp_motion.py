@@ -1,0 +1,168 @@
+"""Motion stage of the RTSP pipeline: OMPL segments, TOPP-RA, the independent re-check; CLI."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tasks.rtsp.metrics import configuration_distances
+from tasks.rtsp.motion import MotionOptions, SegmentPlanner, densify
+from tasks.rtsp.pipeline import ClusterRTSP, plan_task
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_rtsp_pipeline import BallChecker, FakeArm, _points, fake_ik
+
+
+def _independent_check(traj_q: np.ndarray, traj_qd: np.ndarray, checker: object, v: np.ndarray) -> None:
+    assert np.all(checker.is_valid_batch(traj_q))  # type: ignore[attr-defined]
+    assert np.all(np.abs(traj_qd) <= v * 1.05 + 1e-6)
+
+
+def test_trapezoid_metric_matches_toppra_on_straight_moves() -> None:
+    from robots.arm.trajectory import time_parameterize
+
+    rng = np.random.default_rng(0)
+    v = np.array([1.0, 0.8, 1.5])
+    a = np.array([2.0, 1.0, 3.0])
+    for _ in range(4):
+        q0, q1 = rng.uniform(-1.5, 1.5, (2, 3))
+        traj = time_parameterize(np.vstack([q0, q1]), v, a, scale=1.0)
+        est = configuration_distances(q0, q1, metric="trapezoid", velocity_limits=v, acceleration_limits=a)[0, 0]
+        assert traj.duration == pytest.approx(est, rel=0.03)
+
+
+def test_segment_around_an_obstacle_is_planned_and_verified() -> None:
+    arm = FakeArm()
+    checker = BallChecker([0.0, 0.0, 0.0], 0.5)
+    planner = SegmentPlanner(arm, checker, MotionOptions(time_limit=2.0))
+    qa, qb = np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    seg = planner.plan(qa, qb)
+    assert seg.status == "planned" and seg.verified
+    assert np.allclose(seg.waypoints[0], qa) and np.allclose(seg.waypoints[-1], qb)
+    t = np.linspace(0.0, seg.duration_s, 400)
+    q, qd, _ = seg.trajectory.sample(t)
+    _independent_check(q, qd, checker, arm.velocity_limits * 0.5)
+    direct = planner.plan(np.array([1.0, 1.0, 0.0]), np.array([1.0, 1.2, 0.3]))
+    assert direct.status == "direct" and direct.verified and direct.duration_s > 0
+    assert densify(np.array([[0.0, 0.0], [1.0, 0.0]]), 0.3).shape == (5, 2)
+
+
+def test_full_plan_on_synthetic_arm_within_limits_and_collision_free() -> None:
+    pts, nrm = _points(24, 6)
+    checker = BallChecker([1.0, 0.0, 0.25], 0.3)  # between two blobs
+    res = plan_task(FakeArm(), checker, pts, nrm, ClusterRTSP(motion=MotionOptions(time_limit=2.0)), ik=fake_ik)
+    assert res.status == "success", res.message
+    assert len(res.segments) == res.points_reached + 1
+    assert all(s.verified for s in res.segments)
+    assert res.execution_time_s == pytest.approx(sum(s.duration_s for s in res.segments))
+    t, q = res.sample(0.01)
+    assert np.all(np.diff(t) > 0) and np.allclose(q[0], 0.0) and np.allclose(q[-1], 0.0)
+    assert np.all(checker.is_valid_batch(q))
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    assert np.all(speed <= FakeArm.velocity_limits * 0.5 * 1.05 + 1e-6)
+    for key, value in res.breakdown_s.items():
+        assert value >= 0.0, key
+
+
+@pytest.fixture(scope="module")
+def cell_c() -> object:
+    from robots.arm.cells import load_cell
+
+    return load_cell("C", robot="kr6", points=18, seed=3)
+
+
+def test_real_arm_cell_plan_is_verified_independently(cell_c: object) -> None:
+    c = cell_c
+    res = plan_task(
+        c.arm,  # type: ignore[attr-defined]
+        c.checker,  # type: ignore[attr-defined]
+        c.points,  # type: ignore[attr-defined]
+        c.normals,  # type: ignore[attr-defined]
+        ClusterRTSP(motion=MotionOptions(time_limit=3.0)),
+        home=c.home,  # type: ignore[attr-defined]
+        yaw_step=c.yaw_step,  # type: ignore[attr-defined]
+        standoff=c.standoff,  # type: ignore[attr-defined]
+    )
+    assert res.points_reached + res.unreachable.size == 18
+    assert sorted([*res.sequence.tolist(), *res.unreachable.tolist()]) == list(range(18))
+    ok = [s for s in res.segments if s.status != "failed"]
+    assert ok, "no segment planned"
+    for seg in ok:
+        assert seg.verified
+        t = np.linspace(0.0, seg.duration_s, max(3, int(seg.duration_s / 0.01)))
+        q, qd, qdd = seg.trajectory.sample(t)
+        assert np.all(c.checker.is_valid_batch(q))  # type: ignore[attr-defined]
+        assert np.all(np.abs(qd) <= c.arm.velocity_limits * 0.5 * 1.05 + 1e-6)  # type: ignore[attr-defined]
+        assert np.all(np.abs(qdd) <= c.arm.acceleration_limits * 0.5 * 1.05 + 1e-6)  # type: ignore[attr-defined]
+        assert np.all(q >= c.arm.lower - 1e-6) and np.all(q <= c.arm.upper + 1e-6)  # type: ignore[attr-defined]
+
+
+def _parser() -> argparse.ArgumentParser:
+    from ompl_tamp.commands import rtsp
+
+    ap = argparse.ArgumentParser()
+    rtsp.register(ap.add_subparsers())
+    return ap
+
+
+def test_cli_writes_contract_json_png_and_csv(tmp_path: Path) -> None:
+    out = tmp_path / "plan.json"
+    extra = ["--png", str(tmp_path / "tour.png"), "--csv", str(tmp_path / "traj.csv"), "--time-limit", "2"]
+    args = _parser().parse_args(["rtsp", "A", "--robot", "kr6", "--points", "10", "--json", str(out), *extra])
+    code = args.func(args)
+    assert code in (0, 1)
+    data = json.loads(out.read_text())
+    for key in ("status", "method", "points_requested", "points_reached", "unreachable", "sequence"):
+        assert key in data
+    for key in ("configurations", "execution_time_s", "planning_time_s", "breakdown_s", "clusters"):
+        assert key in data
+    assert data["points_requested"] == 10 and len(data["configurations"]) == data["points_reached"]
+    assert (tmp_path / "tour.png").stat().st_size > 1000
+    csv = np.loadtxt(tmp_path / "traj.csv", delimiter=",", skiprows=1)
+    assert csv.shape[1] == 7 and np.all(np.diff(csv[:, 0]) > 0)
+
+
+def test_cli_bad_points_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "pts.csv"
+    f.write_text("0.5,0,0.5,0,0,1\n0.5,nan,0.5,0,0,1\n")
+    args = _parser().parse_args(["rtsp", "A", "--robot", "kr6", "--points-file", str(f), "--no-motion"])
+    assert args.func(args) == 2
+    assert "NaN" in capsys.readouterr().err
+
+
+def test_piecewise_fallback_follows_the_polyline() -> None:
+    from tasks.rtsp.motion import _parameterize, _Piecewise
+
+    path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    v, a = np.ones(3), np.ones(3)
+    pw = _Piecewise([_parameterize(path[k : k + 2], v, a, 0.5, 0.5) for k in range(2)])
+    t = np.linspace(0.0, pw.duration, 200)
+    q, qd, _ = pw.sample(t)
+    assert np.allclose(q[0], path[0]) and np.allclose(q[-1], path[-1])
+    on_first = np.isclose(q[:, 1], 0.0) & (q[:, 0] <= 1.0 + 1e-9)
+    on_second = np.isclose(q[:, 0], 1.0)
+    assert np.all(on_first | on_second)  # never cuts the corner
+    assert np.all(np.abs(qd) <= 0.5 * 1.05)
+
+
+def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_rtsp", Path(__file__).parents[1] / "scripts/bench_rtsp.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "runs.json"
+    argv = ["--cells", "A", "--robots", "kr6", "--points", "8", "--methods", "cluster-rtsp", "robotsp"]
+    assert mod.main([*argv, "--time-limit", "2", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert [r["method"] for r in data["runs"]] == ["cluster-rtsp", "robotsp"]
+    for r in data["runs"]:
+        for key in ("cell", "robot", "points", "method", "execution_time_s", "planning_time_s", "points_reached"):
+            assert key in r
+        assert "clusters" in r
