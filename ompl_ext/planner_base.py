@@ -107,6 +107,9 @@ class TampPlanner(ob.Planner):  # nanobind's metaclass forbids abc.ABC
     """Base of ompl-tamp's Python planners (see the module docstring for the contract)."""
 
     def __init__(self, si: ob.SpaceInformation, name: str, seed: int = 0) -> None:
+        # nanobind's metaclass rules out abc.ABC: enforce the abstract method here instead
+        if type(self).solve_starts is TampPlanner.solve_starts:
+            raise TypeError(f"{type(self).__name__} must implement solve_starts(starts, ptc)")
         super().__init__(si, name)
         self._params: dict[str, PlannerParam] = {}
         self._progress_fns: dict[str, Callable[[], object]] = {}
@@ -264,7 +267,7 @@ class TampPlanner(ob.Planner):  # nanobind's metaclass forbids abc.ABC
         Set ``self.last_message`` to explain a non-success status.  Check ``ptc.eval()`` often
         (it is cheap) and return ``"TIMEOUT"`` or ``"APPROXIMATE_SOLUTION"`` when it fires.
         """
-        raise NotImplementedError(f"{type(self).__name__} must implement solve_starts")  # abstract method
+        raise TypeError(f"{type(self).__name__} must implement solve_starts")  # abstract (checked in __init__)
 
     def clear(self) -> None:  # called from C++ (SimpleSetup.clear, Benchmark)
         super().clear()

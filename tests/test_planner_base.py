@@ -102,3 +102,11 @@ def test_python_and_cpp_planners_side_by_side_in_benchmark(problem, tmp_path: Pa
         assert item.runs == 2
     rrt = next(v for k, v in summary.items() if "RRTConnect" in k)
     assert rrt.solved == 2
+
+
+def test_a_planner_without_solve_starts_cannot_be_built(problem) -> None:
+    class Incomplete(TampPlanner):
+        pass
+
+    with pytest.raises(TypeError, match="must implement solve_starts"):
+        Incomplete(problem.si, "incomplete")
