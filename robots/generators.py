@@ -34,11 +34,11 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "WORLD_KINDS",
+    "extra_worlds",
     "generate_clutter",
     "generate_maze",
     "generate_mountain",
     "generate_office",
-    "extra_worlds",
     "generate_world",
     "occupancy_fraction",
     "thesis_world",
