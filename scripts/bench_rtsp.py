@@ -34,7 +34,7 @@ from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.tsp import SOLVERS
 
-METHODS = ("cluster-rtsp", "cluster-rtsp+", "robotsp", "tsp")
+METHODS = ("cluster-rtsp", "cluster-rtsp+", "robotsp", "tsp", "alternating")
 VARIANTS: dict[str, dict[str, Any]] = {
     # the thesis's algorithm with its settings (Table 6.3)
     "cluster-rtsp": {"method": "cluster-rtsp"},
@@ -48,6 +48,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
     },
     "robotsp": {"method": "robotsp"},
     "tsp": {"method": "tsp"},
+    # not in the thesis: RoboTSP's start, then joint-space LKH tours alternated with the
+    # layered-graph configuration choice, blocked straight moves made dearer
+    "alternating": {"method": "alternating", "solver": "lkh"},
 }
 
 

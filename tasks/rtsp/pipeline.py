@@ -230,7 +230,11 @@ def plan_task(
         velocity_limits=vel,
         acceleration_limits=acc,
         joint_weights=weights,
-        edge_valid=_edge_checker(checker, opts.motion.resolution) if opts.edge_rounds > 0 else None,
+        edge_valid=(
+            _edge_checker(checker, opts.motion.resolution)
+            if opts.edge_rounds > 0 or opts.method == "alternating"
+            else None
+        ),
     )
     for key, value in seq.breakdown_s.items():
         breakdown[key] = breakdown.get(key, 0.0) + value

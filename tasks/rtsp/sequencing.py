@@ -6,7 +6,12 @@ Given the collision-free IK solutions of the reachable task points and the home 
   configurations in joint space (Eq. 6.6-6.9), then the clustered TSP (6.2.2.3);
 * ``"fixed-k"``: the same with k-means at a given k (thesis 6.3.2);
 * ``"tsp"``: the same assignment, then one TSP over all configurations (k = 1);
-* ``"robotsp"``: the RoboTSP baseline (task-space tour, then the layered-graph assignment).
+* ``"robotsp"``: the RoboTSP baseline (task-space tour, then the layered-graph assignment);
+* ``"alternating"`` (not in the thesis): starting from RoboTSP's choice, alternate a TSP tour in
+  joint space on the straight-move duration with RoboTSP's exact layered-graph choice of
+  configurations for that tour, straight moves that collide made dearer; the sequence with the
+  lowest estimated time (blocked moves counted at ``blocked_move_penalty_s``) is kept, so it is
+  never worse than its RoboTSP start by that estimate.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from tasks.rtsp.clustered_tsp import ClusteredTour, clustered_tour
 from tasks.rtsp.metrics import METRICS, configuration_distances
 from tasks.rtsp.result import SequenceResult
 from tasks.rtsp.robotsp import layered_graph_assignment, robotsp_sequence
-from tasks.rtsp.tsp import SOLVERS, path_length
+from tasks.rtsp.tsp import SOLVERS, path_length, solve_path
 from tasks.rtsp.xmeans import XMeansOptions, kmeans, xmeans
 
 __all__ = ["METHODS", "MethodName", "SequencingOptions", "sequence_configurations", "time_metric_cost"]
@@ -36,8 +41,8 @@ log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-MethodName = Literal["cluster-rtsp", "robotsp", "tsp", "fixed-k"]
-METHODS: tuple[str, ...] = ("cluster-rtsp", "robotsp", "tsp", "fixed-k")
+MethodName = Literal["cluster-rtsp", "robotsp", "tsp", "fixed-k", "alternating"]
+METHODS: tuple[str, ...] = ("cluster-rtsp", "robotsp", "tsp", "fixed-k", "alternating")
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,8 @@ class SequencingOptions:
     (``edge_valid``) and the blocked ones made dearer, ``d' = (1 + edge_penalty) d + edge_penalty
     * median nearest-neighbour distance``, for up to this many re-solves; the tour cheapest under
     the final penalties is kept (0: off, the thesis);
+    ``alternating_rounds``, ``blocked_move_penalty_s``: rounds of ``"alternating"`` and the
+    estimated cost (s) of a straight move that collides (it will need a planned detour);
     ``seed``: seeds every random component.
     """
 
@@ -68,6 +75,8 @@ class SequencingOptions:
     refine: bool = False
     edge_rounds: int = 0
     edge_penalty: float = 2.0
+    alternating_rounds: int = 8
+    blocked_move_penalty_s: float = 3.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -81,6 +90,11 @@ class SequencingOptions:
             raise InvalidInputError(f"k must be >= 1, got {self.k}")
         if self.edge_rounds < 0 or not self.edge_penalty >= 0:
             raise InvalidInputError("edge_rounds and edge_penalty must be >= 0")
+        if self.alternating_rounds < 1 or not self.blocked_move_penalty_s >= 0:
+            raise InvalidInputError(
+                f"alternating_rounds must be >= 1 and blocked_move_penalty_s >= 0, got "
+                f"{self.alternating_rounds} and {self.blocked_move_penalty_s}"
+            )
 
 
 def time_metric_cost(
@@ -135,6 +149,65 @@ def _collision_aware_tour(
     return best
 
 
+def _alternating_sequence(
+    ik_sets: Sequence[FloatArray],
+    home: FloatArray,
+    start_order: IntArray,
+    start_configs: FloatArray,
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray | None,
+    edge_valid: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None,
+    opts: SequencingOptions,
+) -> tuple[IntArray, FloatArray, float]:
+    """Alternate tour and configuration choice from a start sequence; see the module docstring.
+
+    Returns (order, configurations in that order, estimated time + blocked-move penalties).
+    """
+    sets = [np.asarray(s, dtype=np.float64) for s in ik_sets]
+    metric = "trapezoid" if acceleration_limits is not None else "max_time"
+    per_point = np.empty((len(sets), home.size))
+    per_point[start_order] = start_configs
+    penalties: dict[tuple[int, int], float] = {}
+
+    def score(order: IntArray, configs: FloatArray) -> tuple[float, list[tuple[int, int]]]:
+        estimate = time_metric_cost(configs, home, velocity_limits, acceleration_limits)
+        if edge_valid is None:
+            return estimate, []
+        chain = np.vstack([home[None, :], configs, home[None, :]])
+        ids = np.concatenate(([-1], order, [-1]))
+        ok = np.asarray(edge_valid(chain[:-1], chain[1:]), dtype=bool)
+        blocked = [(int(ids[k]), int(ids[k + 1])) for k in np.flatnonzero(~ok)]
+        return estimate + opts.blocked_move_penalty_s * len(blocked), blocked
+
+    best_score, _ = score(start_order, start_configs)
+    best = (start_order.astype(np.intp), start_configs.copy())
+    for round_index in range(opts.alternating_rounds):
+        nodes = np.vstack([home[None, :], per_point])
+        dist = configuration_distances(
+            nodes, metric=metric, velocity_limits=velocity_limits, acceleration_limits=acceleration_limits
+        )
+        dist = 0.5 * (dist + dist.T)  # the trapezoid duration is symmetric up to rounding
+        for (a, b), extra in penalties.items():
+            dist[a + 1, b + 1] += extra
+            dist[b + 1, a + 1] += extra
+        order = solve_path(dist, start=0, end=0, solver=opts.solver, seed=opts.seed + round_index, check=False)
+        order = np.asarray(order[1:-1] - 1, dtype=np.intp)
+        choice, _cost = layered_graph_assignment(
+            [sets[i] for i in order], home, velocity_limits, metric=metric, acceleration_limits=acceleration_limits
+        )
+        configs = np.vstack([sets[i][c] for i, c in zip(order, choice, strict=True)])
+        per_point[order] = configs
+        value, blocked = score(order, configs)
+        for a, b in blocked:
+            if a >= 0 and b >= 0:
+                penalties[(a, b)] = opts.blocked_move_penalty_s
+        if value < best_score - 1e-9:
+            best_score, best = value, (order, configs)
+        elif not blocked:
+            break  # no improvement and nothing new to avoid: a fixed point
+    return best[0], best[1], best_score
+
+
 def sequence_configurations(
     ik_sets: Sequence[FloatArray],
     home: FloatArray,
@@ -169,6 +242,17 @@ def sequence_configurations(
         times["tsp"] = time.perf_counter() - t0
         n = rs.order.size
         return SequenceResult(rs.order, rs.configurations, np.zeros(n, dtype=np.intp), 1, rs.cost, times)
+    if opts.method == "alternating":
+        if points is None or home_point is None or velocity_limits is None:
+            raise InvalidInputError("method 'alternating' needs points, home_point and velocity_limits")
+        vel = np.asarray(velocity_limits, dtype=np.float64)
+        acc = None if acceleration_limits is None else np.asarray(acceleration_limits, dtype=np.float64)
+        rs = robotsp_sequence(points, ik_sets, q0, home_point, vel, solver=opts.solver, seed=opts.seed)
+        order, configs, cost = _alternating_sequence(
+            ik_sets, q0, np.asarray(rs.order, dtype=np.intp), rs.configurations, vel, acc, edge_valid, opts
+        )
+        times["tsp"] = time.perf_counter() - t0
+        return SequenceResult(order, configs, np.zeros(order.size, dtype=np.intp), 1, cost, times)
     assign_opts = opts.assignment
     if assign_opts.seed != opts.seed:
         assign_opts = replace(assign_opts, seed=opts.seed)

@@ -1,0 +1,53 @@
+"""The alternating sequencer: a valid sequence, never worse than its RoboTSP start."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tasks.rtsp.sequencing import SequencingOptions, sequence_configurations, time_metric_cost
+
+
+def _instance(seed: int, n: int = 40, d: int = 6):
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-1.0, 1.0, (n, 3))
+    # two IK "branches" per point, far apart in joint space, as elbow up/down
+    base = rng.uniform(-1.0, 1.0, (n, d))
+    ik_sets = [np.vstack([b, b + rng.choice([-2.0, 2.0], d)]) for b in base]
+    home = np.zeros(d)
+    vel = np.full(d, 1.5)
+    acc = np.full(d, 3.0)
+    return points, ik_sets, home, vel, acc
+
+
+def test_alternating_is_a_valid_sequence_no_worse_than_robotsp() -> None:
+    for seed in range(3):
+        points, ik_sets, home, vel, acc = _instance(seed)
+        common = {"points": points, "home_point": np.zeros(3), "velocity_limits": vel, "acceleration_limits": acc}
+        robo = sequence_configurations(ik_sets, home, options=SequencingOptions(method="robotsp"), **common)
+        alt = sequence_configurations(ik_sets, home, options=SequencingOptions(method="alternating"), **common)
+        assert sorted(alt.order.tolist()) == list(range(len(ik_sets)))
+        for k, i in enumerate(alt.order):
+            assert np.any(np.all(np.isclose(ik_sets[i], alt.configurations[k]), axis=1))
+        robo_time = time_metric_cost(robo.configurations, home, vel, acc)
+        alt_time = time_metric_cost(alt.configurations, home, vel, acc)
+        assert alt_time <= robo_time + 1e-9
+        assert alt.cost == np.float64(alt_time) or abs(alt.cost - alt_time) < 1e-9
+
+
+def test_blocked_moves_are_avoided_when_possible() -> None:
+    points, ik_sets, home, vel, acc = _instance(7, n=25)
+
+    def edge_valid(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        # moves that change the sign of joint 0 "collide"
+        return np.sign(a[:, 0]) == np.sign(b[:, 0])
+
+    common = {"points": points, "home_point": np.zeros(3), "velocity_limits": vel, "acceleration_limits": acc}
+    opts = SequencingOptions(method="alternating", blocked_move_penalty_s=5.0)
+    plain = sequence_configurations(ik_sets, home, options=opts, **common)
+    aware = sequence_configurations(ik_sets, home, options=opts, edge_valid=edge_valid, **common)
+
+    def blocked(configs: np.ndarray) -> int:
+        chain = np.vstack([home, configs, home])
+        return int(np.count_nonzero(~edge_valid(chain[:-1], chain[1:])))
+
+    assert blocked(aware.configurations) <= blocked(plain.configurations)
