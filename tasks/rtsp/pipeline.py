@@ -26,18 +26,15 @@ from numpy.typing import NDArray
 
 from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.assignment import AssignmentOptions
-from tasks.rtsp.metrics import METRICS
 from tasks.rtsp.motion import MotionOptions, SegmentPlanner
 from tasks.rtsp.points import check_task_points
 from tasks.rtsp.result import STAGES, RTSPResult, SegmentResult
 from tasks.rtsp.sequencing import (
-    METHODS,
     MethodName,
     SequencingOptions,
     sequence_configurations,
     time_metric_cost,
 )
-from tasks.rtsp.tsp import SOLVERS
 from tasks.rtsp.xmeans import XMeansOptions
 
 __all__ = ["ClusterRTSP", "joint_weights", "plan", "plan_task"]
@@ -85,19 +82,14 @@ class ClusterRTSP:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise UnknownNameError("RTSP method", self.method, METHODS)
-        if self.solver not in SOLVERS:
-            raise UnknownNameError("TSP solver", self.solver, SOLVERS)
-        if self.metric not in METRICS:
-            raise UnknownNameError("configuration metric", self.metric, METRICS)
+        # method, solver and metric are checked by SequencingOptions (sequencing_options() below)
         if self.population not in ("xmeans", "exact"):
             raise UnknownNameError("assignment population", self.population, ("xmeans", "exact"))
         if self.yaw_step is not None and not 0 < self.yaw_step <= 2 * math.pi:
             raise InvalidInputError(f"yaw_step must lie in (0, 2 pi], got {self.yaw_step}")
         if self.standoff is not None and not (math.isfinite(self.standoff) and self.standoff >= 0):
             raise InvalidInputError(f"standoff must be >= 0, got {self.standoff}")
-        # the nested option classes validate b_s/b_0, k bounds, k
+        # the nested option classes validate method, solver, metric, b_s/b_0, k bounds, k
         self.sequencing_options()
 
     def sequencing_options(self) -> SequencingOptions:
