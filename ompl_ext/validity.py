@@ -31,6 +31,7 @@ __all__ = [
     "CheckerMotionValidator",
     "CheckerStateValidityChecker",
     "check_edges",
+    "coarse_to_fine_order",
     "edge_sample_points",
     "install_validity",
 ]
@@ -60,6 +61,17 @@ def edge_sample_points(starts: FloatArray, ends: FloatArray, resolution: float) 
     return points, counts
 
 
+def coarse_to_fine_order(m: int) -> NDArray[np.intp]:
+    """An order of the samples ``0..m-1`` of an edge: its end first, then the midpoint, the
+    quarter points and so on (van der Corput order), so a blocked edge is found early."""
+    k = np.arange(1, m + 1)
+    level = k & -k  # the largest power of two dividing k: large = coarse
+    order = np.argsort(-level, kind="stable")
+    if m > 0:
+        order = np.concatenate(([m - 1], order[order != m - 1]))
+    return np.asarray(order, dtype=np.intp)
+
+
 def check_edges(checker: BatchCollisionChecker, starts: ArrayLike, ends: ArrayLike, resolution: float) -> BoolArray:
     """Validity of each straight edge (start state assumed checked), in one batch call.
 
@@ -72,6 +84,11 @@ def check_edges(checker: BatchCollisionChecker, starts: ArrayLike, ends: ArrayLi
     if len(a) == 0:
         return np.zeros(0, dtype=bool)
     points, counts = edge_sample_points(a, b, resolution)
+    all_valid = getattr(checker, "all_valid", None)
+    if len(a) == 1 and all_valid is not None:
+        # One edge (OMPL's motion validator): samples coarse-to-fine with a stop at the first
+        # collision - blocked edges, most of RRT-Connect's, cost a few states instead of all.
+        return np.array([bool(all_valid(points[coarse_to_fine_order(points.shape[0])]))])
     valid = checker.is_valid_batch(points)
     offsets = np.cumsum(counts) - counts
     return np.asarray(np.logical_and.reduceat(valid, offsets), dtype=bool)

@@ -72,6 +72,25 @@ def _load(cell: str, robot: str | None, n: int | None, seed: int) -> Any:
     return load_cell(cell, robot=robot, points=n, seed=seed)
 
 
+def _lower_bound(cell: Any, sets: list[Any], args: argparse.Namespace) -> float | None:
+    """The execution-time lower bound of ``tasks.rtsp.bounds`` for this case (no plan, whatever its
+    order, configurations or detours, can be faster), with the limits the trajectories may use:
+    scaled as TOPP-RA's and inflated by the tolerance of the independent check."""
+    from tasks.rtsp.bounds import execution_lower_bound
+
+    reached = [np.asarray(s, dtype=np.float64) for s in sets if np.shape(s)[0] > 0]
+    if not reached:
+        return None
+    motion = MotionOptions()
+    slack = 1.0 + motion.limit_tolerance
+    vel = np.asarray(cell.arm.velocity_limits, dtype=np.float64) * motion.velocity_scale * slack
+    acc = np.asarray(cell.arm.acceleration_limits, dtype=np.float64) * motion.acceleration_scale * slack
+    t0 = time.perf_counter()
+    bound = execution_lower_bound(reached, np.asarray(cell.home, dtype=np.float64), vel, acc).total_s
+    print(f"  execution lower bound {bound:.2f} s ({time.perf_counter() - t0:.1f} s to compute)", flush=True)
+    return bound
+
+
 def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Namespace) -> list[dict[str, Any]]:
     """All methods on one case; returns one row per method."""
     from robots.arm.ik import solve_task_points
@@ -85,13 +104,19 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
     t0 = time.perf_counter()
     sets = solve_task_points(cell.arm, cell.checker, pts, nrm, yaw_step=cell.yaw_step, standoff=cell.standoff)
     t_ik = time.perf_counter() - t0
+    bound = _lower_bound(cell, sets, args)
 
     def cached(*_a: Any, **_k: Any) -> list[Any]:
         return sets
 
     label = Path(cell_name).name if Path(cell_name).exists() else cell_name
     rows = []
-    motion = MotionOptions(planner=args.planner, time_limit=args.time_limit, simplify_time=args.simplify_time)
+    motion = MotionOptions(
+        planner=args.planner,
+        time_limit=args.time_limit,
+        first_time_limit=args.first_time_limit,
+        simplify_time=args.simplify_time,
+    )
     for method in args.methods:
         settings: dict[str, Any] = {"solver": args.solver, "metric": args.metric, "population": args.population}
         settings.update(VARIANTS[method])
@@ -139,6 +164,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "breakdown_s": breakdown,
             "segments": res.extra.get("segments", {}),
             "unverified": sum(1 for s in res.segments if s.status != "failed" and not s.verified),
+            "lower_bound_s": bound,
         }
         rows.append(row)
         exe = "-" if row["execution_time_s"] is None else f"{row['execution_time_s']:.2f}"
@@ -160,7 +186,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ratios = []
     for (cell, robot, n), by in cases.items():
         entry: dict[str, Any] = {"cell": cell, "robot": robot, "points": n}
-        for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_")):
+        for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_"), ("alternating", "alternating_")):
             c = by.get(mine)
             if c is None or c.get("status") == "error":
                 continue
@@ -171,6 +197,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 for metric in (key, "estimated_time_s", "planning_time_s", "planning_time_excl_ik_s"):
                     if c.get(metric) is not None and o.get(metric):
                         entry[f"{tag}{metric}_vs_{other}"] = c[metric] / o[metric]
+        robo = by.get("robotsp")
+        bound = next((r.get("lower_bound_s") for r in by.values() if r.get("lower_bound_s")), None)
+        if robo is not None and robo.get("execution_time_s") and bound:
+            # no method can be better than RoboTSP by more than 1 - this
+            entry["lower_bound_vs_robotsp"] = bound / robo["execution_time_s"]
         ratios.append(entry)
     medians: dict[str, dict[str, float]] = {}
     for cell in sorted({e["cell"] for e in ratios}):
@@ -202,6 +233,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--population", choices=("xmeans", "exact"), default="xmeans")
     ap.add_argument("--planner", choices=PLANNERS, default="RRTConnect")
     ap.add_argument("--time-limit", type=float, default=5.0, help="planning time per segment attempt (s)")
+    ap.add_argument(
+        "--first-time-limit",
+        type=float,
+        default=MotionOptions().first_time_limit,
+        help="planning time of the first query from the task configurations (s)",
+    )
     ap.add_argument("--simplify-time", type=float, default=0.2, help="path shortening per segment (s)")
     ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
     ap.add_argument("--quick", action="store_true", help="cells A and C, kr6, 150 points; pipe 425")

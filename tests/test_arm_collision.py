@@ -55,6 +55,23 @@ def test_batch_agrees_with_single_and_limits_are_enforced(erica: Cell) -> None:
     assert not erica.checker.is_valid_batch(outside[None])[0]
 
 
+def test_early_exit_all_valid_agrees_with_the_batch(erica: Cell) -> None:
+    from ompl_ext.validity import check_edges
+
+    rng = np.random.default_rng(11)
+    arm, checker = erica.arm, erica.checker
+    free = [q for q in rng.uniform(arm.lower, arm.upper, (200, 6)) if checker.is_valid(q)]
+    assert len(free) >= 8
+    for k in range(0, len(free) - 1):
+        q = np.linspace(free[k], free[k + 1], 12)
+        assert checker.all_valid(q) == bool(checker.is_valid_batch(q).all())
+    assert checker.all_valid(np.asarray(free))
+    starts, ends = np.asarray(free[:-1]), np.asarray(free[1:])
+    one_by_one = [bool(check_edges(checker, a[None], b[None], 0.02)[0]) for a, b in zip(starts, ends, strict=True)]
+    assert one_by_one == check_edges(checker, starts, ends, 0.02).tolist()
+    assert 0 < sum(one_by_one) < len(one_by_one)
+
+
 def test_self_collision_of_a_folded_arm() -> None:
     ur5 = load_arm("ur5", lower=[-math.pi] * 6, upper=[math.pi] * 6)
     checker = ArmCollisionChecker(ur5, ())

@@ -51,3 +51,23 @@ def test_blocked_moves_are_avoided_when_possible() -> None:
         return int(np.count_nonzero(~edge_valid(chain[:-1], chain[1:])))
 
     assert blocked(aware.configurations) <= blocked(plain.configurations)
+
+
+def test_alternating_from_both_starts_is_no_worse_than_the_clustered_sequence() -> None:
+    import pytest
+
+    from ompl_tamp.errors import UnknownNameError
+
+    for seed in range(2):
+        points, ik_sets, home, vel, acc = _instance(seed + 10)
+        common = {"points": points, "home_point": np.zeros(3), "velocity_limits": vel, "acceleration_limits": acc}
+        clustered = sequence_configurations(
+            ik_sets, home, options=SequencingOptions(method="cluster-rtsp", metric="trapezoid", refine=True), **common
+        )
+        robo = sequence_configurations(ik_sets, home, options=SequencingOptions(method="robotsp"), **common)
+        alt = sequence_configurations(ik_sets, home, options=SequencingOptions(method="alternating"), **common)
+        alt_time = time_metric_cost(alt.configurations, home, vel, acc)
+        assert alt_time <= time_metric_cost(clustered.configurations, home, vel, acc) + 1e-9
+        assert alt_time <= time_metric_cost(robo.configurations, home, vel, acc) + 1e-9
+    with pytest.raises(UnknownNameError, match="robotsp"):
+        SequencingOptions(method="alternating", alternating_start="nearest")

@@ -31,9 +31,24 @@ def test_trapezoid_metric_matches_toppra_on_straight_moves() -> None:
     a = np.array([2.0, 1.0, 3.0])
     for _ in range(4):
         q0, q1 = rng.uniform(-1.5, 1.5, (2, 3))
-        traj = time_parameterize(np.vstack([q0, q1]), v, a, scale=1.0)
         est = configuration_distances(q0, q1, metric="trapezoid", velocity_limits=v, acceleration_limits=a)[0, 0]
-        assert traj.duration == pytest.approx(est, rel=0.03)
+        # two waypoints: the closed-form profile; three collinear ones go through TOPP-RA itself
+        exact = time_parameterize(np.vstack([q0, q1]), v, a, scale=1.0)
+        grid = time_parameterize(np.vstack([q0, 0.5 * (q0 + q1), q1]), v, a, scale=1.0)
+        assert exact.duration == pytest.approx(est, rel=1e-12)
+        # TOPP-RA cannot beat the optimum (up to its grid); its clamped spline is a little slower
+        assert est * 0.99 <= grid.duration <= est * 1.08
+        t = np.linspace(0.0, exact.duration, 2001)
+        q, qd, qdd = exact.sample(t)
+        assert np.allclose(q[0], q0) and np.allclose(q[-1], q1)
+        assert np.allclose(qd[[0, -1]], 0.0)
+        assert np.all(np.abs(qd) <= v + 1e-9) and np.all(np.abs(qdd) <= a + 1e-9)
+        # positions are the integral of the velocities (trapezoid rule)
+        steps = np.cumsum(0.5 * (qd[1:] + qd[:-1]) * np.diff(t)[:, None], axis=0)
+        assert np.allclose(q[1:], q0 + steps, atol=1e-6)
+        # on the line from q0 to q1
+        frac = (q - q0) @ (q1 - q0) / np.dot(q1 - q0, q1 - q0)
+        assert np.allclose(q, q0 + frac[:, None] * (q1 - q0)) and np.all(np.diff(frac) >= -1e-12)
 
 
 def test_segment_around_an_obstacle_is_planned_and_verified() -> None:
@@ -166,3 +181,34 @@ def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
         for key in ("cell", "robot", "points", "method", "execution_time_s", "planning_time_s", "points_reached"):
             assert key in r
         assert "clusters" in r
+
+
+def test_motion_option_checks_and_coarse_to_fine_order() -> None:
+    from ompl_ext.validity import coarse_to_fine_order
+    from ompl_tamp.errors import InvalidInputError, UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="RRTConnect"):
+        MotionOptions(fallback_planner="RRTSharp")
+    with pytest.raises(InvalidInputError, match="first_time_limit"):
+        MotionOptions(first_time_limit=0.0)
+    for m in (1, 2, 7, 16, 33):
+        order = coarse_to_fine_order(m)
+        assert sorted(order.tolist()) == list(range(m)) and order[0] == m - 1
+    assert coarse_to_fine_order(8).tolist()[:3] == [7, 3, 1]  # end, midpoint, quarter
+
+
+def test_fallback_planner_is_used_for_the_retreat_attempts() -> None:
+    arm = FakeArm()
+    checker = BallChecker([0.0, 0.0, 0.0], 0.5)
+    used: list[str] = []
+    planner = SegmentPlanner(arm, checker, MotionOptions(time_limit=1.0, fallback_planner="LBKPIECE1"))
+    original = planner._plan_ompl
+
+    def spy(qa: np.ndarray, qb: np.ndarray, time_limit: float | None = None, planner_name: str | None = None):  # type: ignore[no-untyped-def]
+        used.append(planner_name or planner.options.planner)
+        return original(qa, qb, time_limit, planner_name)
+
+    planner._plan_ompl = spy  # type: ignore[method-assign]
+    planner.retreat = lambda q: q + 0.0  # type: ignore[method-assign]  # a "retreat" to itself
+    assert planner._path(np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), attempt=1)[1] is not None
+    assert used == ["LBKPIECE1"]

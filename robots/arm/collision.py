@@ -191,19 +191,46 @@ class ArmCollisionChecker:
         todo = np.flatnonzero(inside)
         if todo.size == 0:
             return out
+        # Broadphase (dynamic AABB tree) pool: same answers as the pairwise loop, about 3x
+        # faster on the ERICA cell (36 vs 100 us per KR6 configuration).
+        hits = pin.computeCollisionsInParallel(
+            self.options.threads, self._pool_or_new(), self._broadphase_pool_inputs(Q[todo]), True, False
+        )
+        out[todo] = ~np.asarray(hits, dtype=bool)
+        return out
+
+    def all_valid(self, qs: FloatArray) -> bool:
+        """True when every row of ``qs`` (N, dof) is valid; stops at the first collision.
+
+        Same answer as ``is_valid_batch(qs).all()``; an edge check that orders its samples
+        coarse-to-fine finds a blocked edge after a few states instead of all of them.
+        """
+        import pinocchio as pin
+
+        Q = self.model.check_batch(qs)
+        if not bool(np.all(self.model.within_limits(Q))):
+            return False
+        if not self._pairs or Q.shape[0] == 0:
+            return True
+        hits = pin.computeCollisionsInParallel(
+            self.options.threads, self._pool_or_new(), self._broadphase_pool_inputs(Q), True, True
+        )
+        return not bool(np.any(hits))
+
+    def _pool_or_new(self) -> Any:
+        import pinocchio as pin
+
         if self._pool is None:
-            # Broadphase (dynamic AABB tree) pool: same answers as the pairwise loop, about 3x
-            # faster on the ERICA cell (36 vs 100 us per KR6 configuration).
             self._pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(
                 self.model.pin_model, self._gm, self.options.threads
             )
             for gd in self._pool.getGeometryDatas():
                 self._apply_margins(gd)
-        hits = pin.computeCollisionsInParallel(
-            self.options.threads, self._pool, np.asfortranarray(Q[todo].T), True, False
-        )
-        out[todo] = ~np.asarray(hits, dtype=bool)
-        return out
+        return self._pool
+
+    @staticmethod
+    def _broadphase_pool_inputs(Q: FloatArray) -> FloatArray:
+        return np.asfortranarray(Q.T)
 
     def clearance(self, q: FloatArray) -> float:
         """Smallest distance (m) between checked pairs at ``q``; <= 0 in collision or outside limits."""

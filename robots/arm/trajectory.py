@@ -116,6 +116,14 @@ def time_parameterize(
     amax = _limits(acceleration_limits, dof, "acceleration_limits", scale)
     if P.shape[0] == 1:
         return Trajectory("ok", 0.0, P)
+    if P.shape[0] == 2:
+        # a straight move: the time-optimal rest-to-rest profile in closed form (what TOPP-RA
+        # approximates on its grid), ~100x faster; most RTSP segments are straight
+        line = _StraightProfile(P[0], P[1], vmax, amax)
+        traj = Trajectory("ok", line.duration, P, line)
+        if checker is not None and not recheck_collisions(traj, checker, check_dt):
+            return Trajectory("collision", traj.duration, P, line)
+        return traj
     import toppra
     import toppra.algorithm as algo
     import toppra.constraint as constraint
@@ -147,6 +155,49 @@ def time_parameterize(
     if checker is not None and not recheck_collisions(traj, checker, check_dt):
         return Trajectory("collision", traj.duration, P, spline)
     return traj
+
+
+class _StraightProfile:
+    """Time-optimal rest-to-rest motion along the segment ``qa -> qb`` under per-joint limits.
+
+    Along ``q(s) = qa + s (qb - qa)`` the limits bound ``ds/dt <= V = min_j v_j / |dq_j|`` and
+    ``d2s/dt2 <= A = min_j a_j / |dq_j|``: bang-bang (triangular) when the peak speed ``sqrt(A)``
+    stays below ``V``, else accelerate, cruise at ``V``, decelerate.  Called as a spline:
+    ``profile(t, k)`` is the k-th time derivative (k = 0, 1, 2) at times ``t``.
+    """
+
+    def __init__(self, qa: FloatArray, qb: FloatArray, vmax: FloatArray, amax: FloatArray) -> None:
+        self.qa = np.asarray(qa, dtype=np.float64)
+        self.dq = np.asarray(qb, dtype=np.float64) - self.qa
+        span = np.abs(self.dq)
+        moving = span > 0
+        self.V = float(np.min(vmax[moving] / span[moving]))
+        self.A = float(np.min(amax[moving] / span[moving]))
+        if self.V * self.V >= self.A:  # triangular: never reaches V
+            self.t_acc = math.sqrt(1.0 / self.A)
+            self.t_flat = 0.0
+        else:
+            self.t_acc = self.V / self.A
+            self.t_flat = (1.0 - self.V * self.V / self.A) / self.V
+        self.duration = 2.0 * self.t_acc + self.t_flat
+
+    def __call__(self, t: FloatArray, k: int = 0) -> FloatArray:
+        ts = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, self.duration)
+        a, ta, tf, T = self.A, self.t_acc, self.t_flat, self.duration
+        peak = a * ta
+        rise, fall = ts <= ta, ts >= ta + tf
+        if k == 0:
+            sv = np.where(
+                rise,
+                0.5 * a * ts * ts,
+                np.where(fall, 1.0 - 0.5 * a * (T - ts) ** 2, 0.5 * a * ta * ta + peak * (ts - ta)),
+            )
+            return self.qa + sv[:, None] * self.dq
+        if k == 1:
+            sv = np.where(rise, a * ts, np.where(fall, a * (T - ts), peak))
+        else:
+            sv = np.where(rise, a, np.where(fall, -a, 0.0))
+        return sv[:, None] * self.dq
 
 
 def recheck_collisions(trajectory: Trajectory, checker: Any, dt: float = 0.01) -> bool:

@@ -65,7 +65,14 @@ class MotionOptions:
     """Options of :class:`SegmentPlanner`.
 
     ``planner``: OMPL geometric planner name; ``time_limit``: planning time per attempt (s);
-    ``attempts``: further tries after the first (OMPL between tool retreats); ``try_direct``: use the straight segment
+    ``first_time_limit``: planning time of the first OMPL query, straight from the task
+    configurations (s; None: ``time_limit``) - a query that needs longer is usually boxed in at
+    the workpiece, and the retreat attempts solve it in a fraction of the time (on the ERICA
+    cell 6 of 78 planned segments took 5-20 s at a 5 s first limit, the median 0.13 s);
+    ``attempts``: further tries after the first (OMPL between tool retreats); ``fallback_planner``:
+    the OMPL planner of those further tries (None: ``planner``) - a second algorithm fails on other
+    queries than the first: on an ERICA segment boxed in at two joint limits RRT-Connect solved 1 of 4
+    tries in 5 s, LBKPIECE1 4 of 4 in 1-3 s; ``try_direct``: use the straight segment
     when valid; ``simplify_time``: PathSimplifier budget per path (s, 0 disables shortening);
     ``resolution``: collision-checking step along edges (rad); ``velocity_scale`` /
     ``acceleration_scale``: fraction of the rated limits used by TOPP-RA (thesis: 0.5);
@@ -79,7 +86,9 @@ class MotionOptions:
 
     planner: str = "RRTConnect"
     time_limit: float = 5.0
+    first_time_limit: float | None = 1.0
     attempts: int = 2
+    fallback_planner: str | None = "LBKPIECE1"
     try_direct: bool = True
     simplify_time: float = 0.2
     resolution: float = 0.02
@@ -96,11 +105,14 @@ class MotionOptions:
             raise InvalidInputError(f"retreat_distance must be >= 0 m, got {self.retreat_distance}")
         if self.range is not None and not self.range > 0:
             raise InvalidInputError(f"range must be > 0 rad or None, got {self.range}")
-        if self.planner not in PLANNERS:
-            raise UnknownNameError("OMPL planner", self.planner, PLANNERS)
+        for name in (self.planner, self.fallback_planner):
+            if name is not None and name not in PLANNERS:
+                raise UnknownNameError("OMPL planner", name, PLANNERS)
         for name in ("time_limit", "resolution", "verify_period"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.first_time_limit is not None and not self.first_time_limit > 0:
+            raise InvalidInputError(f"first_time_limit must be > 0 s or None, got {self.first_time_limit}")
         if self.attempts < 1:
             raise InvalidInputError(f"attempts must be >= 1, got {self.attempts}")
         if self.simplify_time < 0:
@@ -177,12 +189,16 @@ def verify_trajectory(
     *,
     period: float,
     tolerance: float,
+    resolution: float | None = None,
 ) -> tuple[bool, str]:
     """Independent re-check of a time-parameterised trajectory: collisions, position, speed and
     acceleration limits (``vel``/``acc`` already scaled), on samples ``period`` apart.
 
     Speeds and accelerations are the trajectory's own derivatives when it gives them, else
-    finite differences of the sampled positions.
+    finite differences of the sampled positions.  With a ``resolution`` (rad) the collision test
+    runs on samples spaced by arc length instead of time: at most ``resolution`` apart along the
+    trajectory (as the planner's edge checks), so slow stretches are not checked 100 times over -
+    on the ERICA cell this cut the check's collision queries ~5x.
     """
     status = getattr(traj, "status", "ok")
     if status != "ok":
@@ -192,14 +208,27 @@ def verify_trajectory(
         return False, f"bad duration {duration}"
     if duration == 0.0:
         return True, ""
-    n = max(3, math.ceil(duration / period) + 1)
+    step = period
+    if resolution is not None:
+        # dense enough that no joint-space step exceeds resolution / 2 at the (tolerated) limits
+        top_speed = float(np.linalg.norm(vel)) * (1.0 + tolerance)
+        step = min(period, 0.5 * resolution / top_speed) if top_speed > 0 else period
+    n = max(3, math.ceil(duration / step) + 1)
     t = np.linspace(0.0, duration, n)
     q, qd, qdd = _sample(traj, t)
     if np.any(q < lower - 1e-6) or np.any(q > upper + 1e-6):
         return False, "position limits exceeded"
-    valid = np.asarray(checker.is_valid_batch(q), dtype=bool)
+    test = np.arange(n)
+    if resolution is not None:
+        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))))
+        # the first sample past every multiple of resolution / 2, and the end: consecutive tested
+        # samples are at most resolution / 2 + one dense step <= resolution apart
+        bins = np.floor(arc / (0.5 * resolution)).astype(np.int64)
+        test = np.flatnonzero(np.concatenate(([True], bins[1:] != bins[:-1])))
+        test = np.union1d(test, [n - 1])
+    valid = np.asarray(checker.is_valid_batch(q[test]), dtype=bool)
     if not np.all(valid):
-        return False, f"collision at t = {float(t[np.argmin(valid)]):.3f} s"
+        return False, f"collision at t = {float(t[test][np.argmin(valid)]):.3f} s"
     h = t[1] - t[0]
     v = np.diff(q, axis=0) / h if qd is None else qd
     if np.any(np.abs(v) > vel * (1.0 + tolerance) + 1e-6):
@@ -238,7 +267,9 @@ class SegmentPlanner:
 
         return bool(check_edges(self.checker, qa[None], qb[None], self.options.resolution)[0])
 
-    def _plan_ompl(self, qa: FloatArray, qb: FloatArray) -> FloatArray | None:
+    def _plan_ompl(
+        self, qa: FloatArray, qb: FloatArray, time_limit: float | None = None, planner_name: str | None = None
+    ) -> FloatArray | None:
         """One OMPL query qa -> qb through a ``ProblemDefinition``; the shortened path or None."""
         from ompl_ext.spaces import array_to_state, path_to_array
 
@@ -247,12 +278,12 @@ class SegmentPlanner:
         sb = array_to_state(self.si, qb)
         pdef = ob.ProblemDefinition(self.si)
         pdef.setStartAndGoalStates(sa, sb)
-        planner = getattr(og, opts.planner)(self.si)  # kept referenced until the path is copied out
+        planner = getattr(og, planner_name or opts.planner)(self.si)  # referenced until the path is copied out
         if opts.range is not None and hasattr(planner, "setRange"):
             planner.setRange(opts.range)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        planner.solve(opts.time_limit)
+        planner.solve(opts.time_limit if time_limit is None else time_limit)
         out: FloatArray | None = None
         if pdef.hasExactSolution():
             path = pdef.getSolutionPath()
@@ -304,7 +335,8 @@ class SegmentPlanner:
         if attempt == 0 and opts.try_direct and self._straight_valid(qa, qb):
             return "direct", np.vstack([qa, qb])
         if attempt == 0 or opts.retreat_distance <= 0:
-            path = self._plan_ompl(qa, qb)
+            first = opts.first_time_limit if attempt == 0 and opts.first_time_limit is not None else opts.time_limit
+            path = self._plan_ompl(qa, qb, first)
             if path is not None:
                 return "planned", path
         ra, rb = self.retreat(qa), self.retreat(qb)
@@ -312,7 +344,10 @@ class SegmentPlanner:
             return "planned", None
         start = qa if ra is None else ra
         goal = qb if rb is None else rb
-        middle = np.vstack([start, goal]) if self._straight_valid(start, goal) else self._plan_ompl(start, goal)
+        name = opts.fallback_planner if attempt > 0 else None
+        middle = (
+            np.vstack([start, goal]) if self._straight_valid(start, goal) else self._plan_ompl(start, goal, None, name)
+        )
         if middle is None:
             return "planned", None
         parts = [qa[None, :]] if ra is not None else []
@@ -338,6 +373,7 @@ class SegmentPlanner:
                 as_,
                 period=opts.verify_period,
                 tolerance=opts.limit_tolerance,
+                resolution=opts.resolution,
             )
 
         traj = _parameterize(path, self.vel, self.acc, opts.velocity_scale, opts.acceleration_scale)

@@ -57,6 +57,10 @@ class ClusterRTSP:
     over X-means centroids (``"xmeans"``) or Eq. 6.3 in closed form (``"exact"``); ``refine``:
     re-choose the configurations for the final order by the layered-graph shortest path;
     ``edge_rounds``: collision-aware re-solves of the tour (blocked straight edges made dearer);
+    ``edge_check_resolution``: sample spacing (rad) of the straight-move checks that sequencing
+    uses for its estimates (``edge_rounds``, ``"alternating"``; motion planning checks at
+    ``motion.resolution``) - coarser than the planner's, since a missed thin obstacle only makes an
+    estimate optimistic;
     ``joint_weights``: Eq. 6.1 w_j (None: from the arm geometry); ``plan_motion``: run motion
     planning and TOPP-RA; ``motion``: their options; ``yaw_step`` (rad) / ``standoff`` (m): IK
     discretisation of the free tool rotation and stand-off (None: the cell's); ``seed``.
@@ -74,6 +78,7 @@ class ClusterRTSP:
     population: str = "xmeans"
     refine: bool = False
     edge_rounds: int = 0
+    edge_check_resolution: float = 0.05
     joint_weights: tuple[float, ...] | None = None
     plan_motion: bool = True
     motion: MotionOptions = field(default_factory=MotionOptions)
@@ -85,6 +90,8 @@ class ClusterRTSP:
         # method, solver and metric are checked by SequencingOptions (sequencing_options() below)
         if self.population not in ("xmeans", "exact"):
             raise UnknownNameError("assignment population", self.population, ("xmeans", "exact"))
+        if not (math.isfinite(self.edge_check_resolution) and self.edge_check_resolution > 0):
+            raise InvalidInputError(f"edge_check_resolution must be > 0 rad, got {self.edge_check_resolution}")
         if self.yaw_step is not None and not 0 < self.yaw_step <= 2 * math.pi:
             raise InvalidInputError(f"yaw_step must lie in (0, 2 pi], got {self.yaw_step}")
         if self.standoff is not None and not (math.isfinite(self.standoff) and self.standoff >= 0):
@@ -223,7 +230,7 @@ def plan_task(
         acceleration_limits=acc,
         joint_weights=weights,
         edge_valid=(
-            _edge_checker(checker, opts.motion.resolution)
+            _edge_checker(checker, opts.edge_check_resolution)
             if opts.edge_rounds > 0 or opts.method == "alternating"
             else None
         ),

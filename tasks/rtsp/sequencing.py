@@ -7,11 +7,12 @@ Given the collision-free IK solutions of the reachable task points and the home 
 * ``"fixed-k"``: the same with k-means at a given k (thesis 6.3.2);
 * ``"tsp"``: the same assignment, then one TSP over all configurations (k = 1);
 * ``"robotsp"``: the RoboTSP baseline (task-space tour, then the layered-graph assignment);
-* ``"alternating"`` (not in the thesis): starting from RoboTSP's choice, alternate a TSP tour in
-  joint space on the straight-move duration with RoboTSP's exact layered-graph choice of
+* ``"alternating"`` (not in the thesis): starting from RoboTSP's sequence and from Cluster-RTSP's
+  (with the straight-move duration as metric and the layered-graph refinement), alternate a TSP
+  tour in joint space on the straight-move duration with RoboTSP's exact layered-graph choice of
   configurations for that tour, straight moves that collide made dearer; the sequence with the
   lowest estimated time (blocked moves counted at ``blocked_move_penalty_s``) is kept, so it is
-  never worse than its RoboTSP start by that estimate.
+  never worse than either start by that estimate.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 MethodName = Literal["cluster-rtsp", "robotsp", "tsp", "fixed-k", "alternating"]
 METHODS: tuple[str, ...] = ("cluster-rtsp", "robotsp", "tsp", "fixed-k", "alternating")
+ALTERNATING_STARTS: tuple[str, ...] = ("robotsp", "cluster-rtsp", "both")
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,10 @@ class SequencingOptions:
     the final penalties is kept (0: off, the thesis);
     ``alternating_rounds``, ``blocked_move_penalty_s``: rounds of ``"alternating"`` and the
     estimated cost (s) of a straight move that collides (it will need a planned detour);
+    ``alternating_start``: its start sequences (``"robotsp"``, ``"cluster-rtsp"`` or ``"both"``,
+    the best result kept); ``alternating_lkh_trials``: LKH trials per round (a round only has to
+    improve on the previous tour: LKH's default, one trial per node, took ~1 s per round at 400
+    points, 20 trials 0.1-0.3 s for the same tour length on a random 409-node instance);
     ``seed``: seeds every random component.
     """
 
@@ -77,6 +83,8 @@ class SequencingOptions:
     edge_penalty: float = 2.0
     alternating_rounds: int = 8
     blocked_move_penalty_s: float = 3.0
+    alternating_start: str = "both"
+    alternating_lkh_trials: int = 20
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -90,6 +98,10 @@ class SequencingOptions:
             raise InvalidInputError(f"k must be >= 1, got {self.k}")
         if self.edge_rounds < 0 or not self.edge_penalty >= 0:
             raise InvalidInputError("edge_rounds and edge_penalty must be >= 0")
+        if self.alternating_start not in ALTERNATING_STARTS:
+            raise UnknownNameError("alternating start", self.alternating_start, ALTERNATING_STARTS)
+        if self.alternating_lkh_trials < 1:
+            raise InvalidInputError(f"alternating_lkh_trials must be >= 1, got {self.alternating_lkh_trials}")
         if self.alternating_rounds < 1 or not self.blocked_move_penalty_s >= 0:
             raise InvalidInputError(
                 f"alternating_rounds must be >= 1 and blocked_move_penalty_s >= 0, got "
@@ -169,13 +181,24 @@ def _alternating_sequence(
     per_point[start_order] = start_configs
     penalties: dict[tuple[int, int], float] = {}
 
+    known: dict[tuple[bytes, bytes], bool] = {}  # straight-move validity, reused across rounds
+
+    def moves_valid(starts: FloatArray, ends: FloatArray) -> NDArray[np.bool_]:
+        assert edge_valid is not None
+        keys = [(a.tobytes(), b.tobytes()) for a, b in zip(starts, ends, strict=True)]
+        todo = [k for k, key in enumerate(keys) if key not in known and key[::-1] not in known]
+        if todo:
+            fresh = np.asarray(edge_valid(starts[todo], ends[todo]), dtype=bool)
+            known.update((keys[k], bool(v)) for k, v in zip(todo, fresh, strict=True))
+        return np.array([known.get(key, known.get(key[::-1], False)) for key in keys], dtype=bool)
+
     def score(order: IntArray, configs: FloatArray) -> tuple[float, list[tuple[int, int]]]:
         estimate = time_metric_cost(configs, home, velocity_limits, acceleration_limits)
         if edge_valid is None:
             return estimate, []
         chain = np.vstack([home[None, :], configs, home[None, :]])
         ids = np.concatenate(([-1], order, [-1]))
-        ok = np.asarray(edge_valid(chain[:-1], chain[1:]), dtype=bool)
+        ok = moves_valid(chain[:-1], chain[1:])
         blocked = [(int(ids[k]), int(ids[k + 1])) for k in np.flatnonzero(~ok)]
         return estimate + opts.blocked_move_penalty_s * len(blocked), blocked
 
@@ -190,7 +213,15 @@ def _alternating_sequence(
         for (a, b), extra in penalties.items():
             dist[a + 1, b + 1] += extra
             dist[b + 1, a + 1] += extra
-        order = solve_path(dist, start=0, end=0, solver=opts.solver, seed=opts.seed + round_index, check=False)
+        order = solve_path(
+            dist,
+            start=0,
+            end=0,
+            solver=opts.solver,
+            seed=opts.seed + round_index,
+            lkh_max_trials=opts.alternating_lkh_trials,
+            check=False,
+        )
         order = np.asarray(order[1:-1] - 1, dtype=np.intp)
         choice, _cost = layered_graph_assignment(
             [sets[i] for i in order], home, velocity_limits, metric=metric, acceleration_limits=acceleration_limits
@@ -247,10 +278,34 @@ def sequence_configurations(
             raise InvalidInputError("method 'alternating' needs points, home_point and velocity_limits")
         vel = np.asarray(velocity_limits, dtype=np.float64)
         acc = None if acceleration_limits is None else np.asarray(acceleration_limits, dtype=np.float64)
-        rs = robotsp_sequence(points, ik_sets, q0, home_point, vel, solver=opts.solver, seed=opts.seed)
-        order, configs, cost = _alternating_sequence(
-            ik_sets, q0, np.asarray(rs.order, dtype=np.intp), rs.configurations, vel, acc, edge_valid, opts
-        )
+        starts: list[tuple[IntArray, FloatArray]] = []
+        if opts.alternating_start in ("robotsp", "both"):
+            # RoboTSP as published (2-opt); LKH on the task-space tour took 17 s at 400 pipe points
+            rs = robotsp_sequence(points, ik_sets, q0, home_point, vel, solver="2opt", seed=opts.seed)
+            starts.append((np.asarray(rs.order, dtype=np.intp), rs.configurations))
+        if opts.alternating_start in ("cluster-rtsp", "both"):
+            clustered = sequence_configurations(
+                ik_sets,
+                q0,
+                options=replace(
+                    opts,
+                    method="cluster-rtsp",
+                    solver="2opt",  # a start only: LKH's 40+ cluster tours cost more than they win here
+                    metric="trapezoid" if acc is not None else "max_time",
+                    refine=True,
+                    edge_rounds=0,
+                    assignment=replace(opts.assignment, population="exact"),
+                ),
+                velocity_limits=vel,
+                acceleration_limits=acc,
+                joint_weights=joint_weights,
+            )
+            starts.append((clustered.order, clustered.configurations))
+        results = [
+            _alternating_sequence(ik_sets, q0, order0, configs0, vel, acc, edge_valid, opts)
+            for order0, configs0 in starts
+        ]
+        order, configs, cost = min(results, key=lambda r: r[2])
         times["tsp"] = time.perf_counter() - t0
         return SequenceResult(order, configs, np.zeros(order.size, dtype=np.intp), 1, cost, times)
     assign_opts = opts.assignment

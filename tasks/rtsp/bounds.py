@@ -1,0 +1,120 @@
+"""A lower bound on the execution time of any RTSP plan over given IK solutions.
+
+Every task point is entered exactly once, and the tour ends with one move back to home; each
+move starts and ends at rest (the arm stops at every task point).  A rest-to-rest move of joint
+``j`` over ``|dq_j|`` under speed ``v_j`` and acceleration ``a_j`` takes at least
+
+    T_j = 2 sqrt(|dq_j| / a_j)            if |dq_j| <= v_j^2 / a_j   (triangular profile)
+    T_j = |dq_j| / v_j + v_j / a_j        otherwise                  (trapezoidal profile)
+
+so any trajectory between two configurations, straight or planned around obstacles, lasts at
+least ``T(q, q') = max_j T_j`` (the straight synchronised move can be longer: the joints bounding
+speed and acceleration may differ).  Summing, over every point and home, the cheapest move into
+it from any configuration of any other point bounds every sequence, every configuration choice and
+every motion planner from below:
+
+    execution >= sum_i min_{q in Q_i, q' in Q_j, j != i} T(q', q)
+
+A method cannot beat a baseline by more than ``1 - bound / baseline``; the benchmark reports that
+ceiling beside the measured ratios.
+
+The minimum over all configuration pairs is found with a Chebyshev kd-tree on ``q / v``: at
+distance ``rho = max_j |dq_j| / v_j`` the joint ``j`` attaining it alone needs ``T_j(rho v_j)``, so
+``T >= h(rho) = min_j T_j(rho v_j)``, increasing in ``rho``; once ``h`` of the k-th neighbour
+distance of every configuration of a point exceeds the best ``T`` found among the first k, no
+unseen configuration can do better.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from ompl_tamp.errors import InvalidInputError
+
+__all__ = ["ExecutionBound", "execution_lower_bound", "joint_minimum_time"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExecutionBound:
+    """``total_s``: the bound (s); ``per_point_s``: each point's cheapest entering move (s), in
+    the order of the IK sets; ``home_s``: the cheapest move back to home (s)."""
+
+    total_s: float
+    per_point_s: FloatArray
+    home_s: float
+
+
+def joint_minimum_time(dq: FloatArray, velocity_limits: FloatArray, acceleration_limits: FloatArray) -> FloatArray:
+    """``max_j T_j(|dq_j|)`` (s) of rest-to-rest moves ``dq`` (..., d) under per-joint limits."""
+    d = np.abs(np.asarray(dq, dtype=np.float64))
+    v = np.asarray(velocity_limits, dtype=np.float64)
+    a = np.asarray(acceleration_limits, dtype=np.float64)
+    tri = 2.0 * np.sqrt(d / a)
+    trap = d / v + v / a
+    out: FloatArray = np.where(d <= v * v / a, tri, trap).max(axis=-1)
+    return out
+
+
+def _time_at_distance(rho: float, v: FloatArray, a: FloatArray) -> float:
+    """``h(rho) = min_j T_j(rho v_j)``: the least time of a move at Chebyshev distance ``rho``."""
+    if not np.isfinite(rho):
+        return np.inf
+    d = rho * v
+    return float(np.where(d <= v * v / a, 2.0 * np.sqrt(d / a), d / v + v / a).min())
+
+
+def execution_lower_bound(
+    ik_sets: Sequence[FloatArray],
+    home: FloatArray,
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray,
+) -> ExecutionBound:
+    """The bound of the module docstring for the points whose IK solutions are ``ik_sets``.
+
+    ``velocity_limits``/``acceleration_limits`` are the limits the trajectories may use (already
+    scaled, and inflated by any tolerance the trajectory check allows, to stay a true bound).
+    """
+    q0 = np.asarray(home, dtype=np.float64).reshape(-1)
+    dof = q0.size
+    v = np.asarray(velocity_limits, dtype=np.float64)
+    a = np.asarray(acceleration_limits, dtype=np.float64)
+    if v.shape != (dof,) or a.shape != (dof,) or np.any(v <= 0) or np.any(a <= 0):
+        raise InvalidInputError(f"velocity and acceleration limits must be {dof} positive numbers")
+    sets = [np.asarray(s, dtype=np.float64).reshape(-1, dof) for s in ik_sets]
+    if not sets or any(s.shape[0] == 0 for s in sets):
+        raise InvalidInputError("execution_lower_bound needs at least one point, each with at least one configuration")
+    configs = np.vstack([q0[None, :], *sets])
+    owner = np.concatenate(([-1], np.repeat(np.arange(len(sets)), [s.shape[0] for s in sets])))
+    tree = cKDTree(configs / v)
+    starts = np.concatenate(([0, 1], 1 + np.cumsum([s.shape[0] for s in sets])))
+
+    def cheapest_into(group: int, rows: FloatArray) -> float:
+        k = min(configs.shape[0], rows.shape[0] + 16)
+        while True:
+            dist, idx = tree.query(rows / v, k=k, p=np.inf)
+            dist = np.atleast_2d(dist)
+            idx = np.atleast_2d(idx)
+            other = owner[idx] != group
+            if np.any(other):
+                sel = idx[other]
+                src = np.repeat(np.arange(rows.shape[0]), k).reshape(rows.shape[0], k)[other]
+                best = float(joint_minimum_time(configs[sel] - rows[src], v, a).min())
+            else:
+                best = np.inf
+            # every configuration not yet seen is at least the k-th distance away, so T >= h(that)
+            if k >= configs.shape[0] or _time_at_distance(float(dist[:, -1].min()), v, a) >= best:
+                return best
+            k = min(configs.shape[0], 2 * k)
+
+    per_point = np.array(
+        [cheapest_into(i, configs[starts[i + 1] : starts[i + 2]]) for i in range(len(sets))], dtype=np.float64
+    )
+    home_s = cheapest_into(-1, q0[None, :])
+    return ExecutionBound(float(per_point.sum() + home_s), per_point, home_s)
