@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ompl_tamp.errors import InvalidInputError
 from tasks.rtsp.metrics import configuration_distances
 from tasks.rtsp.motion import MotionOptions, SegmentPlanner, densify
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -212,3 +213,28 @@ def test_fallback_planner_is_used_for_the_retreat_attempts() -> None:
     planner.retreat = lambda q: q + 0.0  # type: ignore[method-assign]  # a "retreat" to itself
     assert planner._path(np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), attempt=1)[1] is not None
     assert used == ["LBKPIECE1"]
+
+
+def test_slow_planned_segments_are_planned_again_and_the_fastest_kept() -> None:
+    from tasks.rtsp.result import SegmentResult
+
+    arm = FakeArm()
+    planner = SegmentPlanner(
+        arm, BallChecker([0.0, 0.0, 0.0], 0.5), MotionOptions(improve_queries=2, improve_ratio=1.5)
+    )
+    qa, qb = np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    draws = iter([9.0, 7.0, 8.0, 1.0])
+    calls: list[float] = []
+
+    def once(a: np.ndarray, b: np.ndarray) -> SegmentResult:
+        d = next(draws)
+        calls.append(d)
+        return SegmentResult("planned", np.vstack([a, b]), d, 0.5, 0.1, True, None)
+
+    planner._plan_once = once  # type: ignore[method-assign]
+    seg = planner.plan(qa, qb)
+    assert calls == [9.0, 7.0, 8.0]  # the first query and two more, all slower than 1.5x straight
+    assert seg.duration_s == 7.0 and seg.verified
+    assert seg.planning_time_s == pytest.approx(1.5) and seg.parameterisation_time_s == pytest.approx(0.3)
+    with pytest.raises(InvalidInputError, match="improve"):
+        MotionOptions(improve_ratio=0.5)

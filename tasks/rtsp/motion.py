@@ -66,20 +66,23 @@ class MotionOptions:
 
     ``planner``: OMPL geometric planner name; ``time_limit``: planning time per attempt (s);
     ``first_time_limit``: planning time of the first OMPL query, straight from the task
-    configurations (s; None: ``time_limit``) - a query that needs longer is usually boxed in at
-    the workpiece, and the retreat attempts solve it in a fraction of the time (on the ERICA
-    cell 6 of 78 planned segments took 5-20 s at a 5 s first limit, the median 0.13 s);
-    ``attempts``: further tries after the first (OMPL between tool retreats); ``fallback_planner``:
-    the OMPL planner of those further tries (None: ``planner``) - a second algorithm fails on other
-    queries than the first: on an ERICA segment boxed in at two joint limits RRT-Connect solved 1 of 4
-    tries in 5 s, LBKPIECE1 4 of 4 in 1-3 s; ``try_direct``: use the straight segment
-    when valid; ``simplify_time``: PathSimplifier budget per path (s, 0 disables shortening);
-    ``resolution``: collision-checking step along edges (rad); ``velocity_scale`` /
-    ``acceleration_scale``: fraction of the rated limits used by TOPP-RA (thesis: 0.5);
-    ``verify``: run the independent re-check; ``verify_period``: its sampling period (s);
-    ``limit_tolerance``: relative slack of the speed/acceleration check; ``range``: the planner's
-    maximum extension step (rad; None keeps OMPL's default of 20% of the space extent).  Task
-    configurations touch the workpiece (the stand-off is ~0), so only short first steps stay
+    configurations (s; None: ``time_limit``) - a query that needs longer is usually boxed in at the
+    workpiece, and the retreat attempts solve it in a fraction of the time (on the ERICA cell 6 of
+    78 planned segments took 5-20 s at a 5 s first limit, the median 0.13 s); ``attempts``: further
+    tries after the first (OMPL between tool retreats); ``fallback_planner``: the OMPL planner of
+    those further tries (None: ``planner``) - a second algorithm fails on other queries than the
+    first: on an ERICA segment boxed in at two joint limits RRT-Connect solved 1 of 4 tries in 5 s,
+    LBKPIECE1 4 of 4 in 1-3 s; ``improve_queries`` / ``improve_ratio``: a planned segment whose
+    trajectory lasts more than ``improve_ratio`` times the straight move is planned again up to
+    ``improve_queries`` times and the fastest kept - one RRT-Connect query is a random draw: on cell
+    D the same sequence took 106-125 s from run to run with 4 planned segments; ``try_direct``: use
+    the straight segment when valid; ``simplify_time``: PathSimplifier budget per path (s, 0
+    disables shortening); ``resolution``: collision-checking step along edges (rad);
+    ``velocity_scale`` / ``acceleration_scale``: fraction of the rated limits used by TOPP-RA
+    (thesis: 0.5); ``verify``: run the independent re-check; ``verify_period``: its sampling period
+    (s); ``limit_tolerance``: relative slack of the speed/acceleration check; ``range``: the
+    planner's maximum extension step (rad; None keeps OMPL's default of 20% of the space extent).
+    Task configurations touch the workpiece (the stand-off is ~0), so only short first steps stay
     free: 0.5 rad made RRT-Connect solve pipe-cell segments it failed with the default range;
     ``retreat_distance``: how far (m) the tool backs out along its axis in the retreat attempts.
     """
@@ -89,6 +92,8 @@ class MotionOptions:
     first_time_limit: float | None = 1.0
     attempts: int = 2
     fallback_planner: str | None = "LBKPIECE1"
+    improve_queries: int = 2
+    improve_ratio: float = 2.0
     try_direct: bool = True
     simplify_time: float = 0.2
     resolution: float = 0.02
@@ -113,6 +118,10 @@ class MotionOptions:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.first_time_limit is not None and not self.first_time_limit > 0:
             raise InvalidInputError(f"first_time_limit must be > 0 s or None, got {self.first_time_limit}")
+        if self.improve_queries < 0 or not self.improve_ratio >= 1.0:
+            raise InvalidInputError(
+                f"improve_queries must be >= 0 and improve_ratio >= 1, got {self.improve_queries}, {self.improve_ratio}"
+            )
         if self.attempts < 1:
             raise InvalidInputError(f"attempts must be >= 1, got {self.attempts}")
         if self.simplify_time < 0:
@@ -403,13 +412,38 @@ class SegmentPlanner:
         """One segment from ``qa`` to ``qb`` (both assumed valid).
 
         Up to ``attempts`` geometric paths are tried (direct, then OMPL, then OMPL between tool
-        retreats); the first that parameterises and passes the independent check is returned.
+        retreats); the first that parameterises and passes the independent check is kept.  A
+        planned (not straight) segment slower than ``improve_ratio`` times the straight move's
+        duration is planned again, up to ``improve_queries`` times, and the fastest verified
+        trajectory returned (its planning time includes every query).
         """
         opts = self.options
         qa = np.asarray(qa, dtype=np.float64)
         qb = np.asarray(qb, dtype=np.float64)
         if np.allclose(qa, qb, atol=1e-12):
             return SegmentResult("direct", np.vstack([qa, qb]), 0.0, 0.0, 0.0, True, _Stationary(qa))
+        best = self._plan_once(qa, qb)
+        if best.status != "planned" or not best.verified or opts.improve_queries == 0:
+            return best
+        from robots.arm.trajectory import time_parameterize
+
+        straight = time_parameterize(
+            np.vstack([qa, qb]), self.vel * opts.velocity_scale, self.acc * opts.acceleration_scale, scale=1.0
+        ).duration
+        t_plan, t_param = best.planning_time_s, best.parameterisation_time_s
+        for _ in range(opts.improve_queries):
+            if best.duration_s <= opts.improve_ratio * straight:
+                break
+            again = self._plan_once(qa, qb)
+            t_plan += again.planning_time_s
+            t_param += again.parameterisation_time_s
+            if again.verified and again.duration_s < best.duration_s:
+                best = again
+        return SegmentResult(best.status, best.waypoints, best.duration_s, t_plan, t_param, True, best.trajectory)
+
+    def _plan_once(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
+        """The attempts of :meth:`plan` once: the first verified trajectory, else the last one."""
+        opts = self.options
         t_plan = t_param = 0.0
         best: SegmentResult | None = None
         why = ""

@@ -66,7 +66,7 @@ class SequencingOptions:
     ``alternating_rounds``, ``blocked_move_penalty_s``: rounds of ``"alternating"`` and the
     estimated cost (s) of a straight move that collides (it will need a planned detour);
     ``alternating_start``: its start sequences (``"robotsp"``, ``"cluster-rtsp"`` or ``"both"``,
-    the best result kept); ``alternating_lkh_trials``: LKH trials per round (a round only has to
+    the best result kept); ``alternating_lkh_trials``: LKH trials and ascent period per round (a round only has to
     improve on the previous tour: LKH's default, one trial per node, took ~1 s per round at 400
     points, 20 trials 0.1-0.3 s for the same tour length on a random 409-node instance);
     ``seed``: seeds every random component.
@@ -220,6 +220,7 @@ def _alternating_sequence(
             solver=opts.solver,
             seed=opts.seed + round_index,
             lkh_max_trials=opts.alternating_lkh_trials,
+            lkh_initial_period=opts.alternating_lkh_trials,
             check=False,
         )
         order = np.asarray(order[1:-1] - 1, dtype=np.intp)

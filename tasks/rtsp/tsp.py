@@ -183,7 +183,9 @@ def two_opt(
     return p
 
 
-def _lkh_tour(weights: NDArray[np.int64], runs: int, seed: int, max_trials: int | None) -> list[int]:
+def _lkh_tour(
+    weights: NDArray[np.int64], runs: int, seed: int, max_trials: int | None, initial_period: int | None = None
+) -> list[int]:
     """Solve the symmetric TSP of the integer matrix ``weights`` with LKH-3 (0-based tour, no repeat)."""
     from elkai import _elkai  # deferred: the extension is only needed for this solver
 
@@ -196,6 +198,8 @@ def _lkh_tour(weights: NDArray[np.int64], runs: int, seed: int, max_trials: int 
     params = f"RUNS = {runs}\nSEED = {seed}\nPROBLEM_FILE = :stdin:\n"
     if max_trials is not None:
         params += f"MAX_TRIALS = {max_trials}\n"
+    if initial_period is not None:
+        params += f"INITIAL_PERIOD = {initial_period}\n"
     tour = _elkai.solve_problem(params, header + body + "\nEOF\n")
     return [int(v) - 1 for v in tour]
 
@@ -209,8 +213,13 @@ def lkh_path(
     runs: int = 1,
     seed: int = 0,
     max_trials: int | None = None,
+    initial_period: int | None = None,
 ) -> IntArray:
     """LKH-3 path from ``start`` through ``nodes`` to ``end`` (same conventions as :func:`solve_path`).
+
+    ``max_trials`` and ``initial_period`` cap LKH's trials per run and the length of its
+    subgradient ascent (defaults: the number of nodes and half of it); small values trade a
+    little tour quality for a lot of time on repeated solves.
 
     Distances are scaled to integers up to 1e5 (LKH works on integers).  Fixed endpoints: a dummy
     node at cost 0 from ``start`` and ``end`` (from every node when ``end`` is None) and a prohibitive
@@ -239,7 +248,7 @@ def lkh_path(
             full[m, [0, m - 1]] = 0
             full[[0, m - 1], m] = 0
         w = full
-    tour = _lkh_tour(w, runs, seed, max_trials)
+    tour = _lkh_tour(w, runs, seed, max_trials, initial_period)
     if closed:
         k = tour.index(0)
         seq = [*tour[k:], *tour[:k], 0]
@@ -271,6 +280,7 @@ def solve_path(
     seed: int = 0,
     lkh_runs: int = 1,
     lkh_max_trials: int | None = None,
+    lkh_initial_period: int | None = None,
     check: bool = True,
 ) -> IntArray:
     """Shortest path found by ``solver`` from ``start`` through every node of ``nodes`` to ``end``.
@@ -285,7 +295,16 @@ def solve_path(
         raise UnknownNameError("TSP solver", solver, SOLVERS)
     d = check_distance_matrix(dist) if check else np.asarray(dist, dtype=np.float64)
     if solver == "lkh":
-        return lkh_path(d, nodes, start, end, runs=lkh_runs, seed=seed, max_trials=lkh_max_trials)
+        return lkh_path(
+            d,
+            nodes,
+            start,
+            end,
+            runs=lkh_runs,
+            seed=seed,
+            max_trials=lkh_max_trials,
+            initial_period=lkh_initial_period,
+        )
     nn = nearest_neighbour_path(d, nodes, start, end)
     if solver == "nn":
         return nn
