@@ -182,6 +182,18 @@ def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
         for key in ("cell", "robot", "points", "method", "execution_time_s", "planning_time_s", "points_reached"):
             assert key in r
         assert "clusters" in r
+        # the execution lower bound holds for every method's plan
+        assert r["lower_bound_s"] <= r["execution_time_s"] + 1e-9
+    spec2 = importlib.util.spec_from_file_location(
+        "summarise_rtsp", Path(__file__).parents[1] / "scripts/summarise_rtsp.py"
+    )
+    assert spec2 is not None and spec2.loader is not None
+    summ = importlib.util.module_from_spec(spec2)
+    spec2.loader.exec_module(summ)
+    assert summ.main([str(out), str(out), "--json", str(tmp_path / "summary.json")]) == 0
+    cells = json.loads((tmp_path / "summary.json").read_text())["execution_time_s"]["cells"]
+    assert 0 < cells["A"]["lower_bound"] <= cells["A"]["cluster-rtsp"]
+    assert summ.main([str(tmp_path / "missing.json")]) == 2
 
 
 def test_motion_option_checks_and_coarse_to_fine_order() -> None:

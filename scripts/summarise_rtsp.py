@@ -1,0 +1,111 @@
+"""Summarise several bench_rtsp.py runs (seeds): per-case ratios to RoboTSP, medians, worst cases.
+
+Reads the JSON files written by ``scripts/bench_rtsp.py --json`` (one per seed, same cases) and
+prints, for every method against RoboTSP: the median over seeds of the execution-time ratio per
+case, the median per cell, the worst case, and the same for the planning time; beside them the
+ceiling ``lower_bound / RoboTSP`` (no method can do better than that ratio, see
+``tasks.rtsp.bounds``).  Ratios are taken within one run (side by side, same IK solutions)
+before any median, so machine load cancels as far as it can.
+
+    python scripts/summarise_rtsp.py cells_s0.json cells_s1.json cells_s2.json --json summary.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+
+def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str, int], dict[str, float]]:
+    """``{(cell, robot, points): {method: value / robotsp value}}`` for one run file."""
+    by_case: dict[tuple[str, str, int], dict[str, dict[str, Any]]] = defaultdict(dict)
+    for r in runs:
+        by_case[(r["cell"], r["robot"], int(r["points"]))][r["method"]] = r
+    out: dict[tuple[str, str, int], dict[str, float]] = {}
+    for case, methods in by_case.items():
+        base = methods.get("robotsp", {}).get(metric)
+        if not base:
+            continue
+        ratios = {m: float(r[metric]) / float(base) for m, r in methods.items() if r.get(metric) and m != "robotsp"}
+        bound = next((r.get("lower_bound_s") for r in methods.values() if r.get("lower_bound_s")), None)
+        if metric == "execution_time_s" and bound:
+            ratios["lower_bound"] = float(bound) / float(base)
+        out[case] = ratios
+    return out
+
+
+def summarise(files: list[Path]) -> dict[str, Any]:
+    """Medians over the files (seeds) per case, then per cell; the worst case per method."""
+    result: dict[str, Any] = {"files": [str(f) for f in files]}
+    for metric in ("execution_time_s", "planning_time_s"):
+        per_case: dict[tuple[str, str, int], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+        for f in files:
+            runs = json.loads(f.read_text())["runs"]
+            for case, ratios in case_ratios([r for r in runs if r.get("status") != "error"], metric).items():
+                for method, value in ratios.items():
+                    per_case[case][method].append(value)
+        cases: list[dict[str, Any]] = []
+        for (cell, robot, n), methods in sorted(per_case.items()):
+            cases.append(
+                {
+                    "cell": cell,
+                    "robot": robot,
+                    "points": n,
+                    "median": {m: statistics.median(v) for m, v in methods.items()},
+                    "min": {m: min(v) for m, v in methods.items()},
+                    "max": {m: max(v) for m, v in methods.items()},
+                    "seeds": {m: len(v) for m, v in methods.items()},
+                }
+            )
+        cells: dict[str, dict[str, float]] = {}
+        for cell in sorted({c["cell"] for c in cases}):
+            sel = [c for c in cases if c["cell"] == cell]
+            names = sorted({m for c in sel for m in c["median"]})
+            cells[cell] = {m: statistics.median(c["median"][m] for c in sel if m in c["median"]) for m in names}
+        worst: dict[str, dict[str, Any]] = {}
+        for c in cases:
+            for m, v in c["median"].items():
+                if m == "lower_bound":
+                    continue
+                if m not in worst or v > worst[m]["ratio"]:
+                    worst[m] = {"ratio": v, "cell": c["cell"], "robot": c["robot"], "points": c["points"]}
+        result[metric] = {"cases": cases, "cells": cells, "worst": worst}
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("files", nargs="+", type=Path, help="bench_rtsp.py JSON files (one per seed)")
+    ap.add_argument("--quick", action="store_true", help="print the per-cell medians only")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    missing = [str(f) for f in args.files if not f.is_file()]
+    if missing:
+        print(f"error: no such file: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    summary = summarise(args.files)
+    for metric in ("execution_time_s", "planning_time_s"):
+        block = summary[metric]
+        print(f"== {metric}: ratio to RoboTSP (per case: median [min-max] over the runs holding it)")
+        if not args.quick:
+            for c in block["cases"]:
+                text = "  ".join(
+                    f"{m} {v:.3f} [{c['min'][m]:.3f}-{c['max'][m]:.3f}]" for m, v in sorted(c["median"].items())
+                )
+                print(f"  {c['cell']:>16} {c['robot']:>5} {c['points']:>5}: {text}")
+        for cell, med in block["cells"].items():
+            print(f"  median {cell:>16}: " + "  ".join(f"{m} {v:.3f}" for m, v in med.items()))
+        for m, w in sorted(block["worst"].items()):
+            print(f"  worst {m}: {w['ratio']:.3f} ({w['cell']} {w['robot']} {w['points']})")
+    if args.json is not None:
+        args.json.write_text(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
