@@ -71,3 +71,38 @@ def test_alternating_from_both_starts_is_no_worse_than_the_clustered_sequence() 
         assert alt_time <= time_metric_cost(robo.configurations, home, vel, acc) + 1e-9
     with pytest.raises(UnknownNameError, match="robotsp"):
         SequencingOptions(method="alternating", alternating_start="nearest")
+
+
+def test_blocked_move_penalty_is_calibrated_from_planned_detours() -> None:
+    from tasks.rtsp.sequencing import _calibrated_penalty
+
+    points, ik_sets, home, vel, acc = _instance(3, n=20)
+
+    def edge_valid(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.sign(a[:, 0]) == np.sign(b[:, 0])
+
+    asked: list[int] = []
+
+    def detour_time(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        from tasks.rtsp.metrics import configuration_distances
+
+        asked.append(len(a))
+        straight = np.array(
+            [
+                configuration_distances(x, y, metric="trapezoid", velocity_limits=vel, acceleration_limits=acc)[0, 0]
+                for x, y in zip(a, b, strict=True)
+            ]
+        )
+        return straight + 4.0  # every detour costs 4 s more than its straight move
+
+    common = {"points": points, "home_point": np.zeros(3), "velocity_limits": vel, "acceleration_limits": acc}
+    robo = sequence_configurations(ik_sets, home, options=SequencingOptions(method="robotsp"), **common)
+    opts = SequencingOptions(method="alternating", calibration_moves=5)
+    starts = [(robo.order, robo.configurations)]
+    assert abs(_calibrated_penalty(starts, home, vel, acc, edge_valid, detour_time, opts) - 4.0) < 1e-9
+    assert asked == [5]
+    assert _calibrated_penalty(starts, home, vel, acc, edge_valid, None, opts) == opts.blocked_move_penalty_s
+    failing = _calibrated_penalty(starts, home, vel, acc, edge_valid, lambda a, b: np.full(len(a), np.nan), opts)
+    assert failing == opts.blocked_move_penalty_s
+    alt = sequence_configurations(ik_sets, home, options=opts, edge_valid=edge_valid, detour_time=detour_time, **common)
+    assert sorted(alt.order.tolist()) == list(range(len(ik_sets)))

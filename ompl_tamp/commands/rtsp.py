@@ -44,7 +44,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--points-file", type=Path, default=None, help="CSV x,y,z,nx,ny,nz replacing the cell's points")
     p.add_argument("--method", choices=METHODS, default="cluster-rtsp")
     p.add_argument("--k", type=int, default=3, help="clusters of --method fixed-k")
-    p.add_argument("--solver", choices=SOLVERS, default="2opt", help="TSP solver (2opt: thesis, lkh: LKH-3)")
+    p.add_argument(
+        "--solver",
+        choices=SOLVERS,
+        default=None,
+        help="TSP solver (2opt: thesis, lkh: LKH-3); default 2opt, lkh for --method alternating",
+    )
     p.add_argument("--metric", choices=("euclidean", "weighted", "max_time", "trapezoid"), default="euclidean")
     p.add_argument("--population", choices=("xmeans", "exact"), default="xmeans", help="Eq. 6.5 or Eq. 6.3")
     p.add_argument("--refine", action="store_true", help="layered-graph configurations for the final order")
@@ -79,7 +84,7 @@ def _run(args: argparse.Namespace) -> int:
     options = ClusterRTSP(
         method=args.method,
         k=args.k,
-        solver=args.solver,
+        solver=args.solver if args.solver is not None else ("lkh" if args.method == "alternating" else "2opt"),
         metric=args.metric,
         population=args.population,
         refine=args.refine,

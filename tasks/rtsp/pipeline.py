@@ -150,6 +150,21 @@ def _edge_checker(checker: Any, resolution: float) -> Callable[[FloatArray, Floa
     return valid
 
 
+def _detour_timer(model: Any, checker: Any, motion: MotionOptions) -> Callable[[FloatArray, FloatArray], FloatArray]:
+    """Durations (s; NaN when unplannable) of planned motions for blocked moves, one query each."""
+    from dataclasses import replace as _replace
+
+    def timer(a: FloatArray, b: FloatArray) -> FloatArray:
+        planner = SegmentPlanner(model, checker, _replace(motion, improve_queries=0, verify=False))
+        out = []
+        for qa, qb in zip(a, b, strict=True):
+            seg = planner.plan(qa, qb)
+            out.append(seg.duration_s if seg.status != "failed" else math.nan)
+        return np.asarray(out, dtype=np.float64)
+
+    return timer
+
+
 _OMPL_SEEDED: list[int] = []
 
 
@@ -220,6 +235,8 @@ def plan_task(
     # the limits the trajectories will use (TOPP-RA at velocity/acceleration_scale of the rated ones)
     vel = np.asarray(model.velocity_limits, dtype=np.float64) * opts.motion.velocity_scale
     acc = np.asarray(model.acceleration_limits, dtype=np.float64) * opts.motion.acceleration_scale
+    if opts.plan_motion:
+        _seed_ompl_once(opts.seed)  # before sequencing: "alternating" plans calibration moves
     seq = sequence_configurations(
         [np.asarray(ik_sets[i], dtype=np.float64) for i in reached],
         q0,
@@ -233,6 +250,9 @@ def plan_task(
             _edge_checker(checker, opts.edge_check_resolution)
             if opts.edge_rounds > 0 or opts.method == "alternating"
             else None
+        ),
+        detour_time=(
+            _detour_timer(model, checker, opts.motion) if opts.method == "alternating" and opts.plan_motion else None
         ),
     )
     for key, value in seq.breakdown_s.items():

@@ -65,6 +65,8 @@ class SequencingOptions:
     the final penalties is kept (0: off, the thesis);
     ``alternating_rounds``, ``blocked_move_penalty_s``: rounds of ``"alternating"`` and the
     estimated cost (s) of a straight move that collides (it will need a planned detour);
+    ``calibration_moves``: blocked moves motion-planned to measure that penalty when a
+    ``detour_time`` is given (0: use ``blocked_move_penalty_s`` as is);
     ``alternating_start``: its start sequences (``"robotsp"``, ``"cluster-rtsp"`` or ``"both"``,
     the best result kept); ``alternating_lkh_trials``: LKH trials and ascent period per round (a round only has to
     improve on the previous tour: LKH's default, one trial per node, took ~1 s per round at 400
@@ -85,6 +87,7 @@ class SequencingOptions:
     blocked_move_penalty_s: float = 3.0
     alternating_start: str = "both"
     alternating_lkh_trials: int = 20
+    calibration_moves: int = 8
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -100,6 +103,8 @@ class SequencingOptions:
             raise InvalidInputError("edge_rounds and edge_penalty must be >= 0")
         if self.alternating_start not in ALTERNATING_STARTS:
             raise UnknownNameError("alternating start", self.alternating_start, ALTERNATING_STARTS)
+        if self.calibration_moves < 0:
+            raise InvalidInputError(f"calibration_moves must be >= 0, got {self.calibration_moves}")
         if self.alternating_lkh_trials < 1:
             raise InvalidInputError(f"alternating_lkh_trials must be >= 1, got {self.alternating_lkh_trials}")
         if self.alternating_rounds < 1 or not self.blocked_move_penalty_s >= 0:
@@ -161,6 +166,55 @@ def _collision_aware_tour(
     return best
 
 
+def _calibrated_penalty(
+    starts: list[tuple[IntArray, FloatArray]],
+    home: FloatArray,
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray | None,
+    edge_valid: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None,
+    detour_time: Callable[[FloatArray, FloatArray], FloatArray] | None,
+    opts: SequencingOptions,
+) -> float:
+    """The extra time of a blocked straight move, measured: up to ``calibration_moves`` blocked
+    moves of the start sequences are motion-planned (``detour_time``) and the median of
+    ``planned duration - straight duration`` returned; ``blocked_move_penalty_s`` when nothing
+    can be measured.  What a detour costs depends on the cell (median +1 s per planned segment on
+    the ERICA cell, +4-6 s on cell D), so a fixed guess either over- or under-weights them."""
+    fallback = opts.blocked_move_penalty_s
+    if detour_time is None or edge_valid is None or opts.calibration_moves == 0:
+        return fallback
+    blocked_a: list[FloatArray] = []
+    blocked_b: list[FloatArray] = []
+    for _order, configs in starts:
+        chain = np.vstack([home[None, :], configs, home[None, :]])
+        ok = np.asarray(edge_valid(chain[:-1], chain[1:]), dtype=bool)
+        blocked_a.extend(chain[:-1][~ok])
+        blocked_b.extend(chain[1:][~ok])
+    if not blocked_a:
+        return fallback
+    rng = np.random.default_rng(opts.seed)
+    pick = rng.choice(len(blocked_a), size=min(opts.calibration_moves, len(blocked_a)), replace=False)
+    a = np.asarray([blocked_a[k] for k in pick])
+    b = np.asarray([blocked_b[k] for k in pick])
+    planned = np.asarray(detour_time(a, b), dtype=np.float64)
+    metric = "trapezoid" if acceleration_limits is not None else "max_time"
+    straight = np.array(
+        [
+            configuration_distances(
+                x, y, metric=metric, velocity_limits=velocity_limits, acceleration_limits=acceleration_limits
+            )[0, 0]
+            for x, y in zip(a, b, strict=True)
+        ]
+    )
+    extra = planned - straight
+    extra = extra[np.isfinite(extra)]
+    if extra.size == 0:
+        return fallback
+    value = float(max(0.0, np.median(extra)))
+    log.info("blocked-move penalty calibrated on %d planned moves: %.2f s", extra.size, value)
+    return value
+
+
 def _alternating_sequence(
     ik_sets: Sequence[FloatArray],
     home: FloatArray,
@@ -170,10 +224,12 @@ def _alternating_sequence(
     acceleration_limits: FloatArray | None,
     edge_valid: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None,
     opts: SequencingOptions,
+    penalty_s: float,
 ) -> tuple[IntArray, FloatArray, float]:
     """Alternate tour and configuration choice from a start sequence; see the module docstring.
 
-    Returns (order, configurations in that order, estimated time + blocked-move penalties).
+    ``penalty_s``: the estimated extra time (s) of a straight move that collides.  Returns (order,
+    configurations in that order, estimated time + blocked-move penalties).
     """
     sets = [np.asarray(s, dtype=np.float64) for s in ik_sets]
     metric = "trapezoid" if acceleration_limits is not None else "max_time"
@@ -200,7 +256,7 @@ def _alternating_sequence(
         ids = np.concatenate(([-1], order, [-1]))
         ok = moves_valid(chain[:-1], chain[1:])
         blocked = [(int(ids[k]), int(ids[k + 1])) for k in np.flatnonzero(~ok)]
-        return estimate + opts.blocked_move_penalty_s * len(blocked), blocked
+        return estimate + penalty_s * len(blocked), blocked
 
     best_score, _ = score(start_order, start_configs)
     best = (start_order.astype(np.intp), start_configs.copy())
@@ -232,7 +288,7 @@ def _alternating_sequence(
         value, blocked = score(order, configs)
         for a, b in blocked:
             if a >= 0 and b >= 0:
-                penalties[(a, b)] = opts.blocked_move_penalty_s
+                penalties[(a, b)] = penalty_s
         if value < best_score - 1e-9:
             best_score, best = value, (order, configs)
         elif not blocked:
@@ -251,6 +307,7 @@ def sequence_configurations(
     acceleration_limits: FloatArray | None = None,
     joint_weights: FloatArray | None = None,
     edge_valid: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None = None,
+    detour_time: Callable[[FloatArray, FloatArray], FloatArray] | None = None,
 ) -> SequenceResult:
     """Order the task points and choose one configuration for each.
 
@@ -259,7 +316,9 @@ def sequence_configurations(
     ``"robotsp"`` and the ``"max_time"``/``"trapezoid"`` metrics, ``acceleration_limits`` by
     ``"trapezoid"`` (pass the scaled limits the trajectories will use); ``joint_weights`` are
     Eq. 6.1's w_j (ones if None); ``edge_valid(A, B)`` tells which straight joint moves
-    ``A[k] -> B[k]`` are collision-free (used by ``edge_rounds``).
+    ``A[k] -> B[k]`` are collision-free (used by ``edge_rounds``); ``detour_time(A, B)`` gives the
+    duration (s, NaN when unplannable) of a planned motion for each blocked move ``A[k] -> B[k]``
+    (used by ``"alternating"`` to calibrate its blocked-move penalty).
     """
     opts = options if options is not None else SequencingOptions()
     q0 = np.asarray(home, dtype=np.float64)
@@ -302,8 +361,9 @@ def sequence_configurations(
                 joint_weights=joint_weights,
             )
             starts.append((clustered.order, clustered.configurations))
+        penalty = _calibrated_penalty(starts, q0, vel, acc, edge_valid, detour_time, opts)
         results = [
-            _alternating_sequence(ik_sets, q0, order0, configs0, vel, acc, edge_valid, opts)
+            _alternating_sequence(ik_sets, q0, order0, configs0, vel, acc, edge_valid, opts, penalty)
             for order0, configs0 in starts
         ]
         order, configs, cost = min(results, key=lambda r: r[2])
