@@ -228,25 +228,26 @@ def test_fallback_planner_is_used_for_the_retreat_attempts() -> None:
 
 
 def test_slow_planned_segments_are_planned_again_and_the_fastest_kept() -> None:
-    from tasks.rtsp.result import SegmentResult
-
     arm = FakeArm()
-    planner = SegmentPlanner(
-        arm, BallChecker([0.0, 0.0, 0.0], 0.5), MotionOptions(improve_queries=2, improve_ratio=1.5)
-    )
+    checker = BallChecker([0.0, 0.0, 0.0], 0.5)
     qa, qb = np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
-    draws = iter([9.0, 7.0, 8.0, 1.0])
-    calls: list[float] = []
+    base = SegmentPlanner(arm, checker, MotionOptions(improve_queries=0, time_limit=2.0)).plan(qa, qb)
+    assert base.status == "planned" and base.verified
+    planner = SegmentPlanner(arm, checker, MotionOptions(improve_queries=2, improve_ratio=1.0, time_limit=2.0))
+    budgets: list[float | None] = []
+    original = planner._plan_ompl
 
-    def once(a: np.ndarray, b: np.ndarray) -> SegmentResult:
-        d = next(draws)
-        calls.append(d)
-        return SegmentResult("planned", np.vstack([a, b]), d, 0.5, 0.1, True, None)
+    def spy(a: np.ndarray, b: np.ndarray, time_limit: float | None = None, planner_name: str | None = None):  # type: ignore[no-untyped-def]
+        budgets.append(time_limit)
+        return original(a, b, time_limit, planner_name)
 
-    planner._plan_once = once  # type: ignore[method-assign]
+    planner._plan_ompl = spy  # type: ignore[method-assign]
     seg = planner.plan(qa, qb)
-    assert calls == [9.0, 7.0, 8.0]  # the first query and two more, all slower than 1.5x straight
-    assert seg.duration_s == 7.0 and seg.verified
-    assert seg.planning_time_s == pytest.approx(1.5) and seg.parameterisation_time_s == pytest.approx(0.3)
+    assert seg.status == "planned" and seg.verified
+    assert len(budgets) == 3  # the first query and two more (improve_ratio 1: always slower than straight)
+    assert all(b is not None and 0.05 <= b <= 1.0 for b in budgets[1:])
+    t = np.linspace(0.0, seg.duration_s, 300)
+    q, qd, _ = seg.trajectory.sample(t)
+    _independent_check(q, qd, checker, arm.velocity_limits * 0.5)
     with pytest.raises(InvalidInputError, match="improve"):
         MotionOptions(improve_ratio=0.5)

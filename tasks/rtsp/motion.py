@@ -414,8 +414,9 @@ class SegmentPlanner:
         Up to ``attempts`` geometric paths are tried (direct, then OMPL, then OMPL between tool
         retreats); the first that parameterises and passes the independent check is kept.  A
         planned (not straight) segment slower than ``improve_ratio`` times the straight move's
-        duration is planned again, up to ``improve_queries`` times, and the fastest verified
-        trajectory returned (its planning time includes every query).
+        duration gets up to ``improve_queries`` more OMPL queries, each with twice the time its
+        first success took, and the fastest verified trajectory is returned (its planning time
+        includes every query).
         """
         opts = self.options
         qa = np.asarray(qa, dtype=np.float64)
@@ -431,14 +432,24 @@ class SegmentPlanner:
             np.vstack([qa, qb]), self.vel * opts.velocity_scale, self.acc * opts.acceleration_scale, scale=1.0
         ).duration
         t_plan, t_param = best.planning_time_s, best.parameterisation_time_s
+        # a re-plan is one OMPL query given twice the time the first success took: easy segments
+        # get their second and third draws for little, hard ones (retreats, fallback planner) are
+        # not re-run for seconds each
+        cap = opts.first_time_limit if opts.first_time_limit is not None else opts.time_limit
+        budget = min(cap, max(0.05, 2.0 * best.planning_time_s))
         for _ in range(opts.improve_queries):
             if best.duration_s <= opts.improve_ratio * straight:
                 break
-            again = self._plan_once(qa, qb)
-            t_plan += again.planning_time_s
-            t_param += again.parameterisation_time_s
-            if again.verified and again.duration_s < best.duration_s:
-                best = again
+            t0 = time.perf_counter()
+            path = self._plan_ompl(qa, qb, budget)
+            t_plan += time.perf_counter() - t0
+            if path is None:
+                continue
+            t1 = time.perf_counter()
+            traj, ok, _why, path = self._time(path)
+            t_param += time.perf_counter() - t1
+            if ok and float(traj.duration) < best.duration_s:
+                best = SegmentResult("planned", path, float(traj.duration), 0.0, 0.0, True, traj)
         return SegmentResult(best.status, best.waypoints, best.duration_s, t_plan, t_param, True, best.trajectory)
 
     def _plan_once(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
