@@ -415,8 +415,8 @@ class SegmentPlanner:
         retreats); the first that parameterises and passes the independent check is kept.  A
         planned (not straight) segment slower than ``improve_ratio`` times the straight move's
         duration gets up to ``improve_queries`` more OMPL queries, each with twice the time its
-        first success took, and the fastest verified trajectory is returned (its planning time
-        includes every query).
+        first success took (none when that took more than half of ``first_time_limit``), and the
+        fastest verified trajectory is returned (its planning time includes every query).
         """
         opts = self.options
         qa = np.asarray(qa, dtype=np.float64)
@@ -436,7 +436,10 @@ class SegmentPlanner:
         # get their second and third draws for little, hard ones (retreats, fallback planner) are
         # not re-run for seconds each
         cap = opts.first_time_limit if opts.first_time_limit is not None else opts.time_limit
-        budget = min(cap, max(0.05, 2.0 * best.planning_time_s))
+        if best.planning_time_s > 0.5 * cap:
+            # the first query was slow or needed the retreats: a re-plan would mostly time out
+            return best
+        budget = max(0.05, 2.0 * best.planning_time_s)
         for _ in range(opts.improve_queries):
             if best.duration_s <= opts.improve_ratio * straight:
                 break
