@@ -18,7 +18,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -152,10 +152,9 @@ def _edge_checker(checker: Any, resolution: float) -> Callable[[FloatArray, Floa
 
 def _detour_timer(model: Any, checker: Any, motion: MotionOptions) -> Callable[[FloatArray, FloatArray], FloatArray]:
     """Durations (s; NaN when unplannable) of planned motions for blocked moves, one query each."""
-    from dataclasses import replace as _replace
 
     def timer(a: FloatArray, b: FloatArray) -> FloatArray:
-        planner = SegmentPlanner(model, checker, _replace(motion, improve_queries=0, verify=False))
+        planner = SegmentPlanner(model, checker, replace(motion, improve_queries=0, verify=False))
         out = []
         for qa, qb in zip(a, b, strict=True):
             seg = planner.plan(qa, qb)

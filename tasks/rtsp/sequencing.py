@@ -11,8 +11,9 @@ Given the collision-free IK solutions of the reachable task points and the home 
   (with the straight-move duration as metric and the layered-graph refinement), alternate a TSP
   tour in joint space on the straight-move duration with RoboTSP's exact layered-graph choice of
   configurations for that tour, straight moves that collide made dearer; the sequence with the
-  lowest estimated time (blocked moves counted at ``blocked_move_penalty_s``) is kept, so it is
-  never worse than either start by that estimate.
+  lowest estimated time (blocked moves counted at a penalty measured by motion-planning a few of
+  them, else ``blocked_move_penalty_s``) is kept, so it is never worse than either start by that
+  estimate.
 """
 
 from __future__ import annotations
@@ -68,9 +69,10 @@ class SequencingOptions:
     ``calibration_moves``: blocked moves motion-planned to measure that penalty when a
     ``detour_time`` is given (0: use ``blocked_move_penalty_s`` as is);
     ``alternating_start``: its start sequences (``"robotsp"``, ``"cluster-rtsp"`` or ``"both"``,
-    the best result kept); ``alternating_lkh_trials``: LKH trials and ascent period per round (a round only has to
-    improve on the previous tour: LKH's default, one trial per node, took ~1 s per round at 400
-    points, 20 trials 0.1-0.3 s for the same tour length on a random 409-node instance);
+    the best result kept); ``alternating_lkh_trials``: LKH trials and ascent period per round (a
+    round only has to improve on the previous tour: LKH's default, one trial per node, took ~1 s
+    per round at 400 points, 20 trials 0.1-0.3 s for the same tour length on a random 409-node
+    instance);
     ``seed``: seeds every random component.
     """
 
