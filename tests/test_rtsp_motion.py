@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ompl_tamp.errors import InvalidInputError
+from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.metrics import configuration_distances
 from tasks.rtsp.motion import MotionOptions, SegmentPlanner, densify
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -227,6 +227,33 @@ def test_fallback_planner_is_used_for_the_retreat_attempts() -> None:
     assert used == ["LBKPIECE1"]
 
 
+def test_fallback_planner_runs_from_the_task_configurations_before_any_retreat() -> None:
+    arm = FakeArm()
+    checker = BallChecker([0.0, 0.0, 0.0], 0.5)
+    planner = SegmentPlanner(arm, checker, MotionOptions(fallback_planner="LBKPIECE1", fallback_time_limit=1.0))
+    original = planner._plan_ompl
+    calls: list[tuple[str, float | None, bool]] = []
+    qa, qb = np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+
+    def spy(a: np.ndarray, b: np.ndarray, time_limit: float | None = None, planner_name: str | None = None):  # type: ignore[no-untyped-def]
+        name = planner_name or planner.options.planner
+        calls.append((name, time_limit, bool(np.array_equal(a, qa) and np.array_equal(b, qb))))
+        return None if name == "RRTConnect" else original(a, b, time_limit, planner_name)  # primary "fails"
+
+    planner._plan_ompl = spy  # type: ignore[method-assign]
+    planner.retreat = lambda q: None  # type: ignore[method-assign]  # a retreat would be a bug here
+    status, path = planner._path(qa, qb, attempt=0)
+    assert status == "planned" and path is not None
+    assert np.array_equal(path[0], qa) and np.array_equal(path[-1], qb)
+    assert calls == [("RRTConnect", 0.3, True), ("LBKPIECE1", 1.0, True)]
+    with pytest.raises(InvalidInputError, match="fallback_time_limit"):
+        MotionOptions(fallback_time_limit=-1.0)
+    with pytest.raises(InvalidInputError, match="improve_time_limit"):
+        MotionOptions(improve_time_limit=0.0)
+    with pytest.raises(UnknownNameError, match="AORRTC"):
+        MotionOptions(improve_planner="RRTSharp")
+
+
 def test_slow_planned_segments_are_planned_again_and_the_fastest_kept() -> None:
     arm = FakeArm()
     checker = BallChecker([0.0, 0.0, 0.0], 0.5)
@@ -251,3 +278,18 @@ def test_slow_planned_segments_are_planned_again_and_the_fastest_kept() -> None:
     _independent_check(q, qd, checker, arm.velocity_limits * 0.5)
     with pytest.raises(InvalidInputError, match="improve"):
         MotionOptions(improve_ratio=0.5)
+    named = SegmentPlanner(
+        arm,
+        checker,
+        MotionOptions(improve_queries=1, improve_ratio=1.0, improve_planner="RRT", improve_time_limit=0.2),
+    )
+    queries: list[tuple[str | None, float | None]] = []
+    named_original = named._plan_ompl
+
+    def named_spy(a: np.ndarray, b: np.ndarray, time_limit: float | None = None, planner_name: str | None = None):  # type: ignore[no-untyped-def]
+        queries.append((planner_name, time_limit))
+        return named_original(a, b, time_limit, planner_name)
+
+    named._plan_ompl = named_spy  # type: ignore[method-assign]
+    assert named.plan(qa, qb).verified
+    assert queries[-1] == ("RRT", 0.2)

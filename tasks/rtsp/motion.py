@@ -67,15 +67,22 @@ class MotionOptions:
     ``planner``: OMPL geometric planner name; ``time_limit``: planning time per attempt (s);
     ``first_time_limit``: planning time of the first OMPL query, straight from the task
     configurations (s; None: ``time_limit``) - a query that needs longer is usually boxed in at the
-    workpiece, and the retreat attempts solve it in a fraction of the time (on the ERICA cell 6 of
-    78 planned segments took 5-20 s at a 5 s first limit, the median 0.13 s); ``attempts``: further
-    tries after the first (OMPL between tool retreats); ``fallback_planner``: the OMPL planner of
-    those further tries (None: ``planner``) - a second algorithm fails on other queries than the
-    first: on an ERICA segment boxed in at two joint limits RRT-Connect solved 1 of 4 tries in 5 s,
-    LBKPIECE1 4 of 4 in 1-3 s; ``improve_queries`` / ``improve_ratio``: a planned segment whose
-    trajectory lasts more than ``improve_ratio`` times the straight move is planned again up to
-    ``improve_queries`` times and the fastest kept - one RRT-Connect query is a random draw: on cell
-    D the same sequence took 106-125 s from run to run with 4 planned segments; ``try_direct``: use
+    workpiece (on the ERICA cell 75 % of RRT-Connect's successes took < 0.3 s, the rest up to 7 s
+    through the retreats); ``fallback_planner``: the OMPL planner tried next (None: ``planner``) - a
+    second algorithm fails on other queries than the first: on the ERICA cell's segments RRT-Connect
+    missed in 0.3 s, LBKPIECE1 from the same configurations solved most within 1 s, and the whole
+    motion stage took half the time (scripts/bench_rtsp.py measures it); ``fallback_time_limit``:
+    that query's time (s; 0 skips it); ``attempts``: further tries after the first, the fallback
+    planner between tool retreats for ``time_limit`` each; ``improve_queries`` / ``improve_ratio``: a
+    planned segment whose trajectory lasts more than ``improve_ratio`` times the straight move is
+    planned again up to ``improve_queries`` times and the fastest kept - one RRT-Connect query is a
+    random draw: on cell D the same sequence took 106-125 s from run to run with 4 planned
+    segments; ``improve_skip_after``: no re-plan when the first success took longer than this (s) -
+    a hard segment's re-plans would mostly time out; ``improve_planner`` / ``improve_time_limit``:
+    the OMPL planner and time (s) of each re-plan (None: ``planner``, twice the first success's
+    time) - an optimizing planner (``"AORRTC"``) spends its whole budget shortening the path: on
+    the ERICA cell 7 % shorter executions for 25 % more motion-planning time, on cell D no gain
+    beyond the run-to-run noise, so it is not the default; ``try_direct``: use
     the straight segment when valid; ``simplify_time``: PathSimplifier budget per path (s, 0
     disables shortening); ``resolution``: collision-checking step along edges (rad);
     ``velocity_scale`` / ``acceleration_scale``: fraction of the rated limits used by TOPP-RA
@@ -89,11 +96,15 @@ class MotionOptions:
 
     planner: str = "RRTConnect"
     time_limit: float = 5.0
-    first_time_limit: float | None = 1.0
+    first_time_limit: float | None = 0.3
     attempts: int = 2
     fallback_planner: str | None = "LBKPIECE1"
+    fallback_time_limit: float = 1.0
     improve_queries: int = 2
     improve_ratio: float = 2.0
+    improve_skip_after: float = 0.5
+    improve_planner: str | None = None
+    improve_time_limit: float | None = None
     try_direct: bool = True
     simplify_time: float = 0.2
     resolution: float = 0.02
@@ -110,18 +121,23 @@ class MotionOptions:
             raise InvalidInputError(f"retreat_distance must be >= 0 m, got {self.retreat_distance}")
         if self.range is not None and not self.range > 0:
             raise InvalidInputError(f"range must be > 0 rad or None, got {self.range}")
-        for name in (self.planner, self.fallback_planner):
+        for name in (self.planner, self.fallback_planner, self.improve_planner):
             if name is not None and name not in PLANNERS:
                 raise UnknownNameError("OMPL planner", name, PLANNERS)
         for name in ("time_limit", "resolution", "verify_period"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.improve_time_limit is not None and not self.improve_time_limit > 0:
+            raise InvalidInputError(f"improve_time_limit must be > 0 s or None, got {self.improve_time_limit}")
         if self.first_time_limit is not None and not self.first_time_limit > 0:
             raise InvalidInputError(f"first_time_limit must be > 0 s or None, got {self.first_time_limit}")
         if self.improve_queries < 0 or not self.improve_ratio >= 1.0:
             raise InvalidInputError(
                 f"improve_queries must be >= 0 and improve_ratio >= 1, got {self.improve_queries}, {self.improve_ratio}"
             )
+        for name in ("fallback_time_limit", "improve_skip_after"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise InvalidInputError(f"{name} must be a finite number >= 0 s, got {getattr(self, name)}")
         if self.attempts < 1:
             raise InvalidInputError(f"attempts must be >= 1, got {self.attempts}")
         if self.simplify_time < 0:
@@ -348,6 +364,14 @@ class SegmentPlanner:
             path = self._plan_ompl(qa, qb, first)
             if path is not None:
                 return "planned", path
+            if attempt == 0 and opts.fallback_planner is not None and opts.fallback_time_limit > 0:
+                # a second algorithm straight from the task configurations, before any retreat:
+                # on the ERICA cell's hardest segments LBKPIECE1 took 1-3 s where RRT-Connect
+                # needed its retreat attempts for 5-7 s (scripts/bench_rtsp.py keeps the numbers)
+                path = self._plan_ompl(qa, qb, opts.fallback_time_limit, opts.fallback_planner)
+                if path is not None:
+                    return "planned", path
+                return "planned", None
         ra, rb = self.retreat(qa), self.retreat(qb)
         if ra is None and rb is None:
             return "planned", None
@@ -411,11 +435,12 @@ class SegmentPlanner:
     def plan(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
         """One segment from ``qa`` to ``qb`` (both assumed valid).
 
-        Up to ``attempts`` geometric paths are tried (direct, then OMPL, then OMPL between tool
-        retreats); the first that parameterises and passes the independent check is kept.  A
-        planned (not straight) segment slower than ``improve_ratio`` times the straight move's
-        duration gets up to ``improve_queries`` more OMPL queries, each with twice the time its
-        first success took (none when that took more than half of ``first_time_limit``), and the
+        Up to ``attempts`` geometric paths are tried (direct, then OMPL with ``planner`` and with
+        ``fallback_planner``, then OMPL between tool retreats); the first that parameterises and
+        passes the independent check is kept.  A planned (not straight) segment slower than
+        ``improve_ratio`` times the straight move's duration gets up to ``improve_queries`` more
+        OMPL queries, each with twice the time its first success took (none when that took more
+        than ``improve_skip_after``), and the
         fastest verified trajectory is returned (its planning time includes every query).
         """
         opts = self.options
@@ -435,16 +460,15 @@ class SegmentPlanner:
         # a re-plan is one OMPL query given twice the time the first success took: easy segments
         # get their second and third draws for little, hard ones (retreats, fallback planner) are
         # not re-run for seconds each
-        cap = opts.first_time_limit if opts.first_time_limit is not None else opts.time_limit
-        if best.planning_time_s > 0.5 * cap:
+        if best.planning_time_s > opts.improve_skip_after:
             # the first query was slow or needed the retreats: a re-plan would mostly time out
             return best
-        budget = max(0.05, 2.0 * best.planning_time_s)
+        budget = max(0.05, 2.0 * best.planning_time_s) if opts.improve_time_limit is None else opts.improve_time_limit
         for _ in range(opts.improve_queries):
             if best.duration_s <= opts.improve_ratio * straight:
                 break
             t0 = time.perf_counter()
-            path = self._plan_ompl(qa, qb, budget)
+            path = self._plan_ompl(qa, qb, budget, opts.improve_planner)
             t_plan += time.perf_counter() - t0
             if path is None:
                 continue
