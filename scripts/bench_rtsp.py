@@ -86,9 +86,13 @@ def _lower_bound(cell: Any, sets: list[Any], args: argparse.Namespace) -> float 
     vel = np.asarray(cell.arm.velocity_limits, dtype=np.float64) * motion.velocity_scale * slack
     acc = np.asarray(cell.arm.acceleration_limits, dtype=np.float64) * motion.acceleration_scale * slack
     t0 = time.perf_counter()
-    bound = execution_lower_bound(reached, np.asarray(cell.home, dtype=np.float64), vel, acc).total_s
-    print(f"  execution lower bound {bound:.2f} s ({time.perf_counter() - t0:.1f} s to compute)", flush=True)
-    return bound
+    result = execution_lower_bound(reached, np.asarray(cell.home, dtype=np.float64), vel, acc)
+    print(
+        f"  execution lower bound {result.total_s:.2f} s (entry {result.entry_s:.2f}, degree {result.degree_s:.2f}; "
+        f"{time.perf_counter() - t0:.1f} s to compute)",
+        flush=True,
+    )
+    return result.total_s
 
 
 def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Namespace) -> list[dict[str, Any]]:

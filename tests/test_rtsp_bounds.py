@@ -31,14 +31,43 @@ def _brute_force(sets: list[np.ndarray], home: np.ndarray) -> float:
     return total
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+def _brute_force_degree(sets: list[np.ndarray], home: np.ndarray) -> float:
+    groups = [home[None, :], *sets]
+    total = 0.0
+    for g, rows in enumerate(groups):
+        best = np.inf
+        for q in rows:
+            per_node = sorted(
+                float(joint_minimum_time(s - q[None, :], V, A).min()) for h, s in enumerate(groups) if h != g
+            )
+            best = min(best, 2 * per_node[0] if len(per_node) == 1 else per_node[0] + per_node[1])
+        total += 0.5 * best
+    return total
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
 def test_bound_equals_brute_force(seed: int) -> None:
     rng = np.random.default_rng(seed)
     sets = [rng.uniform(-2, 2, (int(rng.integers(1, 6)), 3)) for _ in range(int(rng.integers(1, 12)))]
+    if seed == 5:
+        sets = sets[:1]  # one point: both moves of a node touch the same other node
     home = rng.uniform(-1, 1, 3)
     bound = execution_lower_bound(sets, home, V, A)
-    assert bound.total_s == pytest.approx(_brute_force(sets, home), rel=1e-12)
+    assert bound.entry_s == pytest.approx(_brute_force(sets, home), rel=1e-12)
+    assert bound.degree_s == pytest.approx(_brute_force_degree(sets, home), rel=1e-12)
+    assert bound.degree_s >= bound.entry_s - 1e-12
+    assert bound.total_s == max(bound.entry_s, bound.degree_s)
     assert bound.per_point_s.shape == (len(sets),) and np.all(bound.per_point_s > 0)
+
+
+def test_degree_bound_on_many_clustered_configurations_matches_brute_force() -> None:
+    # many configurations per point, so the kd-tree search must grow k before it can stop
+    rng = np.random.default_rng(11)
+    centres = rng.uniform(-3, 3, (30, 3))
+    sets = [c + rng.normal(0.0, 0.05, (int(rng.integers(5, 40)), 3)) for c in centres]
+    home = np.zeros(3)
+    bound = execution_lower_bound(sets, home, V, A)
+    assert bound.degree_s == pytest.approx(_brute_force_degree(sets, home), rel=1e-12)
 
 
 def test_bound_is_below_every_tour_of_a_tiny_instance() -> None:
@@ -47,7 +76,7 @@ def test_bound_is_below_every_tour_of_a_tiny_instance() -> None:
     home = np.zeros(3)
     bound = execution_lower_bound(sets, home, V, A).total_s
     best = np.inf
-    for order in itertools.permutations(range(4)):
+    for order in itertools.permutations(range(4)):  # the degree bound is tight enough to matter here
         for choice in itertools.product(range(2), repeat=4):
             chain = np.vstack([home, *[sets[i][c] for i, c in zip(order, choice, strict=True)], home])
             best = min(best, float(joint_minimum_time(np.diff(chain, axis=0), V, A).sum()))

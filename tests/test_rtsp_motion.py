@@ -241,11 +241,18 @@ def test_fallback_planner_runs_from_the_task_configurations_before_any_retreat()
         return None if name == "RRTConnect" else original(a, b, time_limit, planner_name)  # primary "fails"
 
     planner._plan_ompl = spy  # type: ignore[method-assign]
-    planner.retreat = lambda q: None  # type: ignore[method-assign]  # a retreat would be a bug here
+    retreats: list[np.ndarray] = []
+    planner.retreat = lambda q: retreats.append(q)  # type: ignore[method-assign,func-returns-value]
     status, path = planner._path(qa, qb, attempt=0)
-    assert status == "planned" and path is not None
+    assert status == "planned" and path is not None and not retreats  # solved before any retreat
     assert np.array_equal(path[0], qa) and np.array_equal(path[-1], qb)
     assert calls == [("RRTConnect", 0.3, True), ("LBKPIECE1", 1.0, True)]
+    # when the fallback fails too, the first attempt ends with the primary planner between retreats
+    calls.clear()
+    planner._plan_ompl = lambda a, b, t=None, name=None: calls.append((name or "RRTConnect", t, True))  # type: ignore[method-assign,func-returns-value]
+    planner.retreat = lambda q: q + np.array([0.0, 0.0, 0.1])  # type: ignore[method-assign]
+    assert planner._path(qa, qb, attempt=0) == ("planned", None)
+    assert [c[0] for c in calls] == ["RRTConnect", "LBKPIECE1", "RRTConnect"] and calls[-1][1] is None
     with pytest.raises(InvalidInputError, match="fallback_time_limit"):
         MotionOptions(fallback_time_limit=-1.0)
     with pytest.raises(InvalidInputError, match="improve_time_limit"):

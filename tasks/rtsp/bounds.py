@@ -15,6 +15,18 @@ every motion planner from below:
 
     execution >= sum_i min_{q in Q_i, q' in Q_j, j != i} T(q', q)
 
+A tighter bound counts both moves at a point (the degree bound of the TSP, here with the
+configuration choice): the tour is closed (home -> points -> home), so every node - home and each
+point - has one move in and one move out, from and to two *different* nodes (with at least two
+points), and both touch the node at the *same* configuration. With ``m_j(q)`` the cheapest move
+between ``q`` and any configuration of node ``j``, and ``m_(1)(q) <= m_(2)(q)`` the two smallest
+over the other nodes, the tour's moves sum to
+
+    execution >= 1/2 sum_i min_{q in Q_i} (m_(1)(q) + m_(2)(q))
+
+which is never below the entry bound (``m_(2) >= m_(1)`` at the same ``q``); ``total_s`` is the
+larger of the two (both are computed, both are true bounds).
+
 A method cannot beat a baseline by more than ``1 - bound / baseline``; the benchmark reports that
 ceiling beside the measured ratios.
 
@@ -22,7 +34,9 @@ The minimum over all configuration pairs is found with a Chebyshev kd-tree on ``
 distance ``rho = max_j |dq_j| / v_j`` the joint ``j`` attaining it alone needs ``T_j(rho v_j)``, so
 ``T >= h(rho) = min_j T_j(rho v_j)``, increasing in ``rho``; once ``h`` of the k-th neighbour
 distance of every configuration of a point exceeds the best ``T`` found among the first k, no
-unseen configuration can do better.
+unseen configuration can do better.  For the degree bound a configuration's value counts every
+unseen node as ``h`` of its k-th neighbour distance, which keeps it a lower bound at any ``k``;
+``k`` grows until the minimising configuration of every node has its two nearest nodes seen.
 """
 
 from __future__ import annotations
@@ -43,12 +57,16 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class ExecutionBound:
-    """``total_s``: the bound (s); ``per_point_s``: each point's cheapest entering move (s), in
-    the order of the IK sets; ``home_s``: the cheapest move back to home (s)."""
+    """``total_s``: the bound (s), the larger of ``entry_s`` and ``degree_s``; ``per_point_s``:
+    each point's cheapest entering move (s), in the order of the IK sets; ``home_s``: the cheapest
+    move back to home (s); ``entry_s``: their sum (the entry bound); ``degree_s``: the degree
+    bound (both moves at each node, at one configuration)."""
 
     total_s: float
     per_point_s: FloatArray
     home_s: float
+    entry_s: float = float("nan")
+    degree_s: float = float("nan")
 
 
 def joint_minimum_time(dq: FloatArray, velocity_limits: FloatArray, acceleration_limits: FloatArray) -> FloatArray:
@@ -68,6 +86,14 @@ def _time_at_distance(rho: float, v: FloatArray, a: FloatArray) -> float:
         return np.inf
     d = rho * v
     return float(np.where(d <= v * v / a, 2.0 * np.sqrt(d / a), d / v + v / a).min())
+
+
+def _times_at_distances(rho: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+    """:func:`_time_at_distance` of every entry of ``rho`` (inf stays inf)."""
+    r = np.asarray(rho, dtype=np.float64)
+    d = np.where(np.isfinite(r), r, 0.0)[..., None] * v
+    t: FloatArray = np.where(d <= v * v / a, 2.0 * np.sqrt(d / a), d / v + v / a).min(axis=-1)
+    return np.where(np.isfinite(r), t, np.inf)
 
 
 def execution_lower_bound(
@@ -113,8 +139,42 @@ def execution_lower_bound(
                 return best
             k = min(configs.shape[0], 2 * k)
 
+    single = len(sets) == 1  # home -> point -> home: both moves of a node touch the same other node
+
+    def cheapest_pair(group: int, rows: FloatArray) -> float:
+        """min over ``rows`` of m_(1) + m_(2) (2 m_(1) when there is one other node)."""
+        k = min(configs.shape[0], rows.shape[0] + 16)
+        while True:
+            dist, idx = tree.query(rows / v, k=k, p=np.inf)
+            dist = np.atleast_2d(dist)
+            idx = np.atleast_2d(idx)
+            t = joint_minimum_time(configs[idx] - rows[:, None, :], v, a)
+            t[owner[idx] == group] = np.inf
+            order = np.argsort(t, axis=1, kind="stable")
+            t_sorted = np.take_along_axis(t, order, axis=1)
+            own_sorted = np.take_along_axis(owner[idx], order, axis=1)
+            m1 = t_sorted[:, 0]
+            if single:
+                m2 = m1
+            else:
+                # the cheapest move to a node other than the first one's
+                other = (own_sorted != own_sorted[:, :1]) & np.isfinite(t_sorted)
+                m2 = np.where(other.any(axis=1), t_sorted[np.arange(rows.shape[0]), other.argmax(axis=1)], np.inf)
+            # an unseen node is at least the k-th distance away: its move costs at least h of it
+            h = np.full(rows.shape[0], np.inf) if k >= configs.shape[0] else _times_at_distances(dist[:, -1], v, a)
+            low = np.minimum(m1, h) + np.minimum(m2, h)
+            best = int(np.argmin(low))
+            if k >= configs.shape[0] or m2[best] <= h[best]:
+                return float(low[best])
+            k = min(configs.shape[0], 2 * k)
+
     per_point = np.array(
         [cheapest_into(i, configs[starts[i + 1] : starts[i + 2]]) for i in range(len(sets))], dtype=np.float64
     )
     home_s = cheapest_into(-1, q0[None, :])
-    return ExecutionBound(float(per_point.sum() + home_s), per_point, home_s)
+    entry = float(per_point.sum() + home_s)
+    degree = 0.5 * (
+        sum(cheapest_pair(i, configs[starts[i + 1] : starts[i + 2]]) for i in range(len(sets)))
+        + cheapest_pair(-1, q0[None, :])
+    )
+    return ExecutionBound(max(entry, degree), per_point, home_s, entry, degree)

@@ -72,8 +72,10 @@ class MotionOptions:
     second algorithm fails on other queries than the first: on the ERICA cell's segments RRT-Connect
     missed in 0.3 s, LBKPIECE1 from the same configurations solved most within 1 s, and the whole
     motion stage took half the time (scripts/bench_rtsp.py measures it); ``fallback_time_limit``:
-    that query's time (s; 0 skips it); ``attempts``: further tries after the first, the fallback
-    planner between tool retreats for ``time_limit`` each; ``improve_queries`` / ``improve_ratio``: a
+    that query's time (s; 0 skips it); the first attempt ends with ``planner`` between tool retreats
+    for ``time_limit`` (without it one D-cell segment of 1500 failed in a run where it had never
+    failed before); ``attempts``: further tries after the first, the fallback planner between tool
+    retreats for ``time_limit`` each; ``improve_queries`` / ``improve_ratio``: a
     planned segment whose trajectory lasts more than ``improve_ratio`` times the straight move is
     planned again up to ``improve_queries`` times and the fastest kept - one RRT-Connect query is a
     random draw: on cell D the same sequence took 106-125 s from run to run with 4 planned
@@ -371,7 +373,6 @@ class SegmentPlanner:
                 path = self._plan_ompl(qa, qb, opts.fallback_time_limit, opts.fallback_planner)
                 if path is not None:
                     return "planned", path
-                return "planned", None
         ra, rb = self.retreat(qa), self.retreat(qb)
         if ra is None and rb is None:
             return "planned", None
