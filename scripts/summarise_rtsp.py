@@ -75,7 +75,47 @@ def summarise(files: list[Path]) -> dict[str, Any]:
                 if m not in worst or v > worst[m]["ratio"]:
                     worst[m] = {"ratio": v, "cell": c["cell"], "robot": c["robot"], "points": c["points"]}
         result[metric] = {"cases": cases, "cells": cells, "worst": worst}
+    baseline: dict[tuple[str, str, int], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for f in files:
+        for r in json.loads(f.read_text())["runs"]:
+            if r.get("method") == "robotsp" and r.get("status") != "error":
+                for key in ("execution_time_s", "planning_time_s", "points_reached"):
+                    if r.get(key) is not None:
+                        baseline[(r["cell"], r["robot"], int(r["points"]))][key].append(float(r[key]))
+    result["robotsp"] = [
+        {"cell": c, "robot": rb, "points": n, **{k: statistics.median(v) for k, v in vals.items()}}
+        for (c, rb, n), vals in sorted(baseline.items())
+    ]
     return result
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    """The per-case table of ``summary`` in Markdown: RoboTSP's own median times, then each
+    method's median ratio (range over the seeds), the ceiling, and the planning-time ratios."""
+    ex = {(c["cell"], c["robot"], c["points"]): c for c in summary["execution_time_s"]["cases"]}
+    pl = {(c["cell"], c["robot"], c["points"]): c for c in summary["planning_time_s"]["cases"]}
+    methods = sorted({m for c in ex.values() for m in c["median"] if m != "lower_bound"})
+
+    def cell_text(c: dict[str, Any] | None, m: str) -> str:
+        if c is None or m not in c["median"]:
+            return "-"
+        if c["seeds"][m] == 1:
+            return f"{c['median'][m]:.3f}"
+        return f"{c['median'][m]:.3f} ({c['min'][m]:.2f}-{c['max'][m]:.2f})"
+
+    head = ["cell", "robot", "n", "reached", "RoboTSP exec (s)", *methods, "ceiling", "RoboTSP plan (s)"]
+    head += [f"plan {m}" for m in methods]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for base in summary["robotsp"]:
+        key = (base["cell"], base["robot"], base["points"])
+        row = [base["cell"], base["robot"], str(base["points"]), f"{base.get('points_reached', float('nan')):.0f}"]
+        row.append(f"{base.get('execution_time_s', float('nan')):.1f}")
+        row += [cell_text(ex.get(key), m) for m in methods]
+        row.append(cell_text(ex.get(key), "lower_bound"))
+        row.append(f"{base.get('planning_time_s', float('nan')):.1f}")
+        row += [cell_text(pl.get(key), m) for m in methods]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("files", nargs="+", type=Path, help="bench_rtsp.py JSON files (one per seed)")
     ap.add_argument("--quick", action="store_true", help="print the per-cell medians only")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--markdown", action="store_true", help="also print the per-case table in Markdown")
     args = ap.parse_args(argv)
     missing = [str(f) for f in args.files if not f.is_file()]
     if missing:
@@ -102,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  median {cell:>16}: " + "  ".join(f"{m} {v:.3f}" for m, v in med.items()))
         for m, w in sorted(block["worst"].items()):
             print(f"  worst {m}: {w['ratio']:.3f} ({w['cell']} {w['robot']} {w['points']})")
+    if args.markdown:
+        print(markdown(summary))
     if args.json is not None:
         args.json.write_text(json.dumps(summary, indent=1))
     return 0

@@ -194,6 +194,13 @@ def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
     cells = json.loads((tmp_path / "summary.json").read_text())["execution_time_s"]["cells"]
     assert 0 < cells["A"]["lower_bound"] <= cells["A"]["cluster-rtsp"]
     assert summ.main([str(tmp_path / "missing.json")]) == 2
+    table = summ.markdown(summ.summarise([out, out])).splitlines()
+    assert table[0].startswith("| cell | robot | n | reached | RoboTSP exec (s) | cluster-rtsp | ceiling")
+    row = table[2].split(" | ")
+    robotsp = next(r for r in data["runs"] if r["method"] == "robotsp")
+    assert row[0] == "| A" and float(row[4]) == pytest.approx(robotsp["execution_time_s"], abs=0.05)
+    cr = next(r for r in data["runs"] if r["method"] == "cluster-rtsp")
+    assert float(row[5].split()[0]) == pytest.approx(cr["execution_time_s"] / robotsp["execution_time_s"], abs=5e-4)
 
 
 def test_motion_option_checks_and_coarse_to_fine_order() -> None:
