@@ -30,13 +30,12 @@ larger of the two (both are computed, both are true bounds).
 A method cannot beat a baseline by more than ``1 - bound / baseline``; the benchmark reports that
 ceiling beside the measured ratios.
 
-The minimum over all configuration pairs is found with a Chebyshev kd-tree on ``q / v``: at
+The minima over all configuration pairs are found with a Chebyshev kd-tree on ``q / v``: at
 distance ``rho = max_j |dq_j| / v_j`` the joint ``j`` attaining it alone needs ``T_j(rho v_j)``, so
-``T >= h(rho) = min_j T_j(rho v_j)``, increasing in ``rho``; once ``h`` of the k-th neighbour
-distance of every configuration of a point exceeds the best ``T`` found among the first k, no
-unseen configuration can do better.  For the degree bound a configuration's value counts every
-unseen node as ``h`` of its k-th neighbour distance, which keeps it a lower bound at any ``k``;
-``k`` grows until the minimising configuration of every node has its two nearest nodes seen.
+``T >= h(rho) = min_j T_j(rho v_j)``, increasing in ``rho``.  Among a configuration's k nearest
+neighbours every unseen node costs at least ``h`` of the k-th distance, so capping the seen values
+by it keeps both bounds true at any ``k``; ``k`` doubles until, for each node, the configurations
+attaining both minima are uncapped (exact).
 """
 
 from __future__ import annotations
@@ -80,16 +79,9 @@ def joint_minimum_time(dq: FloatArray, velocity_limits: FloatArray, acceleration
     return out
 
 
-def _time_at_distance(rho: float, v: FloatArray, a: FloatArray) -> float:
-    """``h(rho) = min_j T_j(rho v_j)``: the least time of a move at Chebyshev distance ``rho``."""
-    if not np.isfinite(rho):
-        return np.inf
-    d = rho * v
-    return float(np.where(d <= v * v / a, 2.0 * np.sqrt(d / a), d / v + v / a).min())
-
-
 def _times_at_distances(rho: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
-    """:func:`_time_at_distance` of every entry of ``rho`` (inf stays inf)."""
+    """``h(rho) = min_j T_j(rho v_j)`` of every entry of ``rho``: the least time of a move at
+    Chebyshev distance ``rho`` (inf stays inf)."""
     r = np.asarray(rho, dtype=np.float64)
     d = np.where(np.isfinite(r), r, 0.0)[..., None] * v
     t: FloatArray = np.where(d <= v * v / a, 2.0 * np.sqrt(d / a), d / v + v / a).min(axis=-1)
@@ -121,28 +113,11 @@ def execution_lower_bound(
     tree = cKDTree(configs / v)
     starts = np.concatenate(([0, 1], 1 + np.cumsum([s.shape[0] for s in sets])))
 
-    def cheapest_into(group: int, rows: FloatArray) -> float:
-        k = min(configs.shape[0], rows.shape[0] + 16)
-        while True:
-            dist, idx = tree.query(rows / v, k=k, p=np.inf)
-            dist = np.atleast_2d(dist)
-            idx = np.atleast_2d(idx)
-            other = owner[idx] != group
-            if np.any(other):
-                sel = idx[other]
-                src = np.repeat(np.arange(rows.shape[0]), k).reshape(rows.shape[0], k)[other]
-                best = float(joint_minimum_time(configs[sel] - rows[src], v, a).min())
-            else:
-                best = np.inf
-            # every configuration not yet seen is at least the k-th distance away, so T >= h(that)
-            if k >= configs.shape[0] or _time_at_distance(float(dist[:, -1].min()), v, a) >= best:
-                return best
-            k = min(configs.shape[0], 2 * k)
-
     single = len(sets) == 1  # home -> point -> home: both moves of a node touch the same other node
 
-    def cheapest_pair(group: int, rows: FloatArray) -> float:
-        """min over ``rows`` of m_(1) + m_(2) (2 m_(1) when there is one other node)."""
+    def node_bounds(group: int, rows: FloatArray) -> tuple[float, float]:
+        """(min over ``rows`` of m_(1), min over ``rows`` of m_(1) + m_(2)) for one node; with one
+        other node only, m_(2) = m_(1) (both moves go to it)."""
         k = min(configs.shape[0], rows.shape[0] + 16)
         while True:
             dist, idx = tree.query(rows / v, k=k, p=np.inf)
@@ -160,21 +135,20 @@ def execution_lower_bound(
                 # the cheapest move to a node other than the first one's
                 other = (own_sorted != own_sorted[:, :1]) & np.isfinite(t_sorted)
                 m2 = np.where(other.any(axis=1), t_sorted[np.arange(rows.shape[0]), other.argmax(axis=1)], np.inf)
-            # an unseen node is at least the k-th distance away: its move costs at least h of it
+            # every configuration not yet seen is at least the k-th distance away, so any move to
+            # it costs at least h of that distance: capping by h keeps both values lower bounds
             h = np.full(rows.shape[0], np.inf) if k >= configs.shape[0] else _times_at_distances(dist[:, -1], v, a)
-            low = np.minimum(m1, h) + np.minimum(m2, h)
-            best = int(np.argmin(low))
-            if k >= configs.shape[0] or m2[best] <= h[best]:
-                return float(low[best])
+            entry_low = np.minimum(m1, h)
+            pair_low = entry_low + np.minimum(m2, h)
+            e, p = int(np.argmin(entry_low)), int(np.argmin(pair_low))
+            if k >= configs.shape[0] or (m1[e] <= h[e] and m2[p] <= h[p]):  # both minimisers exact
+                return float(entry_low[e]), float(pair_low[p])
             k = min(configs.shape[0], 2 * k)
 
-    per_point = np.array(
-        [cheapest_into(i, configs[starts[i + 1] : starts[i + 2]]) for i in range(len(sets))], dtype=np.float64
-    )
-    home_s = cheapest_into(-1, q0[None, :])
+    nodes = [node_bounds(i, configs[starts[i + 1] : starts[i + 2]]) for i in range(len(sets))]
+    home_entry, home_pair = node_bounds(-1, q0[None, :])
+    per_point = np.array([n[0] for n in nodes], dtype=np.float64)
+    home_s = home_entry
     entry = float(per_point.sum() + home_s)
-    degree = 0.5 * (
-        sum(cheapest_pair(i, configs[starts[i + 1] : starts[i + 2]]) for i in range(len(sets)))
-        + cheapest_pair(-1, q0[None, :])
-    )
+    degree = 0.5 * (sum(n[1] for n in nodes) + home_pair)
     return ExecutionBound(max(entry, degree), per_point, home_s, entry, degree)
