@@ -120,6 +120,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
         time_limit=args.time_limit,
         first_time_limit=args.first_time_limit,
         simplify_time=args.simplify_time,
+        shortcut_iterations=args.shortcut_iterations,
     )
     for method in args.methods:
         settings: dict[str, Any] = {"solver": args.solver, "metric": args.metric, "population": args.population}
@@ -244,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
         help="planning time of the first query from the task configurations (s)",
     )
     ap.add_argument("--simplify-time", type=float, default=0.2, help="path shortening per segment (s)")
+    ap.add_argument(
+        "--shortcut-iterations",
+        type=int,
+        default=MotionOptions().shortcut_iterations,
+        help="Ruckig shortcuts tried per planned segment (0: off, TOPP-RA along the planner's path)",
+    )
     ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
     ap.add_argument("--quick", action="store_true", help="cells A and C, kr6, 150 points; pipe 425")
     ap.add_argument("--seed", type=int, default=0)

@@ -35,6 +35,8 @@ __all__ = ["PLANNERS", "MotionOptions", "SegmentPlanner", "densify", "verify_tra
 
 log = logging.getLogger(__name__)
 
+_WAYPOINT_PERIOD_S = 0.05
+
 FloatArray = NDArray[np.float64]
 
 PLANNERS: tuple[str, ...] = tuple(
@@ -93,7 +95,12 @@ class MotionOptions:
     planner's maximum extension step (rad; None keeps OMPL's default of 20% of the space extent).
     Task configurations touch the workpiece (the stand-off is ~0), so only short first steps stay
     free: 0.5 rad made RRT-Connect solve pipe-cell segments it failed with the default range;
-    ``retreat_distance``: how far (m) the tool backs out along its axis in the retreat attempts.
+    ``retreat_distance``: how far (m) the tool backs out along its axis in the retreat attempts;
+    ``shortcut_iterations`` / ``shortcut_time``: random time-optimal shortcuts (Ruckig between
+    two states of the trajectory, :mod:`robots.arm.shortcut`) tried on every planned segment, and
+    their wall-clock cap per segment (s; 0 iterations: off) - on cell D's and the ERICA cell's
+    planned segments 150 tries in <= 0.25 s shortened them by 16-17 % (1000 tries: 21 %, the rest
+    is the path's own length).
     """
 
     planner: str = "RRTConnect"
@@ -117,8 +124,15 @@ class MotionOptions:
     limit_tolerance: float = 0.05
     range: float | None = 0.5
     retreat_distance: float = 0.03
+    shortcut_iterations: int = 150
+    shortcut_time: float = 0.25
 
     def __post_init__(self) -> None:
+        if self.shortcut_iterations < 0 or not (math.isfinite(self.shortcut_time) and self.shortcut_time >= 0):
+            raise InvalidInputError(
+                f"shortcut_iterations must be >= 0 and shortcut_time a finite number >= 0 s, got "
+                f"{self.shortcut_iterations} and {self.shortcut_time}"
+            )
         if not (math.isfinite(self.retreat_distance) and self.retreat_distance >= 0):
             raise InvalidInputError(f"retreat_distance must be >= 0 m, got {self.retreat_distance}")
         if self.range is not None and not self.range > 0:
@@ -288,6 +302,7 @@ class SegmentPlanner:
         self.vel = np.asarray(model.velocity_limits, dtype=np.float64)
         self.acc = np.asarray(model.acceleration_limits, dtype=np.float64)
         self._simplifier = og.PathSimplifier(self.si)
+        self._shortcuts = 0
 
     def _straight_valid(self, qa: FloatArray, qb: FloatArray) -> bool:
         from ompl_ext.validity import check_edges
@@ -442,14 +457,85 @@ class SegmentPlanner:
         ``improve_ratio`` times the straight move's duration gets up to ``improve_queries`` more
         OMPL queries, each with twice the time its first success took (none when that took more
         than ``improve_skip_after``), and the
-        fastest verified trajectory is returned (its planning time includes every query).
+        fastest verified trajectory is returned (its planning time includes every query); then
+        up to ``shortcut_iterations`` Ruckig shortcuts, kept when the result passes the check
+        (their time counts as parameterisation).
         """
         opts = self.options
         qa = np.asarray(qa, dtype=np.float64)
         qb = np.asarray(qb, dtype=np.float64)
         if np.allclose(qa, qb, atol=1e-12):
             return SegmentResult("direct", np.vstack([qa, qb]), 0.0, 0.0, 0.0, True, _Stationary(qa))
-        best = self._plan_once(qa, qb)
+        best = self._improved(qa, qb, self._plan_once(qa, qb))
+        if best.status != "planned" or not best.verified or opts.shortcut_iterations == 0:
+            return best
+        t0 = time.perf_counter()
+        traj, waypoints = self._shortcut(best.trajectory)
+        t_short = time.perf_counter() - t0
+        if traj is None:
+            traj, waypoints = best.trajectory, best.waypoints
+        return SegmentResult(
+            "planned",
+            waypoints,
+            float(traj.duration),
+            best.planning_time_s,
+            best.parameterisation_time_s + t_short,
+            True,
+            traj,
+        )
+
+    def _shortcut(self, trajectory: Any) -> tuple[Any, FloatArray]:
+        """Ruckig shortcuts of a verified trajectory (:mod:`robots.arm.shortcut`); the result and
+        its positions at every piece boundary, or (None, empty) when nothing shorter passed the
+        independent check."""
+        from robots.arm.shortcut import ShortcutOptions, shortcut_trajectory
+
+        opts = self.options
+        vs, as_ = self.vel * opts.velocity_scale, self.acc * opts.acceleration_scale
+        jerk = getattr(self.model, "jerk_limits", None)
+        # arms without published jerk limits: 10 x acceleration per second, as robots.arm.model
+        js = as_ * 10.0 if jerk is None else np.asarray(jerk, dtype=np.float64) * opts.acceleration_scale
+        self._shortcuts += 1  # a fresh, reproducible stream of shortcut times per segment
+        result = shortcut_trajectory(
+            trajectory,
+            self.checker,
+            self.lower,
+            self.upper,
+            vs,
+            as_,
+            js,
+            ShortcutOptions(
+                iterations=opts.shortcut_iterations,
+                time_budget_s=opts.shortcut_time,
+                resolution=opts.resolution,
+                seed=self._shortcuts,
+            ),
+        )
+        if result.accepted == 0:
+            return None, np.zeros((0, self.lower.size))
+        if opts.verify:
+            ok, why = verify_trajectory(
+                result.trajectory,
+                self.checker,
+                self.lower,
+                self.upper,
+                vs,
+                as_,
+                period=opts.verify_period,
+                tolerance=opts.limit_tolerance,
+                resolution=opts.resolution,
+            )
+            if not ok:
+                log.info("shortcut trajectory failed the independent check (%s): kept the original", why)
+                return None, np.zeros((0, self.lower.size))
+        # the waypoints of a curved trajectory: every piece boundary and a sample every 50 ms
+        bounds = np.concatenate(([0.0], np.cumsum(result.trajectory.durations)))
+        times = np.union1d(bounds, np.arange(0.0, result.duration_s, _WAYPOINT_PERIOD_S))
+        return result.trajectory, result.trajectory.sample(times)[0]
+
+    def _improved(self, qa: FloatArray, qb: FloatArray, best: SegmentResult) -> SegmentResult:
+        """The re-plans of :meth:`plan` (``improve_queries``): the fastest verified trajectory."""
+        opts = self.options
         if best.status != "planned" or not best.verified or opts.improve_queries == 0:
             return best
         from robots.arm.trajectory import time_parameterize

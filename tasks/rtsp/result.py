@@ -48,7 +48,8 @@ class SequenceResult:
 class SegmentResult:
     """One pose-to-pose motion: ``status`` is ``"direct"`` (the straight joint-space segment is
     free), ``"planned"`` (an OMPL planner found a path) or ``"failed"``; ``waypoints`` (m,d) the
-    shortened path; ``duration_s`` its TOPP-RA duration; ``trajectory`` the time-parameterised
+    shortened path (after Ruckig shortcuts, the trajectory's positions at its piece boundaries and
+    every 50 ms); ``duration_s`` its TOPP-RA duration; ``trajectory`` the time-parameterised
     object (``duration``, ``sample(t)``), None when failed; ``verified``: the independent re-check
     of collisions and limits passed."""
 
