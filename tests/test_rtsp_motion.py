@@ -229,7 +229,7 @@ def test_fallback_planner_is_used_for_the_retreat_attempts() -> None:
         return original(qa, qb, time_limit, planner_name)
 
     planner._plan_ompl = spy  # type: ignore[method-assign]
-    planner.retreat = lambda q: q + 0.0  # type: ignore[method-assign]  # a "retreat" to itself
+    planner.retreat_path = lambda q: q[None, :] + 0.0  # type: ignore[method-assign]  # a "retreat" to itself
     assert planner._path(np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), attempt=1)[1] is not None
     assert used == ["LBKPIECE1"]
 
@@ -249,7 +249,7 @@ def test_fallback_planner_runs_from_the_task_configurations_before_any_retreat()
 
     planner._plan_ompl = spy  # type: ignore[method-assign]
     retreats: list[np.ndarray] = []
-    planner.retreat = lambda q: retreats.append(q)  # type: ignore[method-assign,func-returns-value]
+    planner.retreat_path = lambda q: retreats.append(q)  # type: ignore[method-assign,func-returns-value]
     status, path = planner._path(qa, qb, attempt=0)
     assert status == "planned" and path is not None and not retreats  # solved before any retreat
     assert np.array_equal(path[0], qa) and np.array_equal(path[-1], qb)
@@ -257,7 +257,7 @@ def test_fallback_planner_runs_from_the_task_configurations_before_any_retreat()
     # when the fallback fails too, the first attempt ends with the primary planner between retreats
     calls.clear()
     planner._plan_ompl = lambda a, b, t=None, name=None: calls.append((name or "RRTConnect", t, True))  # type: ignore[method-assign,func-returns-value]
-    planner.retreat = lambda q: q + np.array([0.0, 0.0, 0.1])  # type: ignore[method-assign]
+    planner.retreat_path = lambda q: q[None, :] + np.array([0.0, 0.0, 0.1])  # type: ignore[method-assign]
     assert planner._path(qa, qb, attempt=0) == ("planned", None)
     assert [c[0] for c in calls] == ["RRTConnect", "LBKPIECE1", "RRTConnect"] and calls[-1][1] is None
     with pytest.raises(InvalidInputError, match="fallback_time_limit"):
@@ -307,3 +307,27 @@ def test_slow_planned_segments_are_planned_again_and_the_fastest_kept() -> None:
     named._plan_ompl = named_spy  # type: ignore[method-assign]
     assert named.plan(qa, qb).verified
     assert queries[-1] == ("RRT", 0.2)
+
+
+def test_retreat_detours_follow_the_checked_retreat_steps() -> None:
+    """Regression (cell D, KR6, seed 1): a detour between two retreats whose path used only the
+    chords task configuration -> last retreat step hit the workpiece and failed the independent
+    check in every attempt; through every checked step it verifies."""
+    from ompl_ext.validity import check_edges
+    from robots.arm.cells import load_cell
+
+    cell = load_cell("D", robot="kr6", points=18, seed=1)
+    qa = np.array([-2.868643376496562, -2.7178125043612598, -1.5569430893376432])
+    qa = np.concatenate([qa, [3.1415921022856406, 0.4376331581977717, -2.345044101550551]])
+    qb = np.array([-2.359756161160397, -2.6816310435345154, -1.7152775196520944])
+    qb = np.concatenate([qb, [3.1415916372066564, 0.315480331493752, -1.8361564193400692]])
+    planner = SegmentPlanner(cell.arm, cell.checker, MotionOptions())
+    steps = planner.retreat_path(qa)
+    assert steps is not None and np.allclose(planner.retreat(qa), steps[-1])
+    chain = np.vstack([qa, steps])
+    assert np.all(check_edges(cell.checker, chain[:-1], chain[1:], planner.options.resolution))
+    status, path = planner._path(qa, qb, attempt=1)
+    assert status == "planned" and path is not None
+    assert np.allclose(path[1 : len(steps)], steps[:-1])  # out through every step
+    seg = planner.plan(qa, qb)
+    assert seg.status == "planned" and seg.verified

@@ -337,19 +337,29 @@ class SegmentPlanner:
         return out
 
     def retreat(self, q: FloatArray) -> FloatArray | None:
-        """The configuration with the tool backed off ``retreat_distance`` along its own axis.
+        """The configuration with the tool backed off ``retreat_distance`` along its own axis: the
+        last row of :meth:`retreat_path` (None when not even the first step is free)."""
+        steps = self.retreat_path(q)
+        return None if steps is None else steps[-1]
+
+    def retreat_path(self, q: FloatArray) -> FloatArray | None:
+        """The configurations (k, d) of the tool backing off ``retreat_distance`` along its own
+        axis, step by step (``q`` itself excluded).
 
         Task configurations touch the workpiece, where most short joint moves collide; backing the
         tool straight out (resolved-rate steps through the pseudo-inverse of the TCP Jacobian,
         orientation held) opens the free space the planner needs; when blocked further out the
-        free part of the retreat is kept.  None when the arm model gives no Jacobian or not even
-        the first step is free.
+        free part of the retreat is kept.  Each step is a checked straight edge, so a path through
+        all of them stays on checked edges; the chord from ``q`` to the last one does not (the
+        steps curve in joint space: on cell D such a chord hit the workpiece and the segment failed
+        the independent check).  None when the arm model gives no Jacobian or not even the first
+        step is free.
         """
         opts = self.options
         if opts.retreat_distance <= 0 or not hasattr(self.model, "jacobian_batch"):
             return None
         cur = np.asarray(q, dtype=np.float64).copy()
-        moved = False
+        visited: list[FloatArray] = []
         steps = 4
         for _ in range(steps):
             tcp, jac = self.model.jacobian_batch(cur[None, :])
@@ -368,8 +378,8 @@ class SegmentPlanner:
             if np.any(nxt < self.lower) or np.any(nxt > self.upper) or not self._straight_valid(cur, nxt):
                 break  # blocked further out: keep the part of the retreat that is free
             cur = nxt
-            moved = True
-        return cur if moved else None
+            visited.append(cur)
+        return np.vstack(visited) if visited else None
 
     def _path(self, qa: FloatArray, qb: FloatArray, attempt: int) -> tuple[str, FloatArray | None]:
         """A geometric path: direct when free (first attempt), else OMPL, else OMPL between retreats."""
@@ -388,21 +398,22 @@ class SegmentPlanner:
                 path = self._plan_ompl(qa, qb, opts.fallback_time_limit, opts.fallback_planner)
                 if path is not None:
                     return "planned", path
-        ra, rb = self.retreat(qa), self.retreat(qb)
-        if ra is None and rb is None:
+        out_a, out_b = self.retreat_path(qa), self.retreat_path(qb)
+        if out_a is None and out_b is None:
             return "planned", None
-        start = qa if ra is None else ra
-        goal = qb if rb is None else rb
+        start = qa if out_a is None else out_a[-1]
+        goal = qb if out_b is None else out_b[-1]
         name = opts.fallback_planner if attempt > 0 else None
         middle = (
             np.vstack([start, goal]) if self._straight_valid(start, goal) else self._plan_ompl(start, goal, None, name)
         )
         if middle is None:
             return "planned", None
-        parts = [qa[None, :]] if ra is not None else []
+        # through every checked retreat step, out and back in
+        parts = [] if out_a is None else [qa[None, :], out_a[:-1]]
         parts.append(middle)
-        if rb is not None:
-            parts.append(qb[None, :])
+        if out_b is not None:
+            parts.extend([out_b[:-1][::-1], qb[None, :]])
         return "planned", np.vstack(parts)
 
     def _time(self, path: FloatArray) -> tuple[Any, bool, str, FloatArray]:
