@@ -4,8 +4,10 @@ Reads the JSON files written by ``scripts/bench_rtsp.py --json`` (one per seed, 
 prints, for every method against RoboTSP: the median over seeds of the execution-time ratio per
 case, the median per cell, the worst case, and the same for the planning time; beside them the
 ceiling ``lower_bound / RoboTSP`` (no method can do better than that ratio, see
-``tasks.rtsp.bounds``).  Ratios are taken within one run (side by side, same IK solutions)
-before any median, so machine load cancels as far as it can.
+``tasks.rtsp.bounds``) and the ratio the best method's sequence would reach if its detours
+were free (its straight-move estimate over RoboTSP's execution).  Ratios are taken within one
+run (side by side, same IK solutions) before any median, so machine load cancels as far as it
+can.
 
     python scripts/summarise_rtsp.py cells_s0.json cells_s1.json cells_s2.json --json summary.json
 """
@@ -19,6 +21,10 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
+
+LOWER_BOUND = "lower_bound"
+FREE_DETOURS = "free_detours"
+NOT_METHODS = (LOWER_BOUND, FREE_DETOURS)
 
 
 def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str, int], dict[str, float]]:
@@ -34,7 +40,13 @@ def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str,
         ratios = {m: float(r[metric]) / float(base) for m, r in methods.items() if r.get(metric) and m != "robotsp"}
         bound = next((r.get("lower_bound_s") for r in methods.values() if r.get("lower_bound_s")), None)
         if metric == "execution_time_s" and bound:
-            ratios["lower_bound"] = float(bound) / float(base)
+            ratios[LOWER_BOUND] = float(bound) / float(base)
+        straight = [
+            float(r["estimated_time_s"]) for m, r in methods.items() if m != "robotsp" and r.get("estimated_time_s")
+        ]
+        if metric == "execution_time_s" and straight:
+            # the best sequence's straight-move time: its ratio if every detour were free
+            ratios[FREE_DETOURS] = min(straight) / float(base)
         out[case] = ratios
     return out
 
@@ -70,7 +82,7 @@ def summarise(files: list[Path]) -> dict[str, Any]:
         worst: dict[str, dict[str, Any]] = {}
         for c in cases:
             for m, v in c["median"].items():
-                if m == "lower_bound":
+                if m in NOT_METHODS:
                     continue
                 if m not in worst or v > worst[m]["ratio"]:
                     worst[m] = {"ratio": v, "cell": c["cell"], "robot": c["robot"], "points": c["points"]}
@@ -91,10 +103,12 @@ def summarise(files: list[Path]) -> dict[str, Any]:
 
 def markdown(summary: dict[str, Any]) -> str:
     """The per-case table of ``summary`` in Markdown: RoboTSP's own median times, then each
-    method's median ratio (range over the seeds), the ceiling, and the planning-time ratios."""
+    method's median ratio (range over the seeds), the ceiling, the best sequence's ratio if its
+    detours were free (its straight-move time estimate over RoboTSP's execution), and the
+    planning-time ratios."""
     ex = {(c["cell"], c["robot"], c["points"]): c for c in summary["execution_time_s"]["cases"]}
     pl = {(c["cell"], c["robot"], c["points"]): c for c in summary["planning_time_s"]["cases"]}
-    methods = sorted({m for c in ex.values() for m in c["median"] if m != "lower_bound"})
+    methods = sorted({m for c in ex.values() for m in c["median"] if m not in NOT_METHODS})
 
     def cell_text(c: dict[str, Any] | None, m: str) -> str:
         if c is None or m not in c["median"]:
@@ -103,7 +117,8 @@ def markdown(summary: dict[str, Any]) -> str:
             return f"{c['median'][m]:.3f}"
         return f"{c['median'][m]:.3f} ({c['min'][m]:.2f}-{c['max'][m]:.2f})"
 
-    head = ["cell", "robot", "n", "reached", "RoboTSP exec (s)", *methods, "ceiling", "RoboTSP plan (s)"]
+    head = ["cell", "robot", "n", "reached", "RoboTSP exec (s)", *methods, "ceiling", "free detours"]
+    head.append("RoboTSP plan (s)")
     head += [f"plan {m}" for m in methods]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for base in summary["robotsp"]:
@@ -111,7 +126,8 @@ def markdown(summary: dict[str, Any]) -> str:
         row = [base["cell"], base["robot"], str(base["points"]), f"{base.get('points_reached', float('nan')):.0f}"]
         row.append(f"{base.get('execution_time_s', float('nan')):.1f}")
         row += [cell_text(ex.get(key), m) for m in methods]
-        row.append(cell_text(ex.get(key), "lower_bound"))
+        row.append(cell_text(ex.get(key), LOWER_BOUND))
+        row.append(cell_text(ex.get(key), FREE_DETOURS))
         row.append(f"{base.get('planning_time_s', float('nan')):.1f}")
         row += [cell_text(pl.get(key), m) for m in methods]
         lines.append("| " + " | ".join(row) + " |")

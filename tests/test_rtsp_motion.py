@@ -195,12 +195,15 @@ def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
     assert 0 < cells["A"]["lower_bound"] <= cells["A"]["cluster-rtsp"]
     assert summ.main([str(tmp_path / "missing.json")]) == 2
     table = summ.markdown(summ.summarise([out, out])).splitlines()
-    assert table[0].startswith("| cell | robot | n | reached | RoboTSP exec (s) | cluster-rtsp | ceiling")
+    head = "| cell | robot | n | reached | RoboTSP exec (s) | cluster-rtsp | ceiling | free detours"
+    assert table[0].startswith(head)
     row = table[2].split(" | ")
     robotsp = next(r for r in data["runs"] if r["method"] == "robotsp")
     assert row[0] == "| A" and float(row[4]) == pytest.approx(robotsp["execution_time_s"], abs=0.05)
     cr = next(r for r in data["runs"] if r["method"] == "cluster-rtsp")
     assert float(row[5].split()[0]) == pytest.approx(cr["execution_time_s"] / robotsp["execution_time_s"], abs=5e-4)
+    free = cr["estimated_time_s"] / robotsp["execution_time_s"]
+    assert float(row[7].split()[0]) == pytest.approx(free, abs=5e-4)
 
 
 def test_motion_option_checks_and_coarse_to_fine_order() -> None:
