@@ -6,6 +6,7 @@ Subcommands are modules of ``ompl_tamp.commands``; each defines ``register(subpa
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import importlib
 import logging
 import os
@@ -87,6 +88,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def console_entry() -> None:
     """Entry point of the installed command."""
+    # a crash inside a compiled library (OMPL, pinocchio, Ruckig) still prints the Python stack
+    faulthandler.enable()
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -19,6 +19,7 @@ pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 11
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import math
 import statistics
@@ -256,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
+    # a crash inside a compiled library (OMPL, pinocchio, Ruckig, OpenMP) prints the Python stack
+    faulthandler.enable()
     from ompl_ext.logs import set_ompl_log_level
 
     set_ompl_log_level("warn")  # OMPL's per-query INFO lines would drown the table
@@ -272,12 +275,14 @@ def main(argv: list[str] | None = None) -> int:
             rows.extend(run_case(cell, robot, n, args))
         except Exception as exc:
             print(f"  case failed: {exc}", flush=True)
+        if args.json is not None:  # after every case: a crash of the interpreter loses one case at most
+            args.json.write_text(json.dumps({"runs": rows, "complete": False}, indent=1))
     summary = summarise(rows)
     for cell, med in summary["medians"].items():
         text = "  ".join(f"{k} {v:.3f}" for k, v in med.items())
         print(f"median ratios {cell}: {text}", flush=True)
     if args.json is not None:
-        args.json.write_text(json.dumps({"runs": rows, "summary": summary}, indent=1))
+        args.json.write_text(json.dumps({"runs": rows, "summary": summary, "complete": True}, indent=1))
     return 0
 
 
