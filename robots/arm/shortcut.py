@@ -47,7 +47,12 @@ class ShortcutOptions:
     (s) on all attempts; ``min_window_s``: shortest stretch (s) worth replacing;
     ``min_gain_s``: least time saved (s) for a shortcut to be accepted; ``resolution``: largest
     joint-space step (rad) between collision-tested samples of a shortcut is half of it;
-    ``seed``: seeds the choice of times.
+    ``keep_acceleration``: start and end each shortcut at the trajectory's own accelerations
+    (True) or at rest in acceleration (False, the default; the acceleration may jump at a splice,
+    as it does in TOPP-RA's constant-acceleration trajectories).  Measured on the ERICA cell's
+    detours: with the accelerations 8 of 42 000 Ruckig calls raised an error, and two benchmark
+    processes died of a segfault inside Ruckig's ``calculate``; with zero accelerations no call
+    failed in 42 000, for 1.3 % less time saved; ``seed``: seeds the choice of times.
     """
 
     iterations: int = 40
@@ -55,7 +60,7 @@ class ShortcutOptions:
     min_window_s: float = 0.05
     min_gain_s: float = 1e-3
     resolution: float = 0.02
-    keep_acceleration: bool = True
+    keep_acceleration: bool = False
     seed: int = 0
 
     def __post_init__(self) -> None:
