@@ -416,26 +416,27 @@ class SegmentPlanner:
             parts.extend([out_b[:-1][::-1], qb[None, :]])
         return "planned", np.vstack(parts)
 
+    def _verify(self, trajectory: Any) -> tuple[bool, str]:
+        """The independent check of a timed trajectory (``verify=False``: its status only)."""
+        opts = self.options
+        if not opts.verify:
+            return getattr(trajectory, "status", "ok") == "ok", ""
+        return verify_trajectory(
+            trajectory,
+            self.checker,
+            self.lower,
+            self.upper,
+            self.vel * opts.velocity_scale,
+            self.acc * opts.acceleration_scale,
+            period=opts.verify_period,
+            tolerance=opts.limit_tolerance,
+            resolution=opts.resolution,
+        )
+
     def _time(self, path: FloatArray) -> tuple[Any, bool, str, FloatArray]:
         """TOPP-RA on ``path`` and the independent check; densify when the spline cuts a corner."""
         opts = self.options
-        vs, as_ = self.vel * opts.velocity_scale, self.acc * opts.acceleration_scale
-
-        def check(tr: Any) -> tuple[bool, str]:
-            if not opts.verify:
-                return getattr(tr, "status", "ok") == "ok", ""
-            return verify_trajectory(
-                tr,
-                self.checker,
-                self.lower,
-                self.upper,
-                vs,
-                as_,
-                period=opts.verify_period,
-                tolerance=opts.limit_tolerance,
-                resolution=opts.resolution,
-            )
-
+        check = self._verify
         traj = _parameterize(path, self.vel, self.acc, opts.velocity_scale, opts.acceleration_scale)
         ok, why = check(traj)
         step = 0.1
@@ -524,21 +525,10 @@ class SegmentPlanner:
         )
         if result.accepted == 0:
             return None, np.zeros((0, self.lower.size))
-        if opts.verify:
-            ok, why = verify_trajectory(
-                result.trajectory,
-                self.checker,
-                self.lower,
-                self.upper,
-                vs,
-                as_,
-                period=opts.verify_period,
-                tolerance=opts.limit_tolerance,
-                resolution=opts.resolution,
-            )
-            if not ok:
-                log.info("shortcut trajectory failed the independent check (%s): kept the original", why)
-                return None, np.zeros((0, self.lower.size))
+        ok, why = self._verify(result.trajectory)
+        if not ok:
+            log.info("shortcut trajectory failed the independent check (%s): kept the original", why)
+            return None, np.zeros((0, self.lower.size))
         # the waypoints of a curved trajectory: every piece boundary and a sample every 50 ms
         bounds = np.concatenate(([0.0], np.cumsum(result.trajectory.durations)))
         times = np.union1d(bounds, np.arange(0.0, result.duration_s, _WAYPOINT_PERIOD_S))
