@@ -11,7 +11,7 @@ import pytest
 from ompl_tamp.errors import InvalidInputError
 from robots.arm.shortcut import ShortcutOptions, SplicedTrajectory, shortcut_trajectory
 from robots.arm.trajectory import time_parameterize
-from tasks.rtsp.motion import MotionOptions, SegmentPlanner, _Piecewise, verify_trajectory
+from tasks.rtsp.motion import MotionOptions, SegmentPlanner, verify_trajectory
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_rtsp_pipeline import BallChecker, FakeArm
@@ -22,9 +22,10 @@ J = 10.0 * A
 LO, HI = np.full(3, -np.pi), np.full(3, np.pi)
 
 
-def _corner_trajectory(corners: np.ndarray) -> _Piecewise:
+def _corner_trajectory(corners: np.ndarray) -> SplicedTrajectory:
     """Rest-to-rest straight moves through ``corners`` (stops at every corner)."""
-    return _Piecewise([time_parameterize(corners[k : k + 2], V, A, scale=1.0) for k in range(len(corners) - 1)])
+    pieces = [time_parameterize(corners[k : k + 2], V, A, scale=1.0) for k in range(len(corners) - 1)]
+    return SplicedTrajectory.chain(pieces)
 
 
 class _Free:

@@ -152,11 +152,12 @@ def test_cli_bad_points_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 
 def test_piecewise_fallback_follows_the_polyline() -> None:
-    from tasks.rtsp.motion import _parameterize, _Piecewise
+    from robots.arm.shortcut import SplicedTrajectory
+    from tasks.rtsp.motion import _parameterize
 
     path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
     v, a = np.ones(3), np.ones(3)
-    pw = _Piecewise([_parameterize(path[k : k + 2], v, a, 0.5, 0.5) for k in range(2)])
+    pw = SplicedTrajectory.chain([_parameterize(path[k : k + 2], v, a, 0.5, 0.5) for k in range(2)])
     t = np.linspace(0.0, pw.duration, 200)
     q, qd, _ = pw.sample(t)
     assert np.allclose(q[0], path[0]) and np.allclose(q[-1], path[-1])

@@ -117,6 +117,11 @@ class SplicedTrajectory:
         self.duration = float(self._ends[-1])
 
     @classmethod
+    def chain(cls, trajectories: list[Any]) -> SplicedTrajectory:
+        """The whole of each trajectory, one after the other (e.g. rest-to-rest straight pieces)."""
+        return cls(list(trajectories), [0.0] * len(trajectories), [float(t.duration) for t in trajectories])
+
+    @classmethod
     def of(cls, trajectory: Any) -> SplicedTrajectory:
         """The whole of ``trajectory`` as one piece (a spliced trajectory is copied piecewise)."""
         if isinstance(trajectory, SplicedTrajectory):

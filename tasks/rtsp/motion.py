@@ -29,6 +29,7 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from robots.arm.shortcut import SplicedTrajectory
 from tasks.rtsp.result import SegmentResult
 
 __all__ = ["PLANNERS", "MotionOptions", "SegmentPlanner", "densify", "verify_trajectory"]
@@ -454,7 +455,7 @@ class SegmentPlanner:
                 for k in range(path.shape[0] - 1)
             ]
             if all(getattr(p, "status", "ok") == "ok" for p in pieces):
-                cand = _Piecewise(pieces)
+                cand = SplicedTrajectory.chain(pieces)
                 ok, why = check(cand)
                 if ok:
                     traj = cand
@@ -592,43 +593,6 @@ class SegmentPlanner:
             log.warning("segment failed the independent check after %d attempts: %s", opts.attempts + 1, why)
             return SegmentResult(best.status, best.waypoints, best.duration_s, t_plan, t_param, False, best.trajectory)
         return SegmentResult("failed", np.vstack([qa, qb]), math.nan, t_plan, t_param, False)
-
-
-class _Piecewise:
-    """Rest-to-rest trajectories along consecutive straight pieces, one after the other.
-
-    Each two-waypoint spline is the straight joint segment itself, so the motion stays exactly
-    on the polyline the planner checked (at the price of a stop at every waypoint).
-    """
-
-    status = "ok"
-
-    def __init__(self, pieces: list[Any]) -> None:
-        self._pieces = pieces
-        self._ends = np.cumsum([float(p.duration) for p in pieces])
-        self.duration = float(self._ends[-1])
-
-    def sample(self, t: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
-        ts = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, self.duration)
-        which = np.minimum(np.searchsorted(self._ends, ts, side="left"), len(self._pieces) - 1)
-        starts = self._ends - np.array([float(p.duration) for p in self._pieces])
-        dof = None
-        out: list[FloatArray] = []
-        for kind in range(3):
-            arr: FloatArray | None = None
-            for k in np.unique(which):
-                sel = which == k
-                vals = _sample(self._pieces[int(k)], ts[sel] - starts[int(k)])
-                part = vals[kind]
-                if part is None:
-                    part = np.zeros_like(vals[0])
-                if arr is None:
-                    dof = part.shape[1]
-                    arr = np.zeros((ts.size, dof))
-                arr[sel] = part
-            assert arr is not None
-            out.append(arr)
-        return out[0], out[1], out[2]
 
 
 class _Stationary:
