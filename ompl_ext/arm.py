@@ -15,8 +15,8 @@ from ompl import base as ob
 
 from ompl_ext.spaces import make_real_vector_space
 from ompl_ext.validity import install_validity
-from ompl_tamp.errors import InvalidInputError
 from robots.arm.model import ArmModel
+from robots.errors import InvalidInputError
 from robots.protocols import BatchCollisionChecker
 
 __all__ = ["DEFAULT_ARM_RESOLUTION", "make_arm_space_information"]

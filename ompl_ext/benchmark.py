@@ -24,7 +24,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import tools as ot
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 logger = logging.getLogger(__name__)
 

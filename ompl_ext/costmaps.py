@@ -13,7 +13,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 from robots.world import HeightMap
 
 FloatArray = NDArray[np.float64]

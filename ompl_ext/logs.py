@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ompl import util as ou
 
-from ompl_tamp.errors import UnknownNameError
+from robots.errors import UnknownNameError
 
 __all__ = ["seed_ompl", "set_ompl_log_level"]
 

@@ -33,7 +33,7 @@ from ompl import base as ob
 from ompl import geometric as og
 
 from ompl_ext.spaces import array_to_path, array_to_state, ensure_setup, space_dimension
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 

@@ -23,7 +23,7 @@ from ompl import base as ob
 
 from ompl_ext.costmaps import StateCostMap
 from ompl_ext.spaces import state_to_array
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from ompl import base as ob
 from ompl import geometric as og
 
-from ompl_tamp.errors import UnknownNameError
+from robots.errors import UnknownNameError
 
 __all__ = ["OMPL_GEOMETRIC_PLANNERS", "make_ompl_planner"]
 

@@ -31,7 +31,7 @@ from ompl import base as ob
 
 from ompl_ext.spaces import read_start_states, space_bounds
 from ompl_ext.validity import checker_of
-from ompl_tamp.errors import InvalidInputError, OmplTampError, UnknownNameError
+from robots.errors import InvalidInputError, OmplTampError, UnknownNameError
 
 FloatArray = NDArray[np.float64]
 

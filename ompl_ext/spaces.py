@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from ompl import base as ob
 from ompl import geometric as og
 
-from ompl_tamp.errors import InvalidInputError, OmplBindingError
+from robots.errors import InvalidInputError, OmplBindingError
 
 FloatArray = NDArray[np.float64]
 

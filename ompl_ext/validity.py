@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from ompl import base as ob
 
 from ompl_ext.spaces import ensure_setup, state_to_array
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 from robots.protocols import BatchCollisionChecker
 
 FloatArray = NDArray[np.float64]

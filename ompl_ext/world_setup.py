@@ -16,8 +16,8 @@ from ompl_ext.costmaps import ClearanceCostMap, ElevationCostMap, StateCostMap, 
 from ompl_ext.objectives import PathCostObjective
 from ompl_ext.spaces import array_to_state, make_real_vector_space
 from ompl_ext.validity import install_validity
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from robots.disc_robot import DiscRobotChecker
+from robots.errors import InvalidInputError, UnknownNameError
 from robots.world import World
 
 __all__ = ["COST_KINDS", "WorldSetup", "setup_for_world"]

@@ -42,10 +42,10 @@ from ompl_ext.objectives import PathCostObjective
 from ompl_ext.planner_base import TampPlanner, TreeArrays
 from ompl_ext.spaces import array_to_path, goal_state_array, space_bounds
 from ompl_ext.validity import check_edges, checker_of, resolution_of
-from ompl_tamp.errors import InvalidInputError
 from planners.shortcut import RefineOptions, ShortcutOptions, refine_path, shortcut_path
 from planners.transition_test import TransitionOptions, TransitionTest
 from planners.tree_store import Forest
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

@@ -13,8 +13,8 @@ from collections.abc import Callable
 from ompl import base as ob
 from ompl import geometric as og
 
-from ompl_tamp.errors import UnknownNameError
 from planners.multi_trrt_star import MultiTrrtOptions, MultiTrrtStar
+from robots.errors import UnknownNameError
 
 __all__ = ["MULTIGOAL_PLANNERS", "OMPL_PLANNERS", "allocate_planner", "planner_names"]
 

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ompl_ext.planner_base import TreeArrays
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

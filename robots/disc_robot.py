@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 from robots.world import Box, Cylinder, Obstacle, Polygon, Sphere, World, obstacle_to_coal
 
 FloatArray = NDArray[np.float64]

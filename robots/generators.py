@@ -24,8 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from robots.disc_robot import _obstacle_signed_distance, signed_distance_2d
+from robots.errors import InvalidInputError, UnknownNameError
 from robots.world import Box, HeightMap, Obstacle, World, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]

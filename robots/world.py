@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import WorldFileError
+from robots.errors import WorldFileError
 
 FloatArray = NDArray[np.float64]
 

@@ -35,10 +35,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from robots.arm.collision import ArmCollisionChecker
 from robots.arm.model import ArmModel, load_arm
 from robots.arm.scenario import DEFAULT_YAW_STEP, find_erica_folder, load_scenario
+from robots.errors import InvalidInputError, UnknownNameError
 from robots.world import Box, Cylinder, Obstacle, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from robots.arm.model import ArmModel
+from robots.errors import InvalidInputError, UnknownNameError
 from robots.world import Obstacle, obstacle_to_coal
 
 FloatArray = NDArray[np.float64]

@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
 from robots.arm.model import ArmModel
 from robots.arm.online import OnlineTrajectoryGenerator
 from robots.arm.trajectory import Trajectory
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 

@@ -36,10 +36,10 @@ from typing import Any, Protocol, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from robots.arm.ik_numeric import NumericIKOptions, NumericSolver
 from robots.arm.model import ArmModel
 from robots.arm.targets import poses_for_targets
+from robots.errors import InvalidInputError, UnknownNameError
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

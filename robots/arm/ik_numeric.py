@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from ompl_tamp.errors import InvalidInputError
 from robots.arm.model import ArmModel
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 

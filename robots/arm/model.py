@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, RobotModelError, UnknownNameError
+from robots.errors import InvalidInputError, RobotModelError, UnknownNameError
 
 FloatArray = NDArray[np.float64]
 

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 from robots.world import Obstacle, Shape, Trajectory, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]

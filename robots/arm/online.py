@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
 from robots.arm.model import ArmModel
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 

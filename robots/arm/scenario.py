@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import RobotModelError, ScenarioError
 from robots.arm.model import ArmModel, ArmOverrides, ToolSpec, build_arm
+from robots.errors import RobotModelError, ScenarioError
 from robots.world import Box, Cylinder, Mesh, Obstacle, Sphere, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 __all__ = ["ShortcutOptions", "ShortcutResult", "SplicedTrajectory", "shortcut_trajectory"]
 

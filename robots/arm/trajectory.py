@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 __all__ = ["ExecutionBound", "execution_lower_bound", "joint_minimum_time"]
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 from tasks.rtsp.tsp import check_distance_matrix, path_length, solve_path
 
 __all__ = ["ClusteredTour", "clustered_tour"]

@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from robots.errors import InvalidInputError, UnknownNameError
 
 __all__ = ["METRICS", "MetricName", "configuration_distances"]
 

@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 from ompl import base as ob
 from ompl import geometric as og
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from robots.arm.shortcut import SplicedTrajectory
+from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.result import SegmentResult
 
 __all__ = ["PLANNERS", "MotionOptions", "SegmentPlanner", "densify", "verify_trajectory"]

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.assignment import AssignmentOptions
 from tasks.rtsp.motion import MotionOptions, SegmentPlanner
 from tasks.rtsp.points import check_task_points

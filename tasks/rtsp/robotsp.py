@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 from tasks.rtsp.metrics import configuration_distances
 from tasks.rtsp.tsp import euclidean_matrix, solve_path
 

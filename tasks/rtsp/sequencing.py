@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.assignment import AssignmentOptions, assign_configurations
 from tasks.rtsp.clustered_tsp import ClusteredTour, clustered_tour
 from tasks.rtsp.metrics import METRICS, configuration_distances

@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from robots.errors import InvalidInputError, UnknownNameError
 
 __all__ = [
     "SOLVERS",

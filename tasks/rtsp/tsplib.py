@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ompl_tamp.errors import InvalidInputError, UnknownNameError
+from robots.errors import InvalidInputError, UnknownNameError
 
 __all__ = ["TsplibInstance", "read_best_known", "read_tsplib", "tour_length", "tsplib_distances"]
 

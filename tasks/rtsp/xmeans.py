@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from sklearn.cluster import KMeans
 from threadpoolctl import ThreadpoolController
 
-from ompl_tamp.errors import InvalidInputError
+from robots.errors import InvalidInputError
 
 __all__ = ["ClusteringResult", "XMeansOptions", "bic", "kmeans", "xmeans"]
 
