@@ -45,6 +45,7 @@ def test_pipe_cell_points_lie_on_pipe_surfaces() -> None:
         assert min(gaps) < 1e-9
 
 
+@pytest.mark.shared_data
 def test_erica_scenario_folder() -> None:
     folder = find_erica_folder()
     scenario = load_scenario(folder)
@@ -53,7 +54,7 @@ def test_erica_scenario_folder() -> None:
     assert scenario.standoff == pytest.approx(1e-6)
     assert scenario.yaw_step == pytest.approx(math.pi / 6)
     cell = load_cell(str(folder), points=100, seed=1)
-    assert cell.points.shape == (100, 3) and cell.arm.name == "kr6"
+    assert cell.points.shape == (100, 3) and cell.arm.name == "kr6r900sixx"  # its own URDF, not kr6
     again = load_cell(str(folder), points=100, seed=1)
     assert np.array_equal(cell.points, again.points)
 
@@ -71,6 +72,7 @@ def test_scenario_errors_name_the_field(tmp_path: Path) -> None:
         load_cell(str(tmp_path / "missing_folder"))
 
 
+@pytest.mark.shared_data
 def test_other_robot_on_the_scenario_mount() -> None:
     cell = load_cell("erica", robot="ur5", points=20)
     assert cell.arm.name == "ur5"

@@ -18,9 +18,12 @@ from robots.protocols import BatchCollisionChecker
 from robots.world import Sphere
 
 
-@pytest.fixture(scope="module")
-def erica() -> Cell:
-    return load_cell("erica", points=50)
+@pytest.fixture(scope="module", params=[pytest.param("erica", marks=pytest.mark.shared_data), "pipe"])
+def erica(request: pytest.FixtureRequest) -> Cell:
+    """The ERICA cell (meshes, shared data) and the built-in pipe cell with the built-in KR6."""
+    if request.param == "erica":
+        return load_cell("erica", points=50)
+    return load_cell("pipe", robot="kr6", points=50)
 
 
 def test_checker_implements_the_protocol(erica: Cell) -> None:
@@ -32,13 +35,18 @@ def test_home_is_free_and_a_tool_driven_into_a_pipe_collides(erica: Cell) -> Non
     checker = erica.checker
     assert checker.is_valid(erica.home)
     assert checker.clearance(erica.home) > 0
-    # TCP 3 cm inside the small pipe (axis at x 0.40, y -0.16, radius 0.0375)
-    inside = solve_task_points(
-        erica.arm, None, np.array([[0.41, -0.16, 0.70]]), np.array([[1.0, 0.0, 0.0]]), math.pi / 6, 0.0
-    )[0]
+    if erica.name == "erica_pipe_cell":
+        # TCP 3 cm inside the small pipe (axis at x 0.40, y -0.16, radius 0.0375)
+        pipe, point, normal = "pipe_small", np.array([0.41, -0.16, 0.70]), np.array([1.0, 0.0, 0.0])
+    else:
+        pipe = "pipe_0"
+        axis = next(o for o in erica.obstacles if o.name == pipe).pose[:3, 3]
+        point = axis - np.array([0.01, 0.0, 0.0])  # on the robot's side of the axis, mid height
+        normal = np.array([-1.0, 0.0, 0.0])
+    inside = solve_task_points(erica.arm, None, point[None], normal[None], math.pi / 6, 0.0)[0]
     assert inside.shape[0] > 0
     assert not np.any(checker.is_valid_batch(inside))
-    assert any("pipe_small" in b for _a, b in checker.colliding_pairs(inside[0]))
+    assert any(pipe in b for _a, b in checker.colliding_pairs(inside[0]))
     assert checker.clearance(inside[0]) <= 0
 
 

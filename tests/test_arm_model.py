@@ -28,17 +28,24 @@ def test_builtin_arms_expose_arm_joints_and_float64_limits(arms: dict[str, ArmMo
         assert arm.self_collision_pairs
 
 
-def test_kr6_takes_mount_limits_and_tool_from_cell_json(arms: dict[str, ArmModel]) -> None:
+def test_builtin_kr6_has_the_erica_example_limits_home_and_tool(arms: dict[str, ArmModel]) -> None:
     kr6 = arms["kr6"]
-    assert kr6.base_pose[2, 3] == pytest.approx(0.59)
+    assert kr6.name == "kr6" and Path(kr6.urdf_path).name == "kr6_r900.urdf"  # shipped in the package
+    assert np.allclose(kr6.base_pose, np.eye(4))
     assert np.allclose(np.degrees(kr6.lower), [-165, -185, -115, -180, -115, -345])
+    assert np.allclose(np.degrees(kr6.upper), [165, 40, 151, 180, 115, 345])
     assert np.allclose(kr6.acceleration_limits, [2.955, 3.03, 5.607, 6.0, 18.75, 3.0])
+    assert np.allclose(np.degrees(kr6.velocity_limits), [360, 300, 360, 381, 388, 615], atol=0.01)
     assert np.allclose(kr6.home, [0, -math.pi / 3, 2 * math.pi / 3, 0, -math.pi / 3, 0])
     assert kr6.tool.tcp_offset == pytest.approx(0.07)
+    assert (kr6.tool.radius, kr6.tool.length) == pytest.approx((0.02, 0.07))
     # TCP = flange + 0.07 m along the flange z axis
     no_tool = load_arm("kr6", tool=ToolSpec())
     q = kr6.home
     assert np.allclose(kr6.fk(q)[:3, 3], no_tool.fk(q)[:3, 3] + 0.07 * no_tool.fk(q)[:3, 2])
+    # the manufacturer's dimensions: at q = 0 (arm stretched forward) the flange centre is
+    # 25 + 455 + 420 + 80 mm forward of axis 1 and 400 + 35 mm above the mounting face
+    assert np.allclose(no_tool.fk(np.zeros(6))[:3, 3], [0.980, 0.0, 0.435], atol=1e-9)
 
 
 @pytest.mark.parametrize("name", ["ur5", "kr6", "panda"])
@@ -113,6 +120,7 @@ def test_with_limits_copies_the_model(arms: dict[str, ArmModel]) -> None:
         ur5.with_limits(colour=1)
 
 
+@pytest.mark.shared_data
 def test_plain_urdf_path_gets_its_closed_form() -> None:
     from robots.arm.ik import get_solver
     from robots.arm.scenario import find_erica_folder

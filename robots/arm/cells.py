@@ -3,7 +3,8 @@
 ``load_cell(name)`` gives
 
 - ``A``-``D``: the project's generated cells modelled on the thesis environments A-D (6.3.2,
-  figure 6.3), for a KR6 (default, as the thesis) or a UR5 (``robot="ur5"``).  The task points
+  figure 6.3), for the built-in KR6 R900 (default, as the thesis: ``load_arm("kr6")``, no external
+  data) or any other arm (``robot="ur5"``).  The task points
   are the same in all four (thesis: "the same sets of task points were used in each
   environment"): jittered grids on four planar patches in front of the robot (a vertical
   panel, a table, two side panels), normals facing the robot.  A is clutter-free; B adds three
@@ -12,11 +13,14 @@
   need elbow-down configurations; D heavy clutter (ceiling slab, pillars, back and side walls,
   a low block, an upper bar, a post in front of the panel).  Sizes scale with the arm's reach,
   so the layout suits both arms.  Reachable fractions of 150 points at pi/6 (KR6 / UR5):
-  A 1.0 / 1.0, B 0.87 / 0.87, C 0.83 / 1.0, D 0.66 / 0.71 (thesis Table 6.4: 1.0, 0.96,
-  0.79, 0.59 for its KR6).
+  A 1.0 / 1.0, B 0.87 / 0.87, C 0.75 / 1.0, D 0.56 / 0.71 (thesis Table 6.4: 1.0, 0.96,
+  0.79, 0.59 for its KR6; the KR6 with the ERICA example's collision meshes: 1.0, 0.87, 0.83,
+  0.66 - the built-in model's primitives are slightly larger than the meshes).
 - ``pipe``: our own pipe-inspection cell (floor, four walls, four vertical pipes, points on the
   pipe surfaces facing the robot), default robot UR5; for robots other than the KR6 of ERICA.
-- a scenario folder path (or ``erica``): :func:`robots.arm.scenario.load_scenario`.
+- a scenario folder path, or ``erica``: the ERICA pipe cell with its own KR6 URDF and meshes, read in
+  place from the optional shared data (:func:`robots.arm.scenario.find_erica_folder`):
+  :func:`robots.arm.scenario.load_scenario`.
 
 ``points`` selects the number of task points (the thesis uses 224 to 1844; a scenario folder
 is sub-sampled without replacement), ``seed`` the jitter and sub-sampling.  UR arms in the

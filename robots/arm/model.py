@@ -1,8 +1,8 @@
 """Arm models: a pinocchio kinematic chain with coal collision geometry, limits, tool and base.
 
 :func:`load_arm` builds an :class:`ArmModel` from a built-in name (``ur3``, ``ur5``, ``ur10``,
-``panda`` from example-robot-data; ``kr6`` from the ERICA scenario folder) or from any URDF
-path.  The model exposes the *arm* joints only (a gripper's finger joints are locked), with
+``panda`` from example-robot-data; ``kr6``, the KUKA KR6 R900 sixx shipped in this package,
+:data:`KR6_URDF`) or from any URDF path.  The model exposes the *arm* joints only (a gripper's finger joints are locked), with
 the base pose applied, so that :meth:`ArmModel.fk` gives the tool-centre-point (TCP) pose in
 the world frame.
 
@@ -19,7 +19,7 @@ import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ __all__ = [
     "BUILTIN_ARMS",
     "ArmModel",
     "ArmOverrides",
+    "KR6_URDF",
     "ToolSpec",
     "build_arm",
     "load_arm",
@@ -41,6 +42,11 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
+
+KR6_URDF = Path(__file__).resolve().parent / "data" / "kr6_r900.urdf"
+"""The built-in KUKA KR6 R900 sixx: the manufacturer's kinematics, primitive collision geometry."""
+KR6_SRDF = KR6_URDF.with_suffix(".srdf")
+"""Its self-collision filter (adjacent links and pairs the real arm cannot bring together)."""
 
 BUILTIN_ARMS: tuple[str, ...] = ("ur3", "ur5", "ur10", "panda", "kr6")
 """Names :func:`load_arm` accepts besides a URDF path."""
@@ -126,6 +132,20 @@ _BUILTIN_DEFAULTS: dict[str, dict[str, Any]] = {
         "acceleration_limits": (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0),
         "jerk_limits": (7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0),
         "tool": ToolSpec(),
+    },
+    # The KR6 as the thesis author's public example (the ERICA cell) runs it, so that cells A-D
+    # and the ERICA cell drive the same robot: joint limits 5 deg inside the mechanical ones
+    # (a1 +-165, a2 -185/+40, a3 -115/+151, a4 +-180, a5 +-115, a6 +-345 deg), the example's
+    # acceleration limits (KUKA publishes none), its home and its scanning tool (a cylinder of
+    # r 0.02 m, 0.07 m long, TCP at its tip).  Speeds are the datasheet's, from the URDF.
+    "kr6": {
+        "flange_frame": "tool0",
+        "srdf": str(KR6_SRDF),
+        "lower": tuple(math.radians(d) for d in (-165.0, -185.0, -115.0, -180.0, -115.0, -345.0)),
+        "upper": tuple(math.radians(d) for d in (165.0, 40.0, 151.0, 180.0, 115.0, 345.0)),
+        "acceleration_limits": (2.955, 3.03, 5.607, 6.0, 18.75, 3.0),
+        "home": (0.0, -math.pi / 3, 2 * math.pi / 3, 0.0, -math.pi / 3, 0.0),
+        "tool": INSPECTION_TOOL,
     },
 }
 
@@ -329,9 +349,10 @@ def load_arm(name_or_urdf: str, **overrides: Any) -> ArmModel:
     """Load an arm by built-in name (``ur3``, ``ur5``, ``ur10``, ``panda``, ``kr6``) or URDF path.
 
     ``overrides`` are the fields of :class:`ArmOverrides` (limits, home, base pose, tool, ...).
-    ``kr6`` is the KUKA KR6 R900 of the ERICA pipe cell, read in place from the scenario folder
-    (environment variable ``OMPL_TAMP_SHARED`` or ``../shared/benchmarks/erica_pipe_cell``), with
-    the limits, home, tool and base mount of its ``cell.json``.
+    ``kr6`` is the KUKA KR6 R900 sixx of this package (:data:`KR6_URDF`: the manufacturer's
+    kinematics, boxes and a cylinder as collision geometry) with the limits, home and tool of the
+    thesis's ERICA example, base at the origin; it needs no external data.  The ERICA cell's own
+    URDF with its meshes is what ``load_cell("erica")`` or its URDF path loads.
     Raises :class:`UnknownNameError` for an unknown name, :class:`RobotModelError` for a URDF
     that cannot be loaded (missing file or mesh, unsupported joints, bad limits).
     """
@@ -343,9 +364,7 @@ def load_arm(name_or_urdf: str, **overrides: Any) -> ArmModel:
         raise UnknownNameError("arm override", bad, known) from None
     key = str(name_or_urdf).strip()
     if key.lower() == "kr6":
-        from robots.arm.scenario import find_erica_folder, load_scenario_robot
-
-        return load_scenario_robot(find_erica_folder(), opts)
+        return build_arm(KR6_URDF, _with_defaults(opts, "kr6"))
     if key.lower() in _BUILTIN_DEFAULTS:
         return _load_builtin(key.lower(), opts)
     path = Path(key).expanduser()
@@ -369,19 +388,24 @@ def _load_builtin(name: str, opts: ArmOverrides) -> ArmModel:
         if loader.srdf_filename
         else None
     )
-    defaults = _BUILTIN_DEFAULTS[name]
-    merged = {f.name: getattr(opts, f.name) for f in fields(ArmOverrides)}
-    for key, value in defaults.items():
-        if merged.get(key) is None:
-            merged[key] = value
-    if merged["srdf"] is None:
-        merged["srdf"] = srdf
-    if merged["name"] is None:
-        merged["name"] = name
+    merged = _with_defaults(opts, name)
+    if merged.srdf is None and srdf is not None:
+        merged = replace(merged, srdf=srdf)
     # URDF meshes are "package://example-robot-data/robots/...": the package folder's parent.
     share_dir = Path(urdf).resolve().parents[4]
-    merged["package_dirs"] = [*(merged["package_dirs"] or []), str(share_dir)]
-    return build_arm(Path(urdf), ArmOverrides(**merged))
+    merged = replace(merged, package_dirs=[*(merged.package_dirs or []), str(share_dir)])
+    return build_arm(Path(urdf), merged)
+
+
+def _with_defaults(opts: ArmOverrides, name: str) -> ArmOverrides:
+    """``opts`` with the built-in defaults of arm ``name`` where it leaves a field unset."""
+    merged = {f.name: getattr(opts, f.name) for f in fields(ArmOverrides)}
+    for key, value in _BUILTIN_DEFAULTS[name].items():
+        if merged[key] is None:
+            merged[key] = value
+    if merged["name"] is None:
+        merged["name"] = name
+    return ArmOverrides(**merged)
 
 
 def _srdf_disabled(srdf: str | None) -> set[frozenset[str]]:

@@ -47,7 +47,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,8 +55,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.arm.model import ArmModel, ArmOverrides, ToolSpec, build_arm
+from robots.arm.model import ArmModel, ArmOverrides, ToolSpec, build_arm, load_arm
 from robots.errors import RobotModelError, ScenarioError
+from robots.shared_data import find_dataset
 from robots.world import Box, Cylinder, Mesh, Obstacle, Sphere, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]
@@ -96,27 +96,13 @@ class Scenario:
 
 
 def find_erica_folder() -> Path:
-    """The ERICA pipe-cell folder: ``$OMPL_TAMP_SHARED`` or ``../shared/benchmarks/erica_pipe_cell``.
+    """The ERICA pipe-cell folder (optional shared data, :mod:`robots.shared_data`).
 
-    ``OMPL_TAMP_SHARED`` may point at the folder itself, at a ``benchmarks`` folder holding it
-    or at the shared root.  Relative fallbacks are tried from the repository and the working
-    directory.  Raises :class:`ScenarioError` naming every place tried.
+    ``$OMPL_TAMP_SHARED`` when set (the shared root, its ``benchmarks`` folder or the cell folder
+    itself), else ``../shared/benchmarks/erica_pipe_cell`` beside the repository or the working
+    directory.  Raises :class:`ScenarioError` naming ``OMPL_TAMP_SHARED`` and every place tried.
     """
-    tried: list[Path] = []
-    env = os.environ.get("OMPL_TAMP_SHARED")
-    if env:
-        root = Path(env).expanduser()
-        tried += [root, root / ERICA_FOLDER_NAME, root / "benchmarks" / ERICA_FOLDER_NAME]
-    repo = Path(__file__).resolve().parents[2]
-    for base in (repo, Path.cwd()):
-        tried += [
-            base.parent / "shared" / "benchmarks" / ERICA_FOLDER_NAME,
-            base / "shared" / "benchmarks" / ERICA_FOLDER_NAME,
-        ]
-    for path in tried:
-        if (path / "cell.json").is_file():
-            return path
-    raise ScenarioError("ERICA pipe cell not found (set OMPL_TAMP_SHARED); tried: " + ", ".join(str(p) for p in tried))
+    return find_dataset(ERICA_FOLDER_NAME, "ERICA pipe cell")
 
 
 class _Fields:
@@ -189,8 +175,9 @@ def load_scenario_robot(folder: str | Path, overrides: ArmOverrides | None = Non
         raise rd.fail("robot", "a robot description (missing)")
     robot = rd.mapping(top["robot"], "robot")
     urdf = rd.file(folder, robot.get("urdf"), "robot.urdf")
+    # The URDF's name, never a built-in's (``kr6`` is the package's own model, robots.arm.model).
     values: dict[str, Any] = {
-        "name": "kr6" if folder.name == ERICA_FOLDER_NAME else urdf.stem,
+        "name": urdf.stem,
         "package_dirs": [str(folder)],
     }
     if "srdf" in robot:
@@ -301,8 +288,6 @@ def load_scenario(folder: str | Path, robot: str | None = None, **arm_overrides:
     if robot is None:
         arm = load_scenario_robot(folder, ArmOverrides(**arm_overrides) if arm_overrides else None)
     else:
-        from robots.arm.model import load_arm
-
         # Another robot on the scenario's mount (unless a base pose is given).
         mount = rd.mapping(top.get("robot", {}), "robot")
         xyz = rd.vector(mount.get("base_translation", [0.0, 0.0, 0.0]), "robot.base_translation", 3)
