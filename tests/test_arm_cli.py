@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ompl_tamp.cli import main
 from robots.arm.model import load_arm
@@ -49,14 +50,45 @@ def test_ik_command_writes_the_contract(tmp_path: Path) -> None:
 def test_ik_command_unreachable_and_bad_robot(tmp_path: Path) -> None:
     out = tmp_path / "far.json"
     assert (
-        main(["ik", "kr6", "--point", "5", "5", "5", "--normal", "0", "0", "1", "--cell", "erica", "--json", str(out)])
-        == 0
+        main(["ik", "kr6", "--point", "5", "5", "5", "--normal", "0", "0", "1", "--cell", "C", "--json", str(out)]) == 0
     )
     data = json.loads(out.read_text())
     assert data["reachable"] is False and data["solutions"] == []
     assert main(["ik", "no_such_robot", "--point", "0", "0", "0", "--normal", "0", "0", "1"]) == 2
 
 
+@pytest.mark.shared_data
+def test_ik_in_the_erica_cell(tmp_path: Path) -> None:
+    out = tmp_path / "erica.json"
+    argv = ["ik", "kr6r900sixx", "--point", "0.4375", "-0.16", "0.7", "--normal", "1", "0", "0"]
+    assert main(["ik", *argv[1:], "--cell", "erica", "--json", str(out)]) == 2  # not a robot name
+    assert main(["ik", "kr6", *argv[2:], "--cell", "erica", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["robot"] == "kr6" and data["reachable"]
+
+
+def test_builtin_robot_and_cell_commands_need_no_shared_data(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setenv("OMPL_TAMP_SHARED", str(tmp_path / "nothing_here"))  # hides ../shared
+    out = tmp_path / "ik.json"
+    point = ["--point", "0.5", "0.1", "0.6", "--normal", "-1", "0", "0"]
+    assert main(["ik", "kr6", *point, "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["reachable"]
+    assert main(["ik", "kr6", *point, "--cell", "D", "--json", str(out)]) == 0
+    plan = tmp_path / "plan.json"
+    capsys.readouterr()
+    assert main(["rtsp", "C", "--points", "12", "--no-motion", "--json", str(plan)]) == 0
+    assert "on C:kr6 (kr6)" in capsys.readouterr().out
+    assert json.loads(plan.read_text())["points_requested"] == 12
+    # the ERICA cell without the data: one error line naming OMPL_TAMP_SHARED, exit code 2
+    for argv in (["rtsp", "erica", "--points", "5", "--no-motion"], ["ik", "kr6", *point, "--cell", "erica"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "OMPL_TAMP_SHARED" in err and "ERICA pipe cell not found" in err
+
+
+@pytest.mark.shared_data
 def test_bench_script_json(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
     proc = subprocess.run(

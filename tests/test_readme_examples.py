@@ -19,8 +19,8 @@ def test_readme_has_examples() -> None:
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_readme_example_runs(index: int) -> None:
-    # from the repository root, as a user following the README would (the ERICA cell is found
-    # at ../shared beside the checkout)
+    # from the repository root, as a user following the README would; the examples use built-in
+    # robots and cells only, so they run without the optional shared data
     result = subprocess.run(
         [sys.executable, "-c", BLOCKS[index]],
         cwd=README.parent,

@@ -20,8 +20,6 @@ from tasks.rtsp.tsp import euclidean_matrix, path_length, solve_path, two_opt
 from tasks.rtsp.tsplib import read_best_known, read_tsplib, tsplib_distances
 from tasks.rtsp.xmeans import XMeansOptions, bic, kmeans, xmeans
 
-TSPLIB = Path("/work/shared/benchmarks/tsplib")
-
 
 def _brute_force_path(d: np.ndarray, start: int, end: int) -> float:
     inner = [i for i in range(d.shape[0]) if i not in (start, end)]
@@ -131,8 +129,11 @@ def test_tsplib_reader_and_best_known(tmp_path: Path) -> None:
         read_tsplib(bad)
 
 
-@pytest.mark.skipif(not (TSPLIB / "eil51.tsp").is_file(), reason="shared TSPLIB folder not present")
+@pytest.mark.shared_data("tsplib")
 def test_lkh_reaches_best_known_on_eil51() -> None:
+    from robots.shared_data import find_dataset
+
+    TSPLIB = find_dataset("tsplib")
     inst = read_tsplib(TSPLIB / "eil51.tsp")
     best = read_best_known(TSPLIB / "best_known.txt")["eil51"]
     tour = solve_path(inst.distances, start=0, end=0, solver="lkh", seed=0)

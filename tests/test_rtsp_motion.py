@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -313,14 +314,20 @@ def test_slow_planned_segments_are_planned_again_and_the_fastest_kept() -> None:
     assert queries[-1] == ("RRT", 0.2)
 
 
+@pytest.mark.shared_data
 def test_retreat_detours_follow_the_checked_retreat_steps() -> None:
     """Regression (cell D, KR6, seed 1): a detour between two retreats whose path used only the
     chords task configuration -> last retreat step hit the workpiece and failed the independent
-    check in every attempt; through every checked step it verifies."""
+    check in every attempt; through every checked step it verifies.  The configurations were
+    found with the ERICA example's KR6 meshes, so cell D is rebuilt around that robot."""
     from ompl_ext.validity import check_edges
-    from robots.arm.cells import load_cell
+    from robots.arm.cells import _obstacles_abcd, _reach
+    from robots.arm.collision import ArmCollisionChecker
+    from robots.arm.model import ArmOverrides
+    from robots.arm.scenario import find_erica_folder, load_scenario_robot
 
-    cell = load_cell("D", robot="kr6", points=18, seed=1)
+    arm = load_scenario_robot(find_erica_folder(), ArmOverrides(base_pose=np.eye(4)))
+    cell = SimpleNamespace(arm=arm, checker=ArmCollisionChecker(arm, _obstacles_abcd("D", *_reach(arm))))
     qa = np.array([-2.868643376496562, -2.7178125043612598, -1.5569430893376432])
     qa = np.concatenate([qa, [3.1415921022856406, 0.4376331581977717, -2.345044101550551]])
     qb = np.array([-2.359756161160397, -2.6816310435345154, -1.7152775196520944])

@@ -2,9 +2,9 @@
 
 :func:`load_arm` builds an :class:`ArmModel` from a built-in name (``ur3``, ``ur5``, ``ur10``,
 ``panda`` from example-robot-data; ``kr6``, the KUKA KR6 R900 sixx shipped in this package,
-:data:`KR6_URDF`) or from any URDF path.  The model exposes the *arm* joints only (a gripper's finger joints are locked), with
-the base pose applied, so that :meth:`ArmModel.fk` gives the tool-centre-point (TCP) pose in
-the world frame.
+:data:`KR6_URDF`) or from any URDF path.  The model exposes the *arm* joints only (a gripper's
+finger joints are locked), with the base pose applied, so that :meth:`ArmModel.fk` gives the
+tool-centre-point (TCP) pose in the world frame.
 
 Forward kinematics comes in two forms that agree to machine precision: :meth:`ArmModel.fk`
 calls pinocchio for one configuration, :meth:`ArmModel.fk_batch` evaluates the same chain
@@ -32,9 +32,9 @@ FloatArray = NDArray[np.float64]
 
 __all__ = [
     "BUILTIN_ARMS",
+    "KR6_URDF",
     "ArmModel",
     "ArmOverrides",
-    "KR6_URDF",
     "ToolSpec",
     "build_arm",
     "load_arm",

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from ompl import base as ob
 from ompl import geometric as og
 
+from ompl_ext.ompl_planners import OMPL_GEOMETRIC_PLANNERS, make_ompl_planner
 from robots.arm.shortcut import SplicedTrajectory
 from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.result import SegmentResult
@@ -40,27 +41,8 @@ _WAYPOINT_PERIOD_S = 0.05
 
 FloatArray = NDArray[np.float64]
 
-PLANNERS: tuple[str, ...] = tuple(
-    n
-    for n in (
-        "RRTConnect",
-        "RRT",
-        "RRTstar",
-        "InformedRRTstar",
-        "BITstar",
-        "AORRTC",
-        "PRM",
-        "PRMstar",
-        "KPIECE1",
-        "BKPIECE1",
-        "LBKPIECE1",
-        "FMT",
-        "BFMT",
-        "SORRTstar",
-    )
-    if hasattr(og, n)
-)
-"""OMPL geometric planners accepted by name."""
+PLANNERS: tuple[str, ...] = tuple(OMPL_GEOMETRIC_PLANNERS)
+"""OMPL geometric planners accepted by name (the one lookup: :mod:`ompl_ext.ompl_planners`)."""
 
 
 @dataclass(frozen=True)
@@ -321,7 +303,7 @@ class SegmentPlanner:
         sb = array_to_state(self.si, qb)
         pdef = ob.ProblemDefinition(self.si)
         pdef.setStartAndGoalStates(sa, sb)
-        planner = getattr(og, planner_name or opts.planner)(self.si)  # referenced until the path is copied out
+        planner = make_ompl_planner(planner_name or opts.planner, self.si)  # referenced until the path is copied out
         if opts.range is not None and hasattr(planner, "setRange"):
             planner.setRange(opts.range)
         planner.setProblemDefinition(pdef)
