@@ -56,6 +56,7 @@ def test_batch_agrees_with_single_and_limits_are_enforced(erica: Cell) -> None:
     batch = erica.checker.is_valid_batch(Q)
     assert batch.dtype == np.bool_ and batch.shape == (60,)
     assert np.array_equal(batch, [erica.checker.is_valid(q) for q in Q])
+    assert np.array_equal(batch, [not erica.checker.colliding_pairs(q) for q in Q])  # the pairwise path
     assert 0 < batch.sum() < 60
     outside = erica.home.copy()
     outside[0] = arm.upper[0] + 0.1

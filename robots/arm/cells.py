@@ -13,7 +13,7 @@
   need elbow-down configurations; D heavy clutter (ceiling slab, pillars, back and side walls,
   a low block, an upper bar, a post in front of the panel).  Sizes scale with the arm's reach,
   so the layout suits both arms.  Reachable fractions of 150 points at pi/6 (KR6 / UR5):
-  A 1.0 / 1.0, B 0.87 / 0.87, C 0.75 / 1.0, D 0.56 / 0.71 (thesis Table 6.4: 1.0, 0.96,
+  A 1.0 / 1.0, B 0.87 / 0.87, C 0.78 / 1.0, D 0.58 / 0.71 (thesis Table 6.4: 1.0, 0.96,
   0.79, 0.59 for its KR6; the KR6 with the ERICA example's collision meshes: 1.0, 0.87, 0.83,
   0.66 - the built-in model's primitives are slightly larger than the meshes).
 - ``pipe``: our own pipe-inspection cell (floor, four walls, four vertical pipes, points on the

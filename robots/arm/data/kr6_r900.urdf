@@ -11,71 +11,93 @@
   615 deg/s).  Joint axes and link frames follow the ROS-Industrial kuka_experimental convention, so
   joint values mean the same as on the ERICA example's URDF.
 
-  Collision geometry: an APPROXIMATION by 40 boxes and cylinders (slabs across each link, split at
-  the elbow and wrist forks; cylinders about the joint axes for the rounded hubs and the forearm),
-  sized to enclose the ROS-Industrial collision meshes of the KR6 R900 sixx with a 2 mm margin;
-  tests/test_builtin_kr6.py checks that every mesh vertex lies inside when the shared ERICA data
-  is present.  The primitives are larger than the meshes (conservative): of uniformly random
-  configurations 6 % more report a self-collision, mostly with the elbow folded past 130 deg, and
-  in cells C and D fewer task points are reachable (150 points: 0.75 and 0.56 of them, against 0.83
-  and 0.66 with the meshes; A and B are the same).  kr6_r900.srdf filters the self-collision
-  pairs.  Units: metres, radians.
+  Collision geometry: an APPROXIMATION by 63 boxes and cylinders: slabs across each link (2-4 cm
+  thick, split at the elbow and wrist forks), cylinders about the forearm axis and for the flange,
+  each sized to enclose the ROS-Industrial collision meshes of the KR6 R900 sixx in that slab with a
+  0.5 mm margin (tests/test_builtin_kr6.py checks that every mesh vertex lies inside when the shared
+  ERICA data is present).  The primitives are larger than the meshes (conservative): of uniformly
+  random configurations 4.8 % more report a self-collision (mostly with the elbow folded past
+  130 deg), and of 150 task points at pi/6 cells A-D reach 1.00, 0.87, 0.78, 0.58 (0.83 and 0.66 in
+  C and D with the meshes).  kr6_r900.srdf filters the self-collision pairs.  Units: metres, radians.
 -->
 <robot name="kr6_r900">
   <link name="base_link">
-    <collision><origin xyz="-0.057 0 0.091" rpy="0 0 0"/><geometry><box size="0.332 0.218 0.182"/></geometry></collision>
-    <collision><origin xyz="-0.043 0 0.19" rpy="0 0 0"/><geometry><box size="0.306 0.22 0.024"/></geometry></collision>
-    <collision><origin xyz="-0.0355 0 0.21" rpy="0 0 0"/><geometry><box size="0.291 0.22 0.024"/></geometry></collision>
-    <collision><origin xyz="-0.0325 0 0.23" rpy="0 0 0"/><geometry><box size="0.267 0.204 0.024"/></geometry></collision>
-    <collision><origin xyz="-0.075 0 0.2505" rpy="0 0 0"/><geometry><box size="0.152 0.114 0.025"/></geometry></collision>
+    <collision><origin xyz="-0.057 0 0.0905" rpy="0 0 0"/><geometry><box size="0.33 0.216 0.181"/></geometry></collision>
+    <collision><origin xyz="-0.043 0 0.19" rpy="0 0 0"/><geometry><box size="0.302 0.216 0.022"/></geometry></collision>
+    <collision><origin xyz="-0.036 0 0.21" rpy="0 0 0"/><geometry><box size="0.288 0.216 0.022"/></geometry></collision>
+    <collision><origin xyz="-0.0325 0 0.23" rpy="0 0 0"/><geometry><box size="0.265 0.202 0.022"/></geometry></collision>
+    <collision><origin xyz="-0.075 0 0.2505" rpy="0 0 0"/><geometry><box size="0.15 0.112 0.023"/></geometry></collision>
   </link>
   <link name="link_1">
-    <collision><origin xyz="0.0115 -0.001 -0.0485" rpy="0 0 0"/><geometry><box size="0.247 0.28 0.275"/></geometry></collision>
+    <collision><origin xyz="0.0115 0 -0.1415" rpy="0 0 0"/><geometry><box size="0.245 0.25 0.085"/></geometry></collision>
+    <collision><origin xyz="0.0095 -0.001 -0.05" rpy="0 0 0"/><geometry><box size="0.233 0.278 0.102"/></geometry></collision>
+    <collision><origin xyz="0.019 -0.001 0.043" rpy="0 0 0"/><geometry><box size="0.188 0.278 0.088"/></geometry></collision>
   </link>
   <link name="link_2">
-    <collision><origin xyz="0.0055 -0.0035 0" rpy="0 0 0"/><geometry><box size="0.193 0.137 0.184"/></geometry></collision>
-    <collision><origin xyz="0.13 0.001 0.0095" rpy="0 0 0"/><geometry><box size="0.064 0.136 0.143"/></geometry></collision>
-    <collision><origin xyz="0.19 -0.001 0.017" rpy="0 0 0"/><geometry><box size="0.064 0.148 0.118"/></geometry></collision>
-    <collision><origin xyz="0.245 -0.0015 0.015" rpy="0 0 0"/><geometry><box size="0.054 0.177 0.112"/></geometry></collision>
-    <collision><origin xyz="0.285 -0.002 0.0135" rpy="0 0 0"/><geometry><box size="0.034 0.194 0.115"/></geometry></collision>
-    <collision><origin xyz="0.31 -0.0015 0.012" rpy="0 0 0"/><geometry><box size="0.024 0.203 0.116"/></geometry></collision>
-    <collision><origin xyz="0.3275 -0.0035 0.0105" rpy="0 0 0"/><geometry><box size="0.019 0.215 0.117"/></geometry></collision>
-    <collision><origin xyz="0.34 -0.002 0.009" rpy="0 0 0"/><geometry><box size="0.014 0.232 0.118"/></geometry></collision>
-    <collision><origin xyz="0.35 -0.074 0.008" rpy="0 0 0"/><geometry><box size="0.014 0.094 0.12"/></geometry></collision>
-    <collision><origin xyz="0.35 0.0705 0.008" rpy="0 0 0"/><geometry><box size="0.014 0.087 0.12"/></geometry></collision>
-    <collision><origin xyz="0.36 -0.083 0.0075" rpy="0 0 0"/><geometry><box size="0.014 0.08 0.125"/></geometry></collision>
-    <collision><origin xyz="0.36 0.0785 0.0065" rpy="0 0 0"/><geometry><box size="0.014 0.071 0.125"/></geometry></collision>
-    <collision><origin xyz="0.3725 -0.0895 0.0055" rpy="0 0 0"/><geometry><box size="0.019 0.073 0.129"/></geometry></collision>
-    <collision><origin xyz="0.3725 0.083 0.005" rpy="0 0 0"/><geometry><box size="0.019 0.062 0.13"/></geometry></collision>
-    <collision><origin xyz="0.39 -0.0915 0.004" rpy="0 0 0"/><geometry><box size="0.024 0.073 0.138"/></geometry></collision>
-    <collision><origin xyz="0.39 0.0855 0.004" rpy="0 0 0"/><geometry><box size="0.024 0.063 0.138"/></geometry></collision>
-    <collision><origin xyz="0.41 -0.093 0.002" rpy="0 0 0"/><geometry><box size="0.024 0.076 0.146"/></geometry></collision>
-    <collision><origin xyz="0.41 0.0875 0.002" rpy="0 0 0"/><geometry><box size="0.024 0.065 0.146"/></geometry></collision>
-    <collision><origin xyz="0.4375 -0.0935 0.0005" rpy="0 0 0"/><geometry><box size="0.039 0.077 0.153"/></geometry></collision>
-    <collision><origin xyz="0.4375 0.0885 0" rpy="0 0 0"/><geometry><box size="0.039 0.069 0.154"/></geometry></collision>
-    <collision><origin xyz="0.455 -0.094 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.078" length="0.078"/></geometry></collision>
-    <collision><origin xyz="0.455 0.0885 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.092" length="0.069"/></geometry></collision>
+    <collision><origin xyz="-0.0745 -0.0045 -0.0005" rpy="0 0 0"/><geometry><box size="0.031 0.133 0.133"/></geometry></collision>
+    <collision><origin xyz="0 -0.0045 0" rpy="0 0 0"/><geometry><box size="0.122 0.133 0.18"/></geometry></collision>
+    <collision><origin xyz="0.08 -0.004 0.005" rpy="0 0 0"/><geometry><box size="0.042 0.134 0.158"/></geometry></collision>
+    <collision><origin xyz="0.1295 0.0015 0.009" rpy="0 0 0"/><geometry><box size="0.061 0.133 0.14"/></geometry></collision>
+    <collision><origin xyz="0.19 -0.001 0.0165" rpy="0 0 0"/><geometry><box size="0.062 0.144 0.115"/></geometry></collision>
+    <collision><origin xyz="0.245 -0.0015 0.0155" rpy="0 0 0"/><geometry><box size="0.052 0.173 0.109"/></geometry></collision>
+    <collision><origin xyz="0.285 -0.0015 0.0135" rpy="0 0 0"/><geometry><box size="0.032 0.191 0.111"/></geometry></collision>
+    <collision><origin xyz="0.31 -0.0015 0.0115" rpy="0 0 0"/><geometry><box size="0.022 0.201 0.113"/></geometry></collision>
+    <collision><origin xyz="0.3275 -0.004 0.0105" rpy="0 0 0"/><geometry><box size="0.017 0.212 0.113"/></geometry></collision>
+    <collision><origin xyz="0.34 -0.0025 0.009" rpy="0 0 0"/><geometry><box size="0.012 0.229 0.116"/></geometry></collision>
+    <collision><origin xyz="0.35 -0.074 0.008" rpy="0 0 0"/><geometry><box size="0.012 0.09 0.118"/></geometry></collision>
+    <collision><origin xyz="0.35 0.0705 0.008" rpy="0 0 0"/><geometry><box size="0.012 0.083 0.118"/></geometry></collision>
+    <collision><origin xyz="0.36 -0.0835 0.007" rpy="0 0 0"/><geometry><box size="0.012 0.077 0.122"/></geometry></collision>
+    <collision><origin xyz="0.36 0.078 0.0065" rpy="0 0 0"/><geometry><box size="0.012 0.068 0.121"/></geometry></collision>
+    <collision><origin xyz="0.3725 -0.0895 0.0055" rpy="0 0 0"/><geometry><box size="0.017 0.069 0.127"/></geometry></collision>
+    <collision><origin xyz="0.3725 0.083 0.005" rpy="0 0 0"/><geometry><box size="0.017 0.058 0.128"/></geometry></collision>
+    <collision><origin xyz="0.39 -0.0915 0.0035" rpy="0 0 0"/><geometry><box size="0.022 0.071 0.135"/></geometry></collision>
+    <collision><origin xyz="0.39 0.085 0.0035" rpy="0 0 0"/><geometry><box size="0.022 0.06 0.135"/></geometry></collision>
+    <collision><origin xyz="0.41 -0.0925 0.002" rpy="0 0 0"/><geometry><box size="0.022 0.073 0.142"/></geometry></collision>
+    <collision><origin xyz="0.41 0.0875 0.0015" rpy="0 0 0"/><geometry><box size="0.022 0.063 0.143"/></geometry></collision>
+    <collision><origin xyz="0.4375 -0.0935 0.0005" rpy="0 0 0"/><geometry><box size="0.037 0.075 0.151"/></geometry></collision>
+    <collision><origin xyz="0.4375 0.088 0" rpy="0 0 0"/><geometry><box size="0.037 0.066 0.15"/></geometry></collision>
+    <collision><origin xyz="0.4675 -0.0935 0" rpy="0 0 0"/><geometry><box size="0.027 0.075 0.15"/></geometry></collision>
+    <collision><origin xyz="0.4675 0.0885 0" rpy="0 0 0"/><geometry><box size="0.027 0.065 0.15"/></geometry></collision>
+    <collision><origin xyz="0.49 -0.092 0.0005" rpy="0 0 0"/><geometry><box size="0.022 0.072 0.141"/></geometry></collision>
+    <collision><origin xyz="0.49 0.088 -0.0005" rpy="0 0 0"/><geometry><box size="0.022 0.064 0.141"/></geometry></collision>
+    <collision><origin xyz="0.51 -0.0895 0" rpy="0 0 0"/><geometry><box size="0.022 0.067 0.12"/></geometry></collision>
+    <collision><origin xyz="0.51 0.0865 0" rpy="0 0 0"/><geometry><box size="0.022 0.061 0.12"/></geometry></collision>
+    <collision><origin xyz="0.525 -0.085 0.0015" rpy="0 0 0"/><geometry><box size="0.012 0.058 0.073"/></geometry></collision>
+    <collision><origin xyz="0.532 0.082 0" rpy="0 0 0"/><geometry><box size="0.026 0.052 0.072"/></geometry></collision>
   </link>
   <link name="link_3">
-    <collision><origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.103" length="0.14"/></geometry></collision>
-    <collision><origin xyz="0.0785 0 0.014" rpy="0 0 0"/><geometry><box size="0.081 0.14 0.162"/></geometry></collision>
+    <collision><origin xyz="-0.063 0 0.0005" rpy="0 0 0"/><geometry><box size="0.028 0.136 0.119"/></geometry></collision>
+    <collision><origin xyz="-0.035 0 0.003" rpy="0 0 0"/><geometry><box size="0.032 0.136 0.156"/></geometry></collision>
+    <collision><origin xyz="0 0 0.0065" rpy="0 0 0"/><geometry><box size="0.042 0.136 0.169"/></geometry></collision>
+    <collision><origin xyz="0.04 0 0.009" rpy="0 0 0"/><geometry><box size="0.042 0.136 0.168"/></geometry></collision>
+    <collision><origin xyz="0.075 0 0.0205" rpy="0 0 0"/><geometry><box size="0.032 0.134 0.145"/></geometry></collision>
+    <collision><origin xyz="0.1035 0 0.0305" rpy="0 0 0"/><geometry><box size="0.029 0.118 0.123"/></geometry></collision>
   </link>
   <link name="link_4">
-    <collision><origin xyz="0.12 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.063" length="0.034"/></geometry></collision>
-    <collision><origin xyz="0.1525 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.068" length="0.039"/></geometry></collision>
-    <collision><origin xyz="0.215 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.08" length="0.094"/></geometry></collision>
-    <collision><origin xyz="0.32 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.071" length="0.124"/></geometry></collision>
-    <collision><origin xyz="0.4 -0.0345 0" rpy="0 0 0"/><geometry><box size="0.044 0.055 0.092"/></geometry></collision>
-    <collision><origin xyz="0.42 -0.0445 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.044" length="0.033"/></geometry></collision>
-    <collision><origin xyz="0.4 0.0455 -0.0005" rpy="0 0 0"/><geometry><box size="0.044 0.029 0.097"/></geometry></collision>
-    <collision><origin xyz="0.42 0.045 0" rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="0.055" length="0.028"/></geometry></collision>
+    <collision><origin xyz="0.12 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.061" length="0.032"/></geometry></collision>
+    <collision><origin xyz="0.1525 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.067" length="0.037"/></geometry></collision>
+    <collision><origin xyz="0.215 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.079" length="0.092"/></geometry></collision>
+    <collision><origin xyz="0.32 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.07" length="0.122"/></geometry></collision>
+    <collision><origin xyz="0.39 -0.0345 0" rpy="0 0 0"/><geometry><box size="0.022 0.053 0.09"/></geometry></collision>
+    <collision><origin xyz="0.39 0.0455 0" rpy="0 0 0"/><geometry><box size="0.022 0.027 0.094"/></geometry></collision>
+    <collision><origin xyz="0.41 -0.0445 0" rpy="0 0 0"/><geometry><box size="0.022 0.033 0.086"/></geometry></collision>
+    <collision><origin xyz="0.41 0.045 0" rpy="0 0 0"/><geometry><box size="0.022 0.026 0.09"/></geometry></collision>
+    <collision><origin xyz="0.43 -0.045 0" rpy="0 0 0"/><geometry><box size="0.022 0.03 0.082"/></geometry></collision>
+    <collision><origin xyz="0.43 0.045 0" rpy="0 0 0"/><geometry><box size="0.022 0.026 0.088"/></geometry></collision>
+    <collision><origin xyz="0.4475 -0.0445 0" rpy="0 0 0"/><geometry><box size="0.017 0.027 0.07"/></geometry></collision>
+    <collision><origin xyz="0.4475 0.0435 0" rpy="0 0 0"/><geometry><box size="0.017 0.023 0.078"/></geometry></collision>
+    <collision><origin xyz="0.458 -0.042 0.001" rpy="0 0 0"/><geometry><box size="0.008 0.02 0.04"/></geometry></collision>
+    <collision><origin xyz="0.461 0.0425 -0.004" rpy="0 0 0"/><geometry><box size="0.014 0.019 0.058"/></geometry></collision>
   </link>
   <link name="link_5">
-    <collision><origin xyz="0.02 -0.0005 0" rpy="0 0 0"/><geometry><box size="0.124 0.083 0.084"/></geometry></collision>
+    <collision><origin xyz="-0.03 0 0" rpy="0 0 0"/><geometry><box size="0.022 0.08 0.07"/></geometry></collision>
+    <collision><origin xyz="-0.01 0 0" rpy="0 0 0"/><geometry><box size="0.022 0.08 0.082"/></geometry></collision>
+    <collision><origin xyz="0.02 0 0" rpy="0 0 0"/><geometry><box size="0.042 0.08 0.082"/></geometry></collision>
+    <collision><origin xyz="0.0595 -0.0005 0" rpy="0 0 0"/><geometry><box size="0.041 0.077 0.074"/></geometry></collision>
   </link>
   <link name="link_6">
-    <!-- the flange disc: r 20 mm, 13.5 mm thick (+2 mm), behind the flange face (axis along link x) -->
-    <collision><origin xyz="-0.00775 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.022" length="0.0155"/></geometry></collision>
+    <!-- the flange disc: r 20 mm, 13.5 mm thick behind the flange face (axis along link x), +0.5 mm -->
+    <collision><origin xyz="-0.00675 0 0" rpy="0 1.5707963267948966 0"/><geometry><cylinder radius="0.0205" length="0.0145"/></geometry></collision>
   </link>
   <link name="tool0"/>
   <joint name="joint_a1" type="revolute">
