@@ -128,3 +128,15 @@ def test_plain_urdf_path_gets_its_closed_form() -> None:
     arm = load_arm(str(find_erica_folder() / "kr6r900sixx.urdf"))
     assert arm.dof == 6 and arm.tool.tcp_offset == 0.0 and np.allclose(arm.base_pose, np.eye(4))
     assert get_solver(arm).method == "opw"  # parameters derived from this URDF, no tool
+
+
+def test_model_does_not_import_the_scenario_layer() -> None:
+    """robots.arm.scenario builds on robots.arm.model, never the other way round (no import circle)."""
+    import ast
+
+    import robots.arm.model as model_module
+
+    tree = ast.parse(Path(model_module.__file__).read_text(encoding="utf-8"))
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+    imported |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+    assert not {name for name in imported if name.startswith(("robots.arm.scenario", "robots.arm.cells"))}
