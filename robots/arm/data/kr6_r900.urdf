@@ -14,11 +14,13 @@
   Collision geometry: an APPROXIMATION by 63 boxes and cylinders: slabs across each link (2-4 cm
   thick, split at the elbow and wrist forks), cylinders about the forearm axis and for the flange,
   each sized to enclose the ROS-Industrial collision meshes of the KR6 R900 sixx in that slab with a
-  0.5 mm margin (tests/test_builtin_kr6.py checks that every mesh vertex lies inside when the shared
-  ERICA data is present).  The primitives are larger than the meshes (conservative): of uniformly
-  random configurations 4.8 % more report a self-collision (mostly with the elbow folded past
-  130 deg), and of 150 task points at pi/6 cells A-D reach 1.00, 0.87, 0.78, 0.58 (0.83 and 0.66 in
-  C and D with the meshes).  kr6_r900.srdf filters the self-collision pairs.  Units: metres, radians.
+  0.5 mm margin (scripts/fit_kr6_primitives.py regenerates them from the meshes;
+  tests/test_builtin_kr6.py checks that every mesh vertex lies inside when the shared ERICA data
+  is present).  The primitives are larger than the meshes (conservative): of uniformly random
+  configurations 6.9 % report a self-collision against 2.2 % with the meshes (86 % of the extra ones
+  with the elbow within 21 deg of a joint limit, folded onto the upper arm),
+  and of 150 task points at pi/6 cells A-D reach 1.00, 0.87, 0.78, 0.58 (0.83 and 0.66 in C and D
+  with the meshes).  kr6_r900.srdf filters the self-collision pairs.  Units: metres, radians.
 -->
 <robot name="kr6_r900">
   <link name="base_link">
