@@ -10,8 +10,11 @@ forearm gets cylinders about its own axis instead.  The flange disc (link_6) is 
     python scripts/fit_kr6_primitives.py --erica ../shared/benchmarks/erica_pipe_cell --check
     python scripts/fit_kr6_primitives.py --erica DIR --write     # rewrite the shipped URDF
 
-``--check`` exits 1 when the shipped URDF differs from what the meshes give.  ``--json PATH``
-writes the primitive counts per link.  Needs the optional shared data (README, "Optional data").
+``--check`` exits 1 when the shipped URDF differs from what the meshes give.  ``--compare`` measures
+the shipped model against the meshes (self-collision rate of random configurations, reachable task
+points of cells A-D, time of one validity check; ``--quick``: fewer points and samples).
+``--json PATH`` writes the primitive counts per link and the comparison.  Needs the optional
+shared data (README, "Optional data").
 """
 
 from __future__ import annotations
@@ -138,14 +141,65 @@ def render(text: str, primitives: dict[str, list[Primitive]]) -> str:
     return text
 
 
+def compare(erica: Path, points: int, samples: int, seed: int) -> dict[str, Any]:
+    """The built-in KR6 (shipped URDF) against the ERICA KR6 (meshes), both at the origin.
+
+    Self-collision rate of ``samples`` uniform configurations, reachable fraction of ``points``
+    task points at pi/6 in cells A-D, and the time of one validity check (median over 300).
+    """
+    import time
+
+    from robots.arm.cells import _obstacles_abcd, _plane_points, _reach
+    from robots.arm.collision import ArmCollisionChecker
+    from robots.arm.ik import solve_task_points
+    from robots.arm.model import ArmOverrides, load_arm
+    from robots.arm.scenario import load_scenario_robot
+
+    arms = {"builtin": load_arm("kr6"), "meshes": load_scenario_robot(erica, ArmOverrides(base_pose=np.eye(4)))}
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(arms["builtin"].lower, arms["builtin"].upper, (samples, 6))
+    out: dict[str, Any] = {"points": points, "samples": samples, "seed": seed}
+    valid = {}
+    for name, arm in arms.items():
+        row: dict[str, Any] = {"geometries": len(arm.collision_model.geometryObjects)}
+        row["self_pairs"] = len(arm.self_collision_pairs)
+        valid[name] = ArmCollisionChecker(arm, ()).is_valid_batch(Q)
+        row["self_collision_rate"] = float(1.0 - valid[name].mean())
+        reach, shoulder = _reach(arm)
+        task, normals = _plane_points(points, reach, shoulder, seed)
+        row["reachable"] = {}
+        row["validity_check_us"] = {}
+        for cell in "ABCD":
+            checker = ArmCollisionChecker(arm, _obstacles_abcd(cell, reach, shoulder))
+            sols = solve_task_points(arm, checker, task, normals, math.pi / 6, 0.0)
+            row["reachable"][cell] = float(np.mean([s.shape[0] > 0 for s in sols]))
+            times = []
+            for q in Q[:300]:
+                t0 = time.perf_counter()
+                checker.is_valid(q)
+                times.append(time.perf_counter() - t0)
+            row["validity_check_us"][cell] = float(np.median(times) * 1e6)
+        out[name] = row
+    out["builtin_only_self_collisions"] = float(np.mean(valid["meshes"] & ~valid["builtin"]))
+    out["meshes_only_self_collisions"] = float(np.mean(valid["builtin"] & ~valid["meshes"]))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--erica", type=Path, required=True, help="the ERICA pipe-cell folder (read in place)")
     ap.add_argument("--margin", type=float, default=0.0005, help="growth of every primitive (m, default 0.5 mm)")
     ap.add_argument("--check", action="store_true", help="exit 1 if the shipped URDF differs")
     ap.add_argument("--write", action="store_true", help="rewrite the shipped URDF's collision elements")
-    ap.add_argument("--json", type=Path, default=None, help="write primitive counts per link")
+    ap.add_argument("--compare", action="store_true", help="measure the built-in model against the meshes")
+    ap.add_argument("--points", type=int, default=150, help="task points per cell of --compare")
+    ap.add_argument("--samples", type=int, default=5000, help="random configurations of --compare")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="--compare with 40 points and 1000 samples")
+    ap.add_argument("--json", type=Path, default=None, help="write primitive counts (and --compare) as JSON")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.points, args.samples = 40, 1000
     if not (args.erica / "meshes" / "robot" / "link_2.stl").is_file():
         print(f"fit_kr6_primitives: error: --erica {args.erica}: no meshes/robot/link_2.stl", file=sys.stderr)
         return 2
@@ -154,8 +208,12 @@ def main(argv: list[str] | None = None) -> int:
     fitted = render(shipped, primitives)
     counts = {link: len(p) for link, p in primitives.items()}
     print(f"{sum(counts.values())} primitives: {counts}")
+    report: dict[str, Any] = {"margin_m": args.margin, "primitives": counts}
+    if args.compare:
+        report["compare"] = compare(args.erica, args.points, args.samples, args.seed)
+        print(json.dumps(report["compare"], indent=1))
     if args.json is not None:
-        args.json.write_text(json.dumps({"margin_m": args.margin, "primitives": counts}, indent=1) + "\n")
+        args.json.write_text(json.dumps(report, indent=1) + "\n")
     if args.write:
         URDF.write_text(fitted, encoding="utf-8")
         print(f"wrote {URDF}")
