@@ -41,13 +41,25 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "DiscProblem",
+    "MultiGoalProblemDefinition",
     "MultiGoalResult",
     "declared_landmarks",
     "make_disc_problem",
     "make_multigoal_problem",
 ]
 
-_DECLARED: dict[int, tuple[ob.ProblemDefinition, FloatArray, list[Any]]] = {}
+class MultiGoalProblemDefinition(ob.ProblemDefinition):
+    """An ``ob.ProblemDefinition`` that remembers the landmarks it was declared with.
+
+    The landmarks live on the owning problem rather than in a module-level registry, so they
+    are released with it (a registry keeps every problem alive until exit, where nanobind
+    reports them as leaked).  OMPL holds the problem by ``shared_ptr``, which keeps this Python
+    side alive: ``planner.getProblemDefinition()`` returns this same object.
+    """
+
+    def __init__(self, si: ob.SpaceInformation, landmarks: FloatArray) -> None:
+        super().__init__(si)
+        self.declared_landmarks = np.array(landmarks, dtype=np.float64)
 
 
 def make_multigoal_problem(
@@ -56,8 +68,8 @@ def make_multigoal_problem(
     """A ``ProblemDefinition`` whose start states are ``landmarks`` (m, d), in order.
 
     The goal is a ``GoalState`` at the last landmark (OMPL requires one).  ``objective`` is
-    set as the optimization objective when given.  States and the goal are kept referenced
-    for as long as the problem lives.
+    set as the optimization objective when given.  OMPL copies the states and holds the goal
+    and the objective by ``shared_ptr``, so nothing else needs to be kept alive.
     """
     ensure_setup(si)
     dim = space_dimension(si)
@@ -68,21 +80,14 @@ def make_multigoal_problem(
         raise InvalidInputError("landmarks: expected at least one landmark")
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError("landmarks: expected finite coordinates")
-    pdef = ob.ProblemDefinition(si)
-    keep: list[Any] = []
+    pdef = MultiGoalProblemDefinition(si, arr)
     for row in arr:
-        state = array_to_state(si, row)
-        keep.append(state)
-        pdef.addStartState(state)
+        pdef.addStartState(array_to_state(si, row))
     goal = ob.GoalState(si)
-    goal_state = array_to_state(si, arr[-1])
-    goal.setState(goal_state)
-    keep += [goal, goal_state]
+    goal.setState(array_to_state(si, arr[-1]))
     pdef.setGoal(goal)
     if objective is not None:
         pdef.setOptimizationObjective(objective)
-        keep.append(objective)
-    _DECLARED[id(pdef)] = (pdef, arr.copy(), keep)
     return pdef
 
 
@@ -90,10 +95,9 @@ def declared_landmarks(pdef: ob.ProblemDefinition | None) -> FloatArray | None:
     """The landmarks given to :func:`make_multigoal_problem` for ``pdef`` (None for other problems)."""
     if pdef is None:
         return None
-    kept = _DECLARED.get(id(pdef))
-    if kept is None or kept[0] is not pdef:
+    if not isinstance(pdef, MultiGoalProblemDefinition):
         return None
-    return kept[1].copy()
+    return pdef.declared_landmarks.copy()
 
 
 @dataclass(frozen=True)

@@ -131,8 +131,10 @@ class CheckerMotionValidator(ob.MotionValidator):
 def install_validity(si: ob.SpaceInformation, checker: BatchCollisionChecker, resolution: float) -> None:
     """Install a checker-backed state validity checker and motion validator on ``si``, then set it up.
 
-    The OMPL objects are kept referenced on ``si`` (a validator collected by Python while C++
-    still holds it would crash the planner).
+    ``si`` owns both objects (OMPL holds them by ``shared_ptr``, which keeps their Python side
+    alive): no module-level registry keeps them, so they are released with ``si`` and nothing
+    is reported as leaked at interpreter exit.  :func:`checker_of` and :func:`resolution_of`
+    read them back from ``si``.
     """
     if not (isinstance(resolution, int | float) and math.isfinite(resolution) and resolution > 0):
         raise InvalidInputError(f"resolution: expected a number > 0, got {resolution}")
@@ -144,31 +146,18 @@ def install_validity(si: ob.SpaceInformation, checker: BatchCollisionChecker, re
     if extent > 0 and math.isfinite(extent):
         si.setStateValidityCheckingResolution(min(1.0, resolution / extent))
     ensure_setup(si)
-    # keep Python owners alive for as long as si lives
-    _KEEP_ALIVE[id(si)] = (si, state_checker, motion_validator)
-
-
-_KEEP_ALIVE: dict[int, tuple[object, ...]] = {}
 
 
 def checker_of(si: ob.SpaceInformation) -> BatchCollisionChecker | None:
     """The BatchCollisionChecker installed on ``si`` by :func:`install_validity`, if any."""
-    kept = _KEEP_ALIVE.get(id(si))
-    if kept is None or kept[0] is not si:
-        return None
-    validity = kept[1]
-    assert isinstance(validity, CheckerStateValidityChecker)
-    return validity._checker
+    validity = si.getStateValidityChecker()
+    return validity._checker if isinstance(validity, CheckerStateValidityChecker) else None
 
 
 def resolution_of(si: ob.SpaceInformation) -> float | None:
     """The absolute edge resolution installed on ``si`` by :func:`install_validity`, if any."""
-    kept = _KEEP_ALIVE.get(id(si))
-    if kept is None or kept[0] is not si:
-        return None
-    validator = kept[2]
-    assert isinstance(validator, CheckerMotionValidator)
-    return validator.resolution
+    validator = si.getMotionValidator()
+    return validator.resolution if isinstance(validator, CheckerMotionValidator) else None
 
 
 def states_valid(si: ob.SpaceInformation, states: ArrayLike) -> BoolArray:
