@@ -21,7 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.errors import InvalidInputError
+from robots.errors import InvalidInputError, WorldFileError
+from robots.geometry2d import as_points as _as_points
+from robots.geometry2d import obstacle_reach, obstacle_signed_distance, signed_distance_2d
 from robots.world import Box, Cylinder, Obstacle, Polygon, Sphere, World, obstacle_to_coal
 
 FloatArray = NDArray[np.float64]
@@ -29,67 +31,48 @@ BoolArray = NDArray[np.bool_]
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["DiscRobotChecker", "DistanceGrid", "signed_distance_2d"]
+__all__ = [
+    "DiscRobotChecker",
+    "DistanceGrid",
+    "check_landmarks_clear",
+    "landmark_collisions",
+    "signed_distance_2d",
+]
 
 _POINT_ROBOT_RADIUS = 1e-6
 """coal has no point geometry: a zero-radius robot is a thin cylinder of this radius (units)."""
 
 
-def _as_points(points: FloatArray, what: str = "points") -> FloatArray:
-    arr = np.asarray(points, dtype=np.float64)
-    if arr.ndim == 1:
-        arr = arr.reshape(1, -1)
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InvalidInputError(f"{what}: expected an array of shape (N, 2), got shape {np.shape(points)}")
-    return arr
+def landmark_collisions(world: World) -> list[tuple[int, str, float]]:
+    """``(landmark index, obstacle name, clearance)`` for every landmark of a 2-D world that the
+    disc robot cannot stand on: clearance (signed distance minus the robot radius) <= 0 against
+    an obstacle, hidden ones included (at their pose at t = 0).  The nearest such obstacle per
+    landmark."""
+    if world.dimension != 2 or not len(world.landmarks) or not world.obstacles:
+        return []
+    marks = np.asarray(world.landmarks, dtype=np.float64)
+    clearance = np.stack([obstacle_signed_distance(o, marks) for o in world.obstacles], axis=1) - world.robot_radius
+    nearest = np.argmin(clearance, axis=1)
+    return [
+        (int(i), world.obstacles[int(nearest[i])].name, float(clearance[i, nearest[i]]))
+        for i in np.flatnonzero(clearance[np.arange(len(marks)), nearest] <= 0.0)
+    ]
 
 
-def _obstacle_signed_distance(obstacle: Obstacle, points: FloatArray) -> FloatArray:
-    """Exact signed distance (negative inside) from 2-D points to one obstacle's footprint."""
-    pose = obstacle.pose
-    rot = pose[:2, :2]
-    local = (points - pose[:2, 3]) @ rot  # R^T (p - c), row-wise
-    shape = obstacle.shape
-    if isinstance(shape, Box):
-        q = np.abs(local) - np.asarray(shape.half_extents[:2])
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-        inside = np.minimum(np.max(q, axis=1), 0.0)
-        return np.asarray(outside + inside, dtype=np.float64)
-    if isinstance(shape, Sphere | Cylinder):
-        return np.asarray(np.linalg.norm(local, axis=1) - shape.radius, dtype=np.float64)
-    if isinstance(shape, Polygon):
-        verts = np.asarray(shape.vertices, dtype=np.float64)
-        a = verts
-        b = np.roll(verts, -1, axis=0)
-        ab = b - a  # (K, 2)
-        ap = local[:, None, :] - a[None, :, :]  # (N, K, 2)
-        t = np.clip(np.einsum("nkj,kj->nk", ap, ab) / np.einsum("kj,kj->k", ab, ab), 0.0, 1.0)
-        closest = a[None] + t[..., None] * ab[None]
-        dist = np.min(np.linalg.norm(local[:, None, :] - closest, axis=2), axis=1)
-        cross = ab[None, :, 0] * ap[..., 1] - ab[None, :, 1] * ap[..., 0]
-        orientation = np.sign(
-            np.sum(ab[:, 0] * np.roll(ab, -1, axis=0)[:, 1] - ab[:, 1] * np.roll(ab, -1, axis=0)[:, 0])
+def check_landmarks_clear(world: World, source: str | None = None) -> None:
+    """Raise :class:`WorldFileError` naming the first landmark that lies in (or within the robot
+    radius of) an obstacle, and that obstacle."""
+    for index, obstacle, clearance in landmark_collisions(world):
+        name = world.landmark_names[index] if index < len(world.landmark_names) else f"l{index}"
+        position = [round(float(v), 6) for v in world.landmarks[index]]
+        hidden = any(o.hidden and o.name == obstacle for o in world.obstacles)
+        where = "inside" if clearance + world.robot_radius <= 0 else f"within the robot radius {world.robot_radius:g} of"
+        raise WorldFileError(
+            source or world.name,
+            f"landmarks[{index}]",
+            f"a position clear of every obstacle by the robot radius {world.robot_radius:g}, but landmark "
+            f"'{name}' at {position} is {where} {'hidden ' if hidden else ''}obstacle '{obstacle}'",
         )
-        inside = np.all(cross * orientation >= 0.0, axis=1)
-        return np.where(inside, -dist, dist)
-    raise InvalidInputError(
-        f"obstacle '{obstacle.name}': a 2-D world takes boxes, circles, cylinders and polygons, "
-        f"not {type(shape).__name__}"
-    )
-
-
-def signed_distance_2d(obstacles: tuple[Obstacle, ...] | list[Obstacle], points: FloatArray) -> FloatArray:
-    """Signed distance (negative inside) from each 2-D point to the union of ``obstacles``.
-
-    Outside the obstacles this is the exact Euclidean distance; inside it is negative (the
-    minimum of the per-obstacle signed distances, exact for a single obstacle).  ``inf`` when
-    there are no obstacles.
-    """
-    pts = _as_points(points)
-    result = np.full(len(pts), np.inf)
-    for obstacle in obstacles:
-        np.minimum(result, _obstacle_signed_distance(obstacle, pts), out=result)
-    return result
 
 
 @dataclass(frozen=True)
@@ -233,18 +216,16 @@ class DiscRobotChecker:
 
     def _paint_exact(self, values: FloatArray, xs: FloatArray, ys: FloatArray, obstacles: list[Obstacle]) -> None:
         """Lower ``values`` to the exact signed distance within ``exact_band`` of each obstacle."""
-        from robots.generators import _reach  # local: generators imports this module
-
         band = self.exact_band
         for obstacle in obstacles:
-            reach = _reach(obstacle) + band
+            reach = obstacle_reach(obstacle) + band
             cx, cy = obstacle.pose[0, 3], obstacle.pose[1, 3]
             ix = np.flatnonzero((xs >= cx - reach) & (xs <= cx + reach))
             iy = np.flatnonzero((ys >= cy - reach) & (ys <= cy + reach))
             if ix.size == 0 or iy.size == 0:
                 continue
             gx, gy = np.meshgrid(xs[ix], ys[iy])
-            sd = _obstacle_signed_distance(obstacle, np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(gx.shape)
+            sd = obstacle_signed_distance(obstacle, np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(gx.shape)
             window = values[np.ix_(iy, ix)]
             values[np.ix_(iy, ix)] = np.minimum(window, sd)
 

@@ -24,8 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from robots.disc_robot import _obstacle_signed_distance, signed_distance_2d
 from robots.errors import InvalidInputError, UnknownNameError
+from robots.geometry2d import obstacle_reach, obstacle_signed_distance, signed_distance_2d
 from robots.world import Box, HeightMap, Obstacle, World, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]
@@ -51,6 +51,11 @@ THESIS_SIZES = (50, 100, 300)
 THESIS_OCCUPANCIES = (0.20, 0.25, 0.30)
 
 
+def _landmark_names(count: int, prefix: str) -> tuple[str, ...]:
+    """``base``, then ``{prefix}1`` ... for ``count`` landmarks (none for 0)."""
+    return tuple(["base"] + [f"{prefix}{i}" for i in range(1, count)])[:count]
+
+
 def _box(name: str, cx: float, cy: float, sx: float, sy: float, hidden: bool = False) -> Obstacle:
     return Obstacle(name=name, shape=Box((sx / 2, sy / 2, 1.0)), pose=pose_from_xyz_rpy((cx, cy)), hidden=hidden)
 
@@ -67,7 +72,7 @@ def _footprint(
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
     """Raster rows, columns and inside-mask of the cells whose centre is in ``obstacle``."""
     # a window around the obstacle keeps this O(obstacle area), not O(world area)
-    reach = _reach(obstacle) + inflate
+    reach = obstacle_reach(obstacle) + inflate
     cx, cy = obstacle.pose[0, 3], obstacle.pose[1, 3]
     ix = np.flatnonzero((xs >= cx - reach) & (xs <= cx + reach))
     iy = np.flatnonzero((ys >= cy - reach) & (ys <= cy + reach))
@@ -75,7 +80,7 @@ def _footprint(
         return iy, ix, np.zeros((iy.size, ix.size), dtype=bool)
     gx, gy = np.meshgrid(xs[ix], ys[iy])
     pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    return iy, ix, (_obstacle_signed_distance(obstacle, pts) <= inflate).reshape(gx.shape)
+    return iy, ix, (obstacle_signed_distance(obstacle, pts) <= inflate).reshape(gx.shape)
 
 
 def _paint(mask: NDArray[np.bool_], xs: FloatArray, ys: FloatArray, obstacle: Obstacle, inflate: float = 0.0) -> None:
@@ -83,19 +88,6 @@ def _paint(mask: NDArray[np.bool_], xs: FloatArray, ys: FloatArray, obstacle: Ob
     iy, ix, inside = _footprint(xs, ys, obstacle, inflate)
     if inside.size:
         mask[np.ix_(iy, ix)] |= inside
-
-
-def _reach(obstacle: Obstacle) -> float:
-    shape = obstacle.shape
-    if isinstance(shape, Box):
-        return float(math.hypot(shape.half_extents[0], shape.half_extents[1]))
-    radius = getattr(shape, "radius", None)
-    if radius is not None:
-        return float(radius)
-    vertices = getattr(shape, "vertices", None)
-    if vertices is not None:
-        return float(np.max(np.linalg.norm(np.asarray(vertices), axis=1)))
-    raise InvalidInputError(f"obstacle '{obstacle.name}': unsupported shape in a 2-D world")
 
 
 def occupancy_fraction(world: World, cells_per_side: int = 1000, include_hidden: bool = True) -> float:
@@ -216,7 +208,7 @@ def generate_clutter(
         high=high,
         obstacles=tuple(obstacles),
         landmarks=marks,
-        landmark_names=tuple(["base"] + [f"l{i}" for i in range(1, len(marks))]),
+        landmark_names=_landmark_names(len(marks), "l"),
         robot_radius=radius,
         metadata={"kind": "clutter", "size": size, "occupancy": occupancy, "seed": seed},
     )
@@ -283,7 +275,7 @@ def generate_maze(
         high=high,
         obstacles=tuple(obstacles),
         landmarks=marks,
-        landmark_names=tuple(["base"] + [f"l{i}" for i in range(1, len(marks))]),
+        landmark_names=_landmark_names(len(marks), "l"),
         robot_radius=radius,
         metadata={"kind": "maze", "size": size, "variant": variant, "cells": n, "seed": seed},
     )
@@ -313,7 +305,7 @@ def generate_mountain(size: float = 100.0, landmarks: int = 5, seed: int = 0, re
         low=low,
         high=high,
         landmarks=marks,
-        landmark_names=tuple(["base"] + [f"l{i}" for i in range(1, len(marks))]),
+        landmark_names=_landmark_names(len(marks), "l"),
         robot_radius=0.005 * size,
         height_map=HeightMap(values=height, low=(0.0, 0.0), high=(float(size), float(size))),
         metadata={"kind": "mountain", "size": size, "seed": seed},
@@ -388,7 +380,7 @@ def generate_office(seed: int = 0, landmarks: int = 6, hidden_obstacles: int = 8
         high=np.array([width, depth]),
         obstacles=tuple(obstacles),
         landmarks=marks,
-        landmark_names=tuple(["base"] + [f"room{i}" for i in range(1, len(marks))]),
+        landmark_names=_landmark_names(len(marks), "room"),
         robot_radius=0.4,
         sensing_range=5.0,
         metadata={"kind": "office", "seed": seed},
@@ -411,7 +403,7 @@ def generate_world(
     if kind == "mountain":
         return generate_mountain(size, landmarks, seed)
     if kind == "office":
-        return generate_office(seed, landmarks=max(landmarks, 2))
+        return generate_office(seed, landmarks=landmarks)
     raise UnknownNameError("world kind", kind, WORLD_KINDS)
 
 

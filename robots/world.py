@@ -584,7 +584,21 @@ def world_to_dict(world: World) -> dict[str, Any]:
         }
     if world.metadata:
         data["metadata"] = dict(world.metadata)
-    return data
+    return _plain(data)
+
+
+def _plain(value: Any) -> Any:
+    """Numpy scalars and arrays as Python numbers and lists, so that every dumper (YAML too)
+    takes the file form."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def save_world(world: World, path: str | Path) -> None:
