@@ -1,29 +1,47 @@
 """``ompl-tamp multigoal``: plan every landmark pair of a 2-D world with Multi-T-RRT*.
 
-Prints the cost matrix, writes the paths (``--json``, the contract of issue 4) and a PNG of
-the trees and the paths (``--png``).
+Prints the cost matrix, writes the paths (``--json``, the contract of issue 4; schema
+``ompl_tamp/schemas/multigoal.schema.json``) and a picture of the trees and the paths
+(``--png``, one colour per tree and per pair, with a legend).  A progress bar (iterations,
+pairs connected) goes to stderr when it is a terminal, unless ``--quiet``.
+
+Exit codes: 0 every landmark pair connected, 1 some pair not connected within the budget (the
+files are still written), 2 bad input (world file or name, a landmark in an obstacle, a flag,
+an output path).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import time
 from pathlib import Path
 from typing import Any
 
+from ompl_tamp.arguments import (
+    EXIT_INCOMPLETE,
+    EXIT_OK,
+    add_command,
+    nonneg_int,
+    positive_float,
+    positive_int,
+    progress_bar,
+)
+
 logger = logging.getLogger(__name__)
 
 _PLANNERS = ("multi-trrt-star", "multi-trrt")
+WORLD_SUFFIXES = (".json", ".yaml", ".yml")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "multigoal",
         help="plan paths between every pair of landmarks of a 2-D world (Multi-T-RRT*)",
-        description="Plan low-cost (clearance) paths between every pair of landmarks at once.",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "world",
@@ -32,20 +50,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     parser.add_argument("--planner", choices=_PLANNERS, default="multi-trrt-star")
     budget = parser.add_mutually_exclusive_group()
-    budget.add_argument("--time", type=float, default=None, help="planning time in seconds (default 10)")
-    budget.add_argument("--iterations", type=int, default=None, help="iterations of Algorithm 1 instead of a time")
+    budget.add_argument("--time", type=positive_float, default=None, help="planning time in seconds (default 10)")
+    budget.add_argument(
+        "--iterations", type=positive_int, default=None, help="iterations of Algorithm 1 instead of a time"
+    )
     parser.add_argument("--seed", type=int, default=0, help="planner seed")
     parser.add_argument(
-        "--world-seed", type=int, default=0, help="generator seed of a named world (the same world for every --seed)"
+        "--world-seed",
+        type=int,
+        default=None,
+        help="generator seed of a named world (default 0; the same world for every --seed)",
     )
-    parser.add_argument("--landmarks", type=int, default=5, help="landmarks of a generated world")
+    parser.add_argument(
+        "--landmarks", type=nonneg_int, default=None, help="landmarks of a named or generated world (default 5)"
+    )
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="planner parameter (repeatable)"
     )
     parser.add_argument("--until-connected", action="store_true", help="stop once every pair has a path")
     parser.add_argument("--json", dest="json_out", default=None, help="write status, cost matrix and paths here")
-    parser.add_argument("--png", default=None, help="draw the trees and paths to this PNG")
+    parser.add_argument("--png", default=None, help="draw the trees and paths to this image (PNG, SVG, PDF, ...)")
     parser.set_defaults(func=run)
+
+
+def _is_world_file(spec: str) -> bool:
+    path = Path(spec)
+    return path.suffix.lower() in WORLD_SUFFIXES or path.is_file()
 
 
 def load_named_world(spec: str, seed: int = 0, landmarks: int = 5) -> Any:
@@ -54,9 +84,8 @@ def load_named_world(spec: str, seed: int = 0, landmarks: int = 5) -> Any:
     from robots.generators import WORLD_KINDS, generate_world, thesis_world, thesis_world_names
     from robots.world import load_world
 
-    path = Path(spec)
-    if path.suffix.lower() in (".json", ".yaml", ".yml") or path.is_file():
-        return load_world(path)
+    if _is_world_file(spec):
+        return load_world(Path(spec))
     if spec in thesis_world_names():
         return thesis_world(spec, landmarks=landmarks, seed=seed)
     if spec in WORLD_KINDS:
@@ -76,14 +105,29 @@ def run(args: argparse.Namespace) -> int:
 
     from ompl_ext.multigoal import make_disc_problem
     from ompl_tamp.errors import InvalidInputError
+    from ompl_tamp.output import IMAGE_SUFFIXES, check_distinct, check_output_file, save_figure, write_json
     from planners.registry import allocate_planner
+    from robots.disc_robot import check_landmarks_clear
 
-    world = load_named_world(args.world, args.world_seed, args.landmarks)
+    # every check before any work: flags, output paths, the world and its landmarks, parameters
+    if _is_world_file(args.world):
+        for flag, value in (("--landmarks", args.landmarks), ("--world-seed", args.world_seed)):
+            if value is not None:
+                raise InvalidInputError(
+                    f"{flag}: only for a named or generated world; '{args.world}' is a world file (edit the file)"
+                )
+    json_out = check_output_file(args.json_out, "--json", suffixes=(".json",))
+    png = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
+    check_distinct([("--json", json_out), ("--png", png)])
+    world = load_named_world(
+        args.world, 0 if args.world_seed is None else args.world_seed, 5 if args.landmarks is None else args.landmarks
+    )
     if world.dimension != 2:
         raise InvalidInputError(f"multigoal: expected a 2-D world, '{world.name}' has dimension {world.dimension}")
     if len(world.landmarks) < 2:
         count = len(world.landmarks)
         raise InvalidInputError(f"multigoal: world '{world.name}' has {count} landmarks, need at least 2")
+    check_landmarks_clear(world, args.world)
     problem = make_disc_problem(world)
     planner = allocate_planner(args.planner, problem.si, args.seed)
     for item in args.param:
@@ -92,54 +136,136 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--param: expected NAME=VALUE, got '{item}'")
         planner.set_param(name.strip(), value.strip())
     if args.iterations is not None:
-        if args.iterations < 1:
-            raise InvalidInputError(f"--iterations: expected an integer >= 1, got {args.iterations}")
         planner.set_param("max_iterations", args.iterations)
-        seconds = 1e9
+        seconds = math.inf
     else:
         seconds = 10.0 if args.time is None else float(args.time)
-        if not seconds > 0:
-            raise InvalidInputError(f"--time: expected a number of seconds > 0, got {seconds}")
     if args.until_connected:
         planner.set_param("stop_when_connected", True)
     planner.setProblemDefinition(problem.pdef)
     planner.setup()
+
+    total_pairs = len(world.landmarks) * (len(world.landmarks) - 1) // 2
+    pairs_fn = getattr(planner, "_progress_fns", {}).get("pairs connected INTEGER")
+    bar = progress_bar(
+        args,
+        total=args.iterations if args.iterations is not None else round(seconds, 1),
+        desc=f"{args.planner} on {world.name}",
+        unit="it" if args.iterations is not None else "s",
+    )
     started = time.perf_counter()
-    status = planner.solve(ob.timedPlannerTerminationCondition(seconds))
+
+    def stop() -> bool:
+        # called by the planner every 16 iterations (cheap): the time budget, and the progress bar
+        elapsed = time.perf_counter() - started
+        if not bar.disable:
+            bar.n = int(planner.iterations) if args.iterations is not None else round(min(elapsed, seconds), 1)
+            postfix = {"pairs": f"{pairs_fn()}/{total_pairs}"} if pairs_fn is not None else {}
+            if args.iterations is None:
+                postfix["iterations"] = str(planner.iterations)
+            bar.set_postfix(postfix, refresh=False)
+            bar.refresh()
+        return elapsed >= seconds
+
+    ptc = ob.PlannerTerminationCondition(stop)
+    try:
+        status = planner.solve(ptc)
+    finally:
+        bar.close()
+    del ptc
     elapsed = time.perf_counter() - started
+    status_name = planner.last_status_name
+    if status_name in ("INVALID_START", "INVALID_GOAL", "CRASH"):
+        # the landmarks were checked above: this is a planner-side rejection, still a bad input
+        raise InvalidInputError(f"multigoal: {args.planner} rejected the problem: {planner.last_message}")
     result = planner.result()
-    print(f"{world.name}: {args.planner}, {status}: {planner.last_message}")
+    print(f"{world.name}: {args.planner}, {status_name} ({status}): {planner.last_message}")
+    mean_cost = result.mean_pair_cost()
     print(
         f"{result.iterations} iterations, {result.nodes} nodes, {elapsed:.2f} s, "
         f"{result.pairs_connected}/{len(result.pairs)} pairs connected, mean pair cost "
-        f"{result.mean_pair_cost() if result.mean_pair_cost() is not None else '-'}"
+        f"{'-' if mean_cost is None else f'{mean_cost:.3f}'}"
     )
     print("cost matrix (Eq. 4.1):")
     print(_format_matrix(result.cost_matrix))
-    if args.json_out:
+    connected = len(result.pairs) == total_pairs and result.pairs_connected == total_pairs
+    if json_out is not None:
         data = result.to_json()
-        data["status"] = planner.last_status_name
+        data["status"] = status_name
+        data["planner_status"] = status_name
         data["time_s"] = elapsed
-        data.update(world=world.name, planner=args.planner, seed=args.seed, message=planner.last_message)
-        Path(args.json_out).write_text(json.dumps(data) + "\n", encoding="utf-8")
-        print(f"wrote {args.json_out}")
-    if args.png:
-        out = draw_result(world, planner.tree_arrays(), result, args.png)
-        print(f"wrote {out}")
-    connected = result.pairs_connected == len(result.pairs)
-    return 0 if connected else 1
+        data.update(
+            world=world.name,
+            planner=args.planner,
+            seed=args.seed,
+            message=planner.last_message,
+            landmark_names=list(world.landmark_names),
+            pairs_connected=int(result.pairs_connected),
+            pairs_total=int(total_pairs),
+            mean_pair_cost=mean_cost,
+        )
+        write_json(json_out, data, indent=None)
+        print(f"wrote {json_out}")
+    if png is not None:
+        fig = draw_result(world, planner.tree_arrays(), result)
+        save_figure(fig, png, dpi=120, bbox_inches="tight")
+        print(f"wrote {png}")
+    return EXIT_OK if connected else EXIT_INCOMPLETE
 
 
-def draw_result(world: Any, trees: list[Any], result: Any, png: str) -> Path:
-    """Trees (thin, one colour each) and every pair's path over the world."""
-    from robots.plot2d import draw_paths, draw_tree_edges, draw_world, new_figure, save_figure
+TREE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
+"""Tree k (rooted at landmark k) is drawn thin and pale in ``TREE_COLOURS[k % 8]``."""
+PAIR_COLOURMAP = "Dark2"
+"""Pair paths are drawn thick in this qualitative colour map (another palette than the trees')."""
+
+
+def draw_result(world: Any, trees: list[Any], result: Any, png: str | None = None) -> Any:
+    """Trees (thin, one colour per landmark's tree) and every pair's path (one colour per pair),
+    with a legend naming them; returns the figure (written to ``png`` when given)."""
+    from matplotlib.lines import Line2D
+
+    from robots.plot2d import draw_paths, draw_tree_edges, draw_world, new_figure
 
     fig, ax = new_figure(world)
     draw_world(ax, world)
-    colours = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
+    names = list(world.landmark_names)
+    handles: list[Any] = []
     for k, tree in enumerate(trees):
         parents_xy, children_xy = tree.edges()
-        draw_tree_edges(ax, parents_xy, children_xy, color=colours[k % len(colours)])
-    paths = [states for (i, j), states in sorted(result.paths.items()) if i < j]
-    draw_paths(ax, paths)
-    return Path(save_figure(fig, png))
+        colour = TREE_COLOURS[k % len(TREE_COLOURS)]
+        draw_tree_edges(ax, parents_xy, children_xy, color=colour)
+        root = names[k] if k < len(names) else f"l{k}"
+        handles.append(Line2D([], [], color=colour, linewidth=1.0, alpha=0.7, label=f"tree of {root}"))
+    pairs = [(i, j, states) for (i, j), states in sorted(result.paths.items()) if i < j]
+    # pair paths in a second palette (dark, thick) so they stand apart from the pale trees
+    from matplotlib import colormaps
+
+    palette = colormaps[PAIR_COLOURMAP].colors  # type: ignore[attr-defined]
+    pair_colours = [palette[k % len(palette)] for k in range(len(pairs))]
+    draw_paths(ax, [states for _, _, states in pairs], colors=pair_colours, width=2.2)
+    for (i, j, _), colour in zip(pairs, pair_colours, strict=True):
+        cost = result.cost_matrix[i, j]
+        label = f"{names[i] if i < len(names) else i} - {names[j] if j < len(names) else j}: {cost:.2f}"
+        handles.append(Line2D([], [], color=colour, linewidth=2.2, label=label))
+    missing = len(result.pairs) - len(pairs)
+    if missing:
+        handles.append(Line2D([], [], color="none", label=f"{missing} pair(s) not connected"))
+    ax.set_title(
+        f"{world.name}: {result.pairs_connected}/{len(result.pairs)} pairs connected, "
+        f"{result.iterations} iterations",
+        fontsize=10,
+    )
+    ax.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        fontsize=7,
+        title="trees / pair paths (cost)",
+        title_fontsize=8,
+        frameon=False,
+    )
+    if png is not None:
+        from ompl_tamp.output import save_figure
+
+        save_figure(fig, png, bbox_inches="tight")
+    return fig
