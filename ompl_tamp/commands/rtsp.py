@@ -6,8 +6,15 @@ Examples::
     ompl-tamp rtsp ../shared/benchmarks/erica_pipe_cell --method robotsp --json robotsp.json
     ompl-tamp rtsp pipe --points-file my_points.csv --csv trajectory.csv --period 0.012
 
-Exit codes: 0 every segment planned and verified, 1 some segments failed (the plan is partial),
-2 bad input (unknown cell or robot, malformed point file, home in collision, nothing reachable).
+A progress bar (IK of the task points, then the motion-planning segments) goes to stderr when it
+is a terminal, unless ``--quiet``.  The JSON (schema ``ompl_tamp/schemas/rtsp.schema.json``)
+holds the plan contract (``status``: success / partial / sequenced) and ``planner_status`` in
+OMPL's vocabulary (EXACT_SOLUTION, APPROXIMATE_SOLUTION).
+
+Exit codes: 0 every segment planned and verified (or, with --no-motion, the sequence found),
+1 some segments failed (the plan is partial; the files are still written), 2 bad input (unknown
+cell or robot, malformed point file, home in collision, nothing reachable, a flag the chosen
+method does not take, an output path that cannot be written).
 """
 
 from __future__ import annotations
@@ -19,7 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ompl_tamp.errors import OmplTampError
+from ompl_tamp.arguments import (
+    EXIT_INCOMPLETE,
+    EXIT_OK,
+    add_command,
+    fraction,
+    positive_float,
+    positive_int,
+    progress_bar,
+)
+from ompl_tamp.errors import InvalidInputError
 
 __all__ = ["register", "run"]
 
@@ -32,7 +48,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     from tasks.rtsp.sequencing import METHODS
     from tasks.rtsp.tsp import SOLVERS
 
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "rtsp",
         help="robotic task sequencing (Cluster-RTSP, thesis chapter 6)",
         description=__doc__,
@@ -40,10 +57,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("cell", help="generated cell name (A, B, C, D, pipe) or a scenario folder")
     p.add_argument("--robot", default=None, help="arm of a generated cell (ur5, ur10, panda, kr6)")
-    p.add_argument("--points", type=int, default=None, help="number of task points (subsample / generate)")
+    p.add_argument("--points", type=positive_int, default=None, help="number of task points (subsample / generate)")
     p.add_argument("--points-file", type=Path, default=None, help="CSV x,y,z,nx,ny,nz replacing the cell's points")
     p.add_argument("--method", choices=METHODS, default="cluster-rtsp")
-    p.add_argument("--k", type=int, default=3, help="clusters of --method fixed-k")
+    p.add_argument("--k", type=positive_int, default=None, help="clusters of --method fixed-k (default 3)")
     p.add_argument(
         "--solver",
         choices=SOLVERS,
@@ -53,37 +70,53 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--metric", choices=("euclidean", "weighted", "max_time", "trapezoid"), default="euclidean")
     p.add_argument("--population", choices=("xmeans", "exact"), default="xmeans", help="Eq. 6.5 or Eq. 6.3")
     p.add_argument("--refine", action="store_true", help="layered-graph configurations for the final order")
-    p.add_argument("--k-max", type=int, default=40, help="X-means K_max (K_min is 3)")
-    p.add_argument("--planner", choices=PLANNERS, default="RRTConnect", help="OMPL planner of each segment")
-    p.add_argument("--time-limit", type=float, default=5.0, help="planning time per segment attempt (s)")
-    p.add_argument("--scale", type=float, default=0.5, help="fraction of the velocity/acceleration limits")
+    p.add_argument("--k-max", type=positive_int, default=40, help="X-means K_max (K_min is 3)")
+    p.add_argument(
+        "--planner", choices=PLANNERS, default=None, help="OMPL planner of each segment (default RRTConnect)"
+    )
+    p.add_argument(
+        "--time-limit", type=positive_float, default=None, help="planning time per segment attempt (s, default 5)"
+    )
+    p.add_argument("--scale", type=fraction, default=0.5, help="fraction of the velocity/acceleration limits")
     p.add_argument("--no-motion", action="store_true", help="sequence only (no motion planning)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
     p.add_argument("--csv", type=Path, default=None, help="write the joint trajectory sampled every --period")
-    p.add_argument("--period", type=float, default=0.012, help="control period of --csv (s; thesis 12 ms)")
+    p.add_argument(
+        "--period", type=positive_float, default=None, help="control period of --csv (s; default 0.012, thesis 12 ms)"
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``ompl-tamp rtsp``; returns the exit code."""
-    try:
-        return _run(args)
-    except OmplTampError as exc:
-        print(f"ompl-tamp rtsp: error: {exc}", file=sys.stderr)
-        return 2
-
-
-def _run(args: argparse.Namespace) -> int:
+    """Run ``ompl-tamp rtsp``; returns the exit code (a user mistake raises an OmplTampError,
+    which ``ompl-tamp`` prints as one line with exit code 2)."""
+    from ompl_tamp.output import IMAGE_SUFFIXES, atomic_path, check_distinct, check_output_file, write_json
+    from ompl_tamp.status import rtsp_planner_status
     from robots.arm.cells import load_cell
     from tasks.rtsp.motion import MotionOptions
     from tasks.rtsp.pipeline import ClusterRTSP, plan
     from tasks.rtsp.points import read_points_csv
 
+    # every check before any work: flags the run would ignore, output paths, then the inputs
+    if args.k is not None and args.method != "fixed-k":
+        raise InvalidInputError(f"--k: only used by --method fixed-k (got --method {args.method}); drop --k")
+    if args.no_motion:
+        for flag, value in (("--csv", args.csv), ("--planner", args.planner), ("--time-limit", args.time_limit)):
+            if value is not None:
+                raise InvalidInputError(f"{flag}: needs motion planning, which --no-motion turns off")
+    if args.period is not None and args.csv is None:
+        raise InvalidInputError("--period: only used with --csv (the trajectory file)")
+    json_path = check_output_file(args.json, "--json", suffixes=(".json",))
+    png_path = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
+    csv_path = check_output_file(args.csv, "--csv", suffixes=(".csv", ".txt"))
+    check_distinct([("--json", json_path), ("--png", png_path), ("--csv", csv_path)])
+    period = 0.012 if args.period is None else args.period
+
     options = ClusterRTSP(
         method=args.method,
-        k=args.k,
+        k=3 if args.k is None else args.k,
         solver=args.solver if args.solver is not None else ("lkh" if args.method == "alternating" else "2opt"),
         metric=args.metric,
         population=args.population,
@@ -92,8 +125,8 @@ def _run(args: argparse.Namespace) -> int:
         k_max=args.k_max,
         plan_motion=not args.no_motion,
         motion=MotionOptions(
-            planner=args.planner,
-            time_limit=args.time_limit,
+            planner=args.planner if args.planner is not None else "RRTConnect",
+            time_limit=args.time_limit if args.time_limit is not None else 5.0,
             velocity_scale=args.scale,
             acceleration_scale=args.scale,
         ),
@@ -106,10 +139,36 @@ def _run(args: argparse.Namespace) -> int:
             keep = np.linspace(0, points.shape[0] - 1, args.points).round().astype(np.intp)
             points, normals = points[keep], normals[keep]
     cell = load_cell(args.cell, robot=args.robot, points=args.points if points is None else None, seed=args.seed)
-    result = plan(cell, options, n_points=args.points if points is None else None, points=points, normals=normals)
+
+    bars: dict[str, object] = {}
+    labels = {"ik": ("IK", "point"), "motion_planning": ("motion planning", "segment")}
+
+    def progress(stage: str, done: int, total: int) -> None:
+        bar = bars.get(stage)
+        if bar is None:
+            for other in bars.values():
+                other.close()  # type: ignore[attr-defined]
+            desc, unit = labels.get(stage, (stage, "it"))
+            bar = bars[stage] = progress_bar(args, total=total, desc=desc, unit=unit)
+        bar.n = done  # type: ignore[attr-defined]
+        bar.refresh()  # type: ignore[attr-defined]
+
+    try:
+        result = plan(
+            cell,
+            options,
+            n_points=args.points if points is None else None,
+            points=points,
+            normals=normals,
+            progress=progress,
+        )
+    finally:
+        for bar in bars.values():
+            bar.close()  # type: ignore[attr-defined]
+    planner_status = rtsp_planner_status(result.status)
     print(
-        f"{result.method} on {getattr(cell, 'name', args.cell)} ({cell.arm.name}): status {result.status}, "
-        f"{result.points_reached}/{result.points_requested} points, {result.clusters} clusters"
+        f"{result.method} on {getattr(cell, 'name', args.cell)} ({cell.arm.name}): status {result.status} "
+        f"({planner_status}), {result.points_reached}/{result.points_requested} points, {result.clusters} clusters"
     )
     if result.unreachable.size:
         print(f"  unreachable points: {result.unreachable.tolist()}")
@@ -118,17 +177,22 @@ def _run(args: argparse.Namespace) -> int:
         print(f"    {stage:<17} {seconds:8.3f} s")
     if result.message:
         print(f"  {result.message}")
-    if args.json is not None:
-        result.save_json(args.json)
-        print(f"  plan written to {args.json}")
-    if args.png is not None:
+    if json_path is not None:
+        data = result.to_dict()
+        data["planner_status"] = planner_status
+        data.update(cell=str(getattr(cell, "name", args.cell)), robot=str(cell.arm.name), seed=args.seed)
+        write_json(json_path, data)
+        print(f"  plan written to {json_path}")
+    if png_path is not None:
         from tasks.rtsp.plot import plot_tour
 
-        plot_tour(result, args.png)
-        print(f"  tour picture written to {args.png}")
-    if args.csv is not None and result.segments:
-        t, q = result.sample(args.period)
+        with atomic_path(png_path) as tmp:
+            plot_tour(result, tmp)
+        print(f"  tour picture written to {png_path}")
+    if csv_path is not None:
+        t, q = result.sample(period)
         header = "t," + ",".join(f"q{j + 1}" for j in range(q.shape[1]))
-        np.savetxt(args.csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.6f")
-        print(f"  trajectory ({t.size} samples every {args.period} s) written to {args.csv}")
-    return 0 if result.status in ("success", "sequenced") else 1
+        with atomic_path(csv_path) as tmp:
+            np.savetxt(tmp, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.6f")
+        print(f"  trajectory ({t.size} samples every {period} s) written to {csv_path}")
+    return EXIT_OK if result.status in ("success", "sequenced") else EXIT_INCOMPLETE

@@ -37,7 +37,15 @@ from tasks.rtsp.sequencing import (
 )
 from tasks.rtsp.xmeans import XMeansOptions
 
-__all__ = ["ClusterRTSP", "joint_weights", "plan", "plan_task"]
+__all__ = ["IK_CHUNK", "ClusterRTSP", "ProgressCallback", "joint_weights", "plan", "plan_task"]
+
+ProgressCallback = Callable[[str, int, int], None]
+"""``progress(stage, done, total)``: called by :func:`plan_task` after each chunk of IK
+(``"ik"``, points) and each motion-planning segment (``"motion_planning"``, segments), so that a
+caller can show progress (the library itself prints nothing)."""
+
+IK_CHUNK = 25
+"""Task points per IK call when a progress callback is given (IK is per point: same results)."""
 
 log = logging.getLogger(__name__)
 
@@ -191,6 +199,7 @@ def plan_task(
     yaw_step: float = math.pi / 6,
     standoff: float = 1e-6,
     ik: Callable[..., list[FloatArray]] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> RTSPResult:
     """Plan the RTSP of ``points``/``normals`` (N,3) for arm ``model`` in the world of ``checker``.
 
@@ -198,6 +207,7 @@ def plan_task(
     out of limits, or when no task point is reachable.  Unreachable points are reported in the
     result and left out; failed segments make the status ``"partial"``.  ``ik`` replaces
     ``robots.arm.ik.solve_task_points`` (same signature), e.g. with a cached or synthetic solver.
+    ``progress`` (see :data:`ProgressCallback`) is told how far IK and motion planning are.
     """
     if ik is None:
         from robots.arm.ik import solve_task_points
@@ -218,7 +228,15 @@ def plan_task(
     off = opts.standoff if opts.standoff is not None else standoff
     breakdown = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()
-    ik_sets = ik(model, checker, p, n, yaw_step=step, standoff=off)
+    if progress is None:
+        ik_sets = ik(model, checker, p, n, yaw_step=step, standoff=off)
+    else:
+        ik_sets = []
+        progress("ik", 0, p.shape[0])
+        for first in range(0, p.shape[0], IK_CHUNK):
+            chunk = slice(first, first + IK_CHUNK)
+            ik_sets.extend(ik(model, checker, p[chunk], n[chunk], yaw_step=step, standoff=off))
+            progress("ik", min(first + IK_CHUNK, p.shape[0]), p.shape[0])
     breakdown["ik"] = time.perf_counter() - t0
     sizes = np.array([np.shape(s)[0] for s in ik_sets], dtype=np.intp)
     reached = np.flatnonzero(sizes > 0)
@@ -266,8 +284,13 @@ def plan_task(
         _seed_ompl_once(opts.seed)
         planner = SegmentPlanner(model, checker, opts.motion)
         chain = np.vstack([q0[None, :], seq.configurations, q0[None, :]])
+        total = chain.shape[0] - 1
+        if progress is not None:
+            progress("motion_planning", 0, total)
         for a, b in itertools.pairwise(chain):
             segments.append(planner.plan(a, b))
+            if progress is not None:
+                progress("motion_planning", len(segments), total)
         breakdown["motion_planning"] = sum(s.planning_time_s for s in segments)
         breakdown["parameterisation"] = sum(s.parameterisation_time_s for s in segments)
         failed = [i for i, s in enumerate(segments) if s.status == "failed"]
@@ -320,11 +343,12 @@ def plan(
     n_points: int | None = None,
     points: FloatArray | None = None,
     normals: FloatArray | None = None,
+    progress: ProgressCallback | None = None,
 ) -> RTSPResult:
     """Plan an RTSP on ``cell``: a generated cell name (``A``..``D``, ``pipe``), a scenario folder,
     or a loaded ``Cell``.  ``robot`` picks the arm of a generated cell; ``n_points`` asks a
     generated cell for that many points (a scenario's points are subsampled evenly to it);
-    ``points``/``normals`` replace the cell's task points."""
+    ``points``/``normals`` replace the cell's task points; ``progress`` as in :func:`plan_task`."""
     from robots.arm.cells import load_cell
 
     opts = options if options is not None else ClusterRTSP()
@@ -345,4 +369,5 @@ def plan(
         home=np.asarray(c.home, dtype=np.float64),
         yaw_step=float(c.yaw_step),
         standoff=float(c.standoff),
+        progress=progress,
     )

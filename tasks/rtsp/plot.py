@@ -50,19 +50,30 @@ def plot_tour(
         ax.scatter(*hp.T, marker="*", s=150, c="k", label="home")
     ax.plot(*route.T, lw=0.6, c="0.3", alpha=0.8)
     labels = result.labels if result.labels.size == seq.size else np.zeros(seq.size, dtype=np.intp)
-    sc = ax.scatter(*visited.T, c=labels, cmap="tab20", s=10, depthshade=False)
+    # a discrete colour per cluster (tab20, tab20b, tab20c: 60 distinct colours before repeating)
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    n_colours = max(1, int(result.clusters), int(labels.max()) + 1 if labels.size else 1)
+    palette = [c for name in ("tab20", "tab20b", "tab20c") for c in plt.get_cmap(name).colors]  # type: ignore[attr-defined]
+    cmap = ListedColormap([palette[k % len(palette)] for k in range(n_colours)])
+    norm = BoundaryNorm(np.arange(-0.5, n_colours + 0.5), n_colours)
+    sc = ax.scatter(*visited.T, c=labels, cmap=cmap, norm=norm, s=12, depthshade=False)
     if result.unreachable.size:
         ax.scatter(*p[result.unreachable].T, marker="x", c="0.6", s=12, label="unreachable")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    ax.set_zlabel("z (m)", labelpad=6)
     ax.set_title(
         title
         or f"{result.method}: {result.points_reached}/{result.points_requested} points, "
-        f"{result.clusters} clusters, {result.execution_time_s:.1f} s"
+        f"{result.clusters} clusters, "
+        + (f"{result.execution_time_s:.1f} s" if np.isfinite(result.execution_time_s) else "sequence only")
     )
     if result.clusters > 1:
-        fig.colorbar(sc, ax=ax, shrink=0.6, label="cluster")
+        # ticks at the cluster numbers (every few when there are many); padded clear of the z label
+        step = max(1, int(np.ceil(n_colours / 20)))
+        bar = fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, ticks=np.arange(0, n_colours, step))
+        bar.set_label(f"cluster ({n_colours})")
     if home_point is not None or result.unreachable.size:
         ax.legend(loc="upper left")
     out = Path(path)

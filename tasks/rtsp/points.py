@@ -41,7 +41,11 @@ def read_points_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
     if not f.is_file():
         raise InvalidInputError(f"points file not found: {f}")
     rows: list[list[float]] = []
-    for number, raw in enumerate(f.read_text().splitlines(), start=1):
+    try:
+        text = f.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(f"{f}: expected a text CSV file, found bytes that are not UTF-8 ({exc.reason})") from None
+    for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
