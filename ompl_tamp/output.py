@@ -210,3 +210,29 @@ def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 120, **savefi
     finally:
         plt.close(fig)
     return target
+
+
+SCHEMAS = {
+    "demo summary.json": "demo_summary.schema.json",
+    "demo path.json": "demo_path.schema.json",
+    "multigoal --json": "multigoal.schema.json",
+    "rtsp --json": "rtsp.schema.json",
+    "ik --json": "ik.schema.json",
+    "world files": "world.schema.json",
+}
+"""The JSON Schema (in ``ompl_tamp/schemas/``) of every JSON file a command writes."""
+
+
+def load_schema(name: str) -> dict[str, Any]:
+    """A JSON Schema shipped in ``ompl_tamp/schemas/`` by file name (e.g. ``"rtsp.schema.json"``)."""
+    from importlib import resources
+
+    names = sorted(set(SCHEMAS.values()))
+    resource = resources.files("ompl_tamp") / "schemas" / name
+    if name not in names and not resource.is_file():
+        raise InvalidInputError(f"schema: expected one of {', '.join(names)}, got '{name}'")
+    loaded: dict[str, Any] = json.loads(resource.read_text(encoding="utf-8"))
+    return loaded
+
+
+__all__ += ["SCHEMAS", "load_schema"]
