@@ -143,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
         "start_index": args.start,
         "goal_index": args.goal,
         "seed": args.seed,
+        # OMPL refuses a new seed once its RNG has started (a second run in one process): the
+        # seed it actually uses, so a run can be reproduced
+        "ompl_seed": int(ou.RNG.getSeed()),
         "time_s": elapsed,
         "time_budget_s": args.time,
         "max_time_s": args.max_time,
