@@ -51,7 +51,9 @@ def landmark_collisions(world: World) -> list[tuple[int, str, float]]:
     if world.dimension != 2 or not len(world.landmarks) or not world.obstacles:
         return []
     marks = np.asarray(world.landmarks, dtype=np.float64)
-    clearance = np.stack([obstacle_signed_distance(o, marks) for o in world.obstacles], axis=1) - world.robot_radius
+    with np.errstate(over="ignore", invalid="ignore"):  # worlds near the float range: inf is fine here
+        distances = np.stack([obstacle_signed_distance(o, marks) for o in world.obstacles], axis=1)
+        clearance = distances - world.robot_radius
     nearest = np.argmin(clearance, axis=1)
     return [
         (int(i), world.obstacles[int(nearest[i])].name, float(clearance[i, nearest[i]]))

@@ -49,6 +49,10 @@ __all__ = [
 WORLD_KINDS = ("clutter", "maze", "mountain", "office")
 THESIS_SIZES = (50, 100, 300)
 THESIS_OCCUPANCIES = (0.20, 0.25, 0.30)
+CLUTTER_MIN_SIZE = 20.0
+"""Smallest side of a clutter world: its 1.5-6 unit boxes must be small against the world."""
+CLUTTER_MAX_SIZE = 1000.0
+"""Largest side of a clutter world (its boxes are 1.5-6 units; the occupancy raster 1000 cells)."""
 
 
 def _landmark_names(count: int, prefix: str) -> tuple[str, ...]:
@@ -171,6 +175,14 @@ def generate_clutter(
         raise InvalidInputError(f"size: expected a number > 0, got {size}")
     if not 0.0 <= occupancy <= 0.6:
         raise InvalidInputError(f"occupancy: expected a fraction in [0, 0.6], got {occupancy}")
+    if size < CLUTTER_MIN_SIZE:
+        raise InvalidInputError(
+            f"size: expected at least {CLUTTER_MIN_SIZE:g} for a clutter world (its boxes are 1.5-6 units), got {size:g}"
+        )
+    if size > CLUTTER_MAX_SIZE:
+        # boxes are 1.5-6 units and the occupancy raster has 1000 cells per side: beyond this a
+        # box covers no raster cell and the target could never be reached
+        raise InvalidInputError(f"size: expected at most {CLUTTER_MAX_SIZE:g} for a clutter world, got {size:g}")
     rng = np.random.default_rng(seed)
     low = np.zeros(2)
     high = np.full(2, float(size))
@@ -199,6 +211,11 @@ def generate_clutter(
         mask[window] |= inside
         covered += added
         obstacles.append(box)
+    if covered < (occupancy - tolerance) * total:
+        raise InvalidInputError(
+            f"occupancy: could not cover {occupancy:.3f} of a {size:g} x {size:g} world with 1.5-6 unit boxes "
+            f"(reached {covered / total:.3f} after {attempts} boxes tried)"
+        )
     marks = _place_landmarks(obstacles, low, high, landmarks, radius, rng, min_separation=size / 4)
     name = f"clutter{round(occupancy * 100)}_{size:g}_s{seed}"
     return World(

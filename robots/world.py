@@ -400,7 +400,7 @@ def world_from_dict(data: object, source: str = "<world>", base_dir: Path | None
 def _parse_obstacle(rd: _Reader, item: object, path: str, dim: int, index: int, base_dir: Path | None) -> Obstacle:
     spec = rd.mapping(item, path)
     kind = spec.get("type")
-    if kind not in _SHAPE_KEYS:
+    if not isinstance(kind, str) or kind not in _SHAPE_KEYS:
         raise rd.fail(f"{path}.type", f"one of {', '.join(sorted(_SHAPE_KEYS))}", kind)
     allowed = _COMMON_KEYS | _SHAPE_KEYS[kind] | _OPTIONAL_SHAPE_KEYS.get(kind, set())
     for key in spec:
@@ -515,7 +515,12 @@ def load_world(path: str | Path) -> World:
     source = str(file_path)
     if not file_path.is_file():
         raise WorldFileError(source, "<file>", "an existing world file")
-    text = file_path.read_text(encoding="utf-8")
+    try:
+        text = file_path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise WorldFileError(source, "<file>", f"a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise WorldFileError(source, "<file>", f"a readable world file ({exc.strerror})") from None
     try:
         if file_path.suffix.lower() in (".yaml", ".yml"):
             import yaml

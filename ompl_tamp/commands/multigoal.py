@@ -175,9 +175,11 @@ def run(args: argparse.Namespace) -> int:
     del ptc
     elapsed = time.perf_counter() - started
     status_name = planner.last_status_name
-    if status_name in ("INVALID_START", "INVALID_GOAL", "CRASH"):
+    if status_name in ("INVALID_START", "INVALID_GOAL"):
         # the landmarks were checked above: this is a planner-side rejection, still a bad input
         raise InvalidInputError(f"multigoal: {args.planner} rejected the problem: {planner.last_message}")
+    if status_name == "CRASH":  # a bug, not a user mistake: show it as one
+        raise RuntimeError(f"{args.planner} crashed: {planner.last_message}")
     result = planner.result()
     print(f"{world.name}: {args.planner}, {status_name} ({status}): {planner.last_message}")
     mean_cost = result.mean_pair_cost()

@@ -35,7 +35,7 @@ from ompl_tamp.arguments import (
     positive_int,
     progress_bar,
 )
-from ompl_tamp.errors import InvalidInputError
+from ompl_tamp.errors import InvalidInputError, ScenarioError
 
 __all__ = ["register", "run"]
 
@@ -138,7 +138,11 @@ def run(args: argparse.Namespace) -> int:
         if args.points is not None and args.points < points.shape[0]:
             keep = np.linspace(0, points.shape[0] - 1, args.points).round().astype(np.intp)
             points, normals = points[keep], normals[keep]
-    cell = load_cell(args.cell, robot=args.robot, points=args.points if points is None else None, seed=args.seed)
+    try:
+        cell = load_cell(args.cell, robot=args.robot, points=args.points if points is None else None, seed=args.seed)
+    except UnicodeDecodeError as exc:
+        # a scenario file that is not text (cell.json, a CSV): name the file, not the codec
+        raise ScenarioError(f"{args.cell}: expected UTF-8 text files, found bytes that are not ({exc.reason})") from None
 
     bars: dict[str, object] = {}
     labels = {"ik": ("IK", "point"), "motion_planning": ("motion planning", "segment")}
