@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import importlib
-import logging
 import io
+import logging
 import os
 import sys
 from collections.abc import Sequence

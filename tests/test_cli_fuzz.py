@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from fuzz_inputs import (  # noqa: E402
+from fuzz_inputs import (
     VALID_POINTS,
     argv_cases,
     csv_texts,
@@ -33,8 +33,9 @@ from fuzz_inputs import (  # noqa: E402
     write_case,
 )
 
-from ompl_tamp.cli import main  # noqa: E402
-from ompl_tamp.errors import OmplTampError  # noqa: E402
+from ompl_tamp.cli import main
+from ompl_tamp.errors import OmplTampError
+
 
 def fuzz(max_examples: int) -> Any:
     """Seeded (derandomized), no example database, no per-example deadline (time is bounded by

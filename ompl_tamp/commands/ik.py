@@ -68,12 +68,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def run(args: argparse.Namespace) -> int:
     """Solve and write the JSON; returns the exit code."""
+    from ompl_tamp.output import check_output_file, write_json
     from robots.arm.collision import ArmCollisionChecker
     from robots.arm.ik import IKOptions, solve_ik_batch
     from robots.arm.model import load_arm
     from robots.arm.targets import poses_for_target
-
-    from ompl_tamp.output import check_output_file, write_json
 
     json_path = check_output_file(args.json, "--json", suffixes=(".json",))
     if args.flange is not None and args.cell is not None:
