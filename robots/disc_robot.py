@@ -68,7 +68,9 @@ def check_landmarks_clear(world: World, source: str | None = None) -> None:
         name = world.landmark_names[index] if index < len(world.landmark_names) else f"l{index}"
         position = [round(float(v), 6) for v in world.landmarks[index]]
         hidden = any(o.hidden and o.name == obstacle for o in world.obstacles)
-        where = "inside" if clearance + world.robot_radius <= 0 else f"within the robot radius {world.robot_radius:g} of"
+        where = (
+            "inside" if clearance + world.robot_radius <= 0 else f"within the robot radius {world.robot_radius:g} of"
+        )
         raise WorldFileError(
             source or world.name,
             f"landmarks[{index}]",

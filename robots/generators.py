@@ -177,7 +177,8 @@ def generate_clutter(
         raise InvalidInputError(f"occupancy: expected a fraction in [0, 0.6], got {occupancy}")
     if size < CLUTTER_MIN_SIZE:
         raise InvalidInputError(
-            f"size: expected at least {CLUTTER_MIN_SIZE:g} for a clutter world (its boxes are 1.5-6 units), got {size:g}"
+            f"size: expected at least {CLUTTER_MIN_SIZE:g} for a clutter world (its boxes are 1.5-6 units), "
+            f"got {size:g}"
         )
     if size > CLUTTER_MAX_SIZE:
         # boxes are 1.5-6 units and the occupancy raster has 1000 cells per side: beyond this a

@@ -193,8 +193,14 @@ def run_forked(cases: list[tuple[str, Any]], root: Path, workers: int, timeout: 
                     os.waitpid(child, 0)
                     del running[child]
                     err = err_path.read_text(errors="replace") if err_path.exists() else ""
-                    yield {"index": index, "kind": cases[index][0], "argv": argv, "files": shown, "exit_code": None,
-                           "stderr": err}
+                    yield {
+                        "index": index,
+                        "kind": cases[index][0],
+                        "argv": argv,
+                        "files": shown,
+                        "exit_code": None,
+                        "stderr": err,
+                    }
             time.sleep(0.005)
             continue
         index, argv, shown, err_path, started = running.pop(pid)

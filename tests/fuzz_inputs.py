@@ -207,7 +207,9 @@ def scenario_cases(draw: st.DrawFn) -> dict[str, bytes | None]:
     else:
         files["cell.json"] = None
     points = draw(st.sampled_from(["valid", "fuzzed", "missing"]))
-    files["points.csv"] = VALID_POINTS.encode() if points == "valid" else (None if points == "missing" else draw(csv_texts()))
+    files["points.csv"] = (
+        VALID_POINTS.encode() if points == "valid" else (None if points == "missing" else draw(csv_texts()))
+    )
     return files
 
 
@@ -275,7 +277,11 @@ _COMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
         ["--planner", "--seed", "--world-seed", "--landmarks", "--param", "--until-connected", "--json", "--png", "-q"],
         ["--iterations", "--time"],
     ),
-    "ik": ([], ["--point", "--normal", "--yaw-step", "--standoff", "--cell", "--method", "--no-collision", "--json"], []),
+    "ik": (
+        [],
+        ["--point", "--normal", "--yaw-step", "--standoff", "--cell", "--method", "--no-collision", "--json"],
+        [],
+    ),
     "demo": ([], ["--start", "--goal", "--seed", "--planner", "--out", "--world"], ["--time"]),
     "rtsp": (
         [],
@@ -305,7 +311,12 @@ def argv_cases(draw: st.DrawFn, folder: Path, world_file: Path) -> list[str]:
         argv += draw(_flag_values(flag, folder))
     if command == "multigoal":
         flag = draw(st.sampled_from(budget))
-        argv += [flag, draw(st.sampled_from(["1", "20", "0", "-5", "x"] if flag == "--iterations" else ["0.05", "0", "nan", "-1"]))]
+        argv += [
+            flag,
+            draw(
+                st.sampled_from(["1", "20", "0", "-5", "x"] if flag == "--iterations" else ["0.05", "0", "nan", "-1"])
+            ),
+        ]
     elif command == "demo":
         argv += ["--time", draw(st.sampled_from(["0.05", "0", "-1", "x"])), "--max-time", "0.2"]
         if "--out" not in argv:

@@ -334,7 +334,12 @@ def test_rtsp_exit_codes_and_schema(tmp_path: Path, capsys: Any, monkeypatch: py
 
 
 def test_usage_errors_are_one_line_exit_2(capsys: Any) -> None:
-    for argv in (["nosuch"], ["multigoal"], ["world"], ["ik", "ur5", "--point", "a", "b", "c", "--normal", "0", "0", "1"]):
+    for argv in (
+        ["nosuch"],
+        ["multigoal"],
+        ["world"],
+        ["ik", "ur5", "--point", "a", "b", "c", "--normal", "0", "0", "1"],
+    ):
         code, _, err = _run(argv, capsys)
         assert code == 2, argv
         _one_line_error(err)

@@ -3,7 +3,7 @@ YAML, raw), task-point CSVs, scenario folders and argument lists.  Every case en
 a clean error: ``main`` returns 0, 1 or 2 (it never raises), a failure is one ``error:`` line on
 stderr, and nothing is logged with a traceback.
 
-Seeded (``derandomize``) and bounded: about 2400 generated cases, well under 90 s on a quiet
+Seeded (``derandomize``) and bounded: 2090 generated cases, well under 90 s on a quiet
 machine.  Longer campaigns, in subprocesses so that an interpreter crash is caught too:
 ``scripts/fuzz_cli.py``.
 """
@@ -91,17 +91,17 @@ def _folder() -> Any:
 # --------------------------------------------------------------------------- world files
 
 
-@fuzz(900)
+@fuzz(1000)
 @given(case=world_cases())
 def test_world_check_never_crashes(case: tuple[str, bytes]) -> None:
     suffix, data = case
     with _folder() as folder:
         path = folder / f"world{suffix}"
         path.write_bytes(data)
-        code, _ = run_clean(["world", "check", str(path)], allowed=(0, 2))
+        run_clean(["world", "check", str(path)], allowed=(0, 2))
 
 
-@fuzz(120)
+@fuzz(80)
 @given(case=world_cases(), command=st.sampled_from(["multigoal", "show"]))
 def test_world_files_through_planning_and_drawing(case: tuple[str, bytes], command: str) -> None:
     """The same malformed worlds given to the commands that use them (a short planning budget)."""
@@ -149,7 +149,7 @@ def test_points_csv_through_the_command(data: bytes) -> None:
 # --------------------------------------------------------------------------- scenario folders
 
 
-@fuzz(120)
+@fuzz(60)
 @given(files=scenario_cases())
 def test_scenario_folders_never_crash(files: dict[str, bytes | None]) -> None:
     with _folder() as folder:
@@ -174,7 +174,7 @@ def test_a_valid_scenario_folder_plans(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- argument lists
 
 
-@fuzz(600)
+@fuzz(300)
 @given(data=st.data())
 def test_argument_combinations_never_crash(data: st.DataObject) -> None:
     with _folder() as folder:

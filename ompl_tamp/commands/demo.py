@@ -175,9 +175,7 @@ def run(args: argparse.Namespace) -> int:
     draw_world(ax, world)
     draw_paths(ax, [states], colors=["tab:green"])
     start_xy, goal_xy = world.landmarks[args.start], world.landmarks[args.goal]
-    ax.scatter(
-        [start_xy[0]], [start_xy[1]], s=170, marker="^", c="tab:green", edgecolors="k", zorder=7, label="start"
-    )
+    ax.scatter([start_xy[0]], [start_xy[1]], s=170, marker="^", c="tab:green", edgecolors="k", zorder=7, label="start")
     ax.scatter([goal_xy[0]], [goal_xy[1]], s=240, marker="*", c="tab:red", edgecolors="k", zorder=7, label="goal")
     ax.plot([], [], "-", color="tab:green", linewidth=1.8, label="path" if len(states) else "no path")
     ax.scatter([], [], s=60, c="tab:orange", edgecolors="k", label="other landmarks")

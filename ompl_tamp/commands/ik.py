@@ -56,7 +56,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("--yaw-step", type=positive_float, default=np.pi / 6, help="free-rotation step (rad, default pi/6)")
     p.add_argument(
-        "--standoff", type=finite_float, default=None, help="stand-off along the normal (m; default: the cell's, else 0)"
+        "--standoff",
+        type=finite_float,
+        default=None,
+        help="stand-off along the normal (m; default: the cell's, else 0)",
     )
     p.add_argument("--cell", default=None, help="filter collisions in a cell (A, B, C, D, pipe, erica, or a folder)")
     p.add_argument("--flange", default=None, help="flange frame of a URDF robot (default tool0; not with --cell)")

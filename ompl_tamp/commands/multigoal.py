@@ -253,8 +253,7 @@ def draw_result(world: Any, trees: list[Any], result: Any, png: str | None = Non
     if missing:
         handles.append(Line2D([], [], color="none", label=f"{missing} pair(s) not connected"))
     ax.set_title(
-        f"{world.name}: {result.pairs_connected}/{len(result.pairs)} pairs connected, "
-        f"{result.iterations} iterations",
+        f"{world.name}: {result.pairs_connected}/{len(result.pairs)} pairs connected, {result.iterations} iterations",
         fontsize=10,
     )
     ax.legend(

@@ -141,7 +141,9 @@ def run(args: argparse.Namespace) -> int:
         cell = load_cell(args.cell, robot=args.robot, points=args.points if points is None else None, seed=args.seed)
     except UnicodeDecodeError as exc:
         # a scenario file that is not text (cell.json, a CSV): name the file, not the codec
-        raise ScenarioError(f"{args.cell}: expected UTF-8 text files, found bytes that are not ({exc.reason})") from None
+        raise ScenarioError(
+            f"{args.cell}: expected UTF-8 text files, found bytes that are not ({exc.reason})"
+        ) from None
 
     bars: dict[str, object] = {}
     labels = {"ik": ("IK", "point"), "motion_planning": ("motion planning", "segment")}

@@ -72,7 +72,9 @@ def _generate(args: argparse.Namespace) -> int:
         raise InvalidInputError(
             f"--landmarks: the office world has a base and 8 rooms: expected 1 to 9, got {args.landmarks}"
         )
-    world = generate_world(args.kind, values["size"], values["occupancy"], args.landmarks, args.seed, values["variant"])
+    world = generate_world(
+        args.kind, float(values["size"]), float(values["occupancy"]), args.landmarks, args.seed, int(values["variant"])
+    )
     with atomic_path(out) as tmp:
         save_world(world, tmp)
     occupancy = occupancy_fraction(world)

@@ -65,8 +65,7 @@ def plot_tour(
     ax.set_zlabel("z (m)", labelpad=6)
     ax.set_title(
         title
-        or f"{result.method}: {result.points_reached}/{result.points_requested} points, "
-        f"{result.clusters} clusters, "
+        or f"{result.method}: {result.points_reached}/{result.points_requested} points, {result.clusters} clusters, "
         + (f"{result.execution_time_s:.1f} s" if np.isfinite(result.execution_time_s) else "sequence only")
     )
     if result.clusters > 1:

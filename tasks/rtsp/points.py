@@ -44,7 +44,8 @@ def read_points_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
     try:
         text = f.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise InvalidInputError(f"{f}: expected a text CSV file, found bytes that are not UTF-8 ({exc.reason})") from None
+        reason = exc.reason
+        raise InvalidInputError(f"{f}: expected a text CSV file, found bytes that are not UTF-8 ({reason})") from None
     for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
