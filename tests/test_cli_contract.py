@@ -333,6 +333,23 @@ def test_rtsp_exit_codes_and_schema(tmp_path: Path, capsys: Any, monkeypatch: py
 # --------------------------------------------------------------------------- usage errors, version
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["multigoal", "maze", "--seed", "-1", "--iterations", "5"],
+        ["multigoal", "maze", "--world-seed", "-1", "--iterations", "5"],
+        ["world", "generate", "--kind", "maze", "--seed", "-2", "--out", "never.json"],
+        ["demo", "--seed", "-1", "--out", "never"],
+        ["rtsp", "A", "--seed", "-1", "--no-motion"],
+    ],
+)
+def test_negative_seeds_are_rejected(argv: list[str], capsys: Any) -> None:
+    """Found by scripts/fuzz_cli.py: numpy's generators take seeds >= 0 only."""
+    code, _, err = _run(argv, capsys)
+    assert code == 2
+    _one_line_error(err, "--seed" if "--seed" in argv else "--world-seed")
+
+
 def test_usage_errors_are_one_line_exit_2(capsys: Any) -> None:
     for argv in (
         ["nosuch"],

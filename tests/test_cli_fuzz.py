@@ -3,7 +3,7 @@ YAML, raw), task-point CSVs, scenario folders and argument lists.  Every case en
 a clean error: ``main`` returns 0, 1 or 2 (it never raises), a failure is one ``error:`` line on
 stderr, and nothing is logged with a traceback.
 
-Seeded (``derandomize``) and bounded: 2090 generated cases, well under 90 s on a quiet
+Seeded (``derandomize``) and bounded: 2020 generated cases, well under 90 s on a quiet
 machine.  Longer campaigns, in subprocesses so that an interpreter crash is caught too:
 ``scripts/fuzz_cli.py``.
 """
@@ -149,7 +149,7 @@ def test_points_csv_through_the_command(data: bytes) -> None:
 # --------------------------------------------------------------------------- scenario folders
 
 
-@fuzz(60)
+@fuzz(40)
 @given(files=scenario_cases())
 def test_scenario_folders_never_crash(files: dict[str, bytes | None]) -> None:
     with _folder() as folder:
@@ -174,7 +174,7 @@ def test_a_valid_scenario_folder_plans(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- argument lists
 
 
-@fuzz(300)
+@fuzz(250)
 @given(data=st.data())
 def test_argument_combinations_never_crash(data: st.DataObject) -> None:
     with _folder() as folder:

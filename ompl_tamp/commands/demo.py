@@ -63,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     parser.add_argument("--start", type=nonneg_int, default=0, help="start landmark index")
     parser.add_argument("--goal", type=nonneg_int, default=1, help="goal landmark index")
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=nonneg_int, default=1, help="seed (>= 0)")
     parser.set_defaults(func=run)
 
 

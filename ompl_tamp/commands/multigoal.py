@@ -54,10 +54,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     budget.add_argument(
         "--iterations", type=positive_int, default=None, help="iterations of Algorithm 1 instead of a time"
     )
-    parser.add_argument("--seed", type=int, default=0, help="planner seed")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="planner seed (>= 0)")
     parser.add_argument(
         "--world-seed",
-        type=int,
+        type=nonneg_int,
         default=None,
         help="generator seed of a named world (default 0; the same world for every --seed)",
     )

@@ -30,6 +30,7 @@ from ompl_tamp.arguments import (
     EXIT_OK,
     add_command,
     fraction,
+    nonneg_int,
     positive_float,
     positive_int,
     progress_bar,
@@ -78,7 +79,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("--scale", type=fraction, default=0.5, help="fraction of the velocity/acceleration limits")
     p.add_argument("--no-motion", action="store_true", help="sequence only (no motion planning)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
     p.add_argument("--csv", type=Path, default=None, help="write the joint trajectory sampled every --period")

@@ -39,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         default=5,
         help="number of landmarks, 0 for none (the first is the robot base; office: 1 to 9)",
     )
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--seed", type=nonneg_int, default=0, help="generator seed (>= 0)")
     gen.add_argument("--out", required=True, help="output world file (.json, .yaml, .yml)")
     gen.set_defaults(func=_generate)
 
