@@ -106,12 +106,22 @@ def progress_enabled(args: argparse.Namespace) -> bool:
     return not is_quiet(args) and bool(getattr(stream, "isatty", lambda: False)())
 
 
-def progress_bar(args: argparse.Namespace, total: int | float | None, desc: str, unit: str = "it") -> Any:
-    """A tqdm bar on stderr (disabled per :func:`progress_enabled`)."""
+def progress_bar(
+    args: argparse.Namespace, total: int | float | None, desc: str, unit: str = "it", seconds: bool = False
+) -> Any:
+    """A tqdm bar on stderr (disabled per :func:`progress_enabled`); ``seconds``: the bar counts
+    seconds of a time budget (no rate shown)."""
     from tqdm import tqdm
 
+    bar_format = "{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s{postfix}" if seconds else None
     return tqdm(
-        total=total, desc=desc, unit=unit, file=sys.stderr, disable=not progress_enabled(args), leave=False, delay=0.5
+        total=total,
+        desc=desc,
+        unit=unit,
+        file=sys.stderr,
+        disable=not progress_enabled(args),
+        leave=False,
+        bar_format=bar_format,
     )
 
 

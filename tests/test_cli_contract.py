@@ -479,3 +479,28 @@ def test_closed_pipe_exits_quietly_and_keeps_the_files(tmp_path: Path) -> None:
     assert code in (0, 1), err
     assert "Traceback" not in err and "BrokenPipe" not in err and "leaked" not in err, err
     assert (out / "summary.json").is_file() and (out / "demo.png").is_file()
+
+
+def test_progress_only_on_a_terminal_and_not_quiet(monkeypatch: pytest.MonkeyPatch) -> None:
+    import argparse
+    import io
+
+    from ompl_tamp.arguments import progress_bar, progress_enabled
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    loud = argparse.Namespace(quiet=False, command_quiet=False)
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    assert not progress_enabled(loud)  # not a terminal
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert progress_enabled(loud)
+    assert not progress_enabled(argparse.Namespace(quiet=True, command_quiet=False))
+    assert not progress_enabled(argparse.Namespace(quiet=False, command_quiet=True))
+    bar = progress_bar(loud, total=4, desc="IK", unit="point")
+    bar.update(2)
+    bar.refresh()
+    bar.close()
+    assert "IK" in terminal.getvalue() and "2/4" in terminal.getvalue()

@@ -151,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
         args,
         total=args.iterations if args.iterations is not None else round(seconds, 1),
         desc=f"{args.planner} on {world.name}",
-        unit="it" if args.iterations is not None else "s",
+        unit="it",
+        seconds=args.iterations is None,
     )
     started = time.perf_counter()
 
