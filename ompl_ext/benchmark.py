@@ -1,7 +1,9 @@
 """Glue over ``ompl.tools.Benchmark``: our Python planners and OMPL's C++ planners side by side.
 
 ``run_benchmark`` runs every planner on the same ``SimpleSetup`` (same problem, objective and
-validity checker), writes OMPL's benchmark log, converts it to the SQLite database that
+validity checker), seeds OMPL before every run when the request has a seed (each run is one
+case: its result does not depend on the runs before it in the process), writes OMPL's
+benchmark log, converts it to the SQLite database that
 Planner Arena (plannerarena.org) reads, and returns a per-planner summary read back from that
 database.  Python planners must not override ``getPlannerData`` (Benchmark calls it from C++;
 a Python override aborts the interpreter in OMPL 2.0.1) — :class:`ompl_ext.planner_base.TampPlanner`
@@ -23,12 +25,21 @@ from pathlib import Path
 from ompl import base as ob
 from ompl import geometric as og
 from ompl import tools as ot
+from ompl import util as ou
 
 from robots.errors import InvalidInputError
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["BenchmarkRequest", "PlannerSummary", "log_to_database", "run_benchmark", "summarize_database"]
+__all__ = [
+    "BenchmarkRequest",
+    "PlannerSummary",
+    "case_seed",
+    "log_to_database",
+    "reseed_ompl",
+    "run_benchmark",
+    "summarize_database",
+]
 
 PlannerAllocator = Callable[[ob.SpaceInformation], ob.Planner]
 
@@ -47,12 +58,45 @@ class BenchmarkRequest:
     """Sampling period of progress properties (s)."""
     simplify: bool = False
     """Whether OMPL simplifies each solution after the run (off: measure the planner alone)."""
+    seed: int | None = None
+    """Seed of run r of the k-th planner: ``case_seed(seed, k, r)``, set just before that run
+    (:func:`reseed_ompl`); ``None``: OMPL's own seeding (one stream through all runs)."""
 
     def __post_init__(self) -> None:
         if not (self.max_time_s > 0 and math.isfinite(self.max_time_s)):
             raise InvalidInputError(f"max_time_s: expected a finite number > 0, got {self.max_time_s}")
         if self.runs < 1:
             raise InvalidInputError(f"runs: expected at least 1, got {self.runs}")
+
+
+def case_seed(*parts: int) -> int:
+    """A positive 31-bit seed from integers (a world seed, a pair or run index, ...).
+
+    Different tuples give different seeds with high probability; OMPL rejects the seed 0.
+    """
+    import hashlib
+
+    digest = hashlib.blake2b(",".join(str(int(p)) for p in parts).encode(), digest_size=4).digest()
+    return int.from_bytes(digest, "little") % (2**31 - 2) + 1
+
+
+def reseed_ompl(seed: int) -> None:
+    """Seed OMPL's seed generator before one benchmark case.
+
+    OMPL's ``RNG.setSeed`` reseeds the generator that seeds every RNG created afterwards (each
+    planner's samplers are created at its first solve after ``clear()``), so a case seeded
+    this way repeats exactly whatever ran before it in the process.  OMPL logs "Random number
+    generation already started" on a reseed because RNGs created earlier keep their streams;
+    that is the intended use here, so the message is silenced for this one call.
+    """
+    if not 0 < int(seed) < 2**32:
+        raise InvalidInputError(f"seed: expected an integer in 1..2**32-1 (OMPL rejects 0), got {seed}")
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed))
+    finally:
+        ou.setLogLevel(level)
 
 
 @dataclass(frozen=True)
@@ -144,6 +188,18 @@ def run_benchmark(
     for name, allocate in planners.items():
         logger.info("benchmark: adding planner %s", name)
         benchmark.addPlannerAllocator(wrap(allocate))
+    if request.seed is not None:
+        base = int(request.seed)
+        order = {name: k for k, name in enumerate(planners)}
+        runs_done: dict[str, int] = {}
+
+        def before_run(planner: ob.Planner) -> None:
+            name = planner.getName()
+            run = runs_done.get(name, 0)
+            runs_done[name] = run + 1
+            reseed_ompl(case_seed(base, order.get(name, len(order)), run))
+
+        benchmark.setPreRunEvent(before_run)
     ot_request = ot.Request(
         request.max_time_s,
         request.max_memory_mb,

@@ -10,19 +10,38 @@ runs the items in this process, in order, which gives the same results for the s
 Results come back through :func:`iter_items` as ``(index, result)`` pairs as soon as each item
 finishes, so a caller can write its JSON after every item and a crash loses one item at most;
 :func:`map_items` collects them in item order.
+
+A Dask worker process runs many items one after the other, so the process's peak resident
+memory (``ru_maxrss``) is not one item's.  :func:`peak_memory` measures one item: it resets
+the kernel's peak counter (``/proc/self/clear_refs``, Linux >= 4.0) before the item and reads
+``VmHWM`` after it; where that is unavailable it records the process peak and says so.
+
+:func:`add_engine_arguments` and :func:`engine_options_from_args` give every script the same
+flags: ``--scheduler ADDRESS``, ``--workers N``, ``--serial``, ``--quiet``.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import logging
 import os
+import resource
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 from robots.errors import InvalidInputError
 
-__all__ = ["EngineOptions", "iter_items", "map_items"]
+__all__ = [
+    "EngineOptions",
+    "add_engine_arguments",
+    "engine_options_from_args",
+    "iter_items",
+    "map_items",
+    "peak_memory",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -133,3 +152,75 @@ def map_items(func: Callable[[T], R], items: Sequence[T], options: EngineOptions
     for index, result in iter_items(func, items, options):
         results[index] = result
     return [results[index] for index in range(len(items))]
+
+
+def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    """The engine flags every script shares: --scheduler, --workers, --serial, --quiet."""
+    group = parser.add_argument_group("where the work items run (robots.parallel, Dask distributed)")
+    group.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="address of an existing Dask scheduler (tcp://host:8786)"
+    )
+    group.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    group.add_argument("--serial", action="store_true", help="run every item in this process, in order (no Dask)")
+    group.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+
+
+def engine_options_from_args(args: argparse.Namespace, description: str) -> EngineOptions:
+    """:class:`EngineOptions` from the flags of :func:`add_engine_arguments`."""
+    return EngineOptions(
+        scheduler=args.scheduler,
+        workers=args.workers,
+        serial=bool(args.serial),
+        progress=False if args.quiet else None,
+        description=description,
+    )
+
+
+_CLEAR_REFS = Path("/proc/self/clear_refs")
+_STATUS = Path("/proc/self/status")
+
+
+def _status_kib(field: str) -> float | None:
+    try:
+        for line in _STATUS.read_text().splitlines():
+            if line.startswith(field + ":"):
+                return float(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+@contextlib.contextmanager
+def peak_memory() -> Iterator[dict[str, Any]]:
+    """Measure the peak resident memory of the enclosed work; fills the yielded dict on exit.
+
+    Keys: ``peak_rss_mb`` (the process's peak resident set during the work), ``delta_mb``
+    (that peak minus the resident set at the start: what the work added) and ``method``
+    (``"VmHWM after clear_refs"``: reset per item; ``"ru_maxrss of the process"``: the
+    process's lifetime peak, not per item, when the reset is unavailable).
+    """
+    out: dict[str, Any] = {}
+    start_kib = _status_kib("VmRSS")
+    per_item = False
+    try:
+        _CLEAR_REFS.write_text("5")  # reset the peak RSS counter (VmHWM) to the current RSS
+        per_item = start_kib is not None
+    except OSError:
+        per_item = False
+    try:
+        yield out
+    finally:
+        peak_kib = _status_kib("VmHWM") if per_item else None
+        if peak_kib is not None and start_kib is not None:
+            out.update(
+                peak_rss_mb=peak_kib / 1024.0,
+                delta_mb=max(0.0, peak_kib - start_kib) / 1024.0,
+                method="VmHWM after clear_refs",
+            )
+        else:
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+            out.update(
+                peak_rss_mb=peak,
+                delta_mb=None if start_kib is None else max(0.0, peak - start_kib / 1024.0),
+                method="ru_maxrss of the process",
+            )

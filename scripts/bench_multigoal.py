@@ -1,25 +1,42 @@
-"""Benchmark Multi-T-RRT* (thesis chapter 4, issue 4) side by side with per-pair planners.
+"""Benchmark Multi-T-RRT* (thesis chapter 4, issue 4) side by side with per-pair planners, under equal rules.
 
 Part 1 (thesis 4.5.1): on the generated worlds with the clearance cost, Multi-T-RRT* against
 (a) per-pair single-tree T-RRT* (ours), (b) per-pair OMPL C++ RRTstar and BITstar with the
-same Eq. 4.1 objective and the same validity checker.  Two measures per world:
+same Eq. 4.1 objective and the same validity checker, and (c) a reference optimum per pair
+(Dijkstra on a fine 16-connected grid over the same objective, planners.grid_reference).
 
-* time to connect all pairs (Multi-T-RRT*: until every pair has a path; per-pair methods: the
-  sum over pairs of the time to a first solution, each pair capped), with the mean pair cost
-  at that moment;
-* mean pair cost when every method gets the same total budget B (per-pair methods get B / P
-  per pair; OMPL's planners run through ``ompl.tools.Benchmark``, whose log and Planner Arena
-  database are written next to the JSON report).
+Equal rules (issue 11):
 
-Also: the worst per-pair cost difference against each baseline (Eq. 4.5), validity checks
-per second, the peak resident memory of the worker process, and a cProfile of Multi-T-RRT*.
+* success = every landmark pair has its OWN path.  For Multi-T-RRT* the headline
+  ``time_all_pairs_s`` / ``mean_pair_cost`` is the DIRECT measure: every pair's two trees are
+  joined by a direct tree-to-tree connection (Alg. 1 lines 22-23; the planner runs with
+  ``graph_paths=False``), as a per-pair planner must solve each pair.  The graph-path measure
+  (a pair counts once its trees are joined through other trees; m - 1 joins suffice) is
+  reported next to it as ``time_all_pairs_graph_s`` / ``mean_pair_cost_graph``, measured on
+  a second planner with the same seed and ``graph_paths=True`` (the search is identical, only
+  the stopping rule and the path extraction differ);
+* the same post-processing on every side: each final path gets the thesis' cost-aware triplet
+  shortcutting (Alg. 1 line 28, planners.shortcut.shortcut_path) and nothing else: our
+  planners run with ``refine_rounds = 0`` and OMPL's solution paths are shortcut by the same
+  function after their solve (their raw costs are reported as well);
+* the same budget: time to connect all pairs (per-pair methods: the sum over pairs of the
+  time to a first solution plus its post-processing, each pair capped), and the mean pair cost
+  at a total budget B (per-pair methods get B / P per pair);
+* OMPL is seeded per case (ompl_ext.benchmark.reseed_ompl before every pair's solve), so a
+  case's result does not depend on the cases run before it in the same worker process; our
+  planners own their seeded generators.  Peak memory is measured per work item
+  (robots.parallel.peak_memory: VmHWM after resetting it through /proc/self/clear_refs).
+
+Also: the worst per-pair cost difference against each baseline (Eq. 4.5), optimality ratios
+(planner / reference per pair, at the budget), validity checks per second and a cProfile of
+Multi-T-RRT*.
 
 Part 2 (thesis Table 4.2): cluttered and mountain worlds, Multi-T-RRT* vs Multi-T-RRT (no
-rewiring), initial solution and after 5000 nodes, mean cost and CPU time over seeded runs.
+rewiring), initial solution (direct connections) and after 5000 nodes.
 
-``--quick`` runs two worlds (one 300 x 300) with one seed and a short budget; the full mode
-runs all 15 worlds with several seeds.  Work items run in ``--workers`` processes (``solve``
-holds the GIL); each item is timed on its own.
+``--quick`` runs two worlds (one 300 x 300) with one seed and a short budget.  Work items run
+through robots.parallel (a local Dask cluster, ``--scheduler ADDRESS`` for an existing one,
+``--serial`` in this process); the JSON report is rewritten after every finished item.
 """
 
 from __future__ import annotations
@@ -27,19 +44,19 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
-import json
 import math
 import os
-import pstats
-import resource
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_output_path, write_json_atomic
 
 METHODS = ("multi_trrt_star", "per_pair_trrt_star", "per_pair_ompl_rrtstar", "per_pair_ompl_bitstar")
 QUICK_WORLDS = ("clutter25_50", "clutter25_300")
@@ -48,59 +65,90 @@ QUICK_WORLDS = ("clutter25_50", "clutter25_300")
 # thesis value 1e-9 makes every tree spend its first ~3000 iterations heating up (rejections
 # multiply H by 2**0.01); 0.1 is close to the temperature the trees settle at on these worlds.
 BENCH_TEMPERATURE = 0.1
-# Cost-aware refinement rounds of the final paths (planners.shortcut.refine_path, beyond the
-# thesis' triplet shortcutting), used by both of our planners alike.
-BENCH_REFINE_ROUNDS = 50
-_OMPL_SEEDED = False
-
-
-def _peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+# Equal post-processing: no refinement rounds for ours (OMPL's planners have none); every
+# side's final paths get the thesis' triplet shortcutting (Alg. 1 line 28) only.
+BENCH_REFINE_ROUNDS = 0
+POST_PROCESSING = (
+    "every method's final paths get the thesis' cost-aware triplet shortcutting (Alg. 1 line 28, "
+    "planners.shortcut.shortcut_path, random_rounds = 0) and nothing else: our planners run with "
+    "refine_rounds = 0, OMPL's solution paths are shortcut by the same function after their solve"
+)
+MEMORY_METHOD = "peak resident set per work item: VmHWM after resetting it via /proc/self/clear_refs"
+# Grid reference: cells along the largest extent (h = extent / cells); the half-resolution
+# grid is computed as well and their difference is reported as the discretisation error.
+REFERENCE_CELLS = 1200
 
 
 def _quiet() -> None:
+    import faulthandler
+
     from ompl_ext.logs import set_ompl_log_level
 
+    faulthandler.enable()
     set_ompl_log_level("error")
+
+
+def _world(world_name: str, seed: int) -> Any:
+    from robots.generators import generate_clutter, generate_mountain, thesis_world
+
+    if world_name == "table42_clutter":
+        return generate_clutter(100.0, 0.25, 5, seed=1000 + seed)
+    if world_name == "table42_mountain":
+        return generate_mountain(100.0, 5, seed=1000 + seed)
+    return thesis_world(world_name, seed=seed)
 
 
 def _problem(world_name: str, seed: int) -> Any:
     from ompl_ext.multigoal import make_disc_problem
-    from robots.generators import generate_clutter, generate_mountain, thesis_world
 
-    if world_name == "table42_clutter":
-        world = generate_clutter(100.0, 0.25, 5, seed=1000 + seed)
-    elif world_name == "table42_mountain":
-        world = generate_mountain(100.0, 5, seed=1000 + seed)
-    else:
-        world = thesis_world(world_name, seed=seed)
-    return make_disc_problem(world)
+    return make_disc_problem(_world(world_name, seed))
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 def _pair_costs(result: Any) -> list[float | None]:
-    return [None if not math.isfinite(c) else float(c) for c in result.pair_costs()]
+    return [_finite(c) for c in result.pair_costs()]
 
 
 def _mean(costs: list[float | None]) -> float | None:
-    finite = [c for c in costs if c is not None]
-    return float(np.mean(finite)) if finite else None
+    """Mean over pairs, only when every pair has a path (a partial mean is not comparable)."""
+    if not costs or any(c is None for c in costs):
+        return None
+    return float(np.mean([c for c in costs if c is not None]))
+
+
+def _case_seed(world_name: str, *parts: int) -> int:
+    from ompl_ext.benchmark import case_seed
+
+    return case_seed(zlib.crc32(world_name.encode()), *parts)
+
+
+def _edges_valid(problem: Any) -> Any:
+    from ompl_ext.validity import check_edges
+
+    def edges_valid(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return check_edges(problem.checker, a, b, problem.resolution)
+
+    return edges_valid
+
+
+def _post_process(problem: Any, states: np.ndarray, seed: int) -> tuple[float, float]:
+    """The equal post-processing of a solution path: (raw cost, shortcut cost)."""
+    from planners.shortcut import ShortcutOptions, shortcut_path
+
+    raw = problem.objective.path_cost(states)
+    if len(states) < 3:
+        return raw, raw
+    short = shortcut_path(states, problem.objective.segment_costs, _edges_valid(problem), ShortcutOptions(seed=seed))
+    return raw, min(raw, short.cost)
 
 
 # ----------------------------------------------------------------------------- our planners
 
 
-def _run_ours(
-    problem: Any,
-    landmarks: np.ndarray,
-    name: str,
-    seed: int,
-    budget_s: float,
-    cap_s: float,
-    params: dict[str, Any],
-) -> dict[str, Any]:
-    """Anytime run: until all pairs are connected (capped), then on to the budget."""
-    from ompl import base as ob
-
+def _allocate_ours(problem: Any, landmarks: np.ndarray, name: str, seed: int, graph_paths: bool) -> tuple[Any, Any]:
     from ompl_ext.multigoal import make_multigoal_problem
     from planners.registry import allocate_planner
 
@@ -108,10 +156,19 @@ def _run_ours(
     planner = allocate_planner(name, problem.si, seed)
     planner.set_param("initial_temperature", BENCH_TEMPERATURE)
     planner.set_param("refine_rounds", BENCH_REFINE_ROUNDS)
-    for key, value in params.items():
-        planner.set_param(key, value)
+    planner.set_param("graph_paths", graph_paths)
     planner.setProblemDefinition(pdef)
     planner.setup()
+    return planner, pdef  # the caller keeps both: OMPL holds the problem definition by pointer
+
+
+def _run_ours(
+    problem: Any, landmarks: np.ndarray, name: str, seed: int, budget_s: float, cap_s: float
+) -> dict[str, Any]:
+    """Anytime run with direct connections: until all pairs are connected (capped), then on to the budget."""
+    from ompl import base as ob
+
+    planner, _pdef = _allocate_ours(problem, landmarks, name, seed, graph_paths=False)
     checks0 = problem.checker.checks
     started = time.perf_counter()
 
@@ -124,8 +181,8 @@ def _run_ours(
     out: dict[str, Any] = {}
     trajectory: list[tuple[float, list[float | None]]] = []
     if result.all_connected:
-        out["connect"] = (elapsed(), _pair_costs(result))
-        trajectory.append(out["connect"])
+        out["connect"] = (elapsed(), _pair_costs(result), planner.iterations)
+        trajectory.append(out["connect"][:2])
         planner.set_param("stop_when_connected", False)
         # anytime: continue to the budget, recording the costs at geometric checkpoints
         checkpoint = max(elapsed(), 0.05)
@@ -140,30 +197,55 @@ def _run_ours(
         if elapsed() < cap_s:
             planner.solve(ob.timedPlannerTerminationCondition(cap_s - elapsed()))
         result = planner.result()
-        out["connect"] = (elapsed() if result.all_connected else None, _pair_costs(result))
+        out["connect"] = (elapsed() if result.all_connected else None, _pair_costs(result), planner.iterations)
     out["time_s"] = elapsed()
     out["trajectory"] = trajectory
     out["checks"] = problem.checker.checks - checks0
     out["nodes"] = planner.result().nodes
     out["iterations"] = planner.iterations
+    # every pair's direct connection, read from the planner's public accessor (None: none yet)
+    m = len(landmarks)
+    out["direct_pairs"] = sum(planner.pair_tree_path(i, j) is not None for i in range(m) for j in range(i + 1, m))
     return out
+
+
+def _run_graph_measure(problem: Any, seed: int, cap_s: float) -> dict[str, Any]:
+    """The graph-path measure: the same seeded search with graph paths, until all pairs are joined."""
+    from ompl import base as ob
+
+    planner, _pdef = _allocate_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, graph_paths=True)
+    planner.set_param("stop_when_connected", True)
+    started = time.perf_counter()
+    planner.solve(ob.timedPlannerTerminationCondition(cap_s))
+    took = time.perf_counter() - started
+    result = planner.result()
+    return {
+        "time_s": took if result.all_connected else None,
+        "pair_costs": _pair_costs(result),
+        "iterations": planner.iterations,
+    }
 
 
 def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
-    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s, {})
-    t_connect, costs_connect = run["connect"]
+    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s)
+    graph = _run_graph_measure(problem, seed, cap_s)
+    t_connect, costs_connect, iterations_connect = run["connect"]
     return {
         "method": "multi_trrt_star",
         "time_all_pairs_s": t_connect,
         "connect_pair_costs": costs_connect,
+        "iterations_at_connection": iterations_connect,
+        "time_all_pairs_graph_s": graph["time_s"],
+        "connect_pair_costs_graph": graph["pair_costs"],
+        "iterations_at_connection_graph": graph["iterations"],
+        "direct_pairs_at_end": run["direct_pairs"],
         "budget_pair_costs": run["budget"],
         "anytime": [{"time_s": t, "mean_pair_cost": _mean(c), "pair_costs": c} for t, c in run["trajectory"]],
-        "checks_per_s": run["checks"] / run["time_s"],
+        "checks_per_s": run["checks"] / run["time_s"] if run["time_s"] > 0 else None,
         "nodes": run["nodes"],
         "iterations": run["iterations"],
-        "peak_rss_mb": _peak_rss_mb(),
     }
 
 
@@ -181,8 +263,8 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
     spent = 0.0
     nodes = 0
     for k, (i, j) in enumerate(pairs):
-        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s, {})
-        t, costs = run["connect"]
+        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s)
+        t, costs, _ = run["connect"]
         times.append(t)
         connect_costs.append(costs[0])
         budget_costs.append(run["budget"][0])
@@ -197,7 +279,6 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
         "pair_times_s": times,
         "checks_per_s": checks / spent if spent > 0 else None,
         "nodes": nodes,
-        "peak_rss_mb": _peak_rss_mb(),
     }
 
 
@@ -205,29 +286,26 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
 
 
 def task_per_pair_ompl(
-    world_name: str, seed: int, budget_s: float, pair_cap_s: float, planner_name: str, log_dir: str
+    world_name: str, seed: int, budget_s: float, pair_cap_s: float, planner_name: str
 ) -> dict[str, Any]:
-    """Per pair: time to a first exact solution (cost threshold inf), then a Benchmark run of B / P."""
+    """Per pair: time to a first exact solution (cost threshold inf), then a solve of B / P.
+
+    OMPL is reseeded before each of the two solves of each pair (the case's own seed).
+    """
     _quiet()
     from ompl import base as ob
-    from ompl import util as ou
 
-    from ompl_ext.benchmark import BenchmarkRequest, run_benchmark
+    from ompl_ext.benchmark import reseed_ompl
     from ompl_ext.objectives import PathCostObjective
     from ompl_ext.spaces import path_to_array
     from planners.registry import allocate_planner
 
-    global _OMPL_SEEDED
-    if not _OMPL_SEEDED:  # OMPL accepts one seed per process, before its first random number
-        ou.RNG.setSeed(seed + 1)
-        _OMPL_SEEDED = True
     problem = _problem(world_name, seed)
     ws = problem.setup
     m = len(problem.world.landmarks)
     pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
     per_pair = budget_s / len(pairs)
-    pair_cap = pair_cap_s
-    key = {"rrtstar": "RRTstar", "bitstar": "BITstar"}[planner_name]
+    planner_index = {"rrtstar": 1, "bitstar": 2}[planner_name]
     first_solution = PathCostObjective(
         problem.si,
         problem.cost_map,
@@ -238,54 +316,82 @@ def task_per_pair_ompl(
     first_solution.setCostThreshold(ob.Cost(math.inf))  # any solution satisfies: stop at the first
     times: list[float | None] = []
     connect_costs: list[float | None] = []
+    connect_raw: list[float | None] = []
     budget_costs: list[float | None] = []
-    logs: list[str] = []
+    budget_raw: list[float | None] = []
     checks = 0
     spent = 0.0
     keep: list[Any] = []
-    for i, j in pairs:
-        ws.set_pair(i, j)
-        ss = ws.setup
-        ss.setOptimizationObjective(first_solution)
-        planner = allocate_planner(planner_name, problem.si)
-        keep.append(planner)
-        ss.setPlanner(planner)
-        ss.setup()
-        c0 = problem.checker.checks
-        started = time.perf_counter()
-        ss.solve(pair_cap)
-        took = time.perf_counter() - started
-        spent += took
-        checks += problem.checker.checks - c0
-        if ss.haveExactSolutionPath():
-            times.append(took)
-            connect_costs.append(problem.objective.path_cost(path_to_array(ss.getSolutionPath(), problem.si)))
-        else:
-            times.append(None)
-            connect_costs.append(None)
-        # equal budget: OMPL's Benchmark, same objective and validity
-        ws.set_pair(i, j)
-        ss.setOptimizationObjective(problem.objective)
-        log = Path(log_dir) / f"{world_name}_s{seed}_{planner_name}_pair{i}-{j}.log"
-
-        def allocate(si: Any, name: str = planner_name) -> Any:
-            return allocate_planner(name, si)
-
-        summary = run_benchmark(ss, {key: allocate}, BenchmarkRequest(max_time_s=per_pair, runs=1), log)
-        logs.append(str(log))
-        row = next(iter(summary.values()))
-        budget_costs.append(row.median_best_cost if row.exact else None)
+    for k, (i, j) in enumerate(pairs):
+        for phase in ("connect", "budget"):
+            ws.set_pair(i, j)
+            ss = ws.setup
+            ss.setOptimizationObjective(first_solution if phase == "connect" else problem.objective)
+            reseed_ompl(_case_seed(world_name, seed, k, planner_index, phase == "budget"))
+            planner = allocate_planner(planner_name, problem.si)
+            keep.append(planner)
+            ss.setPlanner(planner)
+            ss.setup()
+            c0 = problem.checker.checks
+            started = time.perf_counter()
+            ss.solve(pair_cap_s if phase == "connect" else per_pair)
+            raw = short = None
+            if ss.haveExactSolutionPath():
+                states = path_to_array(ss.getSolutionPath(), problem.si)
+                raw, short = _post_process(problem, states, seed=31 * i + j)
+            took = time.perf_counter() - started  # the post-processing counts, as it does for ours
+            checks += problem.checker.checks - c0
+            spent += took
+            if phase == "connect":
+                times.append(took if short is not None else None)
+                connect_costs.append(short)
+                connect_raw.append(raw)
+            else:
+                budget_costs.append(short)
+                budget_raw.append(raw)
     return {
         "method": f"per_pair_ompl_{planner_name}",
         "time_all_pairs_s": None if any(t is None for t in times) else float(sum(t for t in times if t is not None)),
         "connect_pair_costs": connect_costs,
+        "connect_pair_costs_raw": connect_raw,
         "budget_pair_costs": budget_costs,
+        "budget_pair_costs_raw": budget_raw,
         "pair_times_s": times,
         "checks_per_s": checks / spent if spent > 0 else None,
         "nodes": None,
-        "peak_rss_mb": _peak_rss_mb(),
-        "logs": logs,
     }
+
+
+# ----------------------------------------------------------------------------- reference
+
+
+def task_reference(world_name: str, seed: int, cells: int) -> dict[str, Any]:
+    """Reference optimum per pair: the grid at ``cells`` and at ``cells / 2`` (discretisation)."""
+    _quiet()
+    from planners.grid_reference import GridReferenceOptions, grid_reference
+
+    problem = _problem(world_name, seed)
+    world = problem.world
+    out: dict[str, Any] = {}
+    for key, n in (("fine", cells), ("coarse", cells // 2)):
+        ref = grid_reference(
+            world.landmarks,
+            world.low,
+            world.high,
+            problem.objective.segment_costs,
+            _edges_valid(problem),
+            problem.checker.is_valid_batch,
+            GridReferenceOptions(cells=n),
+        )
+        out[key] = {
+            "pair_costs": [_finite(c) for c in ref.pair_costs()],
+            "pair_grid_costs": [_finite(c) for c in ref.grid_costs[np.triu_indices(len(ref.costs), 1)]],
+            "spacing": ref.spacing,
+            "nodes": ref.nodes,
+            "edges": ref.edges,
+            "build_time_s": ref.build_time_s,
+        }
+    return {"method": "grid_reference", "connectivity": 16, **out}
 
 
 # ----------------------------------------------------------------------------- Table 4.2
@@ -307,6 +413,7 @@ def task_table42(world_name: str, seed: int, planner_name: str, nodes: int, cap_
     problem = _problem(world_name, seed)
     planner = allocate_planner(planner_name, problem.si, seed)
     planner.set_param("initial_temperature", BENCH_TEMPERATURE)
+    planner.set_param("graph_paths", False)
     if world_name.endswith("mountain"):
         planner.set_param("temperature_rate", 0.008)  # thesis 4.4 simulation 2
     planner.setProblemDefinition(problem.pdef)
@@ -340,11 +447,13 @@ def task_table42(world_name: str, seed: int, planner_name: str, nodes: int, cap_
 
 
 def profile_multi(world_name: str, seed: int, seconds: float) -> dict[str, Any]:
+    import pstats
+
     _quiet()
     problem = _problem(world_name, seed)
     profiler = cProfile.Profile()
     profiler.enable()
-    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, seconds, seconds, {})
+    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, seconds, seconds)
     profiler.disable()
     stream = io.StringIO()
     stats = pstats.Stats(profiler, stream=stream)
@@ -363,6 +472,36 @@ def profile_multi(world_name: str, seed: int, seconds: float) -> dict[str, Any]:
     return {"world": world_name, "seconds": run["time_s"], "iterations": run["iterations"], "top": top}
 
 
+# ----------------------------------------------------------------------------- items
+
+
+def run_item(item: dict[str, Any]) -> dict[str, Any]:
+    """One work item (plain data in, plain data out), with its peak memory."""
+    from robots.parallel import peak_memory
+
+    kind = item["kind"]
+    with peak_memory() as memory:
+        if kind == "multi_trrt_star":
+            out = task_multi(item["world"], item["seed"], item["budget"], item["cap"])
+        elif kind == "per_pair_trrt_star":
+            out = task_per_pair_trrt(item["world"], item["seed"], item["budget"], item["cap"])
+        elif kind.startswith("per_pair_ompl_"):
+            planner = kind.removeprefix("per_pair_ompl_")
+            out = task_per_pair_ompl(item["world"], item["seed"], item["budget"], item["pair_cap"], planner)
+        elif kind == "reference":
+            out = task_reference(item["world"], item["seed"], item["cells"])
+        elif kind == "table42":
+            out = task_table42(item["world"], item["seed"], item["planner"], item["nodes"], item["cap"])
+        elif kind == "profile":
+            out = profile_multi(item["world"], item["seed"], item["seconds"])
+        else:
+            raise ValueError(f"unknown work item kind {kind!r}")
+    out["peak_rss_mb"] = memory["peak_rss_mb"]
+    out["peak_rss_delta_mb"] = memory["delta_mb"]
+    out["memory_method"] = memory["method"]
+    return out
+
+
 # ----------------------------------------------------------------------------- report
 
 
@@ -379,10 +518,28 @@ def _common_mean_ratio(ours: list[float | None], base: list[float | None]) -> fl
     return float(np.mean([a for a, _ in both]) / np.mean([b for _, b in both]))
 
 
-def assemble_world(name: str, seed: int, budget_s: float, results: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    from robots.generators import thesis_world
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return a / b if a is not None and b else None
 
-    world = thesis_world(name, seed=seed)
+
+def optimality(costs: list[float | None], reference: list[float | None]) -> dict[str, Any]:
+    """Planner / reference per pair; mean and worst over the pairs both have (all: ``complete``)."""
+    per_pair = [
+        None if c is None or r is None or r <= 0 else float(c / r) for c, r in zip(costs, reference, strict=True)
+    ]
+    known = [v for v in per_pair if v is not None]
+    return {
+        "per_pair": per_pair,
+        "mean": float(np.mean(known)) if known else None,
+        "worst": float(max(known)) if known else None,
+        "complete": bool(known) and len(known) == len(per_pair),
+    }
+
+
+def assemble_world(name: str, seed: int, budget_s: float, results: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    world = _world(name, seed)
+    reference = results.get("reference")
+    ref_costs = reference["fine"]["pair_costs"] if reference else None
     methods: dict[str, Any] = {}
     at_budget: dict[str, Any] = {}
     for method in METHODS:
@@ -390,48 +547,36 @@ def assemble_world(name: str, seed: int, budget_s: float, results: dict[str, dic
         if r is None:
             continue
         connect = r["connect_pair_costs"]
-        methods[method] = {
+        row: dict[str, Any] = {
             "time_all_pairs_s": r["time_all_pairs_s"],
             "mean_pair_cost": _mean(connect),
             "pairs_connected": sum(c is not None for c in connect),
             "pairs_connected_at_budget": sum(c is not None for c in r["budget_pair_costs"]),
+            "mean_pair_cost_at_budget": _mean(r["budget_pair_costs"]),
             "checks_per_s": r.get("checks_per_s"),
             "peak_rss_mb": r.get("peak_rss_mb"),
+            "peak_rss_delta_mb": r.get("peak_rss_delta_mb"),
             "nodes": r.get("nodes"),
             "pair_costs": connect,
             "pair_costs_at_budget": r["budget_pair_costs"],
         }
-        at_budget[method] = _mean(r["budget_pair_costs"])
-    ours = results["multi_trrt_star"]
-    ratios: dict[str, Any] = {}
-    worst: dict[str, Any] = {}
-    for method in METHODS[1:]:
-        if method not in results:
-            continue
-        base = results[method]
-        t_ours, t_base = ours["time_all_pairs_s"], base["time_all_pairs_s"]
-        ratios[method] = {
-            "time_all_pairs": t_ours / t_base if t_ours and t_base else None,
-            "mean_pair_cost_at_connection": _common_mean_ratio(ours["connect_pair_costs"], base["connect_pair_costs"]),
-            "mean_pair_cost_at_budget": _common_mean_ratio(ours["budget_pair_costs"], base["budget_pair_costs"]),
-        }
-        if method == "per_pair_trrt_star":
-            ratios[method]["time_to_comparable_cost"] = None
-            ratios[method]["time_to_comparable_cost_s"] = None
-            target = base["connect_pair_costs"]
-            if all(c is not None for c in target):
-                for point in ours.get("anytime", []):
-                    costs = point["pair_costs"]
-                    if all(c is not None for c in costs) and np.mean(costs) <= 1.02 * np.mean(target):
-                        ratios[method]["time_to_comparable_cost_s"] = point["time_s"]
-                        if t_base:
-                            ratios[method]["time_to_comparable_cost"] = point["time_s"] / t_base
-                        break
-        worst[method] = {
-            "at_connection": _worst_diff(ours["connect_pair_costs"], base["connect_pair_costs"]),
-            "at_budget": _worst_diff(ours["budget_pair_costs"], base["budget_pair_costs"]),
-        }
-    return {
+        if method == "multi_trrt_star":
+            graph = r["connect_pair_costs_graph"]
+            row.update(
+                time_all_pairs_graph_s=r["time_all_pairs_graph_s"],
+                mean_pair_cost_graph=_mean(graph),
+                pair_costs_graph=graph,
+                iterations_at_connection=r["iterations_at_connection"],
+                iterations_at_connection_graph=r["iterations_at_connection_graph"],
+            )
+        if "budget_pair_costs_raw" in r:
+            row["mean_pair_cost_raw"] = _mean(r["connect_pair_costs_raw"])
+            row["mean_pair_cost_at_budget_raw"] = _mean(r["budget_pair_costs_raw"])
+        if ref_costs is not None:
+            row["optimality_ratio_at_budget"] = optimality(r["budget_pair_costs"], ref_costs)
+        methods[method] = row
+        at_budget[method] = row["mean_pair_cost_at_budget"]
+    entry: dict[str, Any] = {
         "name": name,
         "seed": seed,
         "size": float(world.extent[0]),
@@ -439,9 +584,67 @@ def assemble_world(name: str, seed: int, budget_s: float, results: dict[str, dic
         "methods": methods,
         "budget_s": budget_s,
         "mean_pair_cost_at_budget": at_budget,
-        "ratios_vs": ratios,
-        "worst_pair_cost_diff_vs": worst,
+        "ratios_vs": {},
+        "worst_pair_cost_diff_vs": {},
+        "optimality_ratio": None,
+        "reference": None,
     }
+    if reference is not None:
+        fine, coarse = reference["fine"], reference["coarse"]
+        change = [
+            abs(c - f) / f if f and c is not None else None
+            for f, c in zip(fine["pair_costs"], coarse["pair_costs"], strict=True)
+        ]
+        known = [v for v in change if v is not None]
+        entry["reference"] = {
+            "pair_costs": fine["pair_costs"],
+            "pair_grid_costs": fine["pair_grid_costs"],
+            "spacing": fine["spacing"],
+            "connectivity": reference["connectivity"],
+            "nodes": fine["nodes"],
+            "build_time_s": fine["build_time_s"],
+            "coarse_spacing": coarse["spacing"],
+            "coarse_pair_costs": coarse["pair_costs"],
+            # |c(2h) - c(h)| / c(h): how much halving the spacing still changed the reference
+            "discretisation_change_max": float(max(known)) if known else None,
+            "discretisation_change_mean": float(np.mean(known)) if known else None,
+        }
+        if "multi_trrt_star" in methods:
+            entry["optimality_ratio"] = methods["multi_trrt_star"]["optimality_ratio_at_budget"]
+    ours = results.get("multi_trrt_star")
+    if ours is None:
+        return entry
+    for method in METHODS[1:]:
+        if method not in results:
+            continue
+        base = results[method]
+        t_base = base["time_all_pairs_s"]
+        ratios: dict[str, Any] = {
+            "time_all_pairs": _ratio(ours["time_all_pairs_s"], t_base),
+            "time_all_pairs_graph": _ratio(ours["time_all_pairs_graph_s"], t_base),
+            "mean_pair_cost_at_connection": _common_mean_ratio(ours["connect_pair_costs"], base["connect_pair_costs"]),
+            "mean_pair_cost_graph_at_connection": _common_mean_ratio(
+                ours["connect_pair_costs_graph"], base["connect_pair_costs"]
+            ),
+            "mean_pair_cost_at_budget": _common_mean_ratio(ours["budget_pair_costs"], base["budget_pair_costs"]),
+        }
+        if method == "per_pair_trrt_star":
+            ratios["time_to_comparable_cost"] = None
+            ratios["time_to_comparable_cost_s"] = None
+            target = base["connect_pair_costs"]
+            if all(c is not None for c in target):
+                for point in ours.get("anytime", []):
+                    costs = point["pair_costs"]
+                    if all(c is not None for c in costs) and np.mean(costs) <= 1.02 * np.mean(target):
+                        ratios["time_to_comparable_cost_s"] = point["time_s"]
+                        ratios["time_to_comparable_cost"] = _ratio(point["time_s"], t_base)
+                        break
+        entry["ratios_vs"][method] = ratios
+        entry["worst_pair_cost_diff_vs"][method] = {
+            "at_connection": _worst_diff(ours["connect_pair_costs"], base["connect_pair_costs"]),
+            "at_budget": _worst_diff(ours["budget_pair_costs"], base["budget_pair_costs"]),
+        }
+    return entry
 
 
 def _fmt(value: Any, digits: int = 2) -> str:
@@ -454,14 +657,27 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 def print_world(entry: dict[str, Any]) -> None:
     print(f"\n== {entry['name']} (seed {entry['seed']}, {entry['landmarks']} landmarks, budget {entry['budget_s']} s)")
-    header = ("method", "t_all_pairs", "cost@conn", "pairs", "cost@B", "pairs@B", "checks/s")
-    widths = (24, 11, 9, 5, 8, 7, 9)
+    header = ("method", "t_all_pairs", "cost@conn", "pairs", "cost@B", "pairs@B", "opt@B", "worst", "checks/s")
+    widths = (24, 11, 9, 5, 8, 7, 6, 6, 9)
     print(" ".join(f"{h:{'>' if k else '<'}{w}}" for k, (h, w) in enumerate(zip(header, widths, strict=True))))
     for method, row in entry["methods"].items():
+        opt = row.get("optimality_ratio_at_budget") or {}
         print(
             f"{method:24} {_fmt(row['time_all_pairs_s']):>11} {_fmt(row['mean_pair_cost']):>9} "
-            f"{row['pairs_connected']:>5} {_fmt(entry['mean_pair_cost_at_budget'][method]):>8} "
-            f"{row['pairs_connected_at_budget']:>7} {_fmt(row['checks_per_s'], 0):>9}"
+            f"{row['pairs_connected']:>5} {_fmt(row['mean_pair_cost_at_budget']):>8} "
+            f"{row['pairs_connected_at_budget']:>7} {_fmt(opt.get('mean'), 3):>6} {_fmt(opt.get('worst'), 3):>6} "
+            f"{_fmt(row['checks_per_s'], 0):>9}"
+        )
+        if method == "multi_trrt_star":
+            print(
+                f"{'  (graph paths)':24} {_fmt(row['time_all_pairs_graph_s']):>11} "
+                f"{_fmt(row['mean_pair_cost_graph']):>9}"
+            )
+    ref = entry.get("reference")
+    if ref:
+        print(
+            f"  reference: 16-connected grid h = {ref['spacing']:.3g}, mean pair cost "
+            f"{_fmt(_mean(ref['pair_costs']))}; halving h changed it by <= {_fmt(ref['discretisation_change_max'], 4)}"
         )
     for method, ratio in entry["ratios_vs"].items():
         worst = entry["worst_pair_cost_diff_vs"][method]
@@ -472,8 +688,9 @@ def print_world(entry: dict[str, Any]) -> None:
                 "its time to connect all pairs"
             )
         print(
-            f"  multi / {method}: time {_fmt(ratio['time_all_pairs'])}, "
+            f"  multi / {method}: time {_fmt(ratio['time_all_pairs'])} (graph {_fmt(ratio['time_all_pairs_graph'])}), "
             f"cost@conn {_fmt(ratio['mean_pair_cost_at_connection'], 3)}"
+            f" (graph {_fmt(ratio['mean_pair_cost_graph_at_connection'], 3)})"
             f", cost@B {_fmt(ratio['mean_pair_cost_at_budget'], 3)} (common pairs); worst Eq. 4.5 diff "
             f"@conn {_fmt(worst['at_connection'], 3)}, @B {_fmt(worst['at_budget'], 3)}"
         )
@@ -488,7 +705,20 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
                 if v is not None:
                     values.setdefault(key, []).append(v)
         out[method] = {f"median_{k}": statistics.median(v) for k, v in values.items()}
-    big = [w for w in worlds if w["size"] >= 300]
+    optimality_rows = []
+    for entry in worlds:
+        for method, row in entry["methods"].items():
+            opt = row.get("optimality_ratio_at_budget")
+            if opt is not None:
+                optimality_rows.append((entry["size"], method, opt))
+    out["optimality"] = {
+        method: {
+            "median_mean": _median([o["mean"] for _, m, o in optimality_rows if m == method]),
+            "max_worst": _max([o["worst"] for _, m, o in optimality_rows if m == method]),
+        }
+        for method in METHODS
+    }
+    big = [w for w in worlds if w["size"] >= 300 and "per_pair_trrt_star" in w["ratios_vs"]]
     targets: dict[str, Any] = {}
     if big:
         t_ratio = [w["ratios_vs"]["per_pair_trrt_star"]["time_all_pairs"] for w in big]
@@ -502,7 +732,9 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
             for w in big
         ]
         m_ratio = [w["ratios_vs"]["per_pair_trrt_star"].get("time_to_comparable_cost") for w in big]
+        opt = [w.get("optimality_ratio") or {} for w in big]
         targets = {
+            "worlds": [f"{w['name']}/s{w['seed']}" for w in big],
             "time_vs_trrt_star_at_most_0.5": [r is not None and r <= 0.5 for r in t_ratio],
             "time_to_comparable_cost_vs_trrt_star_at_most_0.5": [r is not None and r <= 0.5 for r in m_ratio],
             "time_to_comparable_cost_ratios": m_ratio,
@@ -512,6 +744,10 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
                 (r is not None and r <= 1.0) or (r is None and mine > 0 and not theirs)
                 for r, (mine, theirs) in zip(b_ratio, b_pairs, strict=True)
             ],
+            "optimality_mean_at_most_1.02": [o.get("complete") and o["mean"] <= 1.02 for o in opt],
+            "optimality_worst_at_most_1.05": [o.get("complete") and o["worst"] <= 1.05 for o in opt],
+            "optimality_means": [o.get("mean") for o in opt],
+            "optimality_worsts": [o.get("worst") for o in opt],
             "time_ratios": t_ratio,
             "cost_ratios": c_ratio,
             "budget_cost_ratios_vs_bitstar": b_ratio,
@@ -521,95 +757,30 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="two worlds (one 300 x 300), one seed, short budget")
-    parser.add_argument("--json", dest="json_out", default="bench_multigoal.json", help="report path")
-    parser.add_argument("--worlds", nargs="*", default=None, help="thesis world names (default: quick or all 15)")
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per world (default: quick 1, full 3)")
-    parser.add_argument("--budget", type=float, default=None, help="total budget per method and world (s)")
-    parser.add_argument("--cap", type=float, default=None, help="time cap to connect all pairs (s)")
-    parser.add_argument("--pair-cap", type=float, default=None, help="per-pair time cap to a first solution (s)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes")
-    parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
-    parser.add_argument("--skip-table42", action="store_true")
-    parser.add_argument("--table42-seeds", type=int, default=None)
-    args = parser.parse_args(argv)
+def _median(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return float(statistics.median(known)) if known else None
 
-    from robots.generators import thesis_world_names
 
-    quick = args.quick
-    worlds = args.worlds or (list(QUICK_WORLDS) if quick else thesis_world_names())
-    seeds = args.seeds or (1 if quick else 3)
-    budget = args.budget or (10.0 if quick else 20.0)
-    cap = args.cap or (30.0 if quick else 60.0)
-    pair_cap = args.pair_cap or (5.0 if quick else 10.0)
-    t42_seeds = args.table42_seeds or (2 if quick else 10)
-    out_path = Path(args.json_out)
-    log_dir = out_path.with_suffix("").as_posix() + "_ompl_logs"
-    Path(log_dir).mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
-    print(
-        f"bench_multigoal: {len(worlds)} worlds x {seeds} seeds, budget {budget} s, cap {cap} s, "
-        f"{args.workers} workers (cpu count {os.cpu_count()})",
-        flush=True,
-    )
+def _max(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return float(max(known)) if known else None
 
-    jobs: list[tuple[str, int, str, Any]] = []
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        for name in worlds:
-            for seed in range(seeds):
-                jobs.append((name, seed, "multi_trrt_star", pool.submit(task_multi, name, seed, budget, cap)))
-                trrt = pool.submit(task_per_pair_trrt, name, seed, budget, cap)
-                jobs.append((name, seed, "per_pair_trrt_star", trrt))
-                if not args.skip_ompl:
-                    for planner in ("rrtstar", "bitstar"):
-                        jobs.append(
-                            (
-                                name,
-                                seed,
-                                f"per_pair_ompl_{planner}",
-                                pool.submit(task_per_pair_ompl, name, seed, budget, pair_cap, planner, log_dir),
-                            )
-                        )
-        t42_jobs = []
-        if not args.skip_table42:
-            for world in ("table42_clutter", "table42_mountain"):
-                for seed in range(t42_seeds):
-                    for planner in ("multi-trrt-star", "multi-trrt"):
-                        t42_jobs.append(pool.submit(task_table42, world, seed, planner, 5000, cap))
-        profile_job = pool.submit(profile_multi, worlds[-1], 0, min(budget, 10.0))
-        results: dict[tuple[str, int], dict[str, dict[str, Any]]] = {}
-        for name, seed, method, future in jobs:
-            results.setdefault((name, seed), {})[method] = future.result()
-            print(f"[{time.perf_counter() - started:7.1f} s] {name} seed {seed}: {method} done", flush=True)
-        table42 = [f.result() for f in t42_jobs]
-        profile = profile_job.result()
 
-    entries = [assemble_world(name, seed, budget, res) for (name, seed), res in results.items()]
-    for entry in entries:
-        print_world(entry)
-    summary = summarize(entries)
-    print("\n== medians of ratios (Multi-T-RRT* / baseline)")
-    for method, row in summary.items():
-        if method != "targets_300":
-            print(f"  {method}: " + ", ".join(f"{k} {_fmt(v, 3)}" for k, v in row.items()))
-    print("  targets on 300 x 300:", json.dumps(summary["targets_300"]))
+def table42_summary(table42: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    rows_out: list[dict[str, Any]] = []
+    for world in ("table42_clutter", "table42_mountain"):
+        for planner in ("multi-trrt", "multi-trrt-star"):
+            rows = [r for r in table42 if r["world"] == world and r["planner"] == planner]
+            if not rows:
+                continue
 
-    t42_summary: list[dict[str, Any]] = []
-    if table42:
-        print("\n== Table 4.2 (mean over seeds): initial solution and after 5000 nodes")
-        for world in ("table42_clutter", "table42_mountain"):
-            for planner in ("multi-trrt", "multi-trrt-star"):
-                rows = [r for r in table42 if r["world"] == world and r["planner"] == planner]
-                if not rows:
-                    continue
+            def avg(key: str, rows: list[dict[str, Any]] = rows) -> float | None:
+                vals = [r[key] for r in rows if r[key] is not None]
+                return float(np.mean(vals)) if vals else None
 
-                def avg(key: str, rows: list[dict[str, Any]] = rows) -> float | None:
-                    vals = [r[key] for r in rows if r[key] is not None]
-                    return float(np.mean(vals)) if vals else None
-
-                row = {
+            rows_out.append(
+                {
                     "world": world,
                     "planner": planner,
                     "runs": len(rows),
@@ -620,56 +791,202 @@ def main(argv: list[str] | None = None) -> int:
                     "final_mean_tree_cost": avg("final_mean_tree_cost"),
                     "final_cpu_s": avg("final_cpu_s"),
                 }
-                t42_summary.append(row)
-                print(
-                    f"  {world:17} {planner:16} initial {_fmt(row['initial_mean_cost'])} in "
-                    f"{_fmt(row['initial_cpu_s'])} s; 5000 nodes {_fmt(row['final_mean_cost'])} in "
-                    f"{_fmt(row['final_cpu_s'])} s (tree paths before shortcutting: "
-                    f"{_fmt(row['initial_mean_tree_cost'])} -> {_fmt(row['final_mean_tree_cost'])})"
-                )
+            )
+    return rows_out
 
-    print(
-        f"\n== profile of Multi-T-RRT* on {profile['world']} ({profile['iterations']} iterations, "
-        f"{profile['seconds']:.1f} s), top by own time:"
+
+LESSON = (
+    "Per iteration the cost is Python call overhead around small numpy calls: nearest-neighbour "
+    "queries (one per tree for connectTrees), the single-state cost-map call of the transition test "
+    "and the batch edge checks; batching the insertion of one state into all trees it connects to "
+    "keeps those to a few calls per accepted state."
+)
+
+
+def build_items(
+    args: argparse.Namespace,
+    worlds: list[str],
+    seeds: list[int],
+    budget: float,
+    cap: float,
+    pair_cap: float,
+    t42_seeds: int,
+) -> list[dict[str, Any]]:
+    items: list[dict[str, Any]] = []
+    for name in worlds:
+        for seed in seeds:
+            base = {"world": name, "seed": seed, "budget": budget, "cap": cap, "pair_cap": pair_cap}
+            items.append({**base, "kind": "multi_trrt_star"})
+            items.append({**base, "kind": "per_pair_trrt_star"})
+            if not args.skip_ompl:
+                items.append({**base, "kind": "per_pair_ompl_rrtstar"})
+                items.append({**base, "kind": "per_pair_ompl_bitstar"})
+            if not args.skip_reference:
+                items.append({"world": name, "seed": seed, "kind": "reference", "cells": args.reference_cells})
+    if not args.skip_table42:
+        for world in ("table42_clutter", "table42_mountain"):
+            for seed in range(t42_seeds):
+                for planner in ("multi-trrt-star", "multi-trrt"):
+                    items.append(
+                        {"kind": "table42", "world": world, "seed": seed, "planner": planner, "nodes": 5000, "cap": cap}
+                    )
+    if not args.skip_profile:
+        items.append({"kind": "profile", "world": worlds[-1], "seed": 0, "seconds": min(budget, 10.0)})
+    # longest first: a campaign's wall time is not set by one long item started last
+    weight = {
+        "per_pair_ompl_rrtstar": 4,
+        "per_pair_ompl_bitstar": 4,
+        "per_pair_trrt_star": 3,
+        "multi_trrt_star": 3,
+        "table42": 2,
+        "reference": 1,
+        "profile": 1,
+    }
+    items.sort(key=lambda it: -weight[it["kind"]])
+    return items
+
+
+def build_report(
+    config: dict[str, Any], items: list[dict[str, Any]], done: dict[int, dict[str, Any]], started: float
+) -> dict[str, Any]:
+    by_world: dict[tuple[str, int], dict[str, dict[str, Any]]] = {}
+    expected: dict[tuple[str, int], set[str]] = {}
+    table42: list[dict[str, Any]] = []
+    profile = None
+    for index, item in enumerate(items):
+        kind = item["kind"]
+        if kind in ("table42", "profile"):
+            if index in done:
+                if kind == "table42":
+                    table42.append(done[index])
+                else:
+                    profile = done[index]
+            continue
+        key = (item["world"], item["seed"])
+        expected.setdefault(key, set()).add(kind)
+        if index in done:
+            by_world.setdefault(key, {})[kind] = done[index]
+    order = {
+        (w, s): k for k, (w, s) in enumerate(sorted(expected, key=lambda ws: (config["worlds"].index(ws[0]), ws[1])))
+    }
+    entries = [
+        assemble_world(name, seed, config["budget_s"], res)
+        for (name, seed), res in sorted(by_world.items(), key=lambda kv: order[kv[0]])
+        if set(res) == expected[(name, seed)]
+    ]
+    return {
+        **config,
+        "complete": len(done) == len(items),
+        "items_done": len(done),
+        "items_total": len(items),
+        "worlds_done": entries,
+        "summary": summarize(entries),
+        "table_4_2": {"rows": table42_summary(table42), "runs": table42},
+        "profile": {**profile, "lesson": LESSON} if profile else None,
+        "wall_time_s": time.perf_counter() - started,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="two worlds (one 300 x 300), one seed, short budget")
+    parser.add_argument("--json", dest="json_out", type=Path, default=Path("bench_multigoal.json"), help="report path")
+    parser.add_argument("--worlds", nargs="*", default=None, help="thesis world names (default: quick or all 15)")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per world (default: quick 1, full 3)")
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds are first-seed .. first-seed + seeds - 1")
+    parser.add_argument("--budget", type=float, default=None, help="total budget per method and world (s)")
+    parser.add_argument("--cap", type=float, default=None, help="time cap to connect all pairs (s)")
+    parser.add_argument("--pair-cap", type=float, default=None, help="per-pair time cap to a first solution (s)")
+    parser.add_argument(
+        "--reference-cells", type=int, default=REFERENCE_CELLS, help="grid reference: cells along the largest extent"
     )
-    for row in profile["top"]:
-        print(f"  {row['share'] * 100:5.1f} %  {row['tottime_s']:7.3f} s  {row['calls']:>8}  {row['function']}")
-    lesson = (
-        "Per iteration the cost is Python call overhead around small numpy calls: nearest-neighbour "
-        "queries (one per tree for connectTrees), the single-state cost-map call of the transition test "
-        "and the batch edge checks; batching the insertion of one state into all trees it connects to "
-        "keeps those to a few calls per accepted state."
-    )
-    print("  lesson:", lesson)
+    parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
+    parser.add_argument("--skip-reference", action="store_true", help="no grid reference optimum")
+    parser.add_argument("--skip-table42", action="store_true")
+    parser.add_argument("--skip-profile", action="store_true")
+    parser.add_argument("--table42-seeds", type=int, default=None)
+    from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
 
-    db = None
-    logs = [p for res in results.values() for r in res.values() for p in r.get("logs", [])]
-    if logs:
-        from ompl_ext.benchmark import log_to_database
+    add_engine_arguments(parser)
+    args = parser.parse_args(argv)
+    check_output_path(args.json_out)
 
-        db = Path(log_dir) / "planner_arena.db"
-        if db.exists():
-            db.unlink()
-        log_to_database(logs, db)
-        print(f"\nwrote {len(logs)} OMPL benchmark logs and the Planner Arena database {db}")
+    from robots.generators import thesis_world_names
 
-    report = {
-        "quick": quick,
+    known = thesis_world_names()
+    worlds = args.worlds or (list(QUICK_WORLDS) if args.quick else known)
+    unknown = [w for w in worlds if w not in known]
+    if unknown:
+        parser.error(f"--worlds: unknown world(s) {', '.join(unknown)}; expected names from {', '.join(known)}")
+    seeds = list(range(args.first_seed, args.first_seed + (args.seeds or (1 if args.quick else 3))))
+    budget = args.budget or (10.0 if args.quick else 20.0)
+    cap = args.cap or (30.0 if args.quick else 60.0)
+    pair_cap = args.pair_cap or (5.0 if args.quick else 10.0)
+    t42_seeds = args.table42_seeds or (2 if args.quick else 10)
+    items = build_items(args, worlds, seeds, budget, cap, pair_cap, t42_seeds)
+    options = engine_options_from_args(args, "bench_multigoal items")
+    config = {
+        "quick": bool(args.quick),
+        "worlds": worlds,
+        "seeds": seeds,
         "budget_s": budget,
         "cap_s": cap,
         "pair_cap_s": pair_cap,
         "bench_initial_temperature": BENCH_TEMPERATURE,
         "bench_refine_rounds": BENCH_REFINE_ROUNDS,
-        "worlds": entries,
-        "summary": summary,
-        "table_4_2": {"rows": t42_summary, "runs": table42},
-        "profile": {**profile, "lesson": lesson},
-        "ompl_logs": logs,
-        "planner_arena_db": str(db) if db else None,
-        "wall_time_s": time.perf_counter() - started,
+        "post_processing": POST_PROCESSING,
+        "success_rule": "direct: every pair has its own direct tree-to-tree connection (graph_paths=False); "
+        "the graph-path measure is reported as *_graph",
+        "ompl_seeding": "per case: ompl_ext.benchmark.reseed_ompl before every pair's solve",
+        "memory_method": MEMORY_METHOD,
+        "reference_method": f"Dijkstra on a 16-connected grid of {args.reference_cells} cells along the largest "
+        "extent over the Eq. 4.1 objective (planners.grid_reference), paths shortcut; the half-resolution "
+        "grid gives the discretisation change",
+        "engine": {"scheduler": args.scheduler, "workers": options.worker_count(), "serial": bool(args.serial)},
+        "cpu_count": os.cpu_count(),
     }
-    out_path.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {out_path} ({report['wall_time_s']:.0f} s)")
+    started = time.perf_counter()
+    where = "this process" if args.serial else args.scheduler or f"{options.worker_count()} local workers"
+    print(
+        f"bench_multigoal: {len(worlds)} worlds x {len(seeds)} seeds, budget {budget} s, cap {cap} s, "
+        f"{len(items)} work items on {where} (cpu count {os.cpu_count()})",
+        flush=True,
+    )
+    done: dict[int, dict[str, Any]] = {}
+    for index, result in iter_items(run_item, items, options):
+        done[index] = result
+        item = items[index]
+        print(
+            f"[{time.perf_counter() - started:7.1f} s] {item['kind']} {item['world']} seed {item['seed']} done",
+            flush=True,
+        )
+        write_json_atomic(args.json_out, build_report(config, items, done, started))
+    report = build_report(config, items, done, started)
+    for entry in report["worlds_done"]:
+        print_world(entry)
+    summary = report["summary"]
+    print("\n== medians of ratios (Multi-T-RRT* / baseline)")
+    for method, row in summary.items():
+        if method not in ("targets_300", "optimality"):
+            print(f"  {method}: " + ", ".join(f"{k} {_fmt(v, 3)}" for k, v in row.items()))
+    print("  optimality (planner / grid reference at the budget):", summary["optimality"])
+    print("  targets on 300 x 300:", summary["targets_300"])
+    for row in report["table_4_2"]["rows"]:
+        print(
+            f"  Table 4.2 {row['world']:17} {row['planner']:16} initial {_fmt(row['initial_mean_cost'])} in "
+            f"{_fmt(row['initial_cpu_s'])} s; 5000 nodes {_fmt(row['final_mean_cost'])} in "
+            f"{_fmt(row['final_cpu_s'])} s"
+        )
+    profile = report["profile"]
+    if profile:
+        print(
+            f"\n== profile of Multi-T-RRT* on {profile['world']} ({profile['iterations']} iterations), top by own time:"
+        )
+        for row in profile["top"]:
+            print(f"  {row['share'] * 100:5.1f} %  {row['tottime_s']:7.3f} s  {row['calls']:>8}  {row['function']}")
+        print("  lesson:", LESSON)
+    write_json_atomic(args.json_out, report)
+    print(f"wrote {args.json_out} ({report['wall_time_s']:.0f} s)")
     return 0
 
 

@@ -31,3 +31,30 @@ def test_bad_options_are_rejected() -> None:
         EngineOptions(workers=0)
     with pytest.raises(InvalidInputError, match="scheduler or serial"):
         EngineOptions(scheduler="tcp://127.0.0.1:1", serial=True)
+
+
+def test_peak_memory_is_per_item() -> None:
+    from robots.parallel import peak_memory
+
+    with peak_memory() as big:
+        block = np.ones(40_000_000)  # 320 MB
+        del block
+    with peak_memory() as small:
+        small_block = np.ones(1000)
+    assert small_block.sum() == 1000
+    assert big["delta_mb"] > 250
+    if small["method"] == "VmHWM after clear_refs":
+        assert small["delta_mb"] < 50  # the earlier, larger peak is not counted again
+
+
+def test_engine_flags_build_options() -> None:
+    import argparse
+
+    from robots.parallel import add_engine_arguments, engine_options_from_args
+
+    parser = argparse.ArgumentParser()
+    add_engine_arguments(parser)
+    opts = engine_options_from_args(parser.parse_args(["--workers", "3", "--quiet"]), "cases")
+    assert opts.workers == 3 and opts.progress is False and not opts.serial and opts.description == "cases"
+    opts = engine_options_from_args(parser.parse_args(["--scheduler", "tcp://127.0.0.1:8786"]), "cases")
+    assert opts.scheduler == "tcp://127.0.0.1:8786" and opts.progress is None

@@ -1,0 +1,48 @@
+"""What every benchmark script shares: the output path check and the atomic JSON write.
+
+Scripts import this as ``_bench_common`` (their own folder is first on ``sys.path`` when run as
+``python scripts/<name>.py``).  The report is written after every finished work item through
+:func:`write_json_atomic` (a temporary file in the same folder, then ``os.replace``), so an
+interrupted run keeps the last complete report and loses one item at most.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+def check_output_path(path: Path | None, flag: str = "--json") -> None:
+    """Exit with code 2 and one line before any work when ``path`` cannot be written."""
+    if path is None:
+        return
+    folder = path.resolve().parent
+    problem = None
+    if path.is_dir():
+        problem = "is a directory"
+    elif not folder.is_dir():
+        problem = f"its folder {folder} does not exist"
+    elif not os.access(folder, os.W_OK):
+        problem = f"its folder {folder} is not writable"
+    if problem:
+        print(f"error: {flag} {path}: expected a writable file path, but {problem}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (temporary file, then rename)."""
+    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.resolve().parent))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
