@@ -228,19 +228,19 @@ def grid_reference(
     paths: dict[tuple[int, int], FloatArray] = {}
     for i in range(m):
         for j in range(i + 1, m):
-            d = float(dist[i, n_grid + j])
-            if not math.isfinite(d):
+            grid_cost = float(dist[i, n_grid + j])
+            if not math.isfinite(grid_cost):
                 continue
             chain = [n_grid + j]
             while chain[-1] != n_grid + i:
                 chain.append(int(pred[i, chain[-1]]))
             states = all_points[np.asarray(chain[::-1], dtype=np.intp)]
-            cost = float(np.sum(segment_costs(states[:-1], states[1:])))
+            path_cost = float(np.sum(segment_costs(states[:-1], states[1:])))
             if opts.shortcut and len(states) > 2:
                 short = shortcut_path(states, segment_costs, edges_valid, ShortcutOptions())
-                states, cost = short.states, min(cost, short.cost)
-            grid_costs[i, j] = grid_costs[j, i] = d
-            costs[i, j] = costs[j, i] = cost
+                states, path_cost = short.states, min(path_cost, float(short.cost))
+            grid_costs[i, j] = grid_costs[j, i] = grid_cost
+            costs[i, j] = costs[j, i] = path_cost
             paths[(i, j)] = states
     took = time.perf_counter() - started
     logger.info(

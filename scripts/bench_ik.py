@@ -8,6 +8,8 @@ figure), and (3) in one batch followed by collision filtering in a cell (UR5: th
 batch time per pose, single-call median / p90, solutions per second, the collision-filtered
 figures, the largest FK errors of returned solutions, whether the single calls returned the
 batch's solutions, and the functions that dominate a single call now (cProfile self time).
+A robot whose cell needs the optional shared data (the ERICA cell) is reported as skipped, with
+the reason.  The robots run through robots.parallel, one at a time by default (timings).
 
     python scripts/bench_ik.py --quick --json bench.json
 """
@@ -24,6 +26,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_output_path, write_json_atomic
+
+from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
 
 LESSON = """\
 profile of one solve_ik call (what dominates):
@@ -137,6 +144,16 @@ def bench_robot(name: str, poses: int, seed: int, cell: str, single: int, rounds
     return row
 
 
+def run_item(item: dict[str, Any]) -> dict[str, Any]:
+    """One robot (plain data in and out); a robot whose cell needs absent shared data is skipped."""
+    from robots.errors import ScenarioError
+
+    try:
+        return bench_robot(item["robot"], item["poses"], item["seed"], item["cell"], item["single"], item["rounds"])
+    except ScenarioError as exc:  # the ERICA cell lives in the optional shared data
+        return {"robot": item["robot"], "cell": item["cell"], "skipped": str(exc)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="100 poses per robot instead of 1000")
@@ -144,18 +161,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=None, help="timed rounds of single calls (default 5, quick 3)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    add_engine_arguments(parser)
     args = parser.parse_args(argv)
+    check_output_path(args.json)
+    if args.workers is None and args.scheduler is None:
+        args.workers = 1  # timings: one robot at a time unless asked otherwise
     poses = args.poses or (100 if args.quick else 1000)
     single = min(poses, 200)
     rounds = args.rounds or (3 if args.quick else 5)
-    rows = []
-    for name, cell in (("ur5", "pipe"), ("kr6", "erica")):
-        print(f"{name}: {poses} poses", flush=True)
-        rows.append(bench_robot(name, poses, args.seed, cell, single, rounds))
+    items = [
+        {"robot": name, "cell": cell, "poses": poses, "seed": args.seed, "single": single, "rounds": rounds}
+        for name, cell in (("ur5", "pipe"), ("kr6", "erica"))
+    ]
+    rows: list[dict[str, Any] | None] = [None] * len(items)
+    out: dict[str, Any] = {"complete": False, "robots": []}
+    for index, row in iter_items(run_item, items, engine_options_from_args(args, "bench_ik robots")):
+        rows[index] = row
+        if "skipped" in row:
+            print(f"{row['robot']}: skipped ({row['skipped']})", flush=True)
+        out = {"complete": all(r is not None for r in rows), "robots": [r for r in rows if r is not None]}
+        if args.json is not None:
+            write_json_atomic(args.json, out)
     print(LESSON, flush=True)
-    out = {"robots": rows}
     if args.json is not None:
-        args.json.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
         print(f"written {args.json}")
     else:
         json.dump(out, sys.stdout, indent=1)

@@ -76,7 +76,7 @@ POST_PROCESSING = (
 MEMORY_METHOD = "peak resident set per work item: VmHWM after resetting it via /proc/self/clear_refs"
 # Grid reference: cells along the largest extent (h = extent / cells); the half-resolution
 # grid is computed as well and their difference is reported as the discretisation error.
-REFERENCE_CELLS = 1200
+REFERENCE_CELLS = 1000
 
 
 def _quiet() -> None:

@@ -12,6 +12,11 @@ duration as TSP metric, collision-aware tour re-solves, the layered-graph refine
 configurations for the final order and Eq. 6.3 in closed form), robotsp, tsp (k = 1, thesis
 settings).
 
+A plan with a failed (or unverified) segment is ``partial``: it is left out of every ratio, not
+compared as if complete, and listed under ``summary.left_out``.  Cases are work items through
+robots.parallel (one at a time by default: planning times are compared); the JSON is rewritten
+after every case.
+
 Cells: the generated environments A-D (thesis Fig. 6.3) with the chosen robots, and the ERICA
 pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 1113 points).
 """
@@ -20,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import faulthandler
-import json
 import math
 import statistics
 import sys
@@ -30,6 +34,10 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_output_path, write_json_atomic
+
+from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
 from tasks.rtsp.motion import PLANNERS, MotionOptions
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.result import RTSPResult
@@ -94,6 +102,31 @@ def _lower_bound(cell: Any, sets: list[Any], args: argparse.Namespace) -> float 
         flush=True,
     )
     return result.total_s
+
+
+def run_item(item: dict[str, Any]) -> list[dict[str, Any]]:
+    """One case (plain data in and out); a case that fails as a whole is one ``error`` row."""
+    faulthandler.enable()
+    from ompl_ext.logs import set_ompl_log_level
+
+    set_ompl_log_level("warn")
+    args = argparse.Namespace(**item["args"])
+    try:
+        return run_case(item["cell"], item["robot"], item["points"], args)
+    except Exception as exc:  # a benchmark reports every case, failed or not
+        print(f"  case failed: {exc}", flush=True)
+        label = Path(item["cell"]).name
+        return [
+            {
+                "cell": label,
+                "robot": item["robot"] or "",
+                "points": item["points"] or 0,
+                "method": method,
+                "status": "error",
+                "message": str(exc),
+            }
+            for method in args.methods
+        ]
 
 
 def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -183,8 +216,23 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
     return rows
 
 
+COMPARABLE_STATUSES = ("success", "sequenced")
+"""Plans compared as complete: every segment planned and verified (``success``), or sequencing
+only (``sequenced``, --no-motion).  A ``partial`` plan (a failed or unverified segment), a
+``failed`` one and an ``error`` are left out of every ratio (never charged as if complete) and
+listed under ``left_out``."""
+
+
+def comparable(row: dict[str, Any] | None) -> bool:
+    """Whether a run may be compared as a complete plan (see ``COMPARABLE_STATUSES``)."""
+    return row is not None and row.get("status") in COMPARABLE_STATUSES
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Ratios of both Cluster-RTSP variants to RoboTSP and TSP per case, and their medians per cell."""
+    """Ratios of both Cluster-RTSP variants to RoboTSP and TSP per case, and their medians per cell.
+
+    Only complete plans are compared (:func:`comparable`); the others are listed in ``left_out``.
+    """
     key = "execution_time_s"
     cases: dict[tuple[str, str, int], dict[str, dict[str, Any]]] = {}
     for r in rows:
@@ -194,11 +242,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         entry: dict[str, Any] = {"cell": cell, "robot": robot, "points": n}
         for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_"), ("alternating", "alternating_")):
             c = by.get(mine)
-            if c is None or c.get("status") == "error":
+            if not comparable(c):
                 continue
             for other in ("robotsp", "tsp"):
                 o = by.get(other)
-                if o is None or o.get("status") == "error":
+                if not comparable(o):
                     continue
                 for metric in (key, "estimated_time_s", "planning_time_s", "planning_time_excl_ik_s"):
                     if c.get(metric) is not None and o.get(metric):
@@ -218,7 +266,18 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
             if vals:
                 med[metric] = statistics.median(vals)
         medians[cell] = med
-    return {"ratios": ratios, "medians": medians}
+    left_out = [
+        {
+            "cell": r["cell"],
+            "robot": r["robot"],
+            "points": r["points"],
+            "method": r["method"],
+            "status": r.get("status"),
+        }
+        for r in rows
+        if not comparable(r)
+    ]
+    return {"ratios": ratios, "medians": medians, "left_out": left_out, "compared_statuses": list(COMPARABLE_STATUSES)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -256,7 +315,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="cells A and C, kr6, 150 points; pipe 425")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
+    add_engine_arguments(ap)
     args = ap.parse_args(argv)
+    check_output_path(args.json)
+    if args.workers is None and args.scheduler is None:
+        args.workers = 1  # planning times are compared: one case at a time unless asked otherwise
     # a crash inside a compiled library (OMPL, pinocchio, Ruckig, OpenMP) prints the Python stack
     faulthandler.enable()
     from ompl_ext.logs import set_ompl_log_level
@@ -267,22 +330,25 @@ def main(argv: list[str] | None = None) -> int:
         args.robots = args.robots[-1:]
         args.points = [150]
         args.erica_points = [425]
-    rows: list[dict[str, Any]] = []
     cases = _cases(args)
-    for i, (cell, robot, n) in enumerate(cases, start=1):
-        print(f"[{i}/{len(cases)}] {cell} {robot or ''} {n or 'all'} points", flush=True)
-        try:
-            rows.extend(run_case(cell, robot, n, args))
-        except Exception as exc:
-            print(f"  case failed: {exc}", flush=True)
+    items = [{"cell": cell, "robot": robot, "points": n, "args": vars(args)} for cell, robot, n in cases]
+    done: dict[int, list[dict[str, Any]]] = {}
+    for index, case_rows in iter_items(run_item, items, engine_options_from_args(args, "bench_rtsp cases")):
+        done[index] = case_rows
+        cell, robot, n = cases[index]
+        print(f"[{len(done)}/{len(cases)}] {cell} {robot or ''} {n or 'all'} points done", flush=True)
         if args.json is not None:  # after every case: a crash of the interpreter loses one case at most
-            args.json.write_text(json.dumps({"runs": rows, "complete": False}, indent=1))
+            rows = [r for k in sorted(done) for r in done[k]]
+            write_json_atomic(args.json, {"runs": rows, "summary": summarise(rows), "complete": False})
+    rows = [r for k in sorted(done) for r in done[k]]
     summary = summarise(rows)
     for cell, med in summary["medians"].items():
         text = "  ".join(f"{k} {v:.3f}" for k, v in med.items())
         print(f"median ratios {cell}: {text}", flush=True)
+    if summary["left_out"]:
+        print(f"left out of the ratios (not complete plans): {len(summary['left_out'])} runs", flush=True)
     if args.json is not None:
-        args.json.write_text(json.dumps({"runs": rows, "summary": summary, "complete": True}, indent=1))
+        write_json_atomic(args.json, {"runs": rows, "summary": summary, "complete": True})
     return 0
 
 

@@ -9,6 +9,11 @@ were free (its straight-move estimate over RoboTSP's execution).  Ratios are tak
 run (side by side, same IK solutions) before any median, so machine load cancels as far as it
 can.
 
+Only complete plans are compared: a ``partial`` plan (a failed or unverified segment), a
+``failed`` plan or an ``error`` is LEFT OUT (its case gives no ratio for that method in that
+file; when RoboTSP's plan is the incomplete one, the whole case is left out of that file), never
+charged as if complete.  Every left-out run is listed under ``left_out`` with its status.
+
     python scripts/summarise_rtsp.py cells_s0.json cells_s1.json cells_s2.json --json summary.json
 """
 
@@ -22,15 +27,30 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_output_path, write_json_atomic
+
+COMPARABLE_STATUSES = ("success", "sequenced")
+"""Statuses of complete plans (``sequenced``: --no-motion runs, compared by estimate)."""
 LOWER_BOUND = "lower_bound"
 FREE_DETOURS = "free_detours"
 NOT_METHODS = (LOWER_BOUND, FREE_DETOURS)
 
 
+def comparable(run: dict[str, Any]) -> bool:
+    """Whether a run is a complete plan that may be compared (see ``COMPARABLE_STATUSES``)."""
+    return run.get("status") in COMPARABLE_STATUSES
+
+
 def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str, int], dict[str, float]]:
-    """``{(cell, robot, points): {method: value / robotsp value}}`` for one run file."""
+    """``{(cell, robot, points): {method: value / robotsp value}}`` for one run file.
+
+    Runs that are not complete plans (:func:`comparable`) are left out before any ratio.
+    """
     by_case: dict[tuple[str, str, int], dict[str, dict[str, Any]]] = defaultdict(dict)
     for r in runs:
+        if not comparable(r):
+            continue
         by_case[(r["cell"], r["robot"], int(r["points"]))][r["method"]] = r
     out: dict[tuple[str, str, int], dict[str, float]] = {}
     for case, methods in by_case.items():
@@ -53,12 +73,25 @@ def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str,
 
 def summarise(files: list[Path]) -> dict[str, Any]:
     """Medians over the files (seeds) per case, then per cell; the worst case per method."""
-    result: dict[str, Any] = {"files": [str(f) for f in files]}
+    result: dict[str, Any] = {"files": [str(f) for f in files], "compared_statuses": list(COMPARABLE_STATUSES)}
+    result["left_out"] = [
+        {
+            "file": str(f),
+            "cell": r.get("cell"),
+            "robot": r.get("robot"),
+            "points": r.get("points"),
+            "method": r.get("method"),
+            "status": r.get("status"),
+        }
+        for f in files
+        for r in json.loads(f.read_text())["runs"]
+        if not comparable(r)
+    ]
     for metric in ("execution_time_s", "planning_time_s"):
         per_case: dict[tuple[str, str, int], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
         for f in files:
             runs = json.loads(f.read_text())["runs"]
-            for case, ratios in case_ratios([r for r in runs if r.get("status") != "error"], metric).items():
+            for case, ratios in case_ratios(runs, metric).items():
                 for method, value in ratios.items():
                     per_case[case][method].append(value)
         cases: list[dict[str, Any]] = []
@@ -90,7 +123,7 @@ def summarise(files: list[Path]) -> dict[str, Any]:
     baseline: dict[tuple[str, str, int], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for f in files:
         for r in json.loads(f.read_text())["runs"]:
-            if r.get("method") == "robotsp" and r.get("status") != "error":
+            if r.get("method") == "robotsp" and comparable(r):
                 for key in ("execution_time_s", "planning_time_s", "points_reached"):
                     if r.get(key) is not None:
                         baseline[(r["cell"], r["robot"], int(r["points"]))][key].append(float(r[key]))
@@ -141,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--markdown", action="store_true", help="also print the per-case table in Markdown")
     args = ap.parse_args(argv)
+    check_output_path(args.json)
     missing = [str(f) for f in args.files if not f.is_file()]
     if missing:
         print(f"error: no such file: {', '.join(missing)}", file=sys.stderr)
@@ -159,10 +193,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  median {cell:>16}: " + "  ".join(f"{m} {v:.3f}" for m, v in med.items()))
         for m, w in sorted(block["worst"].items()):
             print(f"  worst {m}: {w['ratio']:.3f} ({w['cell']} {w['robot']} {w['points']})")
+    if summary["left_out"]:
+        print(f"left out (not complete plans, never compared as if complete): {len(summary['left_out'])} runs")
+        for r in summary["left_out"]:
+            print(f"  {r['file']}: {r['cell']} {r['robot']} {r['points']} {r['method']} ({r['status']})")
     if args.markdown:
         print(markdown(summary))
     if args.json is not None:
-        args.json.write_text(json.dumps(summary, indent=1))
+        write_json_atomic(args.json, summary)
     return 0
 
 
