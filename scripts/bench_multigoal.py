@@ -477,6 +477,16 @@ def profile_multi(world_name: str, seed: int, seconds: float) -> dict[str, Any]:
 
 def run_item(item: dict[str, Any]) -> dict[str, Any]:
     """One work item (plain data in, plain data out), with its peak memory."""
+
+    try:
+        return _run_item(item)
+    except Exception as exc:  # a campaign records a failed item and goes on; the report lists it
+        import traceback
+
+        return {"kind": item["kind"], "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+
+
+def _run_item(item: dict[str, Any]) -> dict[str, Any]:
     from robots.parallel import peak_memory
 
     kind = item["kind"]
@@ -853,7 +863,14 @@ def build_report(
     expected: dict[tuple[str, int], set[str]] = {}
     table42: list[dict[str, Any]] = []
     profile = None
+    failed = [
+        {"item": items[index], "error": result["error"], "traceback": result["traceback"]}
+        for index, result in sorted(done.items())
+        if "error" in result
+    ]
     for index, item in enumerate(items):
+        if "error" in done.get(index, {}):
+            continue  # its world is left incomplete (not assembled) and the failure is listed
         kind = item["kind"]
         if kind in ("table42", "profile"):
             if index in done:
@@ -879,6 +896,7 @@ def build_report(
         "complete": len(done) == len(items),
         "items_done": len(done),
         "items_total": len(items),
+        "failed_items": failed,
         "worlds_done": entries,
         "summary": summarize(entries),
         "table_4_2": {"rows": table42_summary(table42), "runs": table42},
@@ -956,8 +974,9 @@ def main(argv: list[str] | None = None) -> int:
     for index, result in iter_items(run_item, items, options):
         done[index] = result
         item = items[index]
+        state = f"FAILED ({result['error']})" if "error" in result else "done"
         print(
-            f"[{time.perf_counter() - started:7.1f} s] {item['kind']} {item['world']} seed {item['seed']} done",
+            f"[{time.perf_counter() - started:7.1f} s] {item['kind']} {item['world']} seed {item['seed']} {state}",
             flush=True,
         )
         write_json_atomic(args.json_out, build_report(config, items, done, started))
@@ -987,6 +1006,9 @@ def main(argv: list[str] | None = None) -> int:
         print("  lesson:", LESSON)
     write_json_atomic(args.json_out, report)
     print(f"wrote {args.json_out} ({report['wall_time_s']:.0f} s)")
+    if report["failed_items"]:
+        print(f"{len(report['failed_items'])} work items failed (listed in the report)", file=sys.stderr)
+        return 1
     return 0
 
 

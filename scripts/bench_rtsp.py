@@ -253,7 +253,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
                         entry[f"{tag}{metric}_vs_{other}"] = c[metric] / o[metric]
         robo = by.get("robotsp")
         bound = next((r.get("lower_bound_s") for r in by.values() if r.get("lower_bound_s")), None)
-        if robo is not None and robo.get("execution_time_s") and bound:
+        if comparable(robo) and robo is not None and robo.get("execution_time_s") and bound:
             # no method can be better than RoboTSP by more than 1 - this
             entry["lower_bound_vs_robotsp"] = bound / robo["execution_time_s"]
         ratios.append(entry)

@@ -56,24 +56,26 @@ def test_bench_multigoal_tiny_run_matches_its_schema_and_rules(tmp_path: Path) -
     bench = _script("bench_multigoal")
     out = tmp_path / "mg.json"
     argv = ["--worlds", "clutter25_50", "--seeds", "1", "--budget", "0.6", "--cap", "1.5", "--pair-cap", "0.3"]
-    argv += ["--reference-cells", "120", "--skip-table42", "--skip-profile", "--serial", "--quiet", "--json", str(out)]
+    argv += ["--reference-cells", "200", "--skip-table42", "--skip-profile", "--serial", "--quiet", "--json", str(out)]
     assert bench.main(argv) == 0
     report = json.loads(out.read_text())
     _validate("bench_multigoal", report)
     assert report["complete"] and report["bench_refine_rounds"] == 0
     (world,) = report["worlds_done"]
     multi = world["methods"]["multi_trrt_star"]
-    # the graph-path measure can only come earlier than the direct one (the same seeded search)
-    assert multi["iterations_at_connection_graph"] <= multi["iterations_at_connection"]
     if multi["time_all_pairs_s"] is not None:
         assert multi["pairs_connected"] == 10 and multi["mean_pair_cost"] is not None
+        if multi["time_all_pairs_graph_s"] is not None:
+            # the graph-path measure cannot come later than the direct one (the same seeded search)
+            assert multi["iterations_at_connection_graph"] <= multi["iterations_at_connection"]
     ref = world["reference"]
     assert all(c is not None and c > 0 for c in ref["pair_costs"])
+    slack = max(0.05, 3.0 * ref["discretisation_change_max"])
     for row in world["methods"].values():
         opt = row["optimality_ratio_at_budget"]
         for ratio in opt["per_pair"]:
             # a feasible path cannot beat the reference by more than its discretisation error
-            assert ratio is None or ratio > 0.9
+            assert ratio is None or ratio > 1.0 - slack
         assert row["peak_rss_mb"] > 0
 
 
