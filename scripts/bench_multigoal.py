@@ -813,6 +813,12 @@ LESSON = (
 )
 
 
+def _world_size(name: str) -> float:
+    """The side length encoded in a thesis world name (``clutter25_300`` -> 300)."""
+    tail = name.rsplit("_", 1)[-1]
+    return float(tail) if tail.isdigit() else 0.0
+
+
 def build_items(
     args: argparse.Namespace,
     worlds: list[str],
@@ -842,17 +848,27 @@ def build_items(
                     )
     if not args.skip_profile:
         items.append({"kind": "profile", "world": worlds[-1], "seed": 0, "seconds": min(budget, 10.0)})
-    # longest first: a campaign's wall time is not set by one long item started last
-    weight = {
-        "per_pair_ompl_rrtstar": 4,
-        "per_pair_ompl_bitstar": 4,
-        "per_pair_trrt_star": 3,
+    # world by world, the 300 x 300 worlds (where the targets are) first, so that an interrupted
+    # campaign still has complete worlds; Table 4.2 and the profile last
+    size_rank = {name: -_world_size(name) for name in worlds}
+    kind_rank = {
+        "per_pair_trrt_star": 0,
+        "per_pair_ompl_rrtstar": 1,
+        "per_pair_ompl_bitstar": 2,
         "multi_trrt_star": 3,
-        "table42": 2,
-        "reference": 1,
-        "profile": 1,
+        "reference": 4,
+        "table42": 5,
+        "profile": 6,
     }
-    items.sort(key=lambda it: -weight[it["kind"]])
+    items.sort(
+        key=lambda it: (
+            it["kind"] in ("table42", "profile"),
+            size_rank.get(it["world"], 0),
+            worlds.index(it["world"]) if it["world"] in worlds else 0,
+            it["seed"],
+            kind_rank[it["kind"]],
+        )
+    )
     return items
 
 
