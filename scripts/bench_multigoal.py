@@ -819,6 +819,99 @@ def _world_size(name: str) -> float:
     return float(tail) if tail.isdigit() else 0.0
 
 
+def markdown_tables(report: dict[str, Any]) -> str:
+    """The docs/multigoal.md tables of a report (``--markdown-from REPORT``)."""
+    f = _fmt
+    out: list[str] = []
+    short = {
+        "multi_trrt_star": "Multi",
+        "per_pair_trrt_star": "T-RRT*",
+        "per_pair_ompl_rrtstar": "RRTstar",
+        "per_pair_ompl_bitstar": "BITstar",
+    }
+    worlds = report["worlds_done"]
+    out.append(
+        "| world, seed | t Multi direct | t Multi graph | t T-RRT* | t RRTstar | t BITstar | cost@conn Multi direct "
+        "| cost@conn Multi graph | cost@conn T-RRT* | cost@B Multi | cost@B T-RRT* | cost@B RRTstar | cost@B BITstar "
+        "| pairs@B M/T/R/B |"
+    )
+    out.append("|" + "---|" * 14)
+    for w in worlds:
+        m = w["methods"]
+
+        def get(method: str, key: str, m: dict[str, Any] = m) -> Any:
+            return m.get(method, {}).get(key)
+
+        pairs = "/".join(str(get(k, "pairs_connected_at_budget")) for k in short if k in m)
+        values = [
+            get("multi_trrt_star", "time_all_pairs_s"),
+            get("multi_trrt_star", "time_all_pairs_graph_s"),
+            get("per_pair_trrt_star", "time_all_pairs_s"),
+            get("per_pair_ompl_rrtstar", "time_all_pairs_s"),
+            get("per_pair_ompl_bitstar", "time_all_pairs_s"),
+            get("multi_trrt_star", "mean_pair_cost"),
+            get("multi_trrt_star", "mean_pair_cost_graph"),
+            get("per_pair_trrt_star", "mean_pair_cost"),
+            *(get(k, "mean_pair_cost_at_budget") for k in short),
+        ]
+        out.append(f"| {w['name']}, {w['seed']} | " + " | ".join(f(v) for v in values) + f" | {pairs} |")
+    out.append("")
+    out.append(
+        "| world, seed | t / T-RRT* direct | t / T-RRT* graph | cost@conn / T-RRT* direct | cost@conn / T-RRT* graph "
+        "| t to ~cost / T-RRT* | cost@B / T-RRT* | cost@B / BITstar | cost@B / RRTstar |"
+    )
+    out.append("|" + "---|" * 9)
+    for w in worlds:
+        t = w["ratios_vs"].get("per_pair_trrt_star", {})
+        bit = w["ratios_vs"].get("per_pair_ompl_bitstar", {})
+        rrt = w["ratios_vs"].get("per_pair_ompl_rrtstar", {})
+        out.append(
+            f"| {w['name']}, {w['seed']} | {f(t.get('time_all_pairs'), 3)} | {f(t.get('time_all_pairs_graph'), 3)} "
+            f"| {f(t.get('mean_pair_cost_at_connection'), 3)} | {f(t.get('mean_pair_cost_graph_at_connection'), 3)} "
+            f"| {f(t.get('time_to_comparable_cost'), 3)} | {f(t.get('mean_pair_cost_at_budget'), 3)} "
+            f"| {f(bit.get('mean_pair_cost_at_budget'), 3)} | {f(rrt.get('mean_pair_cost_at_budget'), 3)} |"
+        )
+    out.append("")
+    out.append(
+        "| world, seed | reference mean pair cost | h | change at 2h | Multi mean / worst "
+        "| T-RRT* mean / worst | RRTstar mean / worst | BITstar mean / worst |"
+    )
+    out.append("|" + "---|" * 8)
+    for w in worlds:
+        ref = w.get("reference") or {}
+        cells = []
+        for method in short:
+            opt = w["methods"].get(method, {}).get("optimality_ratio_at_budget") or {}
+            known = sum(v is not None for v in opt.get("per_pair", []))
+            text = f"{f(opt.get('mean'), 3)} / {f(opt.get('worst'), 3)}"
+            if opt and not opt.get("complete"):
+                text += f" ({known} pairs)"
+            cells.append(text)
+        out.append(
+            f"| {w['name']}, {w['seed']} | {f(_mean(ref.get('pair_costs') or []))} | {f(ref.get('spacing'), 3)} "
+            f"| {f(ref.get('discretisation_change_max'), 4)} | " + " | ".join(cells) + " |"
+        )
+    out.append("")
+    out.append("| method | median peak RSS added per item (MB) | median checks/s |")
+    out.append("|---|---|---|")
+    for method, label in short.items():
+        deltas = [w["methods"][method]["peak_rss_delta_mb"] for w in worlds if method in w["methods"]]
+        rates = [w["methods"][method]["checks_per_s"] for w in worlds if method in w["methods"]]
+        out.append(f"| {label} | {f(_median(deltas), 1)} | {f(_median(rates), 0)} |")
+    rows = report.get("table_4_2", {}).get("rows", [])
+    if rows:
+        out.append("")
+        out.append("| world | planner | runs | initial cost | CPU (s) | 5000 nodes cost | CPU (s) | tree paths |")
+        out.append("|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            costs = [r["initial_mean_cost"], r["initial_cpu_s"], r["final_mean_cost"], r["final_cpu_s"]]
+            tree = f"{f(r['initial_mean_tree_cost'])} -> {f(r['final_mean_tree_cost'])}"
+            out.append(
+                f"| {r['world']} | {r['planner']} | {r['runs']} | " + " | ".join(f(v) for v in costs) + f" | {tree} |"
+            )
+    return "\n".join(out)
+
+
 def build_items(
     args: argparse.Namespace,
     worlds: list[str],
@@ -941,8 +1034,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--table42-seeds", type=int, default=None)
     from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
 
+    parser.add_argument(
+        "--markdown-from",
+        type=Path,
+        default=None,
+        metavar="REPORT",
+        help="print the Markdown tables of a report; no run",
+    )
     add_engine_arguments(parser)
     args = parser.parse_args(argv)
+    if args.markdown_from is not None:
+        import json
+
+        print(markdown_tables(json.loads(args.markdown_from.read_text())))
+        return 0
     check_output_path(args.json_out)
 
     from robots.generators import thesis_world_names
