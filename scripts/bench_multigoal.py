@@ -819,6 +819,14 @@ def _world_size(name: str) -> float:
     return float(tail) if tail.isdigit() else 0.0
 
 
+def known_order(name: str) -> int:
+    """Position of a thesis world in the thesis's list (unknown names last)."""
+    from robots.generators import thesis_world_names
+
+    names = thesis_world_names()
+    return names.index(name) if name in names else len(names)
+
+
 def markdown_tables(report: dict[str, Any]) -> str:
     """The docs/multigoal.md tables of a report (``--markdown-from REPORT``)."""
     f = _fmt
@@ -1037,16 +1045,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--markdown-from",
         type=Path,
+        nargs="+",
         default=None,
         metavar="REPORT",
-        help="print the Markdown tables of a report; no run",
+        help="print the Markdown tables of one or more reports (their worlds merged, summary recomputed); no run",
     )
     add_engine_arguments(parser)
     args = parser.parse_args(argv)
     if args.markdown_from is not None:
         import json
 
-        print(markdown_tables(json.loads(args.markdown_from.read_text())))
+        reports = [json.loads(path.read_text()) for path in args.markdown_from]
+        merged = {**reports[0], "worlds_done": [w for r in reports for w in r["worlds_done"]]}
+        merged["worlds_done"].sort(key=lambda w: (-w["size"], known_order(w["name"]), w["seed"]))
+        merged["summary"] = summarize(merged["worlds_done"])
+        print(markdown_tables(merged))
+        print()
+        print(json.dumps(merged["summary"], indent=1))
         return 0
     check_output_path(args.json_out)
 

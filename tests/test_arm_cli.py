@@ -70,6 +70,12 @@ def test_bench_script_json(tmp_path: Path) -> None:
     rows = {r["robot"]: r for r in json.loads(out.read_text())["robots"]}
     assert set(rows) >= {"ur5", "kr6"}
     for row in rows.values():
+        if "skipped" in row:  # the KR6's ERICA cell is optional shared data: reported, not silently dropped
+            assert "ERICA" in row["skipped"]
+            continue
         assert row["poses"] == 20
         assert row["mean_solutions_per_pose"] > 0 and row["mean_time_per_pose_s"] > 0
         assert row["max_position_error_m"] < 1e-6
+    from test_bench_scripts import validate_report
+
+    validate_report("bench_ik", json.loads(out.read_text()))

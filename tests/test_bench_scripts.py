@@ -11,7 +11,6 @@ from types import ModuleType
 from typing import Any
 
 import jsonschema
-import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +54,7 @@ def test_every_script_follows_the_conventions() -> None:
 def test_bench_multigoal_tiny_run_matches_its_schema_and_rules(tmp_path: Path) -> None:
     bench = _script("bench_multigoal")
     out = tmp_path / "mg.json"
-    argv = ["--worlds", "clutter25_50", "--seeds", "1", "--budget", "0.6", "--cap", "1.5", "--pair-cap", "0.3"]
+    argv = ["--worlds", "clutter25_50", "--seeds", "1", "--budget", "0.4", "--cap", "0.8", "--pair-cap", "0.2"]
     argv += ["--reference-cells", "200", "--skip-table42", "--skip-profile", "--serial", "--quiet", "--json", str(out)]
     assert bench.main(argv) == 0
     report = json.loads(out.read_text())
@@ -97,40 +96,19 @@ def test_local_cluster_gives_the_serial_results() -> None:
         assert all(x == y for x, y in both)
 
 
-def _tsplib_folder(tmp: Path) -> Path:
-    rng = np.random.default_rng(5)
-    folder = tmp / "tsplib"
-    folder.mkdir()
-    coords = rng.uniform(0, 100, (14, 2)).round()
-    lines = ["NAME : tiny14", "TYPE : TSP", "DIMENSION : 14", "EDGE_WEIGHT_TYPE : EUC_2D", "NODE_COORD_SECTION"]
-    lines += [f"{k + 1} {x:.0f} {y:.0f}" for k, (x, y) in enumerate(coords)] + ["EOF"]
-    (folder / "tiny14.tsp").write_text("\n".join(lines) + "\n")
-    bench = _script("bench_tsplib")
-    from tasks.rtsp.tsplib import read_tsplib
-
-    inst = read_tsplib(folder / "tiny14.tsp")
-    best, _ = bench.solve(inst, "lkh", 0)
-    (folder / "best_known.txt").write_text(f"tiny14 : {best:.0f}\n")
-    return folder
-
-
-def test_bench_tsplib_validity_ik_tiny_runs_match_their_schemas(tmp_path: Path) -> None:
-    folder = _tsplib_folder(tmp_path)
-    tsp_out = tmp_path / "tsp.json"
-    tsp = _script("bench_tsplib")
-    assert tsp.main(["--tsplib", str(folder), "--serial", "--quiet", "--json", str(tsp_out)]) == 0
-    report = json.loads(tsp_out.read_text())
-    _validate("bench_tsplib", report)
-    assert report["complete"] and {r["solver"] for r in report["instances"]} == set(tsp.SOLVERS)
-    assert all(r["gap_pct"] >= -1e-9 for r in report["instances"])
+def test_bench_validity_tiny_run_matches_its_schema(tmp_path: Path) -> None:
+    # bench_tsplib, bench_ik and bench_rtsp run in their own tests (test_rtsp_algorithms,
+    # test_arm_cli, test_rtsp_motion), which validate their JSON with these schemas
     val_out = tmp_path / "val.json"
     assert _script("bench_validity").main(["--quick", "--samples", "300", "--serial", "--json", str(val_out)]) == 0
-    _validate("bench_validity", json.loads(val_out.read_text()))
-    ik_out = tmp_path / "ik.json"
-    assert _script("bench_ik").main(["--poses", "8", "--rounds", "1", "--serial", "--json", str(ik_out)]) == 0
-    ik = json.loads(ik_out.read_text())
-    _validate("bench_ik", ik)
-    assert ik["complete"] and [r["robot"] for r in ik["robots"]] == ["ur5", "kr6"]
+    report = json.loads(val_out.read_text())
+    _validate("bench_validity", report)
+    assert report["complete"] and all(w["batch_equals_single"] for w in report["worlds"])
+
+
+def validate_report(schema_name: str, data: Any) -> None:
+    """For the scripts' other tests: ``data`` against ``ompl_tamp/schemas/<schema_name>.schema.json``."""
+    _validate(schema_name, data)
 
 
 def _rtsp_row(method: str, status: str, execution: float | None, cell: str = "A") -> dict[str, Any]:

@@ -379,3 +379,6 @@ def test_bench_tsplib_script_contract(tmp_path: Path) -> None:
     for r in rows:
         assert {"name", "n", "best_known", "solver", "length", "gap_pct", "time_s"} <= set(r)
         assert r["gap_pct"] >= -1e-9
+    from test_bench_scripts import validate_report
+
+    validate_report("bench_tsplib", json.loads(out.read_text()))

@@ -192,6 +192,10 @@ def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
     summ = importlib.util.module_from_spec(spec2)
     spec2.loader.exec_module(summ)
     assert summ.main([str(out), str(out), "--json", str(tmp_path / "summary.json")]) == 0
+    from test_bench_scripts import validate_report
+
+    validate_report("bench_rtsp", data)
+    validate_report("summarise_rtsp", json.loads((tmp_path / "summary.json").read_text()))
     cells = json.loads((tmp_path / "summary.json").read_text())["execution_time_s"]["cells"]
     assert 0 < cells["A"]["lower_bound"] <= cells["A"]["cluster-rtsp"]
     assert summ.main([str(tmp_path / "missing.json")]) == 2
