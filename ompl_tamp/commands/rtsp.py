@@ -63,6 +63,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
     p.add_argument("--csv", type=Path, default=None, help="write the joint trajectory sampled every --period")
     p.add_argument("--period", type=float, default=0.012, help="control period of --csv (s; thesis 12 ms)")
+    # 3-D viewer page (ompl_tamp.viewer)
+    p.add_argument("--html", type=Path, default=None, help="write a 3-D viewer page of the plan (meshcat, offline)")
+    from ompl_tamp.commands.view import add_viewer_arguments
+
+    add_viewer_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -119,7 +124,9 @@ def _run(args: argparse.Namespace) -> int:
     if result.message:
         print(f"  {result.message}")
     if args.json is not None:
-        result.save_json(args.json)
+        from ompl_tamp.viewer import cell_spec  # the cell and robot to reload (ompl-tamp view)
+
+        result.save_json(args.json, cell=cell_spec(args.cell, args.robot, args.points, args.seed, args.points_file))
         print(f"  plan written to {args.json}")
     if args.png is not None:
         from tasks.rtsp.plot import plot_tour
@@ -131,4 +138,10 @@ def _run(args: argparse.Namespace) -> int:
         header = "t," + ",".join(f"q{j + 1}" for j in range(q.shape[1]))
         np.savetxt(args.csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.6f")
         print(f"  trajectory ({t.size} samples every {args.period} s) written to {args.csv}")
+    if args.html is not None:
+        from ompl_tamp.commands.view import viewer_options
+        from ompl_tamp.viewer import scene_from_rtsp, write_html
+
+        write_html(scene_from_rtsp(result, cell, period=1.0 / args.fps), args.html, viewer_options(args))  # type: ignore[arg-type]
+        print(f"  viewer page written to {args.html}")
     return 0 if result.status in ("success", "sequenced") else 1

@@ -3,6 +3,10 @@
 The JSON keys of :meth:`RTSPResult.to_dict` are a stable contract (issue 5): ``status``,
 ``method``, ``points_requested``, ``points_reached``, ``unreachable``, ``sequence``,
 ``configurations``, ``execution_time_s``, ``planning_time_s``, ``breakdown_s``, ``clusters``.
+Keys added later (never replacing one): ``trajectory`` (the executable motion sampled every
+:data:`TRAJECTORY_PERIOD_S`: ``period_s``, ``t`` (T,) s, ``q`` (T, d) rad; what a viewer plays)
+and the keyword fields of :meth:`RTSPResult.save_json` (the ``rtsp`` command adds ``cell``, the
+cell and robot to reload).
 """
 
 from __future__ import annotations
@@ -15,13 +19,16 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["STAGES", "RTSPResult", "SegmentResult", "SequenceResult"]
+__all__ = ["STAGES", "TRAJECTORY_PERIOD_S", "RTSPResult", "SegmentResult", "SequenceResult"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 STAGES: tuple[str, ...] = ("ik", "assignment", "clustering", "tsp", "motion_planning", "parameterisation")
 """Stages of the timing breakdown, in pipeline order (seconds each)."""
+
+TRAJECTORY_PERIOD_S = 0.05
+"""Sampling period (s) of the ``trajectory`` key of the JSON form (every segment's end included)."""
 
 SegmentStatus = Literal["direct", "planned", "failed"]
 
@@ -164,12 +171,20 @@ class RTSPResult:
             out["points"] = self.points.tolist()
         if include_segments:
             out["segments"] = [s.to_dict() for s in self.segments]
+            t, q = self.sample(TRAJECTORY_PERIOD_S)
+            if t.size:
+                out["trajectory"] = {"period_s": TRAJECTORY_PERIOD_S, "t": t.tolist(), "q": q.tolist()}
         return out
 
-    def save_json(self, path: str | Path, include_segments: bool = True) -> None:
-        """Write :meth:`to_dict` as JSON (NaN written as null)."""
-        data = _nan_to_none(self.to_dict(include_segments))
-        Path(path).write_text(json.dumps(data, indent=1))
+    def save_json(self, path: str | Path, include_segments: bool = True, **fields: Any) -> None:
+        """Write :meth:`to_dict` as JSON (NaN written as null); ``fields`` are further top-level
+        keys (e.g. ``cell``: what to reload the cell by), which cannot replace one of ours."""
+        data = self.to_dict(include_segments)
+        clash = sorted(set(fields) & set(data))
+        if clash:
+            raise ValueError(f"save_json: fields {clash} would replace keys of the result")
+        data.update(fields)
+        Path(path).write_text(json.dumps(_nan_to_none(data), indent=1))
 
 
 def _nan_to_none(value: Any) -> Any:
