@@ -121,14 +121,20 @@ def _package_dirs(arm: Any) -> list[str]:
 
 def _one_colour_visualizer() -> Any:
     """pinocchio's MeshcatVisualizer loading Collada meshes as geometry only, so that the robot's
-    material (its one colour) applies: pinocchio's own Collada path keeps the file's materials."""
+    material (its one colour) applies (pinocchio's own Collada path keeps the file's materials),
+    and meshes coal has loaded from their triangles, so that the browser computes their normals
+    (STL files often carry zero normals, which render black)."""
+    import coal
     import meshcat.geometry as mg
     from pinocchio.visualize import MeshcatVisualizer
+    from pinocchio.visualize.meshcat_visualizer import loadMesh
 
     class OneColourVisualizer(MeshcatVisualizer):  # type: ignore[misc]
         def loadMeshFromFile(self, geometry_object: Any) -> Any:
             if Path(geometry_object.meshPath).suffix.lower() == ".dae":
                 return mg.DaeMeshGeometry.from_file(geometry_object.meshPath)
+            if isinstance(geometry_object.geometry, coal.BVHModelBase):
+                return loadMesh(geometry_object.geometry)
             return super().loadMeshFromFile(geometry_object)
 
     return OneColourVisualizer
@@ -256,5 +262,5 @@ def draw_scene(vis: Any, scene: ArmScene, options: ViewerOptions | None = None) 
                     keyed[names[k]].set_property("scale", "vector3", scale)
                 for obstacle in moving:
                     keyed["cell/obstacles"][obstacle.name].set_transform(obstacle.pose_at(float(t)))
-        vis.set_animation(animation, play=False)
+        vis.set_animation(animation, play=True)  # plays once on opening; the slider works after
     return notes
