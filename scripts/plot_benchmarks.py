@@ -244,6 +244,7 @@ def rtsp_figures(report: dict[str, Any]) -> dict[str, Figure]:
             }
             overall += groups["exec vs RoboTSP"]
             _boxes(ax, groups, "Cluster-RTSP / baseline (ratio, 1)")
+            ax.set_yscale("log")  # planning ratios can be 10x where execution ratios are ~1
             ax.axhline(1.0, color="grey", lw=0.8)
             ax.set_xlabel("ratio")
             ax.set_title(cell, fontsize=9)

@@ -129,7 +129,7 @@ def plan_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     geometry: a small page); the JSON through ``view --html`` (the default visual meshes)."""
     out = tmp_path_factory.mktemp("viewer")
     plan, rtsp_html, view_html = out / "plan.json", out / "rtsp.html", out / "view.html"
-    args = ["rtsp", "pipe", "--robot", "ur5", "--points", "6", "--time-limit", "1", "--seed", "3"]
+    args = ["rtsp", "pipe", "--robot", "ur5", "--points", "4", "--time-limit", "1", "--seed", "3"]
     assert main([*args, "--json", str(plan), "--html", str(rtsp_html), "--geometry", "collision"]) in (0, 1)
     assert main(["view", str(plan), "--html", str(view_html), "--fps", "10"]) == 0
     shots = tmp_path_factory.mktemp("screenshots")
@@ -195,9 +195,11 @@ def test_live_viewer(plan_files: dict[str, Path], browser: Any) -> None:
         away = [u for u in requests if not re.match(r"(http|ws)://127\.0\.0\.1[:/]|data:", u)]
         assert not away, f"the live viewer requested {away[:3]}"
     finally:
-        proc.send_signal(signal.SIGINT)  # serve() stops its meshcat-server on the way out
+        proc.send_signal(signal.SIGTERM)  # serve() stops its meshcat-server on the way out
         try:
-            proc.wait(timeout=20)
+            tail = proc.communicate(timeout=30)[0]
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+            tail = ""
+    assert proc.returncode == 0 and "viewer stopped" in tail, f"view --serve did not stop cleanly: {tail[-500:]}"

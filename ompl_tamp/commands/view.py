@@ -73,5 +73,13 @@ def run(args: argparse.Namespace) -> int:
         write_html(scene, args.html, options)  # type: ignore[arg-type]
         print(f"viewer page written to {args.html} ({args.html.stat().st_size / 1e6:.1f} MB, opens offline)")
     if args.serve:
-        serve(scene, options, ready=lambda url: print(f"viewer at {url} (Ctrl-C stops it)", flush=True))  # type: ignore[arg-type]
+        import signal
+        import threading
+
+        stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):  # either ends the server (a background job ignores SIGINT)
+            signal.signal(sig, lambda *_: stop.set())
+        ready = lambda url: print(f"viewer at {url} (Ctrl-C stops it)", flush=True)  # noqa: E731
+        serve(scene, options, ready=ready, stop=stop.is_set)  # type: ignore[arg-type]
+        print("viewer stopped")
     return 0

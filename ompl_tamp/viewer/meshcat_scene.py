@@ -167,19 +167,60 @@ def _frame_times(scene: ArmScene, options: ViewerOptions) -> tuple[FloatArray, f
     return times, fps, note
 
 
+def _sight_blockers(obstacles: tuple[Any, ...], eye: FloatArray, targets: FloatArray) -> int:
+    """How many (obstacle, target) lines of sight from ``eye`` an obstacle crosses (coal)."""
+    import coal
+    import pinocchio as pin
+
+    from robots.world import obstacle_to_coal
+
+    shapes = [obstacle_to_coal(o, 0.0) for o in obstacles]
+    hits = 0
+    for target in targets:
+        d = target - eye
+        length = float(np.linalg.norm(d))
+        if length < 1e-9:
+            continue
+        rot = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), d / length).matrix()
+        ray = coal.Capsule(0.005, length)
+        pose = coal.Transform3s(rot, 0.5 * (eye + target))
+        for geom, tf in shapes:
+            result = coal.CollisionResult()
+            hits += int(coal.collide(ray, pose, geom, tf, coal.CollisionRequest(), result) > 0)
+    return hits
+
+
 def _camera(vis: Any, scene: ArmScene, tcp: FloatArray) -> None:
-    """Look at the middle of the robot's work from the front-left, above."""
+    """Look at the middle of the robot's work from the clearest of a few viewpoints: front-left
+    and above first, then other sides, heights and distances, the one whose lines of sight to the
+    robot and the task points cross the fewest obstacles (walls, a ceiling)."""
     base = scene.arm.base_pose[:3, 3]
     cloud = np.vstack([base[None, :], tcp, scene.points]) if scene.points.size else np.vstack([base[None, :], tcp])
     low, high = cloud.min(axis=0), cloud.max(axis=0)
     centre = 0.5 * (low + high)
     radius = max(0.5, 0.5 * float(np.linalg.norm(high - low)))
-    direction = np.array([0.55, 0.45, 0.75])
-    eye = centre + 2.0 * radius * direction / np.linalg.norm(direction)
+    targets = np.vstack([centre, 0.5 * (base + tcp.mean(axis=0)), tcp.mean(axis=0)])
+    best: tuple[int, FloatArray] | None = None
+    for distance in (1.5, 1.0, 0.7):
+        for elevation in (0.4, 0.8, 1.2):
+            for azimuth in (0.5, 0.0, -0.5, 1.2, -1.2, 2.2, -2.2, math.pi):
+                direction = np.array([math.cos(azimuth), math.sin(azimuth), 0.0]) * math.cos(elevation)
+                direction[2] = math.sin(elevation)
+                eye = centre + distance * radius * direction
+                blockers = _sight_blockers(scene.obstacles, eye, targets) if scene.obstacles else 0
+                if best is None or blockers < best[0]:
+                    best = (blockers, eye)
+                if blockers == 0:
+                    break
+            if best is not None and best[0] == 0:
+                break
+        if best is not None and best[0] == 0:
+            break
+    assert best is not None
     target = np.eye(4)
     target[:3, 3] = centre
     vis["/Cameras/default"].set_transform(target)
-    offset = eye - centre
+    offset = best[1] - centre
     # the camera's frame under "rotated" has y up: world (x, y, z) is (x, z, -y) there
     vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])
     vis["/Grid"].set_property("visible", False)  # the cell has its own floor, or none
