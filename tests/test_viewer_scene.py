@@ -15,6 +15,8 @@ from robots.arm.model import load_arm
 from robots.arm.moving_obstacle import scripted_obstacle
 from robots.world import Box, Obstacle, Sphere, pose_from_xyz_rpy
 
+NONE = np.zeros(0, dtype=np.intp)
+
 
 @pytest.fixture(scope="module")
 def arm():  # type: ignore[no-untyped-def]
@@ -75,7 +77,7 @@ def test_robot_and_moving_obstacle_keyed_in_real_time(arm) -> None:  # type: ign
 
 def test_long_motion_keyed_at_a_lower_rate_with_a_note(arm) -> None:  # type: ignore[no-untyped-def]
     times = np.array([0.0, 100.0])
-    scene = ArmScene(arm, (), times, np.vstack([arm.home, arm.home + 0.1]), np.zeros((0, 3)), [], [])
+    scene = ArmScene(arm, (), times, np.vstack([arm.home, arm.home + 0.1]), np.zeros((0, 3)), NONE, NONE)
     window, notes = _recorded(scene, ViewerOptions(fps=25, max_frames=50, geometry="collision"))
     clip = next(iter(_animation(window).values()))
     t, _ = _track(clip, "position")
@@ -85,9 +87,9 @@ def test_long_motion_keyed_at_a_lower_rate_with_a_note(arm) -> None:  # type: ig
 
 def test_scene_input_checks(arm) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(InvalidInputError, match="configurations"):
-        ArmScene(arm, (), np.array([0.0, 1.0]), np.zeros((2, 5)), np.zeros((0, 3)), [], [])
+        ArmScene(arm, (), np.array([0.0, 1.0]), np.zeros((2, 5)), np.zeros((0, 3)), NONE, NONE)
     with pytest.raises(InvalidInputError, match="never decrease"):
-        ArmScene(arm, (), np.array([0.0, 1.0, 0.5]), np.zeros((3, 6)), np.zeros((0, 3)), [], [])
+        ArmScene(arm, (), np.array([0.0, 1.0, 0.5]), np.zeros((3, 6)), np.zeros((0, 3)), NONE, NONE)
     with pytest.raises(InvalidInputError, match="fps"):
         ViewerOptions(fps=0)
     with pytest.raises(InvalidInputError, match="geometry"):
