@@ -195,13 +195,15 @@ def _camera(vis: Any, scene: ArmScene, tcp: FloatArray) -> None:
     and above first, then other sides, heights and distances, the one whose lines of sight to the
     robot and the task points cross the fewest obstacles (walls, a ceiling)."""
     base = scene.arm.base_pose[:3, 3]
-    cloud = np.vstack([base[None, :], tcp, scene.points]) if scene.points.size else np.vstack([base[None, :], tcp])
+    step = max(1, scene.configurations.shape[0] // 50)
+    joints = scene.arm.joint_frames_batch(scene.configurations[::step])[:, :, :3, 3].reshape(-1, 3)
+    cloud = np.vstack([base[None, :], joints, tcp, scene.points.reshape(-1, 3)])
     low, high = cloud.min(axis=0), cloud.max(axis=0)
     centre = 0.5 * (low + high)
     radius = max(0.5, 0.5 * float(np.linalg.norm(high - low)))
     targets = np.vstack([centre, 0.5 * (base + tcp.mean(axis=0)), tcp.mean(axis=0)])
     best: tuple[int, FloatArray] | None = None
-    for distance in (1.5, 1.0, 0.7):
+    for distance in (2.2, 1.5, 1.0):
         for elevation in (0.4, 0.8, 1.2):
             for azimuth in (0.5, 0.0, -0.5, 1.2, -1.2, 2.2, -2.2, math.pi):
                 direction = np.array([math.cos(azimuth), math.sin(azimuth), 0.0]) * math.cos(elevation)
@@ -217,9 +219,11 @@ def _camera(vis: Any, scene: ArmScene, tcp: FloatArray) -> None:
         if best is not None and best[0] == 0:
             break
     assert best is not None
-    target = np.eye(4)
-    target[:3, 3] = centre
-    vis["/Cameras/default"].set_transform(target)
+    # meshcat 0.3.2's orbit controls look at the world origin: the drawing is shifted so that the
+    # middle of the work sits there (the camera orbits around it)
+    shift = np.eye(4)
+    shift[:3, 3] = -centre
+    vis.set_transform(shift)
     offset = best[1] - centre
     # the camera's frame under "rotated" has y up: world (x, y, z) is (x, z, -y) there
     vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])
