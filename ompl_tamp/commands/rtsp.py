@@ -142,6 +142,6 @@ def _run(args: argparse.Namespace) -> int:
         from ompl_tamp.commands.view import viewer_options
         from ompl_tamp.viewer import scene_from_rtsp, write_html
 
-        write_html(scene_from_rtsp(result, cell, period=1.0 / args.fps), args.html, viewer_options(args))  # type: ignore[arg-type]
+        write_html(scene_from_rtsp(result, cell, period=1.0 / args.fps), args.html, viewer_options(args))
         print(f"  viewer page written to {args.html}")
     return 0 if result.status in ("success", "sequenced") else 1

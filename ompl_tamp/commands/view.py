@@ -20,6 +20,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ompl_tamp.viewer import ViewerOptions
 
 __all__ = ["add_viewer_arguments", "register", "run", "viewer_options"]
 
@@ -33,7 +37,7 @@ def add_viewer_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def viewer_options(args: argparse.Namespace) -> object:
+def viewer_options(args: argparse.Namespace) -> ViewerOptions:
     """:class:`~ompl_tamp.viewer.ViewerOptions` of the parsed arguments."""
     from ompl_tamp.viewer import ViewerOptions
 
@@ -70,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     override = None if args.cell is None else cell_spec(args.cell, args.robot, args.points, args.seed)
     scene = scene_from_json(args.result, period=1.0 / args.fps, cell_override=override)
     if args.html is not None:
-        write_html(scene, args.html, options)  # type: ignore[arg-type]
+        write_html(scene, args.html, options)
         print(f"viewer page written to {args.html} ({args.html.stat().st_size / 1e6:.1f} MB, opens offline)")
     if args.serve:
         import signal
@@ -80,6 +84,6 @@ def run(args: argparse.Namespace) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):  # either ends the server (a background job ignores SIGINT)
             signal.signal(sig, lambda *_: stop.set())
         ready = lambda url: print(f"viewer at {url} (Ctrl-C stops it)", flush=True)  # noqa: E731
-        serve(scene, options, ready=ready, stop=stop.is_set)  # type: ignore[arg-type]
+        serve(scene, options, ready=ready, stop=stop.is_set)
         print("viewer stopped")
     return 0
