@@ -27,7 +27,7 @@ from ompl_tamp.errors import OmplTampError
 
 logger = logging.getLogger("ompl_tamp")
 
-COMMAND_MODULES = ("demo", "world", "multigoal", "ik", "rtsp")
+COMMAND_MODULES = ("demo", "world", "multigoal", "ik", "rtsp", "view")
 """Modules of ``ompl_tamp.commands``, in ``--help`` order: add a new subcommand here."""
 
 

@@ -86,6 +86,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument(
         "--period", type=positive_float, default=None, help="control period of --csv (s; default 0.012, thesis 12 ms)"
     )
+    # 3-D viewer page (ompl_tamp.viewer)
+    p.add_argument("--html", type=Path, default=None, help="write a 3-D viewer page of the plan (meshcat, offline)")
+    from ompl_tamp.commands.view import add_viewer_arguments
+
+    add_viewer_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -111,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     json_path = check_output_file(args.json, "--json", suffixes=(".json",))
     png_path = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
     csv_path = check_output_file(args.csv, "--csv", suffixes=(".csv", ".txt"))
-    check_distinct([("--json", json_path), ("--png", png_path), ("--csv", csv_path)])
+    html_path = check_output_file(args.html, "--html", suffixes=(".html", ".htm"))
+    check_distinct([("--json", json_path), ("--png", png_path), ("--csv", csv_path), ("--html", html_path)])
     period = 0.012 if args.period is None else args.period
 
     options = ClusterRTSP(
@@ -184,9 +190,12 @@ def run(args: argparse.Namespace) -> int:
     if result.message:
         print(f"  {result.message}")
     if json_path is not None:
+        from ompl_tamp.viewer import cell_spec  # the cell and robot to reload (ompl-tamp view)
+
         data = result.to_dict()
         data["planner_status"] = planner_status
         data.update(cell=str(getattr(cell, "name", args.cell)), robot=str(cell.arm.name), seed=args.seed)
+        data["cell_spec"] = cell_spec(args.cell, args.robot, args.points, args.seed, args.points_file)
         write_json(json_path, data)
         print(f"  plan written to {json_path}")
     if png_path is not None:
@@ -201,4 +210,11 @@ def run(args: argparse.Namespace) -> int:
         with atomic_path(csv_path) as tmp:
             np.savetxt(tmp, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.6f")
         print(f"  trajectory ({t.size} samples every {period} s) written to {csv_path}")
+    if html_path is not None:
+        from ompl_tamp.commands.view import viewer_options
+        from ompl_tamp.viewer import scene_from_rtsp, write_html
+
+        with atomic_path(html_path) as tmp:
+            write_html(scene_from_rtsp(result, cell, period=1.0 / args.fps), tmp, viewer_options(args))
+        print(f"  viewer page written to {html_path}")
     return EXIT_OK if result.status in ("success", "sequenced") else EXIT_INCOMPLETE
