@@ -218,8 +218,14 @@ SCHEMAS = {
     "rtsp --json": "rtsp.schema.json",
     "ik --json": "ik.schema.json",
     "world files": "world.schema.json",
+    "scripts/bench_ik.py --json": "bench_ik.schema.json",
+    "scripts/bench_multigoal.py --json": "bench_multigoal.schema.json",
+    "scripts/bench_rtsp.py --json": "bench_rtsp.schema.json",
+    "scripts/bench_tsplib.py --json": "bench_tsplib.schema.json",
+    "scripts/bench_validity.py --json": "bench_validity.schema.json",
+    "scripts/summarise_rtsp.py --json": "summarise_rtsp.schema.json",
 }
-"""The JSON Schema (in ``ompl_tamp/schemas/``) of every JSON file a command writes."""
+"""The JSON Schema (in ``ompl_tamp/schemas/``) of every JSON file a command or benchmark script writes."""
 
 
 def load_schema(name: str) -> dict[str, Any]:
