@@ -71,3 +71,10 @@ class UnknownNameError(OmplTampError, KeyError):
 
 class OmplBindingError(OmplTampError):
     """An OMPL binding was used in a way that would crash or silently misbehave in 2.0.1."""
+
+
+class RoadmapError(OmplTampError):
+    """A stored dynamic roadmap cannot be used: truncated or foreign file, or built for another robot or cell."""
+
+
+__all__ += ["RoadmapError"]

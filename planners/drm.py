@@ -1,0 +1,541 @@
+"""Dynamic roadmaps (DRM): an OMPL planner answering arm queries in milliseconds while obstacles move.
+
+Thesis 3.4.2 (after Kallman and Mataric, Leven and Hutchinson): a roadmap built offline for one
+robot in one cell is mapped to workspace voxels; online, the voxels an obstacle occupies switch
+off the nodes and edges they touch and A* searches what is left.  One query (thesis Table 3.3):
+
+1. **update** (3.4.2.1) - :meth:`DRM.set_obstacles`: restore the nodes and edges the previous
+   obstacles invalidated, then invalidate those mapped to the new occupied voxels (bit arrays);
+2. **insert** - connect start and goal to their nearest valid nodes (kd-tree), each connection
+   checked with the space's collision checker (the current obstacles);
+3. **search** (3.4.2.2) - A* over the valid graph; the heuristic, the joint-space distance to
+   the goal, is admissible because every edge costs its joint-space length;
+4. **smooth** - greedy shortcutting of the A* path against the current obstacles (the thesis
+   smooths with B-splines; shortcuts shorten the path as well) and an independent dense check of
+   the result with the checker (not the voxels);
+5. **parameterise** - TOPP-RA within the arm's velocity and acceleration limits; a spline that
+   leaves the checked polyline into a collision is replaced by rest-to-rest straight moves.
+
+When the valid roadmap holds no path, RRT-Connect answers the query from scratch within
+``fallback_time`` (``DrmResult.fallback`` says so).  The planner never sees robot geometry: it
+takes a *workspace mapper* (:class:`WorkspaceMapper`, e.g. :class:`robots.arm.roadmap_store.Roadmap`)
+that owns the voxel index.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import math
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from ompl import base as ob
+from ompl import geometric as og
+
+from ompl_ext.planner_base import TampPlanner
+from ompl_ext.spaces import array_to_path, array_to_state, goal_state_array, path_to_array
+from ompl_ext.validity import check_edges, checker_of, resolution_of
+from robots.arm.trajectory import time_parameterize
+from robots.errors import InvalidInputError
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["BREAKDOWN_KEYS", "DRM", "DrmOptions", "DrmResult", "WorkspaceMapper", "astar", "dijkstra_cost"]
+
+logger = logging.getLogger(__name__)
+
+BREAKDOWN_KEYS = ("update", "insert", "search", "smooth", "parameterise")
+
+
+class WorkspaceMapper(Protocol):
+    """What the DRM planner needs from the robot side: the graph and the voxel index."""
+
+    nodes: FloatArray
+    edges: NDArray[np.int32]
+    edge_lengths: FloatArray
+
+    def blocked(
+        self, obstacles: Iterable[Any] = (), points: FloatArray | None = None, inflate: float = 0.0, t: float = 0.0
+    ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+        """Node ids and edge ids the obstacles (and point cloud) invalidate."""
+        ...
+
+
+@dataclass(frozen=True)
+class DrmOptions:
+    """Options of :class:`DRM`."""
+
+    insert_neighbours: int = 8
+    """Nearest valid nodes tried as connections of the start and of the goal."""
+    shortcut_attempts: int = 12
+    """Most shortcut edge checks per query (0: no shortcutting)."""
+    fallback: bool = True
+    """Answer with RRT-Connect from scratch when the roadmap has no valid path."""
+    fallback_time: float = 1.0
+    """RRT-Connect's budget (s), simplification included."""
+    velocity_limits: tuple[float, ...] | None = None
+    """Joint speed limits (rad/s) for TOPP-RA; None: no time parameterisation."""
+    acceleration_limits: tuple[float, ...] | None = None
+    """Joint acceleration limits (rad/s^2) for TOPP-RA."""
+    speed_scale: float = 0.5
+    """Fraction of the limits the trajectory may use (the thesis executes at 50 %)."""
+    check_resolution: float | None = None
+    """Joint-space spacing (rad) of the independent dense check; None: the space's edge resolution."""
+    inflate: float = 0.0
+    """Growth of every obstacle before its voxels are looked up (m)."""
+    topp_gridpoints_per_segment: int = 10
+    """TOPP-RA grid points per path segment (at least 40 in all): its run time grows with the grid."""
+    max_repairs: int = 3
+    """Re-searches after the dense check rejects a roadmap edge (mapping tolerance)."""
+
+    def __post_init__(self) -> None:
+        if self.insert_neighbours < 1:
+            raise InvalidInputError(f"insert_neighbours must be >= 1, got {self.insert_neighbours}")
+        if self.shortcut_attempts < 0 or self.max_repairs < 0:
+            raise InvalidInputError("shortcut_attempts and max_repairs must be >= 0")
+        if not (math.isfinite(self.fallback_time) and self.fallback_time > 0):
+            raise InvalidInputError(f"fallback_time must be > 0 s, got {self.fallback_time}")
+        if (self.velocity_limits is None) != (self.acceleration_limits is None):
+            raise InvalidInputError("give both velocity_limits and acceleration_limits, or neither")
+        if not (0 < self.speed_scale <= 1):
+            raise InvalidInputError(f"speed_scale must be in (0, 1], got {self.speed_scale}")
+        if self.check_resolution is not None and not self.check_resolution > 0:
+            raise InvalidInputError(f"check_resolution must be > 0 rad, got {self.check_resolution}")
+
+
+@dataclass
+class DrmResult:
+    """One query's outcome."""
+
+    status: str
+    """``exact``, ``invalid_start``, ``invalid_goal``, ``no_path`` or ``failed_check``."""
+    path: FloatArray
+    """(K, dof) joint waypoints (empty without a path)."""
+    fallback: bool = False
+    """True when RRT-Connect answered because the roadmap had no valid path."""
+    trajectory: Any = None
+    """The timed trajectory (``sample(t)``, ``duration``) or None."""
+    execution_time_s: float | None = None
+    breakdown_s: dict[str, float] = field(default_factory=dict)
+    message: str = ""
+    roadmap_path: FloatArray | None = None
+    """The A* path before shortcutting (roadmap nodes between start and goal)."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "exact"
+
+    @property
+    def query_time_s(self) -> float:
+        return float(sum(self.breakdown_s.get(k, 0.0) for k in (*BREAKDOWN_KEYS, "check")))
+
+
+def astar(
+    adjacency: list[list[tuple[int, int, float]]],
+    edge_ok: list[bool],
+    heuristic: list[float],
+    source: int,
+    target: int,
+) -> tuple[list[int], float] | None:
+    """A* from ``source`` to ``target``; ``adjacency[u]`` = [(v, edge id, cost)], edges usable when
+    ``edge_ok[id]``.  Returns (node sequence, cost) or None."""
+    best = {source: 0.0}
+    parent = {source: -1}
+    heap = [(heuristic[source], 0.0, source)]
+    closed: set[int] = set()
+    while heap:
+        _, g, u = heapq.heappop(heap)
+        if u in closed:
+            continue
+        if u == target:
+            seq = [u]
+            while parent[seq[-1]] != -1:
+                seq.append(parent[seq[-1]])
+            return seq[::-1], g
+        closed.add(u)
+        for v, e, c in adjacency[u]:
+            if not edge_ok[e] or v in closed:
+                continue
+            ng = g + c
+            if ng < best.get(v, math.inf):
+                best[v] = ng
+                parent[v] = u
+                heapq.heappush(heap, (ng + heuristic[v], ng, v))
+    return None
+
+
+def dijkstra_cost(count: int, edges: NDArray[np.int32], costs: FloatArray, source: int, target: int) -> float:
+    """Shortest path cost by scipy's Dijkstra (the reference A* is tested against)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    m = coo_matrix((costs, (edges[:, 0], edges[:, 1])), shape=(count, count)).tocsr()
+    dist = dijkstra(m, directed=False, indices=source)
+    return float(dist[target])
+
+
+class DRM(TampPlanner):
+    """The dynamic-roadmap planner (see the module docstring); use via SimpleSetup or a ProblemDefinition."""
+
+    def __init__(
+        self,
+        si: ob.SpaceInformation,
+        mapper: WorkspaceMapper,
+        options: DrmOptions | None = None,
+        seed: int = 0,
+        name: str = "DRM",
+    ) -> None:
+        super().__init__(si, name, seed)
+        from scipy.spatial import cKDTree
+
+        self.options = options or DrmOptions()
+        self.mapper = mapper
+        nodes = np.asarray(mapper.nodes, dtype=np.float64)
+        dim = int(si.getStateDimension())
+        if nodes.ndim != 2 or nodes.shape[1] != dim:
+            raise InvalidInputError(f"roadmap nodes have shape {nodes.shape}, the space has {dim} dimensions")
+        self._nodes = nodes
+        self._edges = np.asarray(mapper.edges, dtype=np.int64)
+        self._costs = np.asarray(mapper.edge_lengths, dtype=np.float64)
+        n, e = len(nodes), len(self._edges)
+        # two extra vertices (start n, goal n + 1) and a block of spare edge ids for their connections
+        self._spare = 2 * self.options.insert_neighbours
+        self._adjacency: list[list[tuple[int, int, float]]] = [[] for _ in range(n + 2)]
+        for k, ((a, b), c) in enumerate(zip(self._edges.tolist(), self._costs.tolist(), strict=True)):
+            self._adjacency[a].append((b, k, c))
+            self._adjacency[b].append((a, k, c))
+        self._base_degree = [len(adj) for adj in self._adjacency]
+        self._touched: list[int] = []
+        self._node_ok = np.ones(n, dtype=bool)
+        self._edge_ok = np.ones(e + self._spare, dtype=bool)
+        self._invalid_nodes = np.zeros(0, dtype=np.int64)
+        self._invalid_edges = np.zeros(0, dtype=np.int64)
+        self._tree = cKDTree(nodes)
+        self._update_time = 0.0
+        self._dynamic_checker: Any = None
+        self.last_result: DrmResult | None = None
+        self._kept: list[Any] = []
+        self.declare_typed_param(
+            "shortcut_attempts",
+            int,
+            lambda v: self._set(shortcut_attempts=v),
+            lambda: self.options.shortcut_attempts,
+            "0:1:100",
+        )
+        self.declare_typed_param(
+            "insert_neighbours",
+            int,
+            lambda v: self._set(insert_neighbours=v),
+            lambda: self.options.insert_neighbours,
+            "1:1:50",
+        )
+
+    def _set(self, **changes: Any) -> None:
+        from dataclasses import replace
+
+        if "insert_neighbours" in changes and 2 * changes["insert_neighbours"] > self._spare:
+            raise InvalidInputError(f"insert_neighbours can be at most {self._spare // 2} for this planner")
+        self.options = replace(self.options, **changes)
+
+    # ------------------------------------------------------------------ update
+    def set_obstacles(
+        self,
+        obstacles: Iterable[Any] = (),
+        points: FloatArray | None = None,
+        t: float = 0.0,
+        dynamic_checker: Any = None,
+    ) -> tuple[int, int]:
+        """Restore what the previous obstacles invalidated, then invalidate what these touch (3.4.2.1).
+
+        ``dynamic_checker`` (optional) checks configurations against these obstacles only (no
+        static cell, no self-collision): the dense check of roadmap edges, which were checked
+        against the static cell offline, then costs a fraction of the full check.  Returns the
+        numbers of invalid nodes and edges; the time counts as the next query's update.
+        """
+        t0 = time.perf_counter()
+        self._dynamic_checker = dynamic_checker
+        self._node_ok[self._invalid_nodes] = True
+        self._edge_ok[self._invalid_edges] = True
+        nodes, edges = self.mapper.blocked(obstacles, points, self.options.inflate, t)
+        self._invalid_nodes = np.asarray(nodes, dtype=np.int64)
+        self._invalid_edges = np.asarray(edges, dtype=np.int64)
+        self._node_ok[self._invalid_nodes] = False
+        self._edge_ok[self._invalid_edges] = False
+        self._update_time = time.perf_counter() - t0
+        return int(self._invalid_nodes.size), int(self._invalid_edges.size)
+
+    @property
+    def valid_nodes(self) -> NDArray[np.bool_]:
+        """Current validity of every roadmap node (a copy)."""
+        return self._node_ok.copy()
+
+    @property
+    def valid_edges(self) -> NDArray[np.bool_]:
+        """Current validity of every roadmap edge (a copy)."""
+        return self._edge_ok[: len(self._edges)].copy()
+
+    # ------------------------------------------------------------------ query
+    def _checker(self) -> Any:
+        checker = checker_of(self.getSpaceInformation())
+        if checker is None:
+            raise InvalidInputError("DRM needs a space information set up by ompl_ext (install_validity)")
+        return checker
+
+    def _resolution(self) -> float:
+        return float(resolution_of(self.getSpaceInformation()) or 0.02)
+
+    def _nearest_valid(self, q: FloatArray) -> list[tuple[int, float]]:
+        k = min(len(self._nodes), 4 * self.options.insert_neighbours)
+        dist, idx = self._tree.query(q, k=k)
+        dist, idx = np.atleast_1d(dist), np.atleast_1d(idx)
+        keep = self._node_ok[idx]
+        dist, idx = dist[keep][: self.options.insert_neighbours], idx[keep][: self.options.insert_neighbours]
+        return [(int(i), float(d)) for i, d in zip(idx, dist, strict=True)]
+
+    def query(self, start: FloatArray, goal: FloatArray) -> DrmResult:
+        """Answer one query from ``start`` to ``goal`` (dof,) with the current obstacles (no OMPL problem needed).
+
+        Start and goal connections are checked lazily (as in Lazy PRM): A* may use any of the
+        ``insert_neighbours`` nearest valid nodes; the connections on the path found are checked
+        with the space's checker, a blocked one is removed and A* runs again.  The roadmap edges
+        on the path get the independent dense check against the current obstacles.
+        """
+        opts = self.options
+        checker = self._checker()
+        res = self._resolution()
+        dense = opts.check_resolution or res
+        breakdown = dict.fromkeys(BREAKDOWN_KEYS, 0.0)
+        breakdown["check"] = 0.0
+        breakdown["update"] = self._update_time
+        self._update_time = 0.0
+        start = np.asarray(start, dtype=np.float64)
+        goal = np.asarray(goal, dtype=np.float64)
+        empty = np.zeros((0, start.size))
+        if not checker.is_valid(start):
+            return DrmResult(
+                "invalid_start",
+                empty,
+                breakdown_s=breakdown,
+                message=f"start {start.tolist()} is in collision or outside the joint limits",
+            )
+        if not checker.is_valid(goal):
+            return DrmResult(
+                "invalid_goal",
+                empty,
+                breakdown_s=breakdown,
+                message=f"goal {goal.tolist()} is in collision or outside the joint limits",
+            )
+        t0 = time.perf_counter()
+        n, e = len(self._nodes), len(self._edges)
+        s_links = self._nearest_valid(start)
+        g_links = self._nearest_valid(goal)
+        adjacency = self._adjacency
+        for node in self._touched:  # drop the previous query's start and goal connections
+            del adjacency[node][self._base_degree[node] :]
+        self._touched = [node for links in (s_links, g_links) for node, _d in links]
+        for u in (n, n + 1):
+            adjacency[u] = []
+        spare = e
+        for virtual, links in ((n, s_links), (n + 1, g_links)):
+            for node, d in links:
+                adjacency[virtual].append((node, spare, d))
+                adjacency[node].append((virtual, spare, d))
+                self._edge_ok[spare] = True
+                spare += 1
+        edge_ok = self._edge_ok.tolist()
+        checked: set[int] = set()
+        heuristic = np.append(np.linalg.norm(self._nodes - goal, axis=1), [np.linalg.norm(start - goal), 0.0]).tolist()
+        breakdown["insert"] = time.perf_counter() - t0
+
+        path: FloatArray | None = None
+        roadmap_path: FloatArray | None = None
+        dynamic = self._dynamic_checker
+        for _attempt in range(opts.max_repairs + 2 * opts.insert_neighbours + 1):
+            t0 = time.perf_counter()
+            found = astar(adjacency, edge_ok, heuristic, n, n + 1)
+            breakdown["search"] += time.perf_counter() - t0
+            if found is None:
+                break
+            seq = found[0]
+            candidate = np.vstack([start, self._nodes[seq[1:-1]], goal])
+            edge_ids = [next(eid for v, eid, _c in adjacency[a] if v == b) for a, b in itertools.pairwise(seq)]
+            # connections (new edges): the full checker; roadmap edges (checked offline against the
+            # static cell): the dense check against the current obstacles
+            bad: list[int] = []
+            for k, eid in enumerate(edge_ids):
+                if eid in checked:
+                    continue
+                t0 = time.perf_counter()
+                if eid >= e:
+                    good = bool(check_edges(checker, candidate[k][None], candidate[k + 1][None], res)[0])
+                    breakdown["insert"] += time.perf_counter() - t0
+                else:
+                    good = bool(check_edges(dynamic or checker, candidate[k][None], candidate[k + 1][None], dense)[0])
+                    breakdown["check"] += time.perf_counter() - t0
+                if good:
+                    checked.add(eid)
+                else:
+                    bad.append(eid)
+                    break
+            if not bad:
+                path = candidate
+                roadmap_path = candidate
+                break
+            for eid in bad:
+                edge_ok[eid] = False
+                if eid < e:  # a roadmap edge the mapping tolerance let through: off until the next update
+                    self._edge_ok[eid] = False
+                    self._invalid_edges = np.append(self._invalid_edges, eid)
+                    logger.info("DRM: the dense check rejected roadmap edge %d; searching again", eid)
+
+        fallback = False
+        if path is None:
+            if not opts.fallback:
+                return DrmResult(
+                    "no_path", empty, breakdown_s=breakdown, message="the valid roadmap connects no start to goal"
+                )
+            t0 = time.perf_counter()
+            path = self._rrt_connect(start, goal)
+            breakdown["search"] += time.perf_counter() - t0
+            fallback = True
+            if path is None:
+                return DrmResult(
+                    "no_path",
+                    empty,
+                    fallback=True,
+                    breakdown_s=breakdown,
+                    message=f"no roadmap path and RRT-Connect found none in {opts.fallback_time} s",
+                )
+
+        t0 = time.perf_counter()
+        path = self._shortcut(path, checker, res)
+        breakdown["smooth"] = time.perf_counter() - t0
+        result = DrmResult("exact", path, fallback=fallback, breakdown_s=breakdown, roadmap_path=roadmap_path)
+        if opts.velocity_limits is not None and opts.acceleration_limits is not None:
+            t0 = time.perf_counter()
+            result.trajectory = self._parameterise(path, checker, res)
+            result.execution_time_s = float(result.trajectory.duration)
+            breakdown["parameterise"] = time.perf_counter() - t0
+        return result
+
+    def _shortcut(self, path: FloatArray, checker: Any, res: float) -> FloatArray:
+        """Greedy shortcuts: from each kept waypoint, the farthest later one reachable straight."""
+        budget = self.options.shortcut_attempts
+        if budget == 0 or len(path) <= 2:
+            return path
+        out = [path[0]]
+        i = 0
+        last = len(path) - 1
+        while i < last:
+            j = last
+            moved = False
+            while j > i + 1 and budget > 0:
+                budget -= 1
+                if bool(check_edges(checker, path[i][None], path[j][None], res)[0]):
+                    moved = True
+                    break
+                j = (i + 1 + j) // 2 if j - i > 3 else j - 1
+            i = j if moved else i + 1
+            out.append(path[i])
+        return np.asarray(out, dtype=np.float64)
+
+    def _parameterise(self, path: FloatArray, checker: Any, res: float) -> Any:
+        from robots.arm.shortcut import SplicedTrajectory
+
+        opts = self.options
+        assert opts.velocity_limits is not None and opts.acceleration_limits is not None
+        length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+        grid = max(40, opts.topp_gridpoints_per_segment * (len(path) - 1))
+        traj = time_parameterize(
+            path, opts.velocity_limits, opts.acceleration_limits, opts.speed_scale, gridpoints=grid
+        )
+        if traj.ok and len(path) > 2:
+            # the spline may cut corners of the checked polyline: check it as densely
+            count = max(2, math.ceil(2 * length / res))
+            Q = traj.sample(np.linspace(0.0, traj.duration, count))[0]
+            if bool(checker.all_valid(Q)) if hasattr(checker, "all_valid") else bool(np.all(checker.is_valid_batch(Q))):
+                return traj
+        elif traj.ok:
+            return traj
+        pieces = [
+            time_parameterize(path[k : k + 2], opts.velocity_limits, opts.acceleration_limits, opts.speed_scale)
+            for k in range(len(path) - 1)
+        ]
+        return SplicedTrajectory.chain(pieces)
+
+    def _rrt_connect(self, start: FloatArray, goal: FloatArray) -> FloatArray | None:
+        si = self.getSpaceInformation()
+        pdef = ob.ProblemDefinition(si)
+        sa, sb = array_to_state(si, start), array_to_state(si, goal)
+        pdef.setStartAndGoalStates(sa, sb)
+        planner = og.RRTConnect(si)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        budget = self.options.fallback_time
+        t0 = time.perf_counter()
+        planner.solve(budget)
+        out = None
+        if pdef.hasExactSolution():
+            path = pdef.getSolutionPath()
+            left = budget - (time.perf_counter() - t0)
+            if left > 0:
+                og.PathSimplifier(si).simplify(path, left)
+            out = path_to_array(path, si)
+            out[0], out[-1] = start, goal
+        del planner, pdef, sa, sb
+        return out
+
+    # ------------------------------------------------------------------ OMPL contract
+    def solve_starts(self, starts: FloatArray, ptc: ob.PlannerTerminationCondition) -> str:
+        si = self.getSpaceInformation()
+        pdef = self.getProblemDefinition()
+        goal = goal_state_array(pdef, int(si.getStateDimension()))
+        if goal is None:
+            self.last_message = "DRM answers a single goal state (ob.GoalState)"
+            return "UNRECOGNIZED_GOAL_TYPE"
+        result = self.query(starts[0], goal)
+        self.last_result = result
+        self.last_message = result.message
+        if result.status == "invalid_goal":
+            return "INVALID_GOAL"
+        if result.status == "invalid_start":
+            return "INVALID_START"
+        if not result.ok:
+            return "TIMEOUT"
+        path = array_to_path(si, result.path)
+        self._kept.append(path)
+        pdef.addSolutionPath(path, False, 0.0, self.getName())
+        return "EXACT_SOLUTION"
+
+    def clear_planner(self) -> None:
+        self._kept.clear()
+        self.last_result = None
+
+    def plan(self, start: FloatArray, goal: FloatArray, time_limit: float = 1.0) -> DrmResult:
+        """Solve through a fresh ``ProblemDefinition`` (the OMPL path); returns the query's result."""
+        si = self.getSpaceInformation()
+        pdef = ob.ProblemDefinition(si)
+        sa, sb = array_to_state(si, start), array_to_state(si, goal)
+        pdef.setStartAndGoalStates(sa, sb)
+        self.setProblemDefinition(pdef)
+        self.last_result = None
+        status = self.solve(time_limit)
+        result = self.last_result
+        if result is None:
+            result = DrmResult(
+                {"INVALID_START": "invalid_start", "INVALID_GOAL": "invalid_goal"}.get(
+                    self.last_status_name, "no_path"
+                ),
+                np.zeros((0, len(start))),
+                message=self.last_message or str(status),
+            )
+        self.clear()
+        self.last_result = result
+        del pdef, sa, sb
+        return result
