@@ -1,0 +1,70 @@
+"""Dynamic pick-and-place with the DRM (UR5; KR6 when the ERICA data is present)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robots.arm.pick_place import load_pick_place_scene
+from robots.arm.roadmap import RoadmapOptions, build_roadmap
+from robots.parallel import EngineOptions
+from tasks.drm_pick_place import PickPlaceOptions, run_pick_place
+
+
+@pytest.fixture(scope="module")
+def ur5_roadmap():  # type: ignore[no-untyped-def]
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    options = RoadmapOptions(
+        nodes=150, voxel_size=0.1, neighbours=8, workspace_low=scene.workspace_low, workspace_high=scene.workspace_high
+    )
+    return build_roadmap(scene.cell, options, EngineOptions(serial=True), robot="ur5")
+
+
+def test_static_box_executes_without_replanning(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    result = run_pick_place(scene, ur5_roadmap, keep_states=True)
+    assert result.status == "done"
+    assert result.replans == 0 and result.reaction_ms == []
+    assert result.collisions == 0
+    assert result.positions is not None and result.times is not None
+    # it went pick -> place -> pick and the generator never jumped
+    assert np.allclose(result.positions[-1], scene.pick, atol=1e-3)
+    reached_place = np.min(np.max(np.abs(result.positions - scene.place), axis=1))
+    assert reached_place < 1e-3
+    steps = np.max(np.abs(np.diff(result.positions, axis=0)), axis=1)
+    assert np.max(steps) <= np.max(scene.cell.arm.velocity_limits) * 0.5 * 0.004 + 1e-9
+
+
+def test_moving_box_is_sensed_and_replanned(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # the box walks over the middle of the table, across the transfer: re-plans must happen,
+    # each commanded after its measured computation (reaction >= one control period)
+    replans = 0
+    for seed in (1, 3, 5):
+        scene = load_pick_place_scene("ur5", seed=seed)
+        result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(max_time=30.0))
+        assert result.status in ("done", "timeout")
+        replans += result.replans
+        for reaction, compute in zip(result.reaction_ms, result.compute_ms, strict=True):
+            assert reaction >= compute - 1e-9 and reaction >= 4.0 - 1e-9
+            assert reaction - compute < 4.0 + 1e-9
+    assert replans > 0
+
+
+def test_bad_pick_place_options() -> None:
+    from robots.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="camera_period"):
+        PickPlaceOptions(camera_period=0.0)
+
+
+def test_kr6_scene_loads_when_available() -> None:
+    from robots.arm.scenario import find_erica_folder
+
+    try:
+        find_erica_folder()
+    except Exception:
+        pytest.skip("ERICA scenario data (KR6) not present")
+    scene = load_pick_place_scene("kr6", seed=0)
+    assert scene.cell.checker.is_valid(scene.pick) and scene.cell.checker.is_valid(scene.place)
+    tcp = scene.cell.arm.fk(scene.pick)[:3, 3]
+    assert np.all(tcp >= np.asarray(scene.workspace_low) - 1e-9) and np.all(tcp <= np.asarray(scene.workspace_high))
