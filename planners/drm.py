@@ -56,9 +56,20 @@ BREAKDOWN_KEYS = ("update", "insert", "search", "smooth", "parameterise")
 class WorkspaceMapper(Protocol):
     """What the DRM planner needs from the robot side: the graph and the voxel index."""
 
-    nodes: FloatArray
-    edges: NDArray[np.int32]
-    edge_lengths: FloatArray
+    @property
+    def nodes(self) -> FloatArray:
+        """(N, dof) joint configurations."""
+        ...
+
+    @property
+    def edges(self) -> NDArray[np.int32]:
+        """(E, 2) node indices."""
+        ...
+
+    @property
+    def edge_lengths(self) -> FloatArray:
+        """(E,) edge costs (joint-space length)."""
+        ...
 
     def blocked(
         self, obstacles: Iterable[Any] = (), points: FloatArray | None = None, inflate: float = 0.0, t: float = 0.0

@@ -118,7 +118,8 @@ def load_pick_place_scene(
     picks[:, :2] += jitter
     pick = _down_configuration(cell, picks[0])
     place = _down_configuration(cell, picks[1])
-    half = tuple(s / 2 * min(1.0, r / 1.5) for s in BOX_SIZE)
+    k = min(1.0, r / 1.5)
+    half = (BOX_SIZE[0] / 2 * k, BOX_SIZE[1] / 2 * k, BOX_SIZE[2] / 2 * k)
     top = low[2] - 0.05
     centre_x = 0.5 * (low[0] + high[0])
     if static:
