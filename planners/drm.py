@@ -230,6 +230,9 @@ class DRM(TampPlanner):
         self._tree = cKDTree(nodes)
         self._update_time = 0.0
         self._dynamic_checker: Any = None
+        if self.options.velocity_limits is not None:
+            import toppra  # noqa: F401  (a one-time ~1 s import: paid at setup, not by the first query)
+
         self.last_result: DrmResult | None = None
         self._kept: list[Any] = []
         self.declare_typed_param(
