@@ -191,6 +191,39 @@ def dijkstra_cost(count: int, edges: NDArray[np.int32], costs: FloatArray, sourc
     return float(dist[target])
 
 
+def parameterise_path(
+    path: FloatArray,
+    checker: Any,
+    resolution: float,
+    velocity_limits: Any,
+    acceleration_limits: Any,
+    speed_scale: float = 0.5,
+    gridpoints_per_segment: int = 10,
+) -> Any:
+    """TOPP-RA along ``path`` within ``speed_scale`` x the limits; when the spline leaves the checked
+    polyline into a collision (checked as densely as the path), rest-to-rest straight moves instead.
+
+    The post-processing every method of ``scripts/bench_drm.py`` shares."""
+    from robots.arm.shortcut import SplicedTrajectory
+
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    grid = max(40, gridpoints_per_segment * (len(path) - 1))
+    traj = time_parameterize(path, velocity_limits, acceleration_limits, speed_scale, gridpoints=grid)
+    if traj.ok and len(path) == 2:
+        return traj
+    if traj.ok:
+        count = max(2, math.ceil(2 * length / resolution))
+        Q = traj.sample(np.linspace(0.0, traj.duration, count))[0]
+        fine = checker.all_valid(Q) if hasattr(checker, "all_valid") else np.all(checker.is_valid_batch(Q))
+        if bool(fine):
+            return traj
+    pieces = [
+        time_parameterize(path[k : k + 2], velocity_limits, acceleration_limits, speed_scale)
+        for k in range(len(path) - 1)
+    ]
+    return SplicedTrajectory.chain(pieces)
+
+
 class DRM(TampPlanner):
     """The dynamic-roadmap planner (see the module docstring); use via SimpleSetup or a ProblemDefinition."""
 
@@ -460,28 +493,17 @@ class DRM(TampPlanner):
         return np.asarray(out, dtype=np.float64)
 
     def _parameterise(self, path: FloatArray, checker: Any, res: float) -> Any:
-        from robots.arm.shortcut import SplicedTrajectory
-
         opts = self.options
         assert opts.velocity_limits is not None and opts.acceleration_limits is not None
-        length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-        grid = max(40, opts.topp_gridpoints_per_segment * (len(path) - 1))
-        traj = time_parameterize(
-            path, opts.velocity_limits, opts.acceleration_limits, opts.speed_scale, gridpoints=grid
+        return parameterise_path(
+            path,
+            checker,
+            res,
+            opts.velocity_limits,
+            opts.acceleration_limits,
+            opts.speed_scale,
+            opts.topp_gridpoints_per_segment,
         )
-        if traj.ok and len(path) > 2:
-            # the spline may cut corners of the checked polyline: check it as densely
-            count = max(2, math.ceil(2 * length / res))
-            Q = traj.sample(np.linspace(0.0, traj.duration, count))[0]
-            if bool(checker.all_valid(Q)) if hasattr(checker, "all_valid") else bool(np.all(checker.is_valid_batch(Q))):
-                return traj
-        elif traj.ok:
-            return traj
-        pieces = [
-            time_parameterize(path[k : k + 2], opts.velocity_limits, opts.acceleration_limits, opts.speed_scale)
-            for k in range(len(path) - 1)
-        ]
-        return SplicedTrajectory.chain(pieces)
 
     def _rrt_connect(self, start: FloatArray, goal: FloatArray) -> FloatArray | None:
         si = self.getSpaceInformation()
