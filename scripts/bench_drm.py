@@ -118,6 +118,11 @@ def _stats(times: list[float], ok: list[bool], exec_times: list[float | None]) -
     }
 
 
+def _partial(args: argparse.Namespace, data: dict[str, Any]) -> None:
+    if args.json is not None:
+        args.json.write_text(json.dumps(data, indent=2) + "\n")
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from ompl import geometric as og
 
@@ -153,9 +158,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     si = make_arm_space_information(arm, switch)
     res = 0.02
     vel, acc = tuple(arm.velocity_limits), tuple(arm.acceleration_limits)
-    drm = DRM(
-        si, roadmap, DrmOptions(velocity_limits=vel, acceleration_limits=acc, fallback_time=args.budget)
-    )
+    drm = DRM(si, roadmap, DrmOptions(velocity_limits=vel, acceleration_limits=acc, fallback_time=args.budget))
     prm = og.PRM(si)
     from ompl import base as ob
 
@@ -228,33 +231,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         ),
     }
 
-    # pick-and-place runs
-    reactions: list[float] = []
-    compute: list[float] = []
-    completions: list[float] = []
-    collisions = runs_with_collisions = stopped_collisions = replans = 0
-    statuses: dict[str, int] = {}
-    pp_options = PickPlaceOptions(camera_period=args.camera)
-    bar = _progress(args.runs, "pick-and-place", args.quiet)
-    for seed in range(args.runs):
-        pp_scene = load_pick_place_scene(args.robot, seed=seed, box_speed=args.box_speed)
-        out = run_pick_place(pp_scene, roadmap, pp_options)
-        reactions.extend(out.reaction_ms)
-        compute.extend(out.compute_ms)
-        collisions += out.collisions
-        stopped_collisions += out.collisions_while_stopped
-        runs_with_collisions += int(out.collisions > 0)
-        replans += out.replans
-        statuses[out.status] = statuses.get(out.status, 0) + 1
-        if out.status == "done":
-            completions.append(out.completion_time_s)
-        bar.update(1)
-    bar.close()
-
-    return {
+    head: dict[str, Any] = {
         "robot": args.robot,
-        "nodes": int(len(roadmap.nodes)),
-        "edges": int(len(roadmap.edges)),
+        "nodes": len(roadmap.nodes),
+        "edges": len(roadmap.edges),
         "voxel_m": args.voxel,
         "voxels": int(roadmap.grid.count),
         "build_time_s": float(stats["build_time_s"]),
@@ -272,9 +252,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "comparison": comparison,
         "breakdown_ms": {k: float(np.median(v) * 1000.0) for k, v in breakdown.items()},
         "breakdown_p95_ms": {k: float(np.percentile(v, 95) * 1000.0) for k, v in breakdown.items()},
-        "pick_place": {
-            "runs": args.runs,
-            "statuses": statuses,
+        "machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(), "shared": True},
+    }
+    _partial(args, {**head, "pick_place": {"runs": 0, "partial": True}})
+
+    # pick-and-place runs
+    reactions: list[float] = []
+    compute: list[float] = []
+    completions: list[float] = []
+    collisions = runs_with_collisions = stopped_collisions = replans = 0
+    statuses: dict[str, int] = {}
+    pp_options = PickPlaceOptions(camera_period=args.camera)
+
+    def _pp(done: int) -> dict[str, Any]:
+        return {
+            "runs": done,
+            "statuses": dict(statuses),
             "replans": replans,
             "median_reaction_ms": float(np.median(reactions)) if reactions else None,
             "p95_reaction_ms": float(np.percentile(reactions, 95)) if reactions else None,
@@ -285,9 +278,27 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "runs_with_collisions": runs_with_collisions,
             "median_completion_s": float(np.median(completions)) if completions else None,
             "box_speed_m_s": args.box_speed,
-        },
-        "machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(), "shared": True},
-    }
+        }
+
+    bar = _progress(args.runs, "pick-and-place", args.quiet)
+    for seed in range(args.runs):
+        pp_scene = load_pick_place_scene(args.robot, seed=seed, box_speed=args.box_speed)
+        out = run_pick_place(pp_scene, roadmap, pp_options)
+        reactions.extend(out.reaction_ms)
+        compute.extend(out.compute_ms)
+        collisions += out.collisions
+        stopped_collisions += out.collisions_while_stopped
+        runs_with_collisions += int(out.collisions > 0)
+        replans += out.replans
+        statuses[out.status] = statuses.get(out.status, 0) + 1
+        if out.status == "done":
+            completions.append(out.completion_time_s)
+        bar.update(1)
+        if (seed + 1) % 10 == 0:
+            _partial(args, {**head, "pick_place": _pp(seed + 1)})
+    bar.close()
+
+    return {**head, "pick_place": _pp(args.runs)}
 
 
 def main() -> int:

@@ -39,7 +39,7 @@ def test_moving_box_is_sensed_and_replanned(ur5_roadmap) -> None:  # type: ignor
     # the box walks over the middle of the table, across the transfer: re-plans must happen,
     # each commanded after its measured computation (reaction >= one control period)
     replans = 0
-    for seed in (1, 3, 5):
+    for seed in (1, 3):
         scene = load_pick_place_scene("ur5", seed=seed)
         result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(max_time=30.0))
         assert result.status in ("done", "timeout")

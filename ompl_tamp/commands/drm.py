@@ -4,7 +4,8 @@ Examples::
 
     ompl-tamp drm build table --robot ur5 --nodes 1500 --voxel 0.06 --out ur5_table.npz
     ompl-tamp drm query ur5_table.npz --start=0.6,-0.7,2.1,-3.0,-1.57,-2.2 \\
-        --goal=-0.6,-0.64,1.79,-2.72,-1.57,-0.96 --obstacle box:0.45,0.0,-0.15,0.12,0.06,0.21 --json q.json
+        --goal=-0.6,-0.64,1.79,-2.72,-1.57,-0.96 \\
+        --obstacle box:0.45,0.0,-0.15,0.12,0.06,0.21 --json q.json
     ompl-tamp drm pick-place --robot ur5 --seed 3 --json run.json
 
 ``CELL`` is ``table`` (the pick-and-place table of :mod:`robots.arm.pick_place`) or a cell of
