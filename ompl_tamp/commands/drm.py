@@ -12,8 +12,9 @@ Examples::
 :func:`robots.arm.cells.load_cell` (A, B, C, D, pipe, erica, a scenario folder).  An obstacle
 is ``box:x,y,z,sx,sy,sz`` (centre and full side lengths, m, cell frame) or ``sphere:x,y,z,r``.
 Write ``--start=...`` with ``=`` when the first joint value is negative (argparse would take
-``-0.6,...`` for an option).  ``query`` writes ``status``, ``path``, ``execution_time_s``, ``query_time_s``, ``breakdown_s``
-(update, insert, search, smooth, parameterise, check) and ``fallback``.
+``-0.6,...`` for an option).  ``query`` writes ``status``, ``path``, ``execution_time_s``,
+``query_time_s``, ``breakdown_s`` (update, insert, search, smooth, parameterise, check) and
+``fallback``.
 Exit codes: 0 solved (or the run completed), 1 no path (the JSON says why), 2 bad input.
 """
 
