@@ -239,3 +239,24 @@ def test_wrist_reduction_holds_the_wrist(cell) -> None:  # type: ignore[no-untyp
     tcp = cell.arm.fk_batch(Q)[:, :3, 3]
     lo, hi = cell.points.min(axis=0) - 0.15, cell.points.max(axis=0) + 0.15
     assert np.all((tcp >= lo) & (tcp <= hi))
+
+
+def test_point_clouds_and_spheres_occupy_their_voxels(cell, roadmap) -> None:  # type: ignore[no-untyped-def]
+    from robots.arm.voxels import occupied_voxels
+    from robots.world import Sphere
+
+    grid = roadmap.grid
+    rng = np.random.default_rng(5)
+    centre = cell.arm.fk(roadmap.nodes[3])[:3, 3]
+    points = centre + rng.uniform(-0.05, 0.05, (200, 3))
+    ids = occupied_voxels(grid, points=points)
+    assert np.array_equal(ids, grid.ids_of_points(points))
+    ball = Obstacle("ball", Sphere(0.07), pose_from_xyz_rpy(tuple(centre)))
+    sphere_ids = occupied_voxels(grid, [ball])
+    # every voxel holding a point of the ball is occupied, and none lies farther than r + diagonal
+    inside = points[np.linalg.norm(points - centre, axis=1) <= 0.07]
+    assert np.isin(grid.ids_of_points(inside), sphere_ids).all()
+    assert np.all(np.linalg.norm(grid.centres(sphere_ids) - centre, axis=1) <= 0.07 + grid.size * np.sqrt(3) / 2 + 1e-9)
+    drm, _, _ = _planner(cell, roadmap)
+    nodes, _ = drm.set_obstacles(points=points)
+    assert nodes > 0 and not drm.valid_nodes[3]
