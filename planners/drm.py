@@ -249,7 +249,7 @@ class DRM(TampPlanner):
         self._costs = np.asarray(mapper.edge_lengths, dtype=np.float64)
         n, e = len(nodes), len(self._edges)
         # two extra vertices (start n, goal n + 1) and a block of spare edge ids for their connections
-        self._spare = 2 * self.options.insert_neighbours
+        self._spare = 2 * self.options.insert_neighbours + 1
         self._adjacency: list[list[tuple[int, int, float]]] = [[] for _ in range(n + 2)]
         for k, ((a, b), c) in enumerate(zip(self._edges.tolist(), self._costs.tolist(), strict=True)):
             self._adjacency[a].append((b, k, c))
@@ -286,7 +286,7 @@ class DRM(TampPlanner):
     def _set(self, **changes: Any) -> None:
         from dataclasses import replace
 
-        if "insert_neighbours" in changes and 2 * changes["insert_neighbours"] > self._spare:
+        if "insert_neighbours" in changes and 2 * changes["insert_neighbours"] + 1 > self._spare:
             raise InvalidInputError(f"insert_neighbours can be at most {self._spare // 2} for this planner")
         self.options = replace(self.options, **changes)
 
@@ -395,6 +395,12 @@ class DRM(TampPlanner):
                 adjacency[node].append((virtual, spare, d))
                 self._edge_ok[spare] = True
                 spare += 1
+        # the straight start -> goal move is a connection too (checked lazily like the others):
+        # A* tries it first whenever it is free, and a blocked one costs a few coarse-to-fine checks
+        direct = float(np.linalg.norm(goal - start))
+        adjacency[n].append((n + 1, spare, direct))
+        adjacency[n + 1].append((n, spare, direct))
+        self._edge_ok[spare] = True
         edge_ok = self._edge_ok.tolist()
         checked: set[int] = set()
         heuristic = np.append(np.linalg.norm(self._nodes - goal, axis=1), [np.linalg.norm(start - goal), 0.0]).tolist()
@@ -403,7 +409,7 @@ class DRM(TampPlanner):
         path: FloatArray | None = None
         roadmap_path: FloatArray | None = None
         dynamic = self._dynamic_checker
-        for _attempt in range(opts.max_repairs + 2 * opts.insert_neighbours + 1):
+        for _attempt in range(opts.max_repairs + 2 * opts.insert_neighbours + 2):
             t0 = time.perf_counter()
             found = astar(adjacency, edge_ok, heuristic, n, n + 1)
             breakdown["search"] += time.perf_counter() - t0

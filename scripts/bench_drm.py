@@ -146,9 +146,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         seed=args.seed,
     )
     t0 = time.perf_counter()
-    roadmap = build_roadmap(
-        cell, options, EngineOptions(workers=args.workers, progress=not args.quiet, description="DRM build"), args.robot
-    )
+    if args.roadmap is not None and args.roadmap.is_file():
+        from robots.arm.roadmap_store import load_roadmap
+
+        roadmap = load_roadmap(args.roadmap, arm, cell.obstacles, cell.name)  # build stats from its metadata
+    else:
+        engine = EngineOptions(workers=args.workers, progress=not args.quiet, description="DRM build")
+        roadmap = build_roadmap(cell, options, engine, args.robot)
+        if args.roadmap is not None:
+            from robots.arm.roadmap_store import save_roadmap
+
+            save_roadmap(roadmap, args.roadmap)
     build_wall = time.perf_counter() - t0
     stats = roadmap.metadata["stats"]
     logging.info("roadmap: %s", {k: v for k, v in stats.items() if k != "mapping_measured"})
@@ -315,6 +323,7 @@ def main() -> int:
     ap.add_argument("--box-speed", type=float, default=0.3, help="pick-and-place box speed (m/s)")
     ap.add_argument("--workers", type=int, default=None, help="build processes (default: one per core)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--roadmap", type=Path, default=None, help="reuse this roadmap file, or save the one built there")
     ap.add_argument("--quick", action="store_true", help="tiny roadmap, 10 queries, 3 runs")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
