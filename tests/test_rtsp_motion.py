@@ -147,8 +147,9 @@ def test_cli_writes_contract_json_png_and_csv(tmp_path: Path) -> None:
 def test_cli_bad_points_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "pts.csv"
     f.write_text("0.5,0,0.5,0,0,1\n0.5,nan,0.5,0,0,1\n")
-    args = _parser().parse_args(["rtsp", "A", "--robot", "kr6", "--points-file", str(f), "--no-motion"])
-    assert args.func(args) == 2
+    from ompl_tamp.cli import main
+
+    assert main(["rtsp", "A", "--robot", "kr6", "--points-file", str(f), "--no-motion"]) == 2
     assert "NaN" in capsys.readouterr().err
 
 
