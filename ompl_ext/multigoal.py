@@ -110,6 +110,9 @@ class MultiGoalResult:
     time_s: float = 0.0
     tree_costs: FloatArray | None = None
     """Costs of the same pairs before shortcutting (tree paths), inf where unconnected."""
+    direct_connected: NDArray[np.bool_] | None = None
+    """(m, m) bool: True where the pair's two trees share a direct tree-to-tree connection
+    (Algorithm 1 lines 22-23); a pair can also be connected through a chain of trees."""
 
     @property
     def landmark_count(self) -> int:

@@ -3,19 +3,21 @@
 One tree per landmark (Alg. 1 lines 1-3), expanded round-robin (line 6).  An iteration samples
 a state with a bias toward the other trees' roots (line 7), steers the nearest node of the
 expanding tree toward it by at most ``range`` (lines 8-9), applies the T-RRT transition test
-(line 10, Eq. 4.2-4.3), collects the neighbours within the shrinking-ball radius (line 11,
-Eq. 4.4), sorts them by the path cost through them (line 12) so that the first collision-free
-one is the best parent (line 13), adds the node (line 14), rewires the neighbours (lines
-15-19, RRT*) and connects the node to every other tree whose nearest node is within
-``range`` (lines 20-25, connectTrees: the same insertion applied to that tree).  Each such
-connection is a path between two roots; the best per landmark pair is kept.  The final paths
-are shortcut with the cost-aware procedure (line 28, :mod:`planners.shortcut`).
+(line 10, Eq. 4.2-4.3), then inserts the state into its tree and into every other tree whose
+nearest node is within ``range`` (lines 11-25, :mod:`planners.insertion`: sorted neighbours,
+best parent, RRT* rewiring, connectTrees).  Each connection is a path between two roots
+(:mod:`planners.connections`); the best path per pair is read from the trees
+(:mod:`planners.graph_search`) and shortcut (line 28, :mod:`planners.result_assembly`).
 
-The costs are the OMPL problem's objective (:class:`ompl_ext.objectives.PathCostObjective`,
-Eq. 4.1), evaluated in batches; edges are checked in batches through
-:func:`ompl_ext.validity.check_edges`.  The insertion of one new state into several trees
-(its own and every tree it connects to) is vectorised over those trees: one neighbour cost
-call, one batch of first-choice parent checks, one batch of rewire checks.
+In a changing world (thesis 5.4) the planner is also dynamic:
+
+* ``max_nodes`` caps the nodes over all trees (tree pruning, 5.4.3, :mod:`planners.pruning`);
+* :meth:`MultiTrrtStar.repair` repairs every tree after the validity checker changed
+  (Algorithm 3 lines 1-5, :mod:`planners.repair`);
+* :meth:`MultiTrrtStar.local_path_correction` merges one pair's trees and re-attaches the
+  robot (Algorithm 2, :mod:`planners.local_correction`);
+* :meth:`MultiTrrtStar.add_virtual_landmark` inserts the robot's configuration as a landmark,
+  incrementally (Algorithm 3 line 7).
 
 Variants selected by name (:mod:`planners.registry`): ``multi-trrt-star``; ``multi-trrt``
 (no rewiring, thesis 4.5.4); ``trrt-star`` (one pair, a single tree grown from the start and
@@ -28,8 +30,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
-from functools import partial
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -42,8 +43,15 @@ from ompl_ext.objectives import PathCostObjective
 from ompl_ext.planner_base import TampPlanner, TreeArrays
 from ompl_ext.spaces import array_to_path, goal_state_array, space_bounds
 from ompl_ext.validity import check_edges, checker_of, resolution_of
-from planners.shortcut import RefineOptions, ShortcutOptions, refine_path, shortcut_path
-from planners.transition_test import TransitionOptions, TransitionTest
+from planners import dynamic_ops
+from planners.connections import ConnectionSet
+from planners.graph_search import direct_paths, graph_paths, tree_pair_path
+from planners.insertion import Candidates, SearchContext, insert_state, parent_candidates
+from planners.local_correction import PathCorrection
+from planners.multi_trrt_options import CostFunctions, MultiTrrtOptions, best_parent_exhaustive, shrinking_ball_radius
+from planners.repair import RepairReport
+from planners.result_assembly import AssemblyOptions, ResultAssembler
+from planners.transition_test import TransitionTest
 from planners.tree_store import Forest
 from robots.errors import InvalidInputError
 
@@ -52,142 +60,53 @@ IntArray = NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["MultiTrrtOptions", "MultiTrrtStar", "best_parent_exhaustive", "shrinking_ball_radius"]
+__all__ = [
+    "MultiTrrtOptions",
+    "MultiTrrtStar",
+    "PathCorrection",
+    "RepairReport",
+    "best_parent_exhaustive",
+    "shrinking_ball_radius",
+]
 
-
-@dataclass(frozen=True)
-class MultiTrrtOptions:
-    """Parameters of Multi-T-RRT* (defaults: thesis 4.4 where it gives one)."""
-
-    range: float = 0.0
-    """Maximum steering step r_step (state units); 0: 1 % of the largest bound extent (the
-    thesis uses 1 in its 100 x 100 worlds)."""
-    goal_bias: float = 0.05
-    """Probability of sampling one of the other trees' roots instead of a uniform state."""
-    rewire: bool = True
-    """RRT* rewiring (False: Multi-T-RRT, thesis 4.5.4)."""
-    rewire_factor: float = 1.1
-    """Multiplier of gamma_RRT* in the shrinking-ball radius (Eq. 4.4), as OMPL's RRTstar."""
-    max_radius: float = 0.0
-    """Upper bound eta of the radius (Eq. 4.4, state units); 0: 2 x range."""
-    initial_temperature: float = 1e-9
-    """Initial transition-test temperature H (thesis 4.4: 1e-9)."""
-    temperature_rate: float = 0.01
-    """Temperature rate h_rate (thesis 4.4: 0.01)."""
-    max_cost: float = math.inf
-    """State cost above which the transition test always rejects (c_max)."""
-    cost_weight: float = -1.0
-    """w_c of Eq. 4.1; < 0: the problem objective's own (thesis: 0.99)."""
-    length_weight: float = -1.0
-    """w_l of Eq. 4.1; < 0: the problem objective's own (thesis: 0.01)."""
-    edge_resolution: float = 0.0
-    """Edge checking spacing (state units); 0: the spacing installed on the space information."""
-    shortcut: bool = True
-    """Cost-aware shortcutting of the final paths (Alg. 1 line 28)."""
-    shortcut_random_rounds: int = 0
-    """Extra random shortcut rounds per path (not in the thesis; 0: thesis procedure only)."""
-    refine_rounds: int = 0
-    """Cost-aware perturbation rounds per final path after shortcutting (not in the thesis,
-    :func:`planners.shortcut.refine_path`; 0: off)."""
-    stop_when_connected: bool = False
-    """End solve() as soon as every landmark pair has a path (a termination criterion of 4.3.1)."""
-    max_iterations: int = 0
-    """End solve() after this many iterations of the loop of Alg. 1 (0: no limit)."""
-    max_nodes: int = 0
-    """End solve() once the trees hold this many nodes in total (0: no limit; thesis 4.4 counts
-    its 5000 "successful iterations" this way)."""
-    graph_paths: bool = True
-    """Paths may chain several trees through their connection nodes: the best path of a pair
-    is the shortest one over the union of all trees (Dijkstra; the "joining together multiple
-    trees" of thesis 4.4).  False: only direct connections of the pair's two trees (Alg. 1
-    lines 22-23)."""
-    single_tree: bool = False
-    """Expand only the first tree (T-RRT*): the others stay roots and are reached by connectTrees."""
-
-    def __post_init__(self) -> None:
-        checks = [
-            ("range", self.range >= 0 and math.isfinite(self.range), "a finite number >= 0"),
-            ("goal_bias", 0.0 <= self.goal_bias <= 1.0, "a probability in [0, 1]"),
-            ("rewire_factor", self.rewire_factor > 0 and math.isfinite(self.rewire_factor), "a number > 0"),
-            ("max_radius", self.max_radius >= 0 and math.isfinite(self.max_radius), "a finite number >= 0"),
-            ("edge_resolution", self.edge_resolution >= 0 and math.isfinite(self.edge_resolution), "a number >= 0"),
-            ("shortcut_random_rounds", self.shortcut_random_rounds >= 0, "an integer >= 0"),
-            ("refine_rounds", self.refine_rounds >= 0, "an integer >= 0"),
-            ("max_iterations", self.max_iterations >= 0, "an integer >= 0"),
-            ("max_nodes", self.max_nodes >= 0, "an integer >= 0"),
-            ("cost_weight", self.cost_weight <= 1.0, "a weight <= 1 (< 0: the objective's)"),
-            ("length_weight", self.length_weight <= 1.0, "a weight <= 1 (< 0: the objective's)"),
-        ]
-        for name, ok, expected in checks:
-            if not ok:
-                raise InvalidInputError(f"{name}: expected {expected}, got {getattr(self, name)}")
-        # the transition-test fields are checked by TransitionOptions
-        self.transition_options()
-
-    def transition_options(self) -> TransitionOptions:
-        return TransitionOptions(self.initial_temperature, self.temperature_rate, self.max_cost)
-
-
-def shrinking_ball_radius(n: int, dimension: int, free_volume: float, rewire_factor: float, max_radius: float) -> float:
-    """Eq. 4.4: ``min((gamma / zeta_d * log n / n) ** (1/d), eta)`` with OMPL's gamma_RRT*.
-
-    ``gamma = rewire_factor * 2 * (1 + 1/d) ** (1/d) * (free_volume / zeta_d) ** (1/d)``, where
-    zeta_d is the volume of the unit d-ball.
-    """
-    d = float(dimension)
-    zeta = math.pi ** (d / 2.0) / math.gamma(d / 2.0 + 1.0)
-    gamma = rewire_factor * 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (free_volume / zeta) ** (1.0 / d)
-    n = max(n, 2)
-    return float(min(gamma * (math.log(n) / n) ** (1.0 / d), max_radius))
-
-
-def best_parent_exhaustive(candidates: IntArray, costs_through: FloatArray, edge_valid: NDArray[np.bool_]) -> int:
-    """Reference for tests: the cheapest candidate whose edge is valid, checking all (-1: none)."""
-    ok = np.flatnonzero(edge_valid)
-    if ok.size == 0:
-        return -1
-    return int(candidates[ok[np.argmin(costs_through[ok])]])
-
-
-@dataclass
-class _Cost:
-    """The Eq. 4.1 evaluators in use during one solve."""
-
-    cost_map: Any
-    cost_weight: float
-    length_weight: float
-    resolution: float
-
-    def segments(self, a: FloatArray, b: FloatArray) -> FloatArray:
-        from ompl_ext.objectives import segment_costs
-
-        return segment_costs(self.cost_map, a, b, self.cost_weight, self.length_weight, self.resolution)
-
-    def states(self, q: FloatArray) -> FloatArray:
-        return np.asarray(self.cost_map.cost_batch(q), dtype=np.float64)
-
-
-@dataclass(frozen=True)
-class _Candidates:
-    """Sorted parent candidates of one new state in several trees (see ``parent_candidates``)."""
-
-    cand: IntArray
-    """Candidate slots, grouped by target tree, ascending path cost within a group."""
-    edge: FloatArray
-    """Edge cost candidate -> new state."""
-    through: FloatArray
-    """Cost-to-root through the candidate."""
-    pos: FloatArray
-    starts_at: IntArray
-    ends_at: IntArray
-    parent_at: IntArray
-    """Index into ``cand`` of each target's parent (-1: none found or not searched)."""
-    checked: int
-    """Edges collision-checked by the parent search."""
+_PARAMS: list[tuple[str, type, str]] = [
+    ("range", float, "0.:1.:10000."),
+    ("goal_bias", float, "0.:.05:1."),
+    ("rewire", bool, "0,1"),
+    ("rewire_factor", float, "1.0:0.01:2.0"),
+    ("max_radius", float, "0.:1.:10000."),
+    ("initial_temperature", float, "1e-12:1e-9:1."),
+    ("temperature_rate", float, "0.:0.005:1."),
+    ("max_cost", float, "0.:1.:inf"),
+    ("cost_weight", float, "-1.:0.01:1."),
+    ("length_weight", float, "-1.:0.01:1."),
+    ("edge_resolution", float, "0.:0.1:100."),
+    ("shortcut", bool, "0,1"),
+    ("shortcut_random_rounds", int, "0:10:1000"),
+    ("refine_rounds", int, "0:10:1000"),
+    ("stop_when_connected", bool, "0,1"),
+    ("max_iterations", int, "0:1000:10000000"),
+    ("max_nodes", int, "0:1000:10000000"),
+    ("stop_at_nodes", int, "0:1000:10000000"),
+    ("prune_refresh", int, "1:64:100000"),
+    ("graph_paths", bool, "0,1"),
+    ("single_tree", bool, "0,1"),
+]
 
 
 class MultiTrrtStar(TampPlanner):
     """Multi-T-RRT* as an OMPL planner (see the module docstring and ``ompl_ext.multigoal``)."""
+
+    # the dynamic operations of thesis 5.4 (planners.dynamic_ops)
+    repair = dynamic_ops.repair
+    local_path_correction = dynamic_ops.local_path_correction
+    add_virtual_landmark = dynamic_ops.add_virtual_landmark
+    remove_virtual_landmark = dynamic_ops.remove_virtual_landmark
+    planner_statistics = dynamic_ops.planner_statistics
+    _require_context = dynamic_ops._require_context
+    _check_state = dynamic_ops._check_state
+    _check_landmark = dynamic_ops._check_landmark
+    _world_changed = dynamic_ops._world_changed
 
     def __init__(
         self,
@@ -198,49 +117,20 @@ class MultiTrrtStar(TampPlanner):
     ) -> None:
         super().__init__(si, name, seed)
         self.options = options if options is not None else MultiTrrtOptions()
-        self._declare_params()
+        for pname, kind, suggestion in _PARAMS:
+            self.declare_typed_param(pname, kind, self._option_setter(pname), self._option_getter(pname), suggestion)
         self.add_progress_property("iterations INTEGER", lambda: self.iterations)
         self.add_progress_property("nodes INTEGER", lambda: self.forest.node_count if self.forest else 0)
         self.add_progress_property("pairs connected INTEGER", lambda: self._connected_pairs())
         self.add_progress_property("mean pair cost REAL", lambda: self._mean_tree_pair_cost())
-        self.forest: Forest | None = None
         self._kept_paths: list[Any] = []
-        self.landmarks = np.zeros((0, int(si.getStateDimension())))
-        self.iterations = 0
-        self.edge_checks = 0
-        self.solve_time_s = 0.0
         self._reset_search()
-
-    # ------------------------------------------------------------------ parameters
-
-    def _declare_params(self) -> None:
-        fields: list[tuple[str, type, str]] = [
-            ("range", float, "0.:1.:10000."),
-            ("goal_bias", float, "0.:.05:1."),
-            ("rewire", bool, "0,1"),
-            ("rewire_factor", float, "1.0:0.01:2.0"),
-            ("max_radius", float, "0.:1.:10000."),
-            ("initial_temperature", float, "1e-12:1e-9:1."),
-            ("temperature_rate", float, "0.:0.005:1."),
-            ("max_cost", float, "0.:1.:inf"),
-            ("cost_weight", float, "-1.:0.01:1."),
-            ("length_weight", float, "-1.:0.01:1."),
-            ("edge_resolution", float, "0.:0.1:100."),
-            ("shortcut", bool, "0,1"),
-            ("shortcut_random_rounds", int, "0:10:1000"),
-            ("refine_rounds", int, "0:10:1000"),
-            ("stop_when_connected", bool, "0,1"),
-            ("max_iterations", int, "0:1000:10000000"),
-            ("max_nodes", int, "0:1000:10000000"),
-            ("graph_paths", bool, "0,1"),
-            ("single_tree", bool, "0,1"),
-        ]
-        for name, kind, suggestion in fields:
-            self.declare_typed_param(name, kind, self._option_setter(name), self._option_getter(name), suggestion)
 
     def _option_setter(self, name: str) -> Callable[[Any], None]:
         def set_option(value: Any) -> None:
             self.options = replace(self.options, **{name: value})
+            if self.context is not None:
+                self.context.options = self.options
 
         return set_option
 
@@ -250,57 +140,86 @@ class MultiTrrtStar(TampPlanner):
     # ------------------------------------------------------------------ state
 
     def _reset_search(self) -> None:
-        self.forest = None
+        self.context: SearchContext | None = None
         self.landmarks = np.zeros((0, int(self.getSpaceInformation().getStateDimension())))
         self.iterations = 0
         self.edge_checks = 0
         self.solve_time_s = 0.0
-        self._transition: TransitionTest | None = None
-        self._connections: dict[tuple[int, int], list[tuple[int, int]]] = {}
-        self._best_tree_cost = np.zeros((0, 0))
-        self._best_conn: dict[tuple[int, int], tuple[int, int]] = {}
-        self._final: dict[tuple[int, int], tuple[float, FloatArray]] = {}
-        self._final_key: dict[tuple[int, int], tuple[int, int, float]] = {}
+        self.world_version = 0
+        """Incremented by every :meth:`repair` (the world the trees are valid for)."""
+        self._real_landmarks = 0
         self._goal_index = -1
         self._result_cache: MultiGoalResult | None = None
-        self._component: list[int] = []
-        self._graph_pairs = 0
+        self._assembler = ResultAssembler()
         self._step = 1.0
+        self._checker: Any = None
+        self._resolution = 1.0
+        self._cost = CostFunctions(UniformCostMap(1.0), 0.0, 1.0, 1.0)
+        self._pair_cache: tuple[int, FloatArray] | None = None
+
+    @property
+    def forest(self) -> Forest | None:
+        return self.context.forest if self.context is not None else None
+
+    @property
+    def connections(self) -> ConnectionSet | None:
+        return self.context.connections if self.context is not None else None
+
+    @property
+    def virtual_landmarks(self) -> list[int]:
+        """Indices of the landmarks added by :meth:`add_virtual_landmark`."""
+        return sorted(self.context.virtual) if self.context is not None else []
 
     def clear_planner(self) -> None:
         self._reset_search()
 
     def tree_arrays(self) -> list[TreeArrays]:
-        if self.forest is None:
+        forest = self.forest
+        if forest is None:
             return []
-        return [self.forest.tree_arrays(t, label=f"T{t}") for t in range(self.forest.tree_count)]
+        return [forest.tree_arrays(t, label=f"T{t}") for t in range(forest.tree_count)]
+
+    def memory_bytes(self) -> int:
+        """Bytes of every array and index the planner holds for its trees and connections."""
+        if self.context is None:
+            return 0
+        return self.context.forest.memory_bytes() + self.context.connections.memory_bytes()
+
+    def invariant_violations(self) -> list[str]:
+        """Broken tree invariants in words (empty when consistent), see ``Forest.invariant_violations``."""
+        return self.context.forest.invariant_violations() if self.context is not None else []
 
     def _connected_pairs(self) -> int:
-        if not self.options.graph_paths:
-            return len(self._best_conn)
-        return self._graph_pairs
+        ctx = self.context
+        if ctx is None:
+            return 0
+        m = ctx.forest.tree_count
+        if self.options.graph_paths:
+            reach = ctx.connections.reachable(m, ctx.virtual)
+        else:
+            reach = ctx.connections.direct_matrix(m)
+        return int(np.count_nonzero(reach[np.triu_indices(m, 1)]))
 
-    def _find(self, tree: int) -> int:
-        while self._component[tree] != tree:
-            self._component[tree] = self._component[self._component[tree]]
-            tree = self._component[tree]
-        return tree
-
-    def _union(self, a: int, b: int) -> None:
-        ra, rb = self._find(a), self._find(b)
-        if ra == rb:
-            return
-        self._component[rb] = ra
-        sizes: dict[int, int] = {}
-        for t in range(len(self._component)):
-            r = self._find(t)
-            sizes[r] = sizes.get(r, 0) + 1
-        self._graph_pairs = sum(n * (n - 1) // 2 for n in sizes.values())
+    def _pair_tree_costs(self) -> FloatArray:
+        """Best tree cost of every pair (cached per iteration count and world version)."""
+        key = self.iterations * 1000003 + self.world_version
+        if self._pair_cache is not None and self._pair_cache[0] == key:
+            return self._pair_cache[1]
+        ctx = self.context
+        assert ctx is not None
+        m = ctx.forest.tree_count
+        matrix = np.full((m, m), math.inf)
+        np.fill_diagonal(matrix, 0.0)
+        for (i, j), (cost, _) in self._pair_tree_paths().items():
+            matrix[i, j] = matrix[j, i] = cost
+        self._pair_cache = (key, matrix)
+        return matrix
 
     def _mean_tree_pair_cost(self) -> float:
-        if not self._best_tree_cost.size:
+        if self.context is None:
             return math.inf
-        upper = self._best_tree_cost[np.triu_indices(len(self._best_tree_cost), 1)]
+        costs = self._pair_tree_costs()
+        upper = costs[np.triu_indices(len(costs), 1)]
         finite = upper[np.isfinite(upper)]
         return float(np.mean(finite)) if finite.size else math.inf
 
@@ -362,7 +281,7 @@ class MultiTrrtStar(TampPlanner):
 
     # ------------------------------------------------------------------ setup of one solve
 
-    def _cost_functions(self) -> _Cost:
+    def _cost_functions(self) -> CostFunctions:
         objective = self.getProblemDefinition().getOptimizationObjective()
         res = self._edge_resolution()
         if isinstance(objective, PathCostObjective):
@@ -370,14 +289,14 @@ class MultiTrrtStar(TampPlanner):
             w_l = objective.length_weight if self.options.length_weight < 0 else self.options.length_weight
             if not math.isclose(w_c + w_l, 1.0, abs_tol=1e-9):
                 raise InvalidInputError(f"cost weights: expected w_c + w_l = 1 (Eq. 4.1), got {w_c} + {w_l}")
-            return _Cost(objective.cost_map, w_c, w_l, objective.resolution)
+            return CostFunctions(objective.cost_map, w_c, w_l, objective.resolution)
         if objective is not None:
             logger.warning(
                 "%s: objective %s is not a PathCostObjective; optimising path length instead",
                 self.getName(),
                 type(objective).__name__,
             )
-        return _Cost(UniformCostMap(1.0), 0.0, 1.0, res)
+        return CostFunctions(UniformCostMap(1.0), 0.0, 1.0, res)
 
     def _edge_resolution(self) -> float:
         if self.options.edge_resolution > 0:
@@ -400,68 +319,107 @@ class MultiTrrtStar(TampPlanner):
             dtype=bool,
         )
 
+    def _states_valid(self, q: FloatArray) -> NDArray[np.bool_]:
+        if len(q) == 0:
+            return np.zeros(0, dtype=bool)
+        low, high = space_bounds(self.getSpaceInformation())
+        inside = np.all((q >= low) & (q <= high), axis=1)
+        if self._checker is not None:
+            return np.asarray(self._checker.is_valid_batch(q), dtype=bool) & inside
+        from ompl_ext.spaces import array_to_state
+
+        si = self.getSpaceInformation()
+        return np.array([bool(si.isValid(array_to_state(si, p))) for p in q], dtype=bool) & inside
+
+    def _geometry(self) -> tuple[float, float, float]:
+        low, high = space_bounds(self.getSpaceInformation())
+        extent = float(np.max(high - low))
+        step = self.options.range if self.options.range > 0 else extent / 100.0
+        eta = self.options.max_radius if self.options.max_radius > 0 else 2.0 * step
+        return step, eta, float(np.prod(high - low))
+
     def _init_trees(self, marks: FloatArray) -> None:
         self._reset_search()
+        self._bind_problem()
         self.landmarks = marks.copy()
+        self._real_landmarks = len(marks)
         m, d = marks.shape
-        self.forest = Forest(d)
-        self._transition = TransitionTest(0, self.options.transition_options())
+        forest = Forest(d)
+        transition = TransitionTest(0, self.options.transition_options())
         root_costs = self._cost.states(marks)
         for k in range(m):
-            self.forest.add_tree(marks[k], float(root_costs[k]))
-            self._transition.add_tree()
-            self._transition.record_node(k, float(root_costs[k]))
-        self._best_tree_cost = np.full((m, m), math.inf)
-        np.fill_diagonal(self._best_tree_cost, 0.0)
-        self._component = list(range(m))
-        self._graph_pairs = 0
+            forest.add_tree(marks[k], float(root_costs[k]))
+            transition.add_tree()
+            transition.record_node(k, float(root_costs[k]))
+        step, eta, volume = self._geometry()
+        self.context = SearchContext(
+            forest,
+            ConnectionSet(),
+            transition,
+            self._cost,
+            self._edges_valid,
+            self._states_valid,
+            self.options,
+            step,
+            eta,
+            volume,
+        )
         goal = goal_state_array(self.getProblemDefinition(), d)
         self._goal_index = m - 1
         if goal is not None:
             hits = np.flatnonzero(np.all(np.isclose(marks, goal, rtol=0, atol=1e-12), axis=1))
             self._goal_index = int(hits[0]) if hits.size else m - 1
 
+    def _bind_problem(self) -> None:
+        self._checker = checker_of(self.getSpaceInformation())
+        self._resolution = self._edge_resolution()
+        self._cost = self._cost_functions()
+
     # ------------------------------------------------------------------ solve
 
     def solve_starts(self, starts: FloatArray, ptc: ob.PlannerTerminationCondition) -> str:
         marks = self._landmarks_from(starts)
-        si = self.getSpaceInformation()
-        self._checker = checker_of(si)
-        self._resolution = self._edge_resolution()
-        self._cost = self._cost_functions()
-        if self.forest is None or self.landmarks.shape != marks.shape or not np.allclose(self.landmarks, marks):
+        real = self.landmarks[: self._real_landmarks]
+        if self.context is None or real.shape != marks.shape or not np.allclose(real, marks):
             self._init_trees(marks)
         else:
-            logger.debug("%s: continuing the search on %d nodes", self.getName(), self.forest.node_count)
-        assert self.forest is not None
+            self._bind_problem()
+            logger.debug("%s: continuing the search on %d nodes", self.getName(), self.context.forest.node_count)
+        ctx = self.context
+        assert ctx is not None
+        ctx.cost, ctx.options = self._cost, self.options
+        ctx.step, ctx.eta, ctx.volume = self._geometry()
+        self._step = ctx.step
         opts = self.options
-        low, high = space_bounds(si)
-        extent = float(np.max(high - low))
-        step = opts.range if opts.range > 0 else extent / 100.0
-        self._step = step
-        eta = opts.max_radius if opts.max_radius > 0 else 2.0 * step
-        volume = float(np.prod(high - low))
-        m = len(self.landmarks)
-        expanding = [0] if opts.single_tree else list(range(m))
+        low, high = space_bounds(self.getSpaceInformation())
         started = time.perf_counter()
         iterations_here = 0
         rng = self.rng
+        self._result_cache = None
         while True:
+            m = ctx.forest.tree_count
+            expanding = [0] if opts.single_tree else [t for t in range(m) if t not in ctx.blocked]
+            if not expanding:
+                break
             if opts.max_iterations and iterations_here >= opts.max_iterations:
                 break
-            if opts.max_nodes and self.forest.node_count >= opts.max_nodes:
+            if opts.stop_at_nodes and ctx.forest.node_count >= opts.stop_at_nodes:
                 break
-            if opts.stop_when_connected and self._connected_pairs() == m * (m - 1) // 2:
-                break
-            if iterations_here % 16 == 0 and ptc.eval():
-                break
+            if iterations_here % 16 == 0:
+                if opts.stop_when_connected and self._connected_pairs() == m * (m - 1) // 2:
+                    break
+                if ptc.eval():
+                    break
+            if opts.max_nodes and iterations_here % opts.prune_refresh == 0:
+                ctx.best_pair_cost = self._pair_tree_costs()
             tree = expanding[self.iterations % len(expanding)]  # Alg. 1 line 6, round robin
             self.iterations += 1
             iterations_here += 1
-            self._iterate(tree, rng, low, high, step, eta, volume)
+            self._iterate(tree, rng, low, high)
         self.solve_time_s += time.perf_counter() - started
         self.record_progress()
         self._result_cache = None
+        m = ctx.forest.tree_count
         connected = self._connected_pairs()
         total = m * (m - 1) // 2
         result = self.result()
@@ -477,307 +435,95 @@ class MultiTrrtStar(TampPlanner):
 
     def _sample(self, tree: int, rng: np.random.Generator, low: FloatArray, high: FloatArray) -> FloatArray:
         """Alg. 1 line 7: uniform, or (goal bias) one of the other roots with equal probability."""
-        assert self.forest is not None
-        m = self.forest.tree_count
+        forest = self.forest
+        assert forest is not None
+        m = forest.tree_count
         if m > 1 and rng.random() < self.options.goal_bias:
             other = int(rng.integers(m - 1))
             other += other >= tree
-            return np.array(self.forest.positions[self.forest.roots[other]])
+            return np.array(forest.positions[forest.roots[other]])
         return low + rng.random(len(low)) * (high - low)
 
-    def _iterate(
-        self,
-        tree: int,
-        rng: np.random.Generator,
-        low: FloatArray,
-        high: FloatArray,
-        step: float,
-        eta: float,
-        volume: float,
-    ) -> None:
-        forest = self.forest
-        assert forest is not None and self._transition is not None
+    def _iterate(self, tree: int, rng: np.random.Generator, low: FloatArray, high: FloatArray) -> None:
+        ctx = self.context
+        assert ctx is not None
+        forest, step = ctx.forest, ctx.step
         q_rand = self._sample(tree, rng, low, high)
         near_slot, dist = forest.nearest(tree, q_rand)  # line 8
         if near_slot < 0 or dist <= 1e-12:
             return
         q_near = forest.positions[near_slot]
         q_new = q_near + (q_rand - q_near) * (step / dist) if dist > step else q_rand.copy()  # line 9
-        c_new = float(self._cost.states(q_new[None])[0])
+        c_new = float(ctx.cost.states(q_new[None])[0])
         moved = min(dist, step)
-        if not self._transition(tree, float(forest.state_costs[near_slot]), c_new, moved, float(rng.random())):
+        if not ctx.transition(tree, float(forest.state_costs[near_slot]), c_new, moved, float(rng.random())):
             return  # line 10
         # connectTrees (lines 20-25): every other tree whose nearest node is within range
-        targets = [tree]
-        forced = [near_slot]
+        targets, forced = [tree], [near_slot]
         for other in range(forest.tree_count):
-            if other == tree:
+            if other == tree or other in ctx.blocked:
                 continue
             slot, d_other = forest.nearest(other, q_new)
             if slot >= 0 and d_other <= step:
                 targets.append(other)
                 forced.append(slot)
-        added = self._insert(q_new, c_new, targets, forced, eta, volume)
-        if added.get(tree) is None:
+        added = insert_state(ctx, q_new, c_new, targets, forced)
+        mine = added.get(tree)
+        if mine is None:
             return
-        mine = added[tree]
         for other, slot in added.items():
             if other != tree:
-                self._record_connection(tree, mine, other, slot)
+                ctx.connections.add(tree, mine, other, slot)  # lines 22-23
 
-    def parent_candidates(
-        self, q_new: FloatArray, targets: list[int], forced: list[int], eta: float, volume: float
-    ) -> _Candidates:
-        """Lines 11-13 for ``q_new`` in each tree of ``targets``: neighbours, sorted, best parents.
-
-        ``forced[k]`` (the nearest node) is always a candidate of ``targets[k]``.  The parent
-        search stops early (``parent_at[0] == -1``) when the first target has no valid parent.
-        """
-        forest = self.forest
-        assert forest is not None
-        d = forest.dimension
-        groups: list[IntArray] = []
-        labels: list[IntArray] = []
-        for k, (t, must) in enumerate(zip(targets, forced, strict=True)):
-            radius = shrinking_ball_radius(forest.tree_size(t), d, volume, self.options.rewire_factor, eta)
-            nbrs = forest.near(t, q_new, radius)  # line 11
-            if not np.any(nbrs == must):
-                nbrs = np.append(nbrs, must)
-            groups.append(nbrs)
-            labels.append(np.full(len(nbrs), k, dtype=np.intp))
-        cand = np.concatenate(groups)
-        group = np.concatenate(labels)
-        pos = forest.positions[cand]
-        edge = self._cost.segments(pos, np.repeat(q_new[None], len(pos), axis=0))
-        through = forest.costs[cand] + edge
-        order = np.lexsort((through, group))  # line 12: per tree, ascending path cost
-        cand, group, edge, through, pos = cand[order], group[order], edge[order], through[order], pos[order]
-        starts_at = np.searchsorted(group, np.arange(len(targets)))
-        ends_at = np.searchsorted(group, np.arange(len(targets)), side="right")
-        # line 13, getParent: check candidate r of every unresolved tree in one batch; the
-        # first valid one in sorted order is the best parent, worse ones are never checked
-        parent_at = np.full(len(targets), -1, dtype=np.intp)
-        cursor = starts_at.copy()
-        pending = np.arange(len(targets))
-        checked = 0
-        while pending.size:
-            probe = cursor[pending]
-            ok = self._edges_valid(pos[probe], np.repeat(q_new[None], len(probe), axis=0))
-            checked += len(probe)
-            parent_at[pending[ok]] = probe[ok]
-            cursor[pending[~ok]] += 1
-            pending = pending[~ok]
-            pending = pending[cursor[pending] < ends_at[pending]]
-            if parent_at[0] < 0 and (pending.size == 0 or pending[0] != 0):
-                break  # the expanding tree has no collision-free parent: nothing will be added
-        return _Candidates(cand, edge, through, pos, starts_at, ends_at, parent_at, checked)
-
-    def _insert(
-        self,
-        q_new: FloatArray,
-        c_new: float,
-        targets: list[int],
-        forced: list[int],
-        eta: float,
-        volume: float,
-    ) -> dict[int, int]:
-        """Lines 11-19 for ``q_new`` in each of ``targets`` at once; returns tree -> new slot.
-
-        Nothing is added when the first target (the expanding tree) finds no parent.
-        """
-        forest = self.forest
-        assert forest is not None and self._transition is not None
-        found = self.parent_candidates(q_new, targets, forced, eta, volume)
-        if found.parent_at[0] < 0:
-            return {}
-        cand, edge, pos = found.cand, found.edge, found.pos
-        starts_at, ends_at, parent_at = found.starts_at, found.ends_at, found.parent_at
-        added: dict[int, int] = {}
-        rewire_new: list[int] = []
-        rewire_idx: list[IntArray] = []
-        for k, t in enumerate(targets):
-            at = int(parent_at[k])
-            if at < 0:
-                continue
-            slot = forest.add_node(t, q_new, int(cand[at]), float(edge[at]), c_new)  # line 14
-            self._transition.record_node(t, c_new)
-            added[t] = slot
-            if self.options.rewire:
-                # lines 15-16: neighbours whose cost improves through q_new (edge costs are symmetric)
-                span = np.arange(starts_at[k], ends_at[k])
-                span = span[span != at]
-                if span.size:
-                    new_cost = forest.costs[slot]
-                    better = new_cost + edge[span] < forest.costs[cand[span]] - 1e-12 * (1.0 + new_cost)
-                    span = span[better]
-                    if span.size:
-                        rewire_new.append(slot)
-                        rewire_idx.append(span)
-        if rewire_idx:
-            idx = np.concatenate(rewire_idx)
-            owner = np.concatenate(
-                [np.full(len(s), n, dtype=np.intp) for n, s in zip(rewire_new, rewire_idx, strict=True)]
-            )
-            ok = self._edges_valid(pos[idx], np.repeat(q_new[None], len(idx), axis=0))
-            for k_idx, new_slot in zip(idx[ok].tolist(), owner[ok].tolist(), strict=True):
-                node = int(cand[k_idx])
-                # line 17; re-test: an earlier rewire in this batch may have lowered this cost already
-                if forest.costs[new_slot] + edge[k_idx] < forest.costs[node] - 1e-12 * (1.0 + forest.costs[node]):
-                    forest.set_parent(node, new_slot, float(edge[k_idx]))
-        return added
-
-    def _record_connection(self, tree_a: int, slot_a: int, tree_b: int, slot_b: int) -> None:
-        """Lines 22-23: a path root_a -> q_new -> root_b; keep every connection, best per pair."""
-        assert self.forest is not None
-        key = (tree_a, slot_a, tree_b, slot_b) if tree_a < tree_b else (tree_b, slot_b, tree_a, slot_a)
-        i, a, j, b = key
-        self._connections.setdefault((i, j), []).append((a, b))
-        self._union(i, j)
-        cost = float(self.forest.costs[a] + self.forest.costs[b])
-        if cost < self._best_tree_cost[i, j]:
-            self._best_tree_cost[i, j] = self._best_tree_cost[j, i] = cost
-            self._best_conn[(i, j)] = (a, b)
+    def parent_candidates(self, q_new: FloatArray, targets: list[int], forced: list[int]) -> Candidates:
+        """Lines 11-13 for ``q_new`` in each tree of ``targets`` (see :func:`planners.insertion.parent_candidates`)."""
+        if self.context is None:
+            raise InvalidInputError("parent_candidates: the planner has no trees yet (call solve first)")
+        return parent_candidates(self.context, np.asarray(q_new, dtype=np.float64), targets, forced)
 
     # ------------------------------------------------------------------ results
 
-    def _refresh_best(self) -> None:
-        """Re-evaluate every kept connection with the current costs-to-root (rewiring lowers them)."""
-        assert self.forest is not None
-        costs = self.forest.costs
-        for (i, j), conns in self._connections.items():
-            arr = np.asarray(conns, dtype=np.intp)
-            total = costs[arr[:, 0]] + costs[arr[:, 1]]
-            k = int(np.argmin(total))
-            self._best_tree_cost[i, j] = self._best_tree_cost[j, i] = float(total[k])
-            self._best_conn[(i, j)] = (int(arr[k, 0]), int(arr[k, 1]))
-
     def _pair_tree_paths(self) -> dict[tuple[int, int], tuple[float, Callable[[], FloatArray]]]:
         """(i < j) -> (tree cost, a function giving the states) of each connected pair's best path."""
-        out: dict[tuple[int, int], tuple[float, Callable[[], FloatArray]]] = {}
+        ctx = self.context
+        assert ctx is not None
         if self.options.graph_paths:
-            dist, pred = self._forest_graph_distances()
-            assert self.forest is not None
-            roots = self.forest.roots
-            for i in range(len(roots)):
-                for j in range(i + 1, len(roots)):
-                    cost = float(dist[i, roots[j]])
-                    if math.isfinite(cost):
-                        out[(i, j)] = (cost, partial(self._graph_path, pred, i, j))
-            return out
-        self._refresh_best()
-        for i, j in sorted(self._best_conn):
-            cost = float(self._best_tree_cost[i, j])
-            out[(i, j)] = (cost, partial(self._direct_path, i, j))
-        return out
-
-    def _forest_graph_distances(self) -> tuple[FloatArray, NDArray[np.int32]]:
-        """Dijkstra from every root over the tree edges plus the connection links (cost ~0)."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
-
-        forest = self.forest
-        assert forest is not None
-        n = forest.used
-        child = np.flatnonzero(forest.alive & (forest.parents >= 0))
-        rows = [forest.parents[child]]
-        cols = [child]
-        weights = [np.maximum(forest.edge_costs[child], 1e-300)]  # an explicit 0 would be "no edge"
-        links = [c for conns in self._connections.values() for c in conns]
-        if links:
-            arr = np.asarray(links, dtype=np.intp)
-            rows.append(arr[:, 0])
-            cols.append(arr[:, 1])
-            weights.append(np.full(len(arr), 1e-300))
-        graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-        dist, pred = dijkstra(graph.tocsr(), directed=False, indices=np.asarray(forest.roots), return_predecessors=True)
-        return np.asarray(dist, dtype=np.float64), np.asarray(pred)
-
-    def _graph_path(self, pred: NDArray[np.int32], i: int, j: int) -> FloatArray:
-        assert self.forest is not None
-        roots = self.forest.roots
-        chain = [roots[j]]
-        while chain[-1] != roots[i]:
-            chain.append(int(pred[i, chain[-1]]))
-        states = self.forest.positions[np.array(chain[::-1], dtype=np.intp)]
-        # drop the zero-length steps of connection links (one state in two trees)
-        keep = np.concatenate([[True], np.linalg.norm(np.diff(states, axis=0), axis=1) > 1e-12])
-        return np.asarray(states[keep], dtype=np.float64)
-
-    def _direct_path(self, i: int, j: int) -> FloatArray:
-        path = self.pair_tree_path(i, j)
-        assert path is not None
-        return path
+            return graph_paths(ctx.forest, ctx.connections, ctx.virtual)
+        return direct_paths(ctx.forest, ctx.connections, ctx.virtual)[1]
 
     def pair_tree_path(self, i: int, j: int) -> FloatArray | None:
-        """The tree path (before shortcutting) of the best connection between landmarks i and j."""
-        assert self.forest is not None
-        key = (min(i, j), max(i, j))
-        conn = self._best_conn.get(key)
+        """The tree path (before shortcutting) of the best direct connection between landmarks i and j."""
+        ctx = self.context
+        assert ctx is not None
+        _, best = ctx.connections.best_direct(ctx.forest.costs, ctx.forest.tree_count)
+        conn = best.get((min(i, j), max(i, j)))
         if conn is None:
             return None
-        a, b = conn
-        pos = self.forest.positions
-        first = pos[self.forest.path_to_root(a)[::-1]]
-        second = pos[self.forest.path_to_root(b)[1:]]
-        path = np.vstack([first, second])
-        return path if i < j else path[::-1].copy()
+        path = tree_pair_path(ctx.forest, *conn)
+        return path if i < j else np.ascontiguousarray(path[::-1])
+
+    def _assembly_options(self) -> AssemblyOptions:
+        o = self.options
+        return AssemblyOptions(o.shortcut, o.shortcut_random_rounds, o.refine_rounds, self._step, self.seed)
 
     def result(self) -> MultiGoalResult:
-        """The current best paths and costs (shortcut, Alg. 1 line 28); anytime-monotone."""
+        """The current best paths and costs (shortcut, Alg. 1 line 28); anytime-monotone within a world."""
         if self._result_cache is not None:
             return self._result_cache
+        ctx = self.context
         m = len(self.landmarks)
-        matrix = np.full((m, m), math.inf)
-        np.fill_diagonal(matrix, 0.0)
-        tree_costs = matrix.copy()
-        paths: dict[tuple[int, int], FloatArray] = {}
-        if self.forest is not None:
-            for (i, j), (tree_cost, make_states) in sorted(self._pair_tree_paths().items()):
-                tree_costs[i, j] = tree_costs[j, i] = tree_cost
-                key = (i, j, tree_cost)
-                if self._final_key.get((i, j)) != key:
-                    self._final_key[(i, j)] = key
-                    states = make_states()
-                    cost = float(np.sum(self._cost.segments(states[:-1], states[1:])))
-                    if self.options.shortcut:
-                        short = shortcut_path(
-                            states,
-                            self._cost.segments,
-                            self._edges_valid,
-                            ShortcutOptions(
-                                random_rounds=self.options.shortcut_random_rounds, seed=self.seed + 31 * i + j
-                            ),
-                        )
-                        states, cost = short.states, short.cost
-                    if self.options.refine_rounds:
-                        refined = refine_path(
-                            states,
-                            self._cost.segments,
-                            self._edges_valid,
-                            RefineOptions(self.options.refine_rounds, self._step, seed=self.seed + 17 * i + j),
-                        )
-                        states, cost = refined.states, refined.cost
-                    previous = self._final.get((i, j))
-                    if previous is None or cost < previous[0]:
-                        self._final[(i, j)] = (cost, states)
-                cost, states = self._final[(i, j)]
-                matrix[i, j] = matrix[j, i] = cost
-                paths[(i, j)] = states
-                paths[(j, i)] = states[::-1].copy()
-        total = m * (m - 1) // 2
-        connected = sum(1 for i in range(m) for j in range(i + 1, m) if math.isfinite(matrix[i, j]))
-        status = "APPROXIMATE_SOLUTION" if connected else "TIMEOUT"
-        if m > 1 and connected == total:
-            status = "EXACT_SOLUTION"
-        self._result_cache = MultiGoalResult(
-            landmarks=self.landmarks.copy(),
-            cost_matrix=matrix,
-            paths=paths,
-            status=status,
-            nodes=self.forest.node_count if self.forest is not None else 0,
+        tree_paths = self._pair_tree_paths() if ctx is not None else {}
+        direct = ctx.connections.direct_matrix(m) if ctx is not None else np.zeros((m, m), dtype=bool)
+        self._result_cache = self._assembler.assemble(
+            self.landmarks,
+            tree_paths,
+            self._cost.segments,
+            self._edges_valid,
+            self._assembly_options(),
+            direct,
+            nodes=ctx.forest.node_count if ctx is not None else 0,
             iterations=self.iterations,
             time_s=self.solve_time_s,
-            tree_costs=tree_costs,
         )
         return self._result_cache
 

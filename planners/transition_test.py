@@ -80,6 +80,47 @@ class TransitionTest:
         self.cost_low[tree] = min(self.cost_low[tree], state_cost)
         self.cost_high[tree] = max(self.cost_high[tree], state_cost)
 
+    def forget_node(self, tree: int, state_cost: float, remaining_costs: FloatArray | None = None) -> None:
+        """Undo :meth:`record_node` for a node removed from ``tree`` (pruned or invalidated).
+
+        K loses the node exactly.  c_lo / c_hi change only when the node held one of them: then
+        they are recomputed from ``remaining_costs`` (the state costs of the tree's remaining
+        nodes) when given, else kept (a range that is too wide only softens Eq. 4.3's step).
+        """
+        if self._count[tree] <= 0:
+            return
+        self._cost_sum[tree] -= state_cost
+        self._count[tree] -= 1
+        if self._count[tree] == 0:
+            self._cost_sum[tree] = 0.0
+            self.cost_low[tree], self.cost_high[tree] = math.inf, -math.inf
+            return
+        held_bound = state_cost <= self.cost_low[tree] or state_cost >= self.cost_high[tree]
+        if held_bound and remaining_costs is not None and len(remaining_costs):
+            self.cost_low[tree] = float(np.min(remaining_costs))
+            self.cost_high[tree] = float(np.max(remaining_costs))
+
+    def set_statistics(self, tree: int, state_costs: FloatArray) -> None:
+        """Replace ``tree``'s K, c_lo and c_hi by those of ``state_costs`` (after the cost field changed)."""
+        costs = np.asarray(state_costs, dtype=np.float64)
+        self._cost_sum[tree] = float(np.sum(costs))
+        self._count[tree] = len(costs)
+        self.cost_low[tree] = float(np.min(costs)) if len(costs) else math.inf
+        self.cost_high[tree] = float(np.max(costs)) if len(costs) else -math.inf
+
+    def remove_tree(self, tree: int) -> None:
+        """Drop the state of one tree (later trees shift down by one)."""
+        keep = np.arange(len(self.temperature)) != tree
+        self.temperature = self.temperature[keep]
+        self._cost_sum = self._cost_sum[keep]
+        self._count = self._count[keep]
+        self.cost_low = self.cost_low[keep]
+        self.cost_high = self.cost_high[keep]
+
+    def node_count(self, tree: int) -> int:
+        """Nodes accounted for ``tree``."""
+        return int(self._count[tree])
+
     def normaliser(self, tree: int) -> float:
         """K: the mean state cost of the tree's nodes (1 before any node)."""
         count = int(self._count[tree])

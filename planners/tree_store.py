@@ -5,19 +5,23 @@ Every node of every tree lives in one set of contiguous arrays (no Python object
 * ``positions`` (capacity, d) float64, ``tree_ids`` (capacity,) int, ``parents`` (capacity,)
   int (-1 at a root or an orphan), ``costs`` cost-to-root, ``edge_costs`` cost of the edge
   from the parent (so ``costs[v] == costs[parents[v]] + edge_costs[v]``, the tree invariant),
-  ``state_costs`` the state cost ``c(q)`` used by the transition test, ``alive`` flags;
+  ``state_costs`` the state cost ``c(q)`` used by the transition test, ``alive`` flags,
+  ``orphaned`` flags (a node cut off from its root: cost ``inf``, out of the spatial index so
+  it is never chosen as a parent) and ``child_counts`` (pruning condition 1, thesis 5.4.3);
 * a children lookup as intrusive doubly linked lists (``first_child``, ``next_sibling``,
   ``prev_sibling``): attaching, detaching and re-parenting a node are O(1), listing a subtree
   is O(subtree);
 * capacity doubling and a free-slot stack, so removed nodes (pruning, thesis 5.4.3; nodes
   invalidated by a sensed obstacle, 5.4.1) are reused without compaction;
-* one :class:`SpatialIndex` per tree: a scipy ``cKDTree`` rebuilt geometrically plus a
+* one :class:`planners.spatial_index.SpatialIndex` per tree: a scipy ``cKDTree`` rebuilt geometrically plus a
   brute-force buffer of the nodes added since the last rebuild, with removals masked out.
 
-Later work builds on these operations: orphaning the children of an invalidated node
-(:meth:`Forest.remove_nodes`), re-parenting with cost propagation (:meth:`Forest.set_parent`),
-moving a subtree to another tree (:meth:`Forest.move_subtree`, the tree merge of 5.4.1) and
-adding a root for the robot's current configuration (:meth:`Forest.add_tree`).
+Tree repair (5.4.1) builds on: orphaning the subtrees of removed nodes
+(:meth:`Forest.remove_nodes`), re-parenting with cost propagation (:meth:`Forest.set_parent`:
+a finite delta for a node of the tree, a top-down recompute for an orphan, which has cost
+``inf``), top-down recomputation after edge costs change (:meth:`Forest.recompute_costs`),
+adding and removing a whole tree (:meth:`Forest.add_tree`, :meth:`Forest.remove_tree`, the
+robot's configuration as a virtual landmark).
 """
 
 from __future__ import annotations
@@ -28,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from ompl_ext.planner_base import TreeArrays
+from planners.spatial_index import SpatialIndex
 from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
@@ -63,120 +67,6 @@ class ForestOptions:
             raise InvalidInputError(f"rebuild_ratio: expected a number > 0, got {self.rebuild_ratio}")
 
 
-class SpatialIndex:
-    """Nearest and radius queries over a changing set of node slots of one tree.
-
-    A kd-tree over the slots present at the last rebuild (removed ones masked as dead) plus a
-    contiguous buffer of slots added since, searched by brute force.  The positions array is
-    passed to every call (the forest reallocates it when it grows).
-    """
-
-    def __init__(self, dimension: int, rebuild_min: int, rebuild_ratio: float) -> None:
-        self._dim = dimension
-        self._rebuild_min = rebuild_min
-        self._rebuild_ratio = rebuild_ratio
-        self._kd: cKDTree | None = None
-        self._kd_slots: IntArray = np.zeros(0, dtype=np.intp)
-        self._kd_dead: NDArray[np.bool_] = np.zeros(0, dtype=bool)
-        self._kd_live = 0
-        self._where: dict[int, int] = {}
-        """slot -> position in the kd arrays (only for slots indexed by the kd-tree)."""
-        self._pending: IntArray = np.zeros(16, dtype=np.intp)
-        self._pending_pos: FloatArray = np.zeros((16, dimension), dtype=np.float64)
-        """Positions of the pending slots (a contiguous copy: no gather per query)."""
-        self._n_pending = 0
-        self.rebuilds = 0
-
-    def __len__(self) -> int:
-        return self._kd_live + self._n_pending
-
-    def insert(self, slot: int, positions: FloatArray) -> None:
-        if self._n_pending == len(self._pending):
-            self._pending = np.concatenate([self._pending, np.zeros_like(self._pending)])
-            self._pending_pos = np.concatenate([self._pending_pos, np.zeros_like(self._pending_pos)])
-        self._pending[self._n_pending] = slot
-        self._pending_pos[self._n_pending] = positions[slot]
-        self._n_pending += 1
-        if self._n_pending > max(self._rebuild_min, self._rebuild_ratio * self._kd_live):
-            self.rebuild(positions)
-
-    def remove(self, slot: int) -> None:
-        where = self._where.pop(slot, None)
-        if where is not None:
-            self._kd_dead[where] = True
-            self._kd_live -= 1
-            return
-        pending = self._pending[: self._n_pending]
-        hits = np.flatnonzero(pending == slot)
-        if hits.size:
-            k = int(hits[0])
-            pending[k] = pending[self._n_pending - 1]
-            self._pending_pos[k] = self._pending_pos[self._n_pending - 1]
-            self._n_pending -= 1
-
-    def slots(self) -> IntArray:
-        """Every indexed slot (kd live ones, then pending)."""
-        live = self._kd_slots[~self._kd_dead]
-        return np.concatenate([live, self._pending[: self._n_pending]])
-
-    def rebuild(self, positions: FloatArray) -> None:
-        slots = self.slots()
-        self._kd_slots = slots.copy()
-        self._kd_dead = np.zeros(len(slots), dtype=bool)
-        self._kd_live = len(slots)
-        self._where = {int(s): i for i, s in enumerate(slots)}
-        self._kd = cKDTree(positions[slots]) if len(slots) else None
-        self._n_pending = 0
-        self.rebuilds += 1
-
-    def _maybe_compact(self, positions: FloatArray) -> None:
-        dead = len(self._kd_slots) - self._kd_live
-        if dead > max(self._rebuild_min, self._kd_live):
-            self.rebuild(positions)
-
-    def nearest(self, q: FloatArray, positions: FloatArray) -> tuple[int, float]:
-        """(slot, distance) of the node nearest to ``q``; (-1, inf) when empty."""
-        self._maybe_compact(positions)
-        best_slot, best_dist = _NONE, np.inf
-        if self._n_pending:
-            diff = self._pending_pos[: self._n_pending] - q
-            d2 = np.einsum("ij,ij->i", diff, diff)
-            k = int(np.argmin(d2))
-            best_slot, best_dist = int(self._pending[k]), math.sqrt(float(d2[k]))
-        if self._kd is not None and self._kd_live:
-            n = len(self._kd_slots)
-            if self._kd_live == n:
-                dd, ii = self._kd.query(q)
-                if dd < best_dist:
-                    best_slot, best_dist = int(self._kd_slots[ii]), float(dd)
-                return best_slot, best_dist
-            k = min(n, 1 + (n - self._kd_live))  # enough to pass every dead entry in the worst case
-            dist, idx = self._kd.query(q, k=k)
-            dist = np.atleast_1d(dist)
-            idx = np.atleast_1d(idx)
-            live = np.flatnonzero((idx < n) & ~self._kd_dead[np.minimum(idx, n - 1)])
-            if live.size and dist[live[0]] < best_dist:
-                best_slot, best_dist = int(self._kd_slots[idx[live[0]]]), float(dist[live[0]])
-        return best_slot, best_dist
-
-    def near(self, q: FloatArray, radius: float, positions: FloatArray) -> IntArray:
-        """Slots of the nodes within ``radius`` of ``q`` (unordered)."""
-        self._maybe_compact(positions)
-        parts: list[IntArray] = []
-        if self._kd is not None and self._kd_live:
-            hits = np.asarray(self._kd.query_ball_point(q, radius), dtype=np.intp)
-            if hits.size:
-                hits = hits[~self._kd_dead[hits]]
-                parts.append(self._kd_slots[hits])
-        if self._n_pending:
-            diff = self._pending_pos[: self._n_pending] - q
-            d2 = np.einsum("ij,ij->i", diff, diff)
-            parts.append(self._pending[: self._n_pending][d2 <= radius * radius])
-        if not parts:
-            return np.zeros(0, dtype=np.intp)
-        return parts[0] if len(parts) == 1 else np.concatenate(parts)
-
-
 class Forest:
     """Contiguous storage of several rooted trees over one d-dimensional state space."""
 
@@ -196,6 +86,8 @@ class Forest:
         self._first_child = np.full(cap, _NONE, dtype=np.intp)
         self._next_sib = np.full(cap, _NONE, dtype=np.intp)
         self._prev_sib = np.full(cap, _NONE, dtype=np.intp)
+        self._child_count = np.zeros(cap, dtype=np.intp)
+        self._orphan = np.zeros(cap, dtype=bool)
         self._used = 0
         """Slots [0, _used) have been handed out at least once."""
         self._free: list[int] = []
@@ -240,6 +132,20 @@ class Forest:
         return self._alive[: self._used]
 
     @property
+    def child_counts(self) -> IntArray:
+        """Number of children of each slot (0 for dead slots)."""
+        return self._child_count[: self._used]
+
+    @property
+    def orphaned(self) -> NDArray[np.bool_]:
+        """True for alive nodes cut off from their root (cost ``inf``, not in the spatial index)."""
+        return self._orphan[: self._used]
+
+    @property
+    def capacity(self) -> int:
+        return len(self._alive)
+
+    @property
     def tree_count(self) -> int:
         return len(self.roots)
 
@@ -275,6 +181,8 @@ class Forest:
         self._first_child = grow(self._first_child, _NONE)
         self._next_sib = grow(self._next_sib, _NONE)
         self._prev_sib = grow(self._prev_sib, _NONE)
+        self._child_count = grow(self._child_count, 0)
+        self._orphan = grow(self._orphan, False)
         logger.debug("forest capacity %d -> %d", cap, new)
 
     def _alloc(self) -> int:
@@ -294,6 +202,7 @@ class Forest:
             self._prev_sib[head] = child
         self._first_child[parent] = child
         self._parent[child] = parent
+        self._child_count[parent] += 1
 
     def _unlink(self, child: int) -> None:
         parent = int(self._parent[child])
@@ -306,6 +215,7 @@ class Forest:
             self._first_child[parent] = nxt
         if nxt != _NONE:
             self._prev_sib[nxt] = prev
+        self._child_count[parent] -= 1
         self._parent[child] = _NONE
         self._next_sib[child] = _NONE
         self._prev_sib[child] = _NONE
@@ -330,6 +240,8 @@ class Forest:
         self._prev_sib[slot] = _NONE
         self._edge_cost[slot] = 0.0
         self._state_cost[slot] = state_cost
+        self._child_count[slot] = 0
+        self._orphan[slot] = False
         self._alive[slot] = True
         self._sizes[tree] += 1
         self._index[tree].insert(slot, self._pos)
@@ -337,8 +249,8 @@ class Forest:
 
     def add_node(self, tree: int, q: FloatArray, parent: int, edge_cost: float, state_cost: float) -> int:
         """Add ``q`` to ``tree`` as a child of ``parent`` (a slot of the same tree)."""
-        if not self._alive[parent] or self._tree[parent] != tree:
-            raise InvalidInputError(f"add_node: parent slot {parent} is not an alive node of tree {tree}")
+        if not self._alive[parent] or self._tree[parent] != tree or self._orphan[parent]:
+            raise InvalidInputError(f"add_node: parent slot {parent} is not a rooted node of tree {tree}")
         slot = self._new_slot(tree, q, state_cost)
         self._link(slot, parent)
         self._edge_cost[slot] = edge_cost
@@ -381,14 +293,28 @@ class Forest:
         return np.array(out, dtype=np.intp)
 
     def set_parent(self, slot: int, parent: int, edge_cost: float) -> int:
-        """Re-parent ``slot`` (RRT* rewire) and propagate the cost change to its subtree.
+        """Re-parent ``slot`` (RRT* rewire, or reconnecting an orphan) and update its subtree.
 
-        Returns the number of nodes whose cost-to-root changed.  The caller guarantees that
-        ``parent`` is not in the subtree of ``slot``.
+        A rooted node's subtree shifts by the finite cost difference.  An orphan (cost ``inf``:
+        a difference would be ``inf - inf = NaN``) gets its subtree recomputed top-down from the
+        new parent, leaves the orphan state and re-enters the spatial index.  Returns the number
+        of nodes whose cost-to-root changed.  The caller guarantees that ``parent`` is not in the
+        subtree of ``slot``; ``parent`` must be a rooted node of the same tree.
         """
+        if not self._alive[parent] or self._orphan[parent] or self._tree[parent] != self._tree[slot]:
+            raise InvalidInputError(f"set_parent: slot {parent} is not a rooted node of the tree of slot {slot}")
+        was_orphan = bool(self._orphan[slot])
         self._unlink(slot)
         self._link(slot, parent)
         self._edge_cost[slot] = edge_cost
+        if was_orphan:
+            sub = self.subtree(slot)
+            self._recompute_top_down(sub)
+            self._orphan[sub] = False
+            index = self._index[int(self._tree[slot])]
+            for s in sub.tolist():
+                index.insert(s, self._pos)
+            return len(sub)
         delta = self._cost[parent] + edge_cost - self._cost[slot]
         if delta == 0.0:
             return 0
@@ -396,12 +322,49 @@ class Forest:
         self._cost[sub] += delta
         return len(sub)
 
+    def _recompute_top_down(self, preorder: IntArray) -> None:
+        """``cost = parent cost + edge cost`` over slots given parents first (a pre-order)."""
+        parent, cost, edge = self._parent, self._cost, self._edge_cost
+        for s in preorder.tolist():
+            p = int(parent[s])
+            if p != _NONE:
+                cost[s] = cost[p] + edge[s]
+
+    def set_edge_costs(self, slots: IntArray, edge_costs: FloatArray) -> None:
+        """Store new edge costs (parent -> slot); call :meth:`recompute_costs` afterwards."""
+        self._edge_cost[np.asarray(slots, dtype=np.intp)] = edge_costs
+
+    def recompute_costs(self, slots: IntArray) -> int:
+        """Top-down cost-to-root recompute of the subtrees of ``slots`` (after edge costs changed,
+        e.g. a new obstacle changed the clearance cost field near it).  Returns the nodes updated."""
+        slots = np.asarray(slots, dtype=np.intp)
+        if slots.size == 0:
+            return 0
+        # only the topmost marked nodes: a marked ancestor's pass covers its marked descendants
+        marked = np.zeros(self._used, dtype=bool)
+        marked[slots] = True
+        done = 0
+        for s in slots.tolist():
+            p = int(self._parent[s])
+            top = True
+            while p != _NONE:
+                if marked[p]:
+                    top = False
+                    break
+                p = int(self._parent[p])
+            if top and not self._orphan[s]:
+                sub = self.subtree(s)
+                self._recompute_top_down(sub)
+                done += len(sub)
+        return done
+
     def remove_nodes(self, slots: IntArray) -> IntArray:
         """Remove nodes (invalidated or pruned); their surviving children become orphans.
 
-        Orphans keep their tree id, get parent -1 and cost-to-root ``inf`` (until a rewire
-        queue re-parents them, thesis 5.4.1).  Returns the orphaned slots.  Roots cannot be
-        removed.
+        Orphans keep their tree id and get parent -1; every node of an orphaned subtree gets
+        cost-to-root ``inf``, the orphan flag and leaves the spatial index (so it is never
+        chosen as a parent) until :meth:`set_parent` reconnects it (the rewire queue of thesis
+        5.4.1).  Returns the orphaned subtree roots.  Roots cannot be removed.
         """
         doomed = np.unique(np.asarray(slots, dtype=np.intp))
         if np.any(np.isin(doomed, np.array(self.roots, dtype=np.intp))):
@@ -420,27 +383,54 @@ class Forest:
         for s in doomed.tolist():
             if not self._alive[s]:
                 continue
-            self._alive[s] = False
             tree = int(self._tree[s])
-            self._index[tree].remove(s)
+            if not self._orphan[s]:
+                self._index[tree].remove(s)
+            self._alive[s] = False
+            self._orphan[s] = False
+            self._child_count[s] = 0
             self._sizes[tree] -= 1
             self._tree[s] = _NONE
             self._free.append(s)
         for o in orphans:
-            self._cost[self.subtree(o)] = np.inf
+            self._orphan_subtree(o)
         return np.array(orphans, dtype=np.intp)
 
-    def move_subtree(self, slot: int, tree: int) -> IntArray:
-        """Relabel the subtree of ``slot`` as part of ``tree`` (the caller links it there)."""
+    def _orphan_subtree(self, slot: int) -> None:
         sub = self.subtree(slot)
+        index = self._index[int(self._tree[slot])]
         for s in sub.tolist():
-            old = int(self._tree[s])
-            self._index[old].remove(s)
-            self._sizes[old] -= 1
-            self._tree[s] = tree
-            self._sizes[tree] += 1
-            self._index[tree].insert(s, self._pos)
-        return sub
+            if not self._orphan[s]:
+                index.remove(s)
+        self._orphan[sub] = True
+        self._cost[sub] = np.inf
+
+    def detach(self, slot: int) -> IntArray:
+        """Cut ``slot`` from its parent and orphan its subtree (an invalidated edge); returns the subtree."""
+        if self._parent[slot] == _NONE:
+            raise InvalidInputError(f"detach: slot {slot} is a root or already an orphan")
+        self._unlink(int(slot))
+        self._orphan_subtree(int(slot))
+        return self.subtree(int(slot))
+
+    def remove_tree(self, tree: int) -> IntArray:
+        """Remove a whole tree (its root too); later trees' ids shift down by one.  Returns its slots."""
+        if not 0 <= tree < len(self.roots):
+            raise InvalidInputError(f"remove_tree: expected a tree id in [0, {len(self.roots)}), got {tree}")
+        slots = np.flatnonzero(self.alive & (self.tree_ids == tree))
+        for s in slots.tolist():
+            self._unlink(s)
+        self._alive[slots] = False
+        self._orphan[slots] = False
+        self._child_count[slots] = 0
+        self._tree[slots] = _NONE
+        self._free.extend(slots.tolist())
+        used = self._tree[: self._used]
+        used[used > tree] -= 1
+        self.roots.pop(tree)
+        self._index.pop(tree)
+        self._sizes.pop(tree)
+        return slots
 
     # ------------------------------------------------------------------ queries
 
@@ -455,12 +445,80 @@ class Forest:
         return self._index[tree].near(q, radius, self._pos)
 
     def invariant_error(self) -> float:
-        """Largest |cost - (parent cost + edge cost)| over alive non-root, non-orphan nodes."""
-        alive = np.flatnonzero(self.alive & (self.parents >= 0))
+        """Largest |cost - (parent cost + edge cost)| over alive rooted non-root nodes (inf on a NaN)."""
+        alive = np.flatnonzero(self.alive & ~self.orphaned & (self.parents >= 0))
+        if np.any(np.isnan(self._cost[: self._used][self.alive])):
+            return math.inf
         if alive.size == 0:
             return 0.0
         expected = self._cost[self._parent[alive]] + self._edge_cost[alive]
         return float(np.max(np.abs(self._cost[alive] - expected)))
+
+    def invariant_violations(self, tolerance: float = 1e-6) -> list[str]:
+        """Every broken tree invariant, in words (empty: the forest is consistent).
+
+        Checks: no NaN cost; cost-to-root = parent's + edge cost (relative ``tolerance``);
+        rooted nodes have finite costs and reach their own tree's root; no orphan (or dead
+        slot) is in a spatial index, so none can be chosen as a parent; child counts agree
+        with the parent array.
+        """
+        problems: list[str] = []
+        alive = self.alive
+        costs = self.costs
+        if np.any(np.isnan(costs[alive])):
+            problems.append(f"{int(np.count_nonzero(np.isnan(costs[alive])))} NaN costs")
+        rooted = np.flatnonzero(alive & ~self.orphaned & (self.parents >= 0))
+        if rooted.size:
+            expected = costs[self.parents[rooted]] + self.edge_costs[rooted]
+            err = np.abs(costs[rooted] - expected) / (1.0 + np.abs(expected))
+            bad = int(np.count_nonzero(~(err <= tolerance)))
+            if bad:
+                problems.append(f"{bad} nodes break cost = parent cost + edge cost")
+            if np.any(self.orphaned[self.parents[rooted]]):
+                problems.append("a rooted node has an orphan parent")
+        if np.any(~np.isfinite(costs[alive & ~self.orphaned])):
+            problems.append("a rooted node has a non-finite cost")
+        for tree, index in enumerate(self._index):
+            slots = index.slots()
+            if np.any(~alive[slots]) or np.any(self.orphaned[slots]):
+                problems.append(f"tree {tree}: an orphan or dead slot is in the spatial index")
+            if np.any(self.tree_ids[slots] != tree):
+                problems.append(f"tree {tree}: its spatial index holds another tree's node")
+        counts = np.bincount(self.parents[alive & (self.parents >= 0)], minlength=self._used)[: self._used]
+        if np.any(counts != self.child_counts):
+            problems.append("child counts disagree with the parent array")
+        # every rooted node's parent chain ends at its own root: walk all chains at once
+        if rooted.size:
+            cur = rooted.copy()
+            for _ in range(self._used + 1):
+                up = self.parents[cur]
+                move = up >= 0
+                if not np.any(move):
+                    break
+                cur = np.where(move, up, cur)
+            roots = np.array(self.roots, dtype=np.intp)
+            if np.any(cur != roots[self.tree_ids[rooted]]):
+                problems.append("a rooted node does not reach its own tree's root")
+        return problems
+
+    def memory_bytes(self) -> int:
+        """Bytes of every array and spatial index this forest holds (allocated capacity)."""
+        arrays = (
+            self._pos,
+            self._tree,
+            self._parent,
+            self._cost,
+            self._edge_cost,
+            self._state_cost,
+            self._alive,
+            self._first_child,
+            self._next_sib,
+            self._prev_sib,
+            self._child_count,
+            self._orphan,
+        )
+        total = sum(int(a.nbytes) for a in arrays) + 8 * len(self._free)
+        return total + sum(index.memory_bytes() for index in self._index)
 
     def tree_arrays(self, tree: int, label: str = "") -> TreeArrays:
         """One tree as :class:`TreeArrays` with local indices (root first)."""

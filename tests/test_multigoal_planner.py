@@ -135,7 +135,7 @@ def test_sorted_neighbours_give_the_exhaustive_best_parent(clutter_run: tuple[Mu
         q = rng.uniform(0.5, 19.5, 2)
         tree = int(rng.integers(forest.tree_count))
         nearest, _ = forest.nearest(tree, q)
-        found = planner.parent_candidates(q, [tree], [nearest], eta=2.0, volume=400.0)
+        found = planner.parent_candidates(q, [tree], [nearest])
         cand = found.cand[found.starts_at[0] : found.ends_at[0]]
         through = found.through[found.starts_at[0] : found.ends_at[0]]
         valid = planner._edges_valid(forest.positions[cand], np.repeat(q[None], len(cand), axis=0))

@@ -1,0 +1,240 @@
+"""Local path correction (thesis 5.4.1, Algorithm 2): one pair's trees merged, the robot re-attached.
+
+The trees of the pair being executed, ``T_i`` (rooted at the start landmark) and ``T_j``
+(rooted at the goal), are merged into one tree ``T_merge`` rooted at the goal: a best-first
+expansion from ``l_j`` over both trees' nodes, where the next node added is always the one
+with the lowest cost to ``l_j`` through the tree built so far (Dijkstra over both trees'
+edges plus their shared connection states, which are one state held by both trees).  The
+original trees are not touched (other pairs use them).  Rooting at the goal means the root
+never moves while the robot does (thesis 2.1.2).
+
+Then, when changed regions are given, the merged tree is repaired (invalidateNodes,
+updateOrphans, rewireTree: Algorithm 2 lines 5-7, :func:`planners.repair.repair_forest`), the
+robot's configuration is inserted with the usual parent search (the cheapest neighbour with a
+collision-free edge) and the new path runs from it down the tree to the goal (line 8).  The
+new and old costs are returned; the caller applies Eq. 5.2 (global re-planning when the new
+cost exceeds eta_d times the old one; Algorithm 2 line 10 writes the factor as 1 + eta).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planners.connections import ConnectionSet
+from planners.insertion import SearchContext, parent_candidates
+from planners.repair import ForestRepair, repair_forest
+from planners.transition_test import TransitionTest
+from planners.tree_store import Forest
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+__all__ = ["MergedTree", "PathCorrection", "correct_path", "merge_pair_trees", "remaining_path"]
+
+
+@dataclass(frozen=True)
+class PathCorrection:
+    """Result of :meth:`MultiTrrtStar.local_path_correction`."""
+
+    status: str
+    """``EXACT_SOLUTION`` (a new path), ``TIMEOUT`` (no collision-free edge from the robot's
+    configuration to the merged tree: the trees hold no path; re-plan globally)."""
+    path: FloatArray
+    """(N, d) from the robot's configuration to the goal landmark (empty (0, d) without a path)."""
+    new_cost: float
+    """Eq. 4.1 cost of ``path`` (inf without a path)."""
+    old_cost: float
+    """Eq. 4.1 cost of the rest of the old path from the robot's configuration (inf without one)."""
+    time_s: float
+    merged_nodes: int = 0
+    """Nodes of the merged tree (after its repair)."""
+    repair: ForestRepair | None = None
+    """What the repair of the merged tree changed (None when no region was given)."""
+    message: str = ""
+
+    @property
+    def exceeds(self) -> float:
+        """new_cost / old_cost (Eq. 5.2's ratio; inf when the old cost is 0 or unknown)."""
+        if not np.isfinite(self.old_cost) or self.old_cost <= 0:
+            return float("inf")
+        return float(self.new_cost / self.old_cost)
+
+
+@dataclass(frozen=True)
+class MergedTree:
+    """``T_merge``: a one-tree forest rooted at the goal landmark and the origin of each node."""
+
+    forest: Forest
+    source_slot: IntArray
+    """Slot in the planner's forest of each merged slot (index = merged slot; -1 unused)."""
+
+
+def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int, goal_tree: int) -> MergedTree:
+    """Best-first merge of two trees into one rooted at ``goal_tree``'s root (see the module docstring).
+
+    The cost of every merged node is its shortest cost to the goal over both trees' edges and
+    shared states; the two copies of a connection state become one node.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    members = np.flatnonzero(forest.alive & ~forest.orphaned & np.isin(forest.tree_ids, [start_tree, goal_tree]))
+    local = np.full(forest.used, -1, dtype=np.intp)
+    local[members] = np.arange(len(members))
+    child = members[forest.parents[members] >= 0]
+    weight = np.maximum(forest.edge_costs[child], 1e-300)
+    rows = [local[forest.parents[child]], local[child]]
+    cols = [local[child], local[forest.parents[child]]]
+    weights = [weight, weight]
+    a, b, ta, tb = connections.arrays()
+    pair = ((ta == start_tree) & (tb == goal_tree)) | ((ta == goal_tree) & (tb == start_tree))
+    pair &= (local[a] >= 0) & (local[b] >= 0) if a.size else pair
+    link_a, link_b = local[a[pair]], local[b[pair]]
+    rows += [link_a, link_b]
+    cols += [link_b, link_a]
+    weights += [np.full(len(link_a), 1e-300)] * 2
+    k = len(members)
+    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(k, k))
+    root_local = int(local[forest.roots[goal_tree]])
+    dist, pred = dijkstra(graph.tocsr(), directed=True, indices=root_local, return_predecessors=True)
+    is_link = np.zeros(k, dtype=bool)
+    # a node reached through a link is the twin of its predecessor (the same state)
+    twin_of = np.full(k, -1, dtype=np.intp)
+    for x, y in zip(link_a.tolist(), link_b.tolist(), strict=True):
+        if pred[y] == x:
+            twin_of[y] = x
+        elif pred[x] == y:
+            twin_of[x] = y
+    is_link[twin_of >= 0] = True
+    # children lists of the shortest-path tree, then a breadth-first build (parents first)
+    reached = np.flatnonzero(np.isfinite(dist))
+    order = reached[np.argsort(dist[reached], kind="stable")]
+    merged = Forest(forest.dimension)
+    merged.add_tree(forest.positions[members[root_local]], float(forest.state_costs[members[root_local]]))
+    new_slot = np.full(k, -1, dtype=np.intp)
+    new_slot[root_local] = merged.roots[0]
+    pending = [int(v) for v in order.tolist() if v != root_local]
+    pos, state_cost = forest.positions, forest.state_costs
+    # Dijkstra's order puts every node after its predecessor except between zero-cost twins;
+    # a second sweep places those few
+    for _ in range(3):
+        later: list[int] = []
+        for v in pending:
+            p = int(pred[v])
+            if new_slot[p] < 0:
+                later.append(v)
+                continue
+            if is_link[v]:
+                new_slot[v] = new_slot[p]
+                continue
+            edge = float(dist[v] - dist[p])
+            new_slot[v] = merged.add_node(0, pos[members[v]], int(new_slot[p]), edge, float(state_cost[members[v]]))
+        pending = later
+        if not pending:
+            break
+    source = np.full(merged.used, -1, dtype=np.intp)
+    placed = np.flatnonzero((new_slot >= 0) & ~is_link)
+    source[new_slot[placed]] = members[placed]
+    # the merged costs are the Dijkstra distances: re-evaluate the edges to the exact segment costs
+    return MergedTree(merged, source)
+
+
+def remaining_path(path: FloatArray, robot_state: FloatArray) -> FloatArray:
+    """The rest of ``path`` from its point closest to ``robot_state``, starting at the robot."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = np.clip(np.einsum("ij,ij->i", robot_state - a, ab) / denom, 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    k = int(np.argmin(np.linalg.norm(closest - robot_state, axis=1)))
+    rest = [robot_state[None]]
+    if np.linalg.norm(closest[k] - robot_state) > 1e-12:
+        rest.append(closest[k][None])
+    rest.append(path[k + 1 :])
+    out = np.vstack(rest)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(out, axis=0), axis=1) > 1e-12])
+    return np.asarray(out[keep], dtype=np.float64)
+
+
+def correct_path(
+    ctx: SearchContext,
+    start_tree: int,
+    goal_tree: int,
+    robot_state: FloatArray,
+    old_path: FloatArray | None,
+    regions: FloatArray | None,
+    post_process: object = None,
+) -> PathCorrection:
+    """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring)."""
+    started = time.perf_counter()
+    merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree)
+    sub = SearchContext(
+        forest=merged.forest,
+        connections=ConnectionSet(),
+        transition=TransitionTest(1, ctx.transition.options),
+        cost=ctx.cost,
+        edges_valid=ctx.edges_valid,
+        states_valid=ctx.states_valid,
+        options=replace(ctx.options, max_nodes=0),
+        step=ctx.step,
+        eta=ctx.eta,
+        volume=ctx.volume,
+    )
+    sub.transition.set_statistics(0, merged.forest.state_costs[merged.forest.tree_slots(0)])
+    fixed = repair_forest(sub, regions) if regions is not None and len(regions) else None
+    d = ctx.forest.dimension
+    old_cost = float("inf")
+    if old_path is not None and len(old_path) >= 2:
+        rest = remaining_path(old_path, robot_state)
+        old_cost = float(np.sum(ctx.cost.segments(rest[:-1], rest[1:]))) if len(rest) > 1 else 0.0
+    forest = merged.forest
+    nearest, dist = forest.nearest(0, robot_state)
+    none = np.zeros((0, d))
+    if nearest < 0:
+        return PathCorrection(
+            "TIMEOUT", none, float("inf"), old_cost, time.perf_counter() - started, 0, fixed, "the merged tree is empty"
+        )
+    if dist <= 1e-12:
+        chain = forest.path_to_root(nearest)
+        states = forest.positions[chain]
+    else:
+        found = parent_candidates(sub, robot_state, [0], [nearest], stop_early=False)
+        at = int(found.parent_at[0])
+        if at < 0:
+            wider = forest.near(0, robot_state, max(2.0 * dist, sub.radius(0)))
+            order = wider[
+                np.argsort(forest.costs[wider] + np.linalg.norm(forest.positions[wider] - robot_state, axis=1))
+            ]
+            ok = (
+                ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
+                if order.size
+                else order
+            )
+            hits = np.flatnonzero(ok)
+            if hits.size == 0:
+                return PathCorrection(
+                    "TIMEOUT",
+                    none,
+                    float("inf"),
+                    old_cost,
+                    time.perf_counter() - started,
+                    forest.node_count,
+                    fixed,
+                    "no collision-free edge from the robot's configuration to the merged tree",
+                )
+            parent = int(order[hits[0]])
+        else:
+            parent = int(found.cand[at])
+        chain = forest.path_to_root(parent)
+        states = np.vstack([robot_state[None], forest.positions[chain]])
+    states = np.asarray(states, dtype=np.float64)
+    if callable(post_process) and len(states) > 2:
+        states = post_process(states)
+    cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
+    return PathCorrection(
+        "EXACT_SOLUTION", states, cost, old_cost, time.perf_counter() - started, forest.node_count, fixed, ""
+    )

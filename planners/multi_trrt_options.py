@@ -1,0 +1,147 @@
+"""Parameters of Multi-T-RRT* and the formulas its iterations share (thesis 4.3, 5.4.3)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ompl_ext.objectives import segment_costs
+from planners.transition_test import TransitionOptions
+from robots.errors import InvalidInputError
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+__all__ = ["CostFunctions", "MultiTrrtOptions", "best_parent_exhaustive", "shrinking_ball_radius"]
+
+
+@dataclass(frozen=True)
+class MultiTrrtOptions:
+    """Parameters of Multi-T-RRT* (defaults: thesis 4.4 where it gives one)."""
+
+    range: float = 0.0
+    """Maximum steering step r_step (state units); 0: 1 % of the largest bound extent (the
+    thesis uses 1 in its 100 x 100 worlds)."""
+    goal_bias: float = 0.05
+    """Probability of sampling one of the other trees' roots instead of a uniform state."""
+    rewire: bool = True
+    """RRT* rewiring (False: Multi-T-RRT, thesis 4.5.4)."""
+    rewire_factor: float = 1.1
+    """Multiplier of gamma_RRT* in the shrinking-ball radius (Eq. 4.4), as OMPL's RRTstar."""
+    max_radius: float = 0.0
+    """Upper bound eta of the radius (Eq. 4.4, state units); 0: 2 x range."""
+    initial_temperature: float = 1e-9
+    """Initial transition-test temperature H (thesis 4.4: 1e-9)."""
+    temperature_rate: float = 0.01
+    """Temperature rate h_rate (thesis 4.4: 0.01)."""
+    max_cost: float = math.inf
+    """State cost above which the transition test always rejects (c_max)."""
+    cost_weight: float = -1.0
+    """w_c of Eq. 4.1; < 0: the problem objective's own (thesis: 0.99)."""
+    length_weight: float = -1.0
+    """w_l of Eq. 4.1; < 0: the problem objective's own (thesis: 0.01)."""
+    edge_resolution: float = 0.0
+    """Edge checking spacing (state units); 0: the spacing installed on the space information."""
+    shortcut: bool = True
+    """Cost-aware shortcutting of the final paths (Alg. 1 line 28)."""
+    shortcut_random_rounds: int = 0
+    """Extra random shortcut rounds per path (not in the thesis; 0: thesis procedure only)."""
+    refine_rounds: int = 0
+    """Cost-aware perturbation rounds per final path after shortcutting (not in the thesis,
+    :func:`planners.shortcut.refine_path`; 0: off)."""
+    stop_when_connected: bool = False
+    """End solve() as soon as every landmark pair has a path (a termination criterion of 4.3.1)."""
+    max_iterations: int = 0
+    """End solve() after this many iterations of the loop of Alg. 1 (0: no limit)."""
+    max_nodes: int = 0
+    """N_max of tree pruning (thesis 5.4.3): once the trees hold this many nodes in total, a new
+    node is added to a tree only in place of a less useful node of that tree (conditions 1-3,
+    :mod:`planners.pruning`), so the count never exceeds it while planning still improves the
+    paths.  0: unbounded (no pruning)."""
+    stop_at_nodes: int = 0
+    """End solve() once the trees hold this many nodes in total (0: no limit; thesis 4.4 counts
+    its 5000 "successful iterations" this way)."""
+    prune_refresh: int = 64
+    """Iterations between refreshes of the per-pair best costs used by the usefulness of
+    Eq. 5.3 (pruning condition 3; a Dijkstra over the forest per refresh)."""
+    graph_paths: bool = True
+    """Paths may chain several trees through their connection nodes: the best path of a pair
+    is the shortest one over the union of all trees (Dijkstra; the "joining together multiple
+    trees" of thesis 4.4).  False: only direct connections of the pair's two trees (Alg. 1
+    lines 22-23)."""
+    single_tree: bool = False
+    """Expand only the first tree (T-RRT*): the others stay roots and are reached by connectTrees."""
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("range", self.range >= 0 and math.isfinite(self.range), "a finite number >= 0"),
+            ("goal_bias", 0.0 <= self.goal_bias <= 1.0, "a probability in [0, 1]"),
+            ("rewire_factor", self.rewire_factor > 0 and math.isfinite(self.rewire_factor), "a number > 0"),
+            ("max_radius", self.max_radius >= 0 and math.isfinite(self.max_radius), "a finite number >= 0"),
+            ("edge_resolution", self.edge_resolution >= 0 and math.isfinite(self.edge_resolution), "a number >= 0"),
+            ("shortcut_random_rounds", self.shortcut_random_rounds >= 0, "an integer >= 0"),
+            ("refine_rounds", self.refine_rounds >= 0, "an integer >= 0"),
+            ("max_iterations", self.max_iterations >= 0, "an integer >= 0"),
+            ("max_nodes", self.max_nodes >= 0, "an integer >= 0 (0: no pruning)"),
+            ("stop_at_nodes", self.stop_at_nodes >= 0, "an integer >= 0"),
+            ("prune_refresh", self.prune_refresh >= 1, "an integer >= 1"),
+            ("cost_weight", self.cost_weight <= 1.0, "a weight <= 1 (< 0: the objective's)"),
+            ("length_weight", self.length_weight <= 1.0, "a weight <= 1 (< 0: the objective's)"),
+        ]
+        for name, ok, expected in checks:
+            if not ok:
+                raise InvalidInputError(f"{name}: expected {expected}, got {getattr(self, name)}")
+        # the transition-test fields are checked by TransitionOptions
+        self.transition_options()
+
+    def transition_options(self) -> TransitionOptions:
+        return TransitionOptions(self.initial_temperature, self.temperature_rate, self.max_cost)
+
+
+def shrinking_ball_radius(n: int, dimension: int, free_volume: float, rewire_factor: float, max_radius: float) -> float:
+    """Eq. 4.4: ``min((gamma / zeta_d * log n / n) ** (1/d), eta)`` with OMPL's gamma_RRT*.
+
+    ``gamma = rewire_factor * 2 * (1 + 1/d) ** (1/d) * (free_volume / zeta_d) ** (1/d)``, where
+    zeta_d is the volume of the unit d-ball.
+    """
+    d = float(dimension)
+    zeta = math.pi ** (d / 2.0) / math.gamma(d / 2.0 + 1.0)
+    gamma = rewire_factor * 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (free_volume / zeta) ** (1.0 / d)
+    n = max(n, 2)
+    return float(min(gamma * (math.log(n) / n) ** (1.0 / d), max_radius))
+
+
+def best_parent_exhaustive(candidates: IntArray, costs_through: FloatArray, edge_valid: NDArray[np.bool_]) -> int:
+    """Reference for tests: the cheapest candidate whose edge is valid, checking all (-1: none)."""
+    ok = np.flatnonzero(edge_valid)
+    if ok.size == 0:
+        return -1
+    return int(candidates[ok[np.argmin(costs_through[ok])]])
+
+
+@dataclass
+class CostFunctions:
+    """The Eq. 4.1 evaluators in use during one solve."""
+
+    cost_map: Any
+    cost_weight: float
+    length_weight: float
+    resolution: float
+
+    def segments(self, a: FloatArray, b: FloatArray) -> FloatArray:
+        return segment_costs(self.cost_map, a, b, self.cost_weight, self.length_weight, self.resolution)
+
+    def cost_to_go(self, a: FloatArray, b: FloatArray) -> FloatArray:
+        """Admissible straight-line lower bound of Eq. 4.1 between the rows of ``a`` and ``b``:
+        ``|b - a| * (w_c * c_min + w_l)`` with c_min the cost map's lower bound (pruning, Eq. 5.3)."""
+        low = float(getattr(self.cost_map, "lower_bound", 0.0))
+        return np.asarray(
+            np.linalg.norm(b - a, axis=-1) * (self.cost_weight * max(low, 0.0) + self.length_weight), dtype=np.float64
+        )
+
+    def states(self, q: FloatArray) -> FloatArray:
+        return np.asarray(self.cost_map.cost_batch(q), dtype=np.float64)

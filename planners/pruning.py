@@ -1,0 +1,133 @@
+"""Multi-goal tree pruning (thesis 5.4.3): a node cap N_max over all trees of Multi-T-RRT*.
+
+Below the cap expansion is unchanged.  At the cap a new node ``q_new`` of tree ``T_i`` is
+accepted only in place of a less useful node of the same tree, searched in the thesis's order:
+
+1. a neighbour of ``q_new`` with exactly one child whose cost-to-root drops by passing through
+   ``q_new`` (and whose edge from ``q_new`` is collision-free): the neighbour is deleted and its
+   child hangs from ``q_new``;
+2. a childless neighbour whose state cost is higher than ``q_new``'s (the transition test's
+   cost space);
+3. a childless node anywhere in the tree whose usefulness (Eq. 5.3) is lower than ``q_new``'s:
+
+   ``mu(q) = min_{k != i} (c_p(sigma(l_i, q)) + costToGo(q, l_k)) / c_p(sigma_k)_best``
+
+   with the admissible straight-line cost-to-go of Eq. 4.1
+   (:meth:`planners.multi_trrt_options.CostFunctions.cost_to_go`) and the current best cost
+   of each pair.  ``mu`` is the best-case cost of a path through ``q`` relative to the best
+   known one: a high ``mu`` is a node with little potential, so the node with the highest
+   ``mu`` above ``q_new``'s is deleted.  A pair without a path has best cost ``inf``, so
+   ``mu = 0``: every node may still serve it and nothing is deleted by condition 3.
+
+Connection nodes (:meth:`planners.connections.ConnectionSet.is_connection`) and roots are
+never deleted; neither are ``q_new``'s parent and its ancestors (deleting one would cut
+``q_new`` off, or make condition 1 close a cycle).  Deleting a childless non-connection node
+changes no path between landmarks, and condition 1 only lowers costs, so pruning never raises
+a best pair cost.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planners.insertion import SearchContext, remove_nodes
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+__all__ = ["make_room", "usefulness"]
+
+
+def usefulness(ctx: SearchContext, tree: int, positions: FloatArray, costs_to_root: FloatArray) -> FloatArray:
+    """Eq. 5.3 for states of ``tree`` with the given costs-to-root (shape (n,))."""
+    forest = ctx.forest
+    m = forest.tree_count
+    others = [k for k in range(m) if k != tree]
+    if not others:
+        return np.zeros(len(positions))
+    roots = forest.positions[np.array([forest.roots[k] for k in others], dtype=np.intp)]
+    best = ctx.best_pair_cost
+    if best.shape != (m, m):
+        return np.zeros(len(positions))
+    to_go = ctx.cost.cost_to_go(positions[:, None, :], roots[None, :, :])  # (n, m-1)
+    best_k = best[tree, others]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (costs_to_root[:, None] + to_go) / best_k[None, :]
+    ratio = np.where(np.isfinite(best_k)[None, :] & (best_k[None, :] > 0), ratio, 0.0)
+    return np.asarray(np.min(ratio, axis=1), dtype=np.float64)
+
+
+def _protected(ctx: SearchContext, slots: IntArray, parent: int) -> NDArray[np.bool_]:
+    """Roots, connection nodes, orphans and the new node's parent."""
+    forest = ctx.forest
+    out = ctx.connections.connection_mask(slots) | forest.orphaned[slots] | (slots == parent)
+    out |= forest.parents[slots] < 0  # roots (orphans already marked)
+    return out
+
+
+def make_room(
+    ctx: SearchContext,
+    tree: int,
+    q_new: FloatArray,
+    c_new: float,
+    parent: int,
+    cost_new: float,
+    neighbours: IntArray,
+) -> int | None:
+    """Delete the least useful node for ``q_new`` (conditions 1-3 in order).
+
+    Returns None when no node qualifies (``q_new`` is rejected), -1 when a node was deleted by
+    condition 2 or 3, or the slot of the child that must hang from ``q_new`` (condition 1).
+    ``cost_new`` is ``q_new``'s cost-to-root through ``parent``.
+    """
+    forest = ctx.forest
+    nbrs = np.unique(np.asarray(neighbours, dtype=np.intp))
+    nbrs = nbrs[forest.alive[nbrs] & (forest.tree_ids[nbrs] == tree)]
+    free = nbrs[~_protected(ctx, nbrs, parent)] if nbrs.size else nbrs
+    counts = forest.child_counts[free]
+    # condition 1: one child, which would be cheaper through q_new
+    single = free[counts == 1]
+    if single.size:
+        chain = set(forest.path_to_root(parent).tolist())
+        single = np.array([s for s in single.tolist() if s not in chain], dtype=np.intp)
+    if single.size:
+        child = np.array([int(forest._first_child[s]) for s in single.tolist()], dtype=np.intp)
+        child_pos = forest.positions[child]
+        edge = ctx.cost.segments(np.repeat(q_new[None], len(child), axis=0), child_pos)
+        gain = forest.costs[child] - (cost_new + edge)
+        ok = gain > 1e-12 * (1.0 + cost_new)
+        if np.any(ok):
+            order = np.flatnonzero(ok)[np.argsort(-gain[ok])]
+            for k in order.tolist():
+                if bool(ctx.edges_valid(q_new[None], child_pos[k][None])[0]):
+                    _delete(ctx, int(single[k]), 1)
+                    return int(child[k])
+    # condition 2: a childless neighbour of higher state cost
+    leaves = free[counts == 0]
+    if leaves.size:
+        costly = leaves[forest.state_costs[leaves] > c_new]
+        if costly.size:
+            _delete(ctx, int(costly[np.argmax(forest.state_costs[costly])]), 2)
+            return -1
+    # condition 3: the childless node of the tree with the lowest usefulness, if below q_new's
+    mu_new = float(usefulness(ctx, tree, q_new[None], np.array([cost_new]))[0])
+    if mu_new <= 0.0:
+        return None
+    slots = forest.tree_slots(tree)
+    slots = slots[(forest.child_counts[slots] == 0)]
+    slots = slots[~_protected(ctx, slots, parent)]
+    if slots.size == 0:
+        return None
+    mu = usefulness(ctx, tree, forest.positions[slots], forest.costs[slots])
+    k = int(np.argmax(mu))
+    if mu[k] > mu_new:
+        _delete(ctx, int(slots[k]), 3)
+        return -1
+    return None
+
+
+def _delete(ctx: SearchContext, slot: int, condition: int) -> None:
+    remove_nodes(ctx, np.array([slot], dtype=np.intp))
+    ctx.pruned += 1
+    ctx.pruned_by[condition] += 1

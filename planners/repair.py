@@ -1,0 +1,307 @@
+"""Tree repair after the world changed (thesis 5.4.1-5.4.2, Algorithm 2 lines 5-7, Algorithm 3 lines 1-5).
+
+The caller has already changed the validity checker (e.g. ``DiscRobotChecker.add_obstacles``)
+and names the changed regions as axis-aligned boxes in state space.  For a forest:
+
+1. **invalidateNodes**: nodes inside a region are re-checked (one batch); the edges whose
+   swept segment meets a region (a vectorised slab test) are re-checked (one batch of exactly
+   those edges).  Invalid nodes are removed (with their connections); a valid node whose edge
+   to its parent became invalid is cut from its parent.
+2. **cost field**: a new obstacle changes the clearance cost near it, not only validity.
+   Every node's state cost and every edge cost is re-evaluated (vectorised: a few ms at
+   30 000 nodes) and the costs-to-root of the subtrees whose edges changed are recomputed
+   top-down (:meth:`planners.tree_store.Forest.recompute_costs`).
+3. **updateOrphans**: the cut-off subtrees are orphans: cost-to-root ``inf``, out of the
+   spatial index (never chosen as a parent).
+4. **rewireTree** (RRTX's reduceInconsistency): a rewire queue, initially the rooted
+   neighbours of the orphans, ordered by cost-to-root, lowest first.  The front node is popped
+   and every neighbour (orphan or rooted) whose cost-to-root drops through it is re-parented
+   to it (one batch edge check per pop); each re-parented node joins the queue.  Orphans left
+   when the queue is empty cannot be reached from the root within the neighbour radius and
+   are removed.
+
+A tree whose root became invalid (a landmark covered by an obstacle) loses all its other
+nodes and is marked blocked: its pairs have no path.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from planners.insertion import SearchContext, remove_nodes
+from planners.tree_store import Forest
+from robots.errors import InvalidInputError
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["ForestRepair", "RepairReport", "check_regions", "repair_forest", "segments_meet_boxes"]
+
+
+@dataclass(frozen=True)
+class RepairReport:
+    """What one repair changed (counts over every tree repaired)."""
+
+    invalidated_nodes: int
+    """Nodes found in collision and removed."""
+    invalidated_edges: int
+    """Edges (parent -> node, node valid) found in collision and cut."""
+    orphans: int
+    """Nodes cut off from their root (every node of every orphaned subtree)."""
+    reconnected_orphans: int
+    """Orphans re-parented by the rewire queue."""
+    removed_nodes: int
+    """Nodes removed in total: invalid ones plus the orphans that could not be reconnected."""
+    dropped_connections: int
+    """Tree-to-tree connections through removed nodes."""
+    invalid_pairs: tuple[tuple[int, int], ...] = ()
+    """Landmark pairs (i < j) whose best path was invalidated by the change."""
+    cost_changed_edges: int = 0
+    """Edges whose Eq. 4.1 cost changed with the cost field."""
+    checked_edges: int = 0
+    """Edges collision-checked by the repair (invalidation and rewiring)."""
+    rewired_nodes: int = 0
+    """Rooted nodes whose parent the rewire queue improved."""
+    blocked_trees: tuple[int, ...] = ()
+    """Trees whose root (landmark) is now invalid."""
+    time_s: float = 0.0
+
+
+@dataclass
+class ForestRepair:
+    """Counters of one :func:`repair_forest` call (turned into a :class:`RepairReport` by the caller)."""
+
+    invalidated_nodes: int = 0
+    invalidated_edges: int = 0
+    orphans: int = 0
+    reconnected_orphans: int = 0
+    removed_nodes: int = 0
+    dropped_connections: int = 0
+    cost_changed_edges: int = 0
+    checked_edges: int = 0
+    rewired_nodes: int = 0
+    blocked_trees: tuple[int, ...] = ()
+
+
+def check_regions(regions: object, low: FloatArray, high: FloatArray) -> FloatArray:
+    """Validate changed regions (k, 2, d) [low, high] and clip them to the bounds.
+
+    Raises :class:`InvalidInputError` for a wrong shape, non-finite values, low > high or a
+    region entirely outside the state-space bounds.
+    """
+    arr = np.asarray(regions, dtype=np.float64)
+    d = len(low)
+    if arr.ndim == 2 and arr.shape == (2, d):
+        arr = arr[None]
+    if arr.ndim != 3 or arr.shape[1:] != (2, d):
+        raise InvalidInputError(
+            f"regions: expected an array of shape (k, 2, {d}) of [low, high] boxes, got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError("regions: expected finite coordinates")
+    bad = np.flatnonzero(np.any(arr[:, 0] > arr[:, 1], axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise InvalidInputError(
+            f"region {k}: expected low <= high, got low {arr[k, 0].tolist()} high {arr[k, 1].tolist()}"
+        )
+    outside = np.flatnonzero(np.any((arr[:, 1] < low) | (arr[:, 0] > high), axis=1))
+    if outside.size:
+        k = int(outside[0])
+        raise InvalidInputError(
+            f"region {k} {arr[k, 0].tolist()}..{arr[k, 1].tolist()} "
+            f"is outside the bounds {low.tolist()}..{high.tolist()}"
+        )
+    return np.stack([np.maximum(arr[:, 0], low), np.minimum(arr[:, 1], high)], axis=1)
+
+
+def segments_meet_boxes(a: FloatArray, b: FloatArray, boxes: FloatArray) -> NDArray[np.bool_]:
+    """True for each segment ``a[e] -> b[e]`` that meets any box ``boxes[k] = [low, high]`` (slab test)."""
+    if len(a) == 0 or len(boxes) == 0:
+        return np.zeros(len(a), dtype=bool)
+    hit = np.zeros(len(a), dtype=bool)
+    direction = b - a
+    tiny = np.abs(direction) < 1e-15
+    safe = np.where(tiny, 1.0, direction)
+    for lo, hi in boxes:
+        t1 = (lo - a) / safe
+        t2 = (hi - a) / safe
+        t_lo = np.where(tiny, -np.inf, np.minimum(t1, t2))
+        t_hi = np.where(tiny, np.inf, np.maximum(t1, t2))
+        inside_flat = ~tiny | ((a >= lo) & (a <= hi))
+        enter = np.max(t_lo, axis=1)
+        leave = np.min(t_hi, axis=1)
+        hit |= np.all(inside_flat, axis=1) & (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
+    return hit
+
+
+def _points_in_boxes(q: FloatArray, boxes: FloatArray) -> NDArray[np.bool_]:
+    inside = np.zeros(len(q), dtype=bool)
+    for lo, hi in boxes:
+        inside |= np.all((q >= lo) & (q <= hi), axis=1)
+    return inside
+
+
+def repair_forest(ctx: SearchContext, regions: FloatArray, trees: list[int] | None = None) -> ForestRepair:
+    """Algorithm 3 lines 1-5 (or Algorithm 2 lines 5-7 on a merged tree) for the trees listed
+    (default: all).  ``regions`` are checked boxes (see :func:`check_regions`)."""
+    forest = ctx.forest
+    out = ForestRepair()
+    chosen = list(range(forest.tree_count)) if trees is None else list(trees)
+    in_scope = np.zeros(forest.tree_count, dtype=bool)
+    in_scope[chosen] = True
+    n = forest.used
+    alive = forest.alive & in_scope[np.maximum(forest.tree_ids, 0)]
+    slots = np.flatnonzero(alive)
+    # 1. invalidateNodes: nodes in a region, then the edges whose segment meets a region
+    pos = forest.positions
+    candidates = slots[_points_in_boxes(pos[slots], regions)]
+    invalid_nodes = candidates[~ctx.states_valid(pos[candidates])] if candidates.size else candidates
+    roots = np.array(forest.roots, dtype=np.intp)
+    dead_roots = np.intersect1d(invalid_nodes, roots)
+    blocked: list[int] = []
+    for r in dead_roots.tolist():
+        tree = int(forest.tree_ids[r])
+        blocked.append(tree)
+        ctx.blocked.add(tree)
+    invalid_nodes = np.setdiff1d(invalid_nodes, roots)
+    if blocked:
+        extra = slots[np.isin(forest.tree_ids[slots], blocked) & ~np.isin(slots, roots)]
+        invalid_nodes = np.union1d(invalid_nodes, extra)
+    is_invalid = np.zeros(n, dtype=bool)
+    is_invalid[invalid_nodes] = True
+    child = slots[(forest.parents[slots] >= 0) & ~is_invalid[slots]]
+    child = child[~is_invalid[forest.parents[child]]]
+    swept = child[segments_meet_boxes(pos[forest.parents[child]], pos[child], regions)]
+    bad_edges = swept[~ctx.edges_valid(pos[forest.parents[swept]], pos[swept])] if swept.size else swept
+    out.checked_edges += len(swept)
+    out.invalidated_nodes = len(invalid_nodes)
+    out.invalidated_edges = len(bad_edges)
+    out.blocked_trees = tuple(sorted(blocked))
+    for s in bad_edges.tolist():
+        if forest.parents[s] >= 0:
+            forest.detach(s)
+    _, dropped = remove_nodes(ctx, invalid_nodes)
+    out.dropped_connections += dropped
+    out.removed_nodes += len(invalid_nodes)
+    # 2. the cost field: re-evaluate state and edge costs, recompute costs-to-root top-down
+    out.cost_changed_edges = _refresh_costs(ctx, in_scope)
+    # 3. updateOrphans: every node of a cut-off subtree (cost inf, out of the spatial index)
+    orphan_slots = np.flatnonzero(forest.alive & forest.orphaned & in_scope[np.maximum(forest.tree_ids, 0)])
+    out.orphans = len(orphan_slots)
+    # 4. rewireTree
+    if orphan_slots.size:
+        reconnected, rewired, checked = _rewire_queue(ctx, orphan_slots)
+        out.reconnected_orphans, out.rewired_nodes = reconnected, rewired
+        out.checked_edges += checked
+        left = np.flatnonzero(forest.alive & forest.orphaned)
+        if left.size:
+            _, dropped = remove_nodes(ctx, left)
+            out.dropped_connections += dropped
+            out.removed_nodes += len(left)
+    return out
+
+
+def _refresh_costs(ctx: SearchContext, in_scope: NDArray[np.bool_]) -> int:
+    forest = ctx.forest
+    slots = np.flatnonzero(forest.alive & in_scope[np.maximum(forest.tree_ids, 0)])
+    if slots.size == 0:
+        return 0
+    pos = forest.positions
+    new_state = ctx.cost.states(pos[slots])
+    forest.state_costs[slots] = new_state
+    for t in np.flatnonzero(in_scope).tolist():
+        if t < forest.tree_count:
+            ctx.transition.set_statistics(t, forest.state_costs[forest.tree_slots(t)])
+    child = slots[forest.parents[slots] >= 0]
+    if child.size == 0:
+        return 0
+    new_edge = ctx.cost.segments(pos[forest.parents[child]], pos[child])
+    old_edge = forest.edge_costs[child]
+    changed = child[np.abs(new_edge - old_edge) > 1e-12 * (1.0 + np.abs(old_edge))]
+    if changed.size:
+        forest.set_edge_costs(child, new_edge)
+        forest.recompute_costs(changed)
+    return len(changed)
+
+
+def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray) -> tuple[int, int, int]:
+    """The rewire queue of thesis 5.4.1; returns (orphans reconnected, rooted nodes rewired, edges checked)."""
+    forest = ctx.forest
+    pos = forest.positions
+    orphan_tree = forest.tree_ids[orphan_slots]
+    kd: dict[int, tuple[cKDTree, IntArray]] = {}
+    for t in np.unique(orphan_tree).tolist():
+        members = orphan_slots[orphan_tree == t]
+        kd[t] = (cKDTree(pos[members]), members)
+    # initial queue: rooted neighbours of every orphan
+    heap: list[tuple[float, int]] = []
+    seeds: set[int] = set()
+    for t, (_, members) in kd.items():
+        radius = ctx.radius(t)
+        for o in members.tolist():
+            for v in forest.near(t, pos[o], radius).tolist():
+                if v not in seeds:
+                    seeds.add(v)
+                    heap.append((float(forest.costs[v]), v))
+    heapq.heapify(heap)
+    reconnected = rewired = checked = 0
+    while heap:
+        cost_v, v = heapq.heappop(heap)
+        if not forest.alive[v] or forest.orphaned[v] or cost_v != forest.costs[v]:
+            continue  # stale entry (re-pushed with a lower cost, or removed)
+        t = int(forest.tree_ids[v])
+        radius = ctx.radius(t)
+        near = [forest.near(t, pos[v], radius)]
+        if t in kd:
+            tree_kd, members = kd[t]
+            hits = np.asarray(tree_kd.query_ball_point(pos[v], radius), dtype=np.intp)
+            if hits.size:
+                near.append(members[hits])
+        cand = np.unique(np.concatenate(near))
+        cand = cand[(cand != v) & forest.alive[cand]]
+        if cand.size == 0:
+            continue
+        edge = ctx.cost.segments(np.repeat(pos[v][None], len(cand), axis=0), pos[cand])
+        through = cost_v + edge
+        better = through < forest.costs[cand] - 1e-12 * (1.0 + cost_v)
+        cand, edge, through = cand[better], edge[better], through[better]
+        if cand.size == 0:
+            continue
+        ok = ctx.edges_valid(np.repeat(pos[v][None], len(cand), axis=0), pos[cand])
+        checked += len(cand)
+        for u, e in zip(cand[ok].tolist(), edge[ok].tolist(), strict=True):
+            if not forest.alive[u] or not cost_v + e < forest.costs[u]:
+                continue
+            if not forest.orphaned[u] and _is_ancestor(forest, u, v):
+                continue
+            orphan = bool(forest.orphaned[u])
+            forest.set_parent(u, v, e)
+            if orphan:
+                reconnected += len(forest.subtree(u))
+                heapq.heappush(heap, (float(forest.costs[u]), u))
+                for w in forest.subtree(u)[1:].tolist():
+                    heapq.heappush(heap, (float(forest.costs[w]), w))
+            else:
+                rewired += 1
+                heapq.heappush(heap, (float(forest.costs[u]), u))
+    return reconnected, rewired, checked
+
+
+def _is_ancestor(forest: Forest, u: int, v: int) -> bool:
+    """True when ``u`` is an ancestor of ``v`` (re-parenting u under v would close a cycle)."""
+    parents = forest.parents
+    p = int(parents[v])
+    while p >= 0:
+        if p == u:
+            return True
+        p = int(parents[p])
+    return False
