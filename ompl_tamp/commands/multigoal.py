@@ -45,6 +45,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--until-connected", action="store_true", help="stop once every pair has a path")
     parser.add_argument("--json", dest="json_out", default=None, help="write status, cost matrix and paths here")
     parser.add_argument("--png", default=None, help="draw the trees and paths to this PNG")
+    parser.add_argument(
+        "--events",
+        default=None,
+        metavar="EVENTS.yaml",
+        help="obstacles appearing during the run ({events: [{at_s | at_iteration, obstacles}]}); "
+        "the trees are repaired at each event and planning continues",
+    )
     parser.set_defaults(func=run)
 
 
@@ -84,6 +91,11 @@ def run(args: argparse.Namespace) -> int:
     if len(world.landmarks) < 2:
         count = len(world.landmarks)
         raise InvalidInputError(f"multigoal: world '{world.name}' has {count} landmarks, need at least 2")
+    events = None
+    if args.events:
+        from tasks.world_events import load_events
+
+        events = load_events(args.events, world)
     problem = make_disc_problem(world)
     planner = allocate_planner(args.planner, problem.si, args.seed)
     for item in args.param:
@@ -105,7 +117,13 @@ def run(args: argparse.Namespace) -> int:
     planner.setProblemDefinition(problem.pdef)
     planner.setup()
     started = time.perf_counter()
-    status = planner.solve(ob.timedPlannerTerminationCondition(seconds))
+    event_log = None
+    if events is None:
+        status = planner.solve(ob.timedPlannerTerminationCondition(seconds))
+    else:
+        from tasks.world_events import run_with_events
+
+        status, event_log = run_with_events(planner, problem.checker, world, events, seconds, args.iterations or 0)
     elapsed = time.perf_counter() - started
     result = planner.result()
     print(f"{world.name}: {args.planner}, {status}: {planner.last_message}")
@@ -121,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
         data["status"] = planner.last_status_name
         data["time_s"] = elapsed
         data.update(world=world.name, planner=args.planner, seed=args.seed, message=planner.last_message)
+        if event_log is not None:
+            data["events"] = event_log
         Path(args.json_out).write_text(json.dumps(data) + "\n", encoding="utf-8")
         print(f"wrote {args.json_out}")
     if args.png:
