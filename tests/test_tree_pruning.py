@@ -221,7 +221,7 @@ def test_remove_nodes_forgets_everywhere() -> None:
     ctx.transition.record_node(0, 1.0)
     b = _add(ctx, 1, [1, 0], ctx.forest.roots[1])
     ctx.connections.add(0, a, 1, b)
-    orphans, dropped = remove_nodes(ctx, np.array([a]))
+    _orphans, dropped = remove_nodes(ctx, np.array([a]))
     assert dropped == 1 and len(ctx.connections) == 0 and ctx.transition.node_count(0) == 0
 
 

@@ -102,7 +102,7 @@ def test_fully_blocked_pair_reports_no_path() -> None:
     marks = [[5, 10.5], [15, 10.5]]
     planner, problem = _plan(_world(wall, marks), 3000, seed=1)
     assert planner.result().all_connected
-    obstacles, regions = _add_obstacles(problem, [{"type": "box", "center": [10, 10.5], "size": [1, 5.4]}])
+    _obstacles, regions = _add_obstacles(problem, [{"type": "box", "center": [10, 10.5], "size": [1, 5.4]}])
     report = planner.repair(regions)
     result = planner.result()
     assert report.invalid_pairs == ((0, 1),)
@@ -277,8 +277,11 @@ def test_cli_events_write_the_contract(tmp_path: Path) -> None:
         assert key in event
     assert event["obstacles"] == 2 and event["invalid_paths"] == 0
     changed = _world(
-        CLUTTER
-        + [{"type": "box", "center": [10, 10], "size": [2, 2]}, {"type": "circle", "center": [4, 12], "radius": 1}],
+        [
+            *CLUTTER,
+            {"type": "box", "center": [10, 10], "size": [2, 2]},
+            {"type": "circle", "center": [4, 12], "radius": 1},
+        ],
         MARKS,
     )
     for item in data["paths"]:
