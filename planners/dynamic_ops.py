@@ -108,6 +108,7 @@ def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
         checked_edges=self.edge_checks - checks_before,
         rewired_nodes=fixed.rewired_nodes,
         blocked_trees=fixed.blocked_trees,
+        orphans_left=fixed.orphans_left,
         time_s=time.perf_counter() - started,
     )
     logger.debug("%s: repair %s", self.getName(), report)

@@ -40,8 +40,9 @@ def forest_graph_distances(
 ) -> tuple[FloatArray, NDArray[np.int32]]:
     """Dijkstra from the roots of the trees ``sources`` over tree edges and connection links.
 
-    Returns ``(dist, pred)`` of shape (len(sources), forest.used).  Orphans and dead slots are
-    not part of the graph (their parent links are gone or their costs are infinite).
+    Returns ``(dist, pred)`` of shape (len(sources), forest.used).  Dead slots are not part of
+    the graph; orphaned subtrees are (their edges are valid; repair cut only their link to
+    their own root, and a connection may still join them to another tree).
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
@@ -51,7 +52,8 @@ def forest_graph_distances(
     for v in virtual or set():
         if v < forest.tree_count:
             skip[v] = True
-    child = np.flatnonzero(forest.alive & ~forest.orphaned & (forest.parents >= 0))
+    # every valid edge, an orphaned subtree's too (only its own root is cut off from it)
+    child = np.flatnonzero(forest.alive & (forest.parents >= 0))
     weight = np.maximum(forest.edge_costs[child], _LINK)
     rows = [forest.parents[child], child]
     cols = [child, forest.parents[child]]

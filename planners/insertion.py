@@ -169,11 +169,12 @@ def insert_state(
     if require_first and found.parent_at[0] < 0:
         return {}
     rewire = ctx.options.rewire if rewire is None else rewire
-    cand, edge, pos = found.cand, found.edge, found.pos
+    cand, edge = found.cand, found.edge
     starts_at, ends_at, parent_at = found.starts_at, found.ends_at, found.parent_at
     added: dict[int, int] = {}
-    rewire_new: list[int] = []
-    rewire_idx: list[IntArray] = []
+    owners: list[IntArray] = []
+    nodes: list[IntArray] = []
+    edges: list[FloatArray] = []
     for k, t in enumerate(targets):
         at = int(parent_at[k])
         if at < 0:
@@ -204,17 +205,37 @@ def insert_state(
                 better = new_cost + edge[span] < forest.costs[cand[span]] - 1e-12 * (1.0 + new_cost)
                 span = span[better]
                 if span.size:
-                    rewire_new.append(slot)
-                    rewire_idx.append(span)
-    if rewire_idx:
-        idx = np.concatenate(rewire_idx)
-        owner = np.concatenate([np.full(len(s), n, dtype=np.intp) for n, s in zip(rewire_new, rewire_idx, strict=True)])
-        ok = ctx.edges_valid(pos[idx], np.repeat(q_new[None], len(idx), axis=0))
-        for k_idx, new_slot in zip(idx[ok].tolist(), owner[ok].tolist(), strict=True):
-            node = int(cand[k_idx])
-            if not forest.alive[node] or forest.orphaned[node]:
+                    owners.append(np.full(len(span), slot, dtype=np.intp))
+                    nodes.append(cand[span])
+                    edges.append(edge[span])
+        orphans = forest.orphans_near(t, q_new, ctx.radius(t)) if forest.orphans_of(t).size else None
+        if orphans is not None and orphans.size:
+            # orphans left by a repair (cost inf) are re-adopted by the rewiring of a node nearby
+            owners.append(np.full(len(orphans), slot, dtype=np.intp))
+            nodes.append(orphans)
+            edges.append(ctx.cost.segments(forest.positions[orphans], np.repeat(q_new[None], len(orphans), axis=0)))
+    if nodes:
+        node_arr = np.concatenate(nodes)
+        owner_arr = np.concatenate(owners)
+        edge_arr = np.concatenate(edges)
+        ok = ctx.edges_valid(forest.positions[node_arr], np.repeat(q_new[None], len(node_arr), axis=0))
+        for node, new_slot, e in zip(node_arr[ok].tolist(), owner_arr[ok].tolist(), edge_arr[ok].tolist(), strict=True):
+            if not forest.alive[node] or not forest.alive[new_slot] or forest.orphaned[new_slot]:
                 continue
             # line 17; re-test: an earlier rewire in this batch may have lowered this cost already
-            if forest.costs[new_slot] + edge[k_idx] < forest.costs[node] - 1e-12 * (1.0 + forest.costs[node]):
-                forest.set_parent(node, new_slot, float(edge[k_idx]))
+            if forest.costs[new_slot] + e < forest.costs[node] - 1e-12 * (1.0 + forest.costs[new_slot]):
+                if forest.orphaned[node] and _is_ancestor(forest, node, new_slot):
+                    continue
+                forest.set_parent(node, new_slot, e)
     return added
+
+
+def _is_ancestor(forest: Forest, u: int, v: int) -> bool:
+    """True when ``u`` is an ancestor of ``v`` (re-parenting u under v would close a cycle)."""
+    parents = forest.parents
+    p = int(parents[v])
+    while p >= 0:
+        if p == u:
+            return True
+        p = int(parents[p])
+    return False

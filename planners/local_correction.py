@@ -76,13 +76,14 @@ class MergedTree:
 def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int, goal_tree: int) -> MergedTree:
     """Best-first merge of two trees into one rooted at ``goal_tree``'s root (see the module docstring).
 
-    The cost of every merged node is its shortest cost to the goal over both trees' edges and
-    shared states; the two copies of a connection state become one node.
+    The cost of every merged node is its shortest cost to the goal over both trees' valid
+    edges (orphaned subtrees included: their edges are valid, only their own root is cut off)
+    and shared states; the two copies of a connection state become one node.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    members = np.flatnonzero(forest.alive & ~forest.orphaned & np.isin(forest.tree_ids, [start_tree, goal_tree]))
+    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree]))
     local = np.full(forest.used, -1, dtype=np.intp)
     local[members] = np.arange(len(members))
     child = members[forest.parents[members] >= 0]
@@ -92,8 +93,9 @@ def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int
     weights = [weight, weight]
     a, b, ta, tb = connections.arrays()
     pair = ((ta == start_tree) & (tb == goal_tree)) | ((ta == goal_tree) & (tb == start_tree))
-    pair &= (local[a] >= 0) & (local[b] >= 0) if a.size else pair
     link_a, link_b = local[a[pair]], local[b[pair]]
+    ok = (link_a >= 0) & (link_b >= 0)
+    link_a, link_b = link_a[ok], link_b[ok]
     rows += [link_a, link_b]
     cols += [link_b, link_a]
     weights += [np.full(len(link_a), 1e-300)] * 2
@@ -101,45 +103,32 @@ def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int
     graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(k, k))
     root_local = int(local[forest.roots[goal_tree]])
     dist, pred = dijkstra(graph.tocsr(), directed=True, indices=root_local, return_predecessors=True)
-    is_link = np.zeros(k, dtype=bool)
-    # a node reached through a link is the twin of its predecessor (the same state)
-    twin_of = np.full(k, -1, dtype=np.intp)
-    for x, y in zip(link_a.tolist(), link_b.tolist(), strict=True):
-        if pred[y] == x:
-            twin_of[y] = x
-        elif pred[x] == y:
-            twin_of[x] = y
-    is_link[twin_of >= 0] = True
-    # children lists of the shortest-path tree, then a breadth-first build (parents first)
-    reached = np.flatnonzero(np.isfinite(dist))
-    order = reached[np.argsort(dist[reached], kind="stable")]
+    dist = np.asarray(dist, dtype=np.float64)
+    pred = np.asarray(pred, dtype=np.intp)
+    # a node reached through a link is the twin of its predecessor (the same state): collapse it
+    twin = np.zeros(k, dtype=bool)
+    via_a = pred[link_b] == link_a
+    twin[link_b[via_a]] = True
+    via_b = pred[link_a] == link_b
+    twin[link_a[via_b]] = True
+    rep = np.arange(k)
+    for _ in range(4):  # a twin's representative is its predecessor's (chains are short)
+        t = np.flatnonzero(twin)
+        rep[t] = rep[pred[t]]
+    reached = np.isfinite(dist)
+    keep = np.flatnonzero(reached & ~twin)
+    keep = np.concatenate([[root_local], keep[keep != root_local]])
+    row_of = np.full(k, -1, dtype=np.intp)
+    row_of[keep] = np.arange(len(keep))
+    parent_node = np.where(pred[keep] >= 0, rep[np.maximum(pred[keep], 0)], -1)
+    parent_row = np.where(parent_node >= 0, row_of[np.maximum(parent_node, 0)], -1)
+    parent_row[0] = -1
+    edge = np.where(parent_row >= 0, dist[keep] - dist[np.maximum(parent_node, 0)], 0.0)
+    src = members[keep]
     merged = Forest(forest.dimension)
-    merged.add_tree(forest.positions[members[root_local]], float(forest.state_costs[members[root_local]]))
-    new_slot = np.full(k, -1, dtype=np.intp)
-    new_slot[root_local] = merged.roots[0]
-    pending = [int(v) for v in order.tolist() if v != root_local]
-    pos, state_cost = forest.positions, forest.state_costs
-    # Dijkstra's order puts every node after its predecessor except between zero-cost twins;
-    # a second sweep places those few
-    for _ in range(3):
-        later: list[int] = []
-        for v in pending:
-            p = int(pred[v])
-            if new_slot[p] < 0:
-                later.append(v)
-                continue
-            if is_link[v]:
-                new_slot[v] = new_slot[p]
-                continue
-            edge = float(dist[v] - dist[p])
-            new_slot[v] = merged.add_node(0, pos[members[v]], int(new_slot[p]), edge, float(state_cost[members[v]]))
-        pending = later
-        if not pending:
-            break
+    slots = merged.add_tree_bulk(forest.positions[src], parent_row, edge, forest.state_costs[src], dist[keep])
     source = np.full(merged.used, -1, dtype=np.intp)
-    placed = np.flatnonzero((new_slot >= 0) & ~is_link)
-    source[new_slot[placed]] = members[placed]
-    # the merged costs are the Dijkstra distances: re-evaluate the edges to the exact segment costs
+    source[slots] = src
     return MergedTree(merged, source)
 
 
@@ -205,15 +194,11 @@ def correct_path(
         found = parent_candidates(sub, robot_state, [0], [nearest], stop_early=False)
         at = int(found.parent_at[0])
         if at < 0:
-            wider = forest.near(0, robot_state, max(2.0 * dist, sub.radius(0)))
-            order = wider[
-                np.argsort(forest.costs[wider] + np.linalg.norm(forest.positions[wider] - robot_state, axis=1))
-            ]
-            ok = (
-                ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
-                if order.size
-                else order
-            )
+            # no valid edge in the neighbourhood: the cheapest few of a wider ball (bounded work)
+            wider = forest.near(0, robot_state, max(2.0 * dist, 2.0 * sub.radius(0)))
+            through = forest.costs[wider] + np.linalg.norm(forest.positions[wider] - robot_state, axis=1)
+            order = wider[np.argsort(through)][:64]
+            ok = ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
             hits = np.flatnonzero(ok)
             if hits.size == 0:
                 return PathCorrection(

@@ -59,10 +59,11 @@ def usefulness(ctx: SearchContext, tree: int, positions: FloatArray, costs_to_ro
 
 
 def _protected(ctx: SearchContext, slots: IntArray, parent: int) -> NDArray[np.bool_]:
-    """Roots, connection nodes, orphans and the new node's parent."""
+    """Roots, connection nodes and the new node's parent (orphans may go: usefulness inf)."""
     forest = ctx.forest
-    out = ctx.connections.connection_mask(slots) | forest.orphaned[slots] | (slots == parent)
-    out |= forest.parents[slots] < 0  # roots (orphans already marked)
+    out = ctx.connections.connection_mask(slots) | (slots == parent)
+    roots = np.asarray(forest.roots, dtype=np.intp)
+    out |= np.isin(slots, roots)
     return out
 
 

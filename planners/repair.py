@@ -15,10 +15,14 @@ and names the changed regions as axis-aligned boxes in state space.  For a fores
    spatial index (never chosen as a parent).
 4. **rewireTree** (RRTX's reduceInconsistency): a rewire queue, initially the rooted
    neighbours of the orphans, ordered by cost-to-root, lowest first.  The front node is popped
-   and every neighbour (orphan or rooted) whose cost-to-root drops through it is re-parented
-   to it (one batch edge check per pop); each re-parented node joins the queue.  Orphans left
-   when the queue is empty cannot be reached from the root within the neighbour radius and
-   are removed.
+   and every orphan among its neighbours is re-parented to it (the wave of the lowest-cost
+   entries is costed and checked in one batch); each reconnected node, with its subtree,
+   joins the queue.  Rooted nodes are not rewired here (the thesis's queue exists to reconnect
+   the orphans; the rewiring of later insertions improves the rest).  Orphans left
+   when the queue is empty cannot be reached from their root within the neighbour radius: they
+   stay as orphans (cost ``inf``, never a parent), because their edges are valid and their
+   connections still join other trees (the graph path search uses them), and the rewiring
+   step of later insertions nearby re-adopts them (RRTX keeps its orphans the same way).
 
 A tree whose root became invalid (a landmark covered by an obstacle) loses all its other
 nodes and is marked blocked: its pairs have no path.
@@ -72,6 +76,10 @@ class RepairReport:
     """Rooted nodes whose parent the rewire queue improved."""
     blocked_trees: tuple[int, ...] = ()
     """Trees whose root (landmark) is now invalid."""
+    orphans_left: int = 0
+    """Orphans the rewire queue could not reconnect: kept with cost ``inf`` (never a parent;
+    their valid edges and connections still serve paths through other trees, and the rewiring
+    of later insertions nearby re-adopts them)."""
     time_s: float = 0.0
 
 
@@ -89,6 +97,7 @@ class ForestRepair:
     checked_edges: int = 0
     rewired_nodes: int = 0
     blocked_trees: tuple[int, ...] = ()
+    orphans_left: int = 0
 
 
 def check_regions(regions: object, low: FloatArray, high: FloatArray) -> FloatArray:
@@ -128,18 +137,23 @@ def segments_meet_boxes(a: FloatArray, b: FloatArray, boxes: FloatArray) -> NDAr
     if len(a) == 0 or len(boxes) == 0:
         return np.zeros(len(a), dtype=bool)
     hit = np.zeros(len(a), dtype=bool)
-    direction = b - a
-    tiny = np.abs(direction) < 1e-15
-    safe = np.where(tiny, 1.0, direction)
+    seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
     for lo, hi in boxes:
-        t1 = (lo - a) / safe
-        t2 = (hi - a) / safe
+        # bounding boxes first (cheap), the slab test only where they overlap
+        k = np.flatnonzero(np.all((seg_hi >= lo) & (seg_lo <= hi), axis=1))
+        if k.size == 0:
+            continue
+        p, direction = a[k], b[k] - a[k]
+        tiny = np.abs(direction) < 1e-15
+        safe = np.where(tiny, 1.0, direction)
+        t1 = (lo - p) / safe
+        t2 = (hi - p) / safe
         t_lo = np.where(tiny, -np.inf, np.minimum(t1, t2))
         t_hi = np.where(tiny, np.inf, np.maximum(t1, t2))
-        inside_flat = ~tiny | ((a >= lo) & (a <= hi))
+        inside_flat = ~tiny | ((p >= lo) & (p <= hi))
         enter = np.max(t_lo, axis=1)
         leave = np.min(t_hi, axis=1)
-        hit |= np.all(inside_flat, axis=1) & (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
+        hit[k] |= np.all(inside_flat, axis=1) & (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
     return hit
 
 
@@ -202,11 +216,9 @@ def repair_forest(ctx: SearchContext, regions: FloatArray, trees: list[int] | No
         reconnected, rewired, checked = _rewire_queue(ctx, orphan_slots)
         out.reconnected_orphans, out.rewired_nodes = reconnected, rewired
         out.checked_edges += checked
-        left = np.flatnonzero(forest.alive & forest.orphaned)
-        if left.size:
-            _, dropped = remove_nodes(ctx, left)
-            out.dropped_connections += dropped
-            out.removed_nodes += len(left)
+    # orphans the queue could not reach stay (cost inf, never a parent): their edges are valid,
+    # their connections still join other trees, and later insertions nearby re-adopt them
+    out.orphans_left = int(np.count_nonzero(forest.alive & forest.orphaned))
     return out
 
 
@@ -233,8 +245,14 @@ def _refresh_costs(ctx: SearchContext, in_scope: NDArray[np.bool_]) -> int:
     return len(changed)
 
 
-def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray) -> tuple[int, int, int]:
-    """The rewire queue of thesis 5.4.1; returns (orphans reconnected, rooted nodes rewired, edges checked)."""
+def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -> tuple[int, int, int]:
+    """The rewire queue of thesis 5.4.1; returns (orphans reconnected, rooted nodes rewired, edges checked).
+
+    The queue is processed in waves of the ``batch`` lowest-cost entries: their neighbourhoods
+    are costed and collision-checked in one vectorised call each, and the improvements applied
+    in ascending order of the cost they give (re-tested against the current costs).  A node
+    improved by the wave joins the queue, so what one wave misses the next one does.
+    """
     forest = ctx.forest
     pos = forest.positions
     orphan_tree = forest.tree_ids[orphan_slots]
@@ -246,53 +264,69 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray) -> tuple[int, int,
     heap: list[tuple[float, int]] = []
     seeds: set[int] = set()
     for t, (_, members) in kd.items():
-        radius = ctx.radius(t)
-        for o in members.tolist():
-            for v in forest.near(t, pos[o], radius).tolist():
-                if v not in seeds:
-                    seeds.add(v)
-                    heap.append((float(forest.costs[v]), v))
+        _, near = forest.near_many(t, pos[members], ctx.radius(t))
+        for v in np.unique(near).tolist():
+            if v not in seeds:
+                seeds.add(v)
+                heap.append((float(forest.costs[v]), v))
     heapq.heapify(heap)
     reconnected = rewired = checked = 0
     while heap:
-        cost_v, v = heapq.heappop(heap)
-        if not forest.alive[v] or forest.orphaned[v] or cost_v != forest.costs[v]:
-            continue  # stale entry (re-pushed with a lower cost, or removed)
-        t = int(forest.tree_ids[v])
-        radius = ctx.radius(t)
-        near = [forest.near(t, pos[v], radius)]
-        if t in kd:
-            tree_kd, members = kd[t]
-            hits = np.asarray(tree_kd.query_ball_point(pos[v], radius), dtype=np.intp)
-            if hits.size:
-                near.append(members[hits])
-        cand = np.unique(np.concatenate(near))
-        cand = cand[(cand != v) & forest.alive[cand]]
+        wave: list[int] = []
+        while heap and len(wave) < batch:
+            cost_v, v = heapq.heappop(heap)
+            if not forest.alive[v] or forest.orphaned[v]:
+                continue
+            if cost_v != forest.costs[v]:  # an ancestor's re-parenting moved it: queue it at its cost now
+                heapq.heappush(heap, (float(forest.costs[v]), v))
+                continue
+            wave.append(v)
+        if not wave:
+            continue
+        owners: list[IntArray] = []
+        cands: list[IntArray] = []
+        wave_arr = np.array(list(dict.fromkeys(wave)), dtype=np.intp)
+        wave_tree = forest.tree_ids[wave_arr]
+        for t in np.unique(wave_tree).tolist():
+            group = wave_arr[wave_tree == t]
+            radius = ctx.radius(t)
+            rows, hit = forest.near_many(t, pos[group], radius)
+            owners.append(group[rows])
+            cands.append(hit)
+            if t in kd:
+                tree_kd, members = kd[t]
+                lists = tree_kd.query_ball_point(pos[group], radius)
+                for row, found in enumerate(lists):
+                    if found:
+                        owners.append(np.full(len(found), group[row], dtype=np.intp))
+                        cands.append(members[np.asarray(found, dtype=np.intp)])
+        cand = np.concatenate(cands)
+        owner = np.concatenate(owners)
+        keep = (cand != owner) & forest.alive[cand]
+        cand, owner = cand[keep], owner[keep]
         if cand.size == 0:
             continue
-        edge = ctx.cost.segments(np.repeat(pos[v][None], len(cand), axis=0), pos[cand])
-        through = cost_v + edge
-        better = through < forest.costs[cand] - 1e-12 * (1.0 + cost_v)
-        cand, edge, through = cand[better], edge[better], through[better]
+        edge = ctx.cost.segments(pos[owner], pos[cand])
+        through = forest.costs[owner] + edge
+        # thesis 5.4.1: the queue reconnects orphans (rooted nodes improve by later rewiring)
+        better = forest.orphaned[cand] & np.isfinite(through)
+        cand, owner, edge, through = cand[better], owner[better], edge[better], through[better]
         if cand.size == 0:
             continue
-        ok = ctx.edges_valid(np.repeat(pos[v][None], len(cand), axis=0), pos[cand])
+        ok = ctx.edges_valid(pos[owner], pos[cand])
         checked += len(cand)
-        for u, e in zip(cand[ok].tolist(), edge[ok].tolist(), strict=True):
-            if not forest.alive[u] or not cost_v + e < forest.costs[u]:
+        order = np.flatnonzero(ok)[np.argsort(through[ok], kind="stable")]
+        for k in order.tolist():
+            u, v, e = int(cand[k]), int(owner[k]), float(edge[k])
+            if not forest.alive[u] or forest.orphaned[v] or not forest.costs[v] + e < forest.costs[u]:
                 continue
-            if not forest.orphaned[u] and _is_ancestor(forest, u, v):
-                continue
-            orphan = bool(forest.orphaned[u])
+            if not forest.orphaned[u]:
+                continue  # reconnected earlier in this wave through a cheaper node
             forest.set_parent(u, v, e)
-            if orphan:
-                reconnected += len(forest.subtree(u))
-                heapq.heappush(heap, (float(forest.costs[u]), u))
-                for w in forest.subtree(u)[1:].tolist():
-                    heapq.heappush(heap, (float(forest.costs[w]), w))
-            else:
-                rewired += 1
-                heapq.heappush(heap, (float(forest.costs[u]), u))
+            sub = forest.subtree(u)
+            reconnected += len(sub)
+            for w in sub.tolist():
+                heapq.heappush(heap, (float(forest.costs[w]), w))
     return reconnected, rewired, checked
 
 

@@ -67,6 +67,16 @@ class SpatialIndex:
             self._pending_pos[k] = self._pending_pos[self._n_pending - 1]
             self._n_pending -= 1
 
+    def bulk_load(self, slots: IntArray, positions: FloatArray) -> None:
+        """Index ``slots`` at once (one kd-tree build), replacing the current content."""
+        self._kd_slots = np.asarray(slots, dtype=np.intp).copy()
+        self._kd_dead = np.zeros(len(slots), dtype=bool)
+        self._kd_live = len(slots)
+        self._where = {int(s): i for i, s in enumerate(self._kd_slots)}
+        self._kd = cKDTree(positions[self._kd_slots]) if len(slots) else None
+        self._n_pending = 0
+        self.rebuilds += 1
+
     def memory_bytes(self) -> int:
         """Bytes held: slot buffers, the kd-tree's point copy and index array, and its nodes
         (scipy's ``ckdtreenode`` is 7 words = 56 bytes; ``cKDTree.size`` counts them)."""
@@ -137,3 +147,26 @@ class SpatialIndex:
         if not parts:
             return np.zeros(0, dtype=np.intp)
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def near_many(self, qs: FloatArray, radius: float, positions: FloatArray) -> tuple[IntArray, IntArray]:
+        """Radius queries for the rows of ``qs`` at once: (query row, slot) of every hit."""
+        self._maybe_compact(positions)
+        rows: list[IntArray] = []
+        hits: list[IntArray] = []
+        if self._kd is not None and self._kd_live and len(qs):
+            lists = self._kd.query_ball_point(qs, radius)
+            lengths = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+            if lengths.sum():
+                flat = np.fromiter((i for x in lists for i in x), dtype=np.intp, count=int(lengths.sum()))
+                owner = np.repeat(np.arange(len(qs)), lengths)
+                live = ~self._kd_dead[flat]
+                rows.append(owner[live])
+                hits.append(self._kd_slots[flat[live]])
+        if self._n_pending and len(qs):
+            diff = self._pending_pos[None, : self._n_pending, :] - qs[:, None, :]
+            r, c = np.nonzero(np.einsum("ijk,ijk->ij", diff, diff) <= radius * radius)
+            rows.append(r.astype(np.intp))
+            hits.append(self._pending[c])
+        if not rows:
+            return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+        return np.concatenate(rows), np.concatenate(hits)

@@ -95,6 +95,8 @@ class Forest:
         """Root slot of each tree (index = tree id)."""
         self._index: list[SpatialIndex] = []
         self._sizes: list[int] = []
+        self._orphans_of: dict[int, IntArray] = {}
+        """Cache: orphan slots per tree (cleared whenever an orphan flag changes)."""
 
     # ------------------------------------------------------------------ array views
 
@@ -257,6 +259,59 @@ class Forest:
         self._cost[slot] = self._cost[parent] + edge_cost
         return slot
 
+    def add_tree_bulk(
+        self,
+        positions: FloatArray,
+        parents: IntArray,
+        edge_costs: FloatArray,
+        state_costs: FloatArray,
+        costs: FloatArray,
+    ) -> IntArray:
+        """A new tree from arrays in one go (row 0 the root, ``parents`` local row indices, -1
+        at the root): the children lists are linked and the spatial index built once.  Returns
+        the slots of the rows.  ``costs`` must satisfy the tree invariant (they are stored)."""
+        n = len(positions)
+        tree = self.add_tree(positions[0], float(state_costs[0]))
+        slots = np.empty(n, dtype=np.intp)
+        slots[0] = self.roots[tree]
+        if not self._free:  # a contiguous block at the end (the usual case: a fresh forest)
+            while self._used + n - 1 > len(self._alive):
+                self._grow()
+            slots[1:] = np.arange(self._used, self._used + n - 1)
+            self._used += n - 1
+        else:
+            for k in range(1, n):
+                slots[k] = self._alloc()
+        rest = slots[1:]
+        self._pos[rest] = positions[1:]
+        self._tree[rest] = tree
+        self._edge_cost[rest] = edge_costs[1:]
+        self._state_cost[rest] = state_costs[1:]
+        self._cost[slots] = costs
+        self._alive[rest] = True
+        self._orphan[rest] = False
+        self._first_child[rest] = _NONE
+        par = np.where(parents >= 0, slots[np.maximum(parents, 0)], _NONE)
+        self._parent[slots] = par
+        self._sizes[tree] += n - 1
+        # children lists: group the children by parent; siblings in row order
+        child = np.flatnonzero(parents >= 0)
+        order = child[np.argsort(par[child], kind="stable")]
+        grouped = par[order]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = grouped[1:] != grouped[:-1]
+        last = np.ones(len(order), dtype=bool)
+        last[:-1] = grouped[:-1] != grouped[1:]
+        cs = slots[order]
+        self._next_sib[cs] = np.where(last, _NONE, np.roll(cs, -1))
+        self._prev_sib[cs] = np.where(first, _NONE, np.roll(cs, 1))
+        self._first_child[slots] = _NONE
+        self._first_child[grouped[first]] = cs[first]
+        self._child_count[slots] = 0
+        np.add.at(self._child_count, grouped, 1)
+        self._index[tree].bulk_load(slots, self._pos)
+        return slots
+
     # ------------------------------------------------------------------ structure
 
     def children(self, slot: int) -> IntArray:
@@ -304,6 +359,8 @@ class Forest:
         if not self._alive[parent] or self._orphan[parent] or self._tree[parent] != self._tree[slot]:
             raise InvalidInputError(f"set_parent: slot {parent} is not a rooted node of the tree of slot {slot}")
         was_orphan = bool(self._orphan[slot])
+        if was_orphan:
+            self._orphans_of.clear()
         self._unlink(slot)
         self._link(slot, parent)
         self._edge_cost[slot] = edge_cost
@@ -367,6 +424,7 @@ class Forest:
         5.4.1).  Returns the orphaned subtree roots.  Roots cannot be removed.
         """
         doomed = np.unique(np.asarray(slots, dtype=np.intp))
+        self._orphans_of.clear()
         if np.any(np.isin(doomed, np.array(self.roots, dtype=np.intp))):
             raise InvalidInputError("remove_nodes: a tree root cannot be removed")
         is_doomed = np.zeros(self._used, dtype=bool)
@@ -397,6 +455,7 @@ class Forest:
         return np.array(orphans, dtype=np.intp)
 
     def _orphan_subtree(self, slot: int) -> None:
+        self._orphans_of.clear()
         sub = self.subtree(slot)
         index = self._index[int(self._tree[slot])]
         for s in sub.tolist():
@@ -418,6 +477,7 @@ class Forest:
         if not 0 <= tree < len(self.roots):
             raise InvalidInputError(f"remove_tree: expected a tree id in [0, {len(self.roots)}), got {tree}")
         slots = np.flatnonzero(self.alive & (self.tree_ids == tree))
+        self._orphans_of.clear()
         for s in slots.tolist():
             self._unlink(s)
         self._alive[slots] = False
@@ -437,6 +497,28 @@ class Forest:
     def tree_slots(self, tree: int) -> IntArray:
         """Alive slots of ``tree`` in ascending order."""
         return np.flatnonzero(self._alive[: self._used] & (self._tree[: self._used] == tree))
+
+    def near_many(self, tree: int, qs: FloatArray, radius: float) -> tuple[IntArray, IntArray]:
+        """(query row, slot) of the nodes of ``tree`` within ``radius`` of each row of ``qs``."""
+        return self._index[tree].near_many(qs, radius, self._pos)
+
+    def orphans_of(self, tree: int) -> IntArray:
+        """Orphan slots of ``tree`` (cached until an orphan flag changes)."""
+        cached = self._orphans_of.get(tree)
+        if cached is None:
+            n = self._used
+            cached = np.flatnonzero(self._alive[:n] & self._orphan[:n] & (self._tree[:n] == tree))
+            self._orphans_of[tree] = cached
+        return cached
+
+    def orphans_near(self, tree: int, q: FloatArray, radius: float) -> IntArray:
+        """Orphans of ``tree`` within ``radius`` of ``q`` (brute force: orphans are few and
+        transient; they are offered to rewiring, never as parents)."""
+        orphans = self.orphans_of(tree)
+        if orphans.size == 0:
+            return orphans
+        diff = self._pos[orphans] - q
+        return orphans[np.einsum("ij,ij->i", diff, diff) <= radius * radius]
 
     def nearest(self, tree: int, q: FloatArray) -> tuple[int, float]:
         return self._index[tree].nearest(q, self._pos)

@@ -289,3 +289,20 @@ def test_cli_events_write_the_contract(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("events:\n  - at_s: 1\n    obstacles: [{type: box, center: [1, 1], size: [1, 1]}]\n    when: now\n")
     assert main(["multigoal", str(world_file), "--iterations", "10", "--events", str(bad)]) == 2
+
+
+def test_swept_segment_test_finds_every_segment_that_meets_a_box() -> None:
+    from planners.repair import segments_meet_boxes
+
+    rng = np.random.default_rng(11)
+    a = rng.uniform(0, 10, (400, 2))
+    b = a + rng.normal(0, 1.5, (400, 2))
+    boxes = np.array([[[3.0, 3.0], [4.0, 5.0]], [[7.0, 1.0], [7.5, 9.0]]])
+    hit = segments_meet_boxes(a, b, boxes)
+    t = np.linspace(0.0, 1.0, 2001)[None, :, None]
+    pts = a[:, None, :] + t * (b - a)[:, None, :]
+    sampled = np.zeros(len(a), dtype=bool)
+    for lo, hi in boxes:
+        sampled |= np.any(np.all((pts >= lo) & (pts <= hi), axis=2), axis=1)
+    assert np.all(hit[sampled])  # nothing a dense sampling sees is missed
+    assert np.count_nonzero(hit & ~sampled) <= 2  # at most grazing contacts between samples
