@@ -16,8 +16,11 @@ accepted only in place of a less useful node of the same tree, searched in the t
    (:meth:`planners.multi_trrt_options.CostFunctions.cost_to_go`) and the current best cost
    of each pair.  ``mu`` is the best-case cost of a path through ``q`` relative to the best
    known one: a high ``mu`` is a node with little potential, so the node with the highest
-   ``mu`` above ``q_new``'s is deleted.  A pair without a path has best cost ``inf``, so
-   ``mu = 0``: every node may still serve it and nothing is deleted by condition 3.
+   ``mu`` above ``q_new``'s is deleted.  A pair without a path has no best cost; the thesis's
+   formula would give ``mu = 0`` for every node (nothing could ever be replaced, and a tree at
+   the cap could not grow back toward a pair a repair cut): its admissible straight-line lower
+   bound (root to root) stands in for it.  An orphan (cost-to-root ``inf``) has ``mu = inf``
+   and goes first.
 
 Connection nodes (:meth:`planners.connections.ConnectionSet.is_connection`) and roots are
 never deleted; neither are ``q_new``'s parent and its ancestors (deleting one would cut
@@ -51,10 +54,14 @@ def usefulness(ctx: SearchContext, tree: int, positions: FloatArray, costs_to_ro
     if best.shape != (m, m):
         return np.zeros(len(positions))
     to_go = ctx.cost.cost_to_go(positions[:, None, :], roots[None, :, :])  # (n, m-1)
-    best_k = best[tree, others]
+    best_k = best[tree, others].copy()
+    # a pair without a path has no best cost (Eq. 5.3 would give mu = 0 for every node, and at
+    # the cap the tree could never grow toward it again, e.g. after a repair cut the pair):
+    # its admissible straight-line lower bound stands in for it (our extension)
+    bound = ctx.cost.cost_to_go(forest.positions[forest.roots[tree]][None, :], roots)
+    best_k = np.where(np.isfinite(best_k) & (best_k > 0), best_k, np.maximum(bound, 1e-12))
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = (costs_to_root[:, None] + to_go) / best_k[None, :]
-    ratio = np.where(np.isfinite(best_k)[None, :] & (best_k[None, :] > 0), ratio, 0.0)
     return np.asarray(np.min(ratio, axis=1), dtype=np.float64)
 
 
@@ -113,8 +120,6 @@ def make_room(
             return -1
     # condition 3: the childless node of the tree with the lowest usefulness, if below q_new's
     mu_new = float(usefulness(ctx, tree, q_new[None], np.array([cost_new]))[0])
-    if mu_new <= 0.0:
-        return None
     slots = forest.tree_slots(tree)
     slots = slots[(forest.child_counts[slots] == 0)]
     slots = slots[~_protected(ctx, slots, parent)]

@@ -208,11 +208,20 @@ def test_no_condition_rejects_and_connection_nodes_are_kept() -> None:
     ctx.connections.add(0, far, 1, other)  # the only leaf is a connection node
     assert _room(ctx, [1.0, 0.0], root) is None
     assert ctx.forest.alive[far]
-    # unconnected pairs (best cost inf): every node may still serve them, nothing is deleted
+    # an unconnected pair (best cost inf): its straight-line lower bound (10) stands in, so the
+    # leaf behind the root (mu = (2 + 12) / 10) still gives way to q_new (mu = (1 + 9) / 10)
     ctx2 = _context([[0, 0], [10, 0]], eta=0.5)
     leaf = _add(ctx2, 0, [-2.0, 0], ctx2.forest.roots[0])
-    assert _room(ctx2, [1.0, 0.0], ctx2.forest.roots[0]) is None
-    assert ctx2.forest.alive[leaf]
+    assert usefulness(ctx2, 0, ctx2.forest.positions[[leaf]], ctx2.forest.costs[[leaf]])[0] == pytest.approx(1.4)
+    assert _room(ctx2, [1.0, 0.0], ctx2.forest.roots[0]) == -1
+    assert not ctx2.forest.alive[leaf]
+    # a leaf more useful than q_new stays: q_new is rejected
+    ctx3 = _context([[0, 0], [10, 0]], eta=0.5)
+    ctx3.best_pair_cost = np.array([[0.0, 10.0], [10.0, 0.0]])
+    near_goal = _add(ctx3, 0, [-0.6, 0.0], ctx3.forest.roots[0])
+    keep = _add(ctx3, 0, [0.2, 3.0], near_goal)
+    assert _room(ctx3, [-3.0, 0.0], ctx3.forest.roots[0]) is None
+    assert ctx3.forest.alive[keep]
 
 
 def test_remove_nodes_forgets_everywhere() -> None:

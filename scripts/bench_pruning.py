@@ -1,0 +1,316 @@
+"""Benchmark multi-goal tree pruning (thesis 5.4.3, the experiment of 5.5.2 and Table 5.1).
+
+Per seed, on one thesis world (the same world for every seed, the planner seed varies):
+
+1. **initial solution**: Multi-T-RRT* until the trees hold n_a nodes (and every pair is connected);
+2. **standard expansion**: the same planner continues without pruning until the trees hold
+   n_b nodes, for each n_b in turn (one run passes 10 000, 20 000, 30 000);
+3. **expansion with pruning**: a second planner with the same seed rebuilds the same initial
+   solution (the search is deterministic for a seed), then continues with pruning at
+   N_max = n_a for the wall time standard expansion needed to reach each n_b.
+
+Both sides play by the same rules: the same world, seeds, initial solution and post-processing
+(cost-aware shortcutting of the final paths), the same success definition (the mean over the
+landmark pairs of the shortcut path cost, Eq. 4.1) and the same wall time; both run under
+``tracemalloc`` (its overhead applies to both alike).  Measured: mean pair cost, tree memory
+(bytes of every array and spatial index the planner holds for its trees and connections, and
+the ``tracemalloc`` peak of the phase), node count, and the time per iteration along the run
+(chunks of ``--chunk`` iterations).
+
+Targets (issue 12): at n_b = 30 000 pruned memory <= 3 % of standard expansion's at a mean
+pair cost within 1 % of it (median over seeds); time per iteration with pruning flat (last
+chunk within 20 % of the first) while standard expansion's grows; at every n_b the pruned cost
+<= the initial cost in every seed.  Thesis (Table 5.1): 1 340 KB initial, 60 529 KB standard,
+1 825 KB pruned at n_b = 30 000.
+
+``--quick``: 3 seeds, n_b = 10 000.  Seeds run in parallel processes through
+``robots.parallel`` (Dask); ``--workers 1`` or ``--serial`` for one process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import statistics
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+from typing import Any
+
+WORLD = "clutter20_100"
+TEMPERATURE = 0.1
+"""Start temperature of the transition test (see scripts/bench_multigoal.py: 0.1 is where the
+trees settle on these worlds; the thesis' 1e-9 spends ~3000 iterations heating up)."""
+
+
+def _planner(world: str, seed: int) -> tuple[Any, Any]:
+    from ompl_ext.logs import set_ompl_log_level
+    from ompl_ext.multigoal import make_disc_problem
+    from planners.multi_trrt_star import MultiTrrtStar
+    from robots.generators import thesis_world
+
+    set_ompl_log_level("error")
+    problem = make_disc_problem(thesis_world(world, seed=0))
+    planner = MultiTrrtStar(problem.si, seed=seed)
+    planner.set_param("initial_temperature", TEMPERATURE)
+    planner.setProblemDefinition(problem.pdef)
+    planner.setup()
+    return planner, problem
+
+
+def _initial(planner: Any, n_a: int, cap_s: float) -> dict[str, Any]:
+    from ompl import base as ob
+
+    planner.set_param("stop_at_nodes", n_a)
+    planner.solve(ob.timedPlannerTerminationCondition(cap_s))
+    planner.set_param("stop_at_nodes", 0)
+    if not planner.result().all_connected:  # n_a nodes did not connect every pair: continue until they do
+        planner.set_param("stop_when_connected", True)
+        planner.solve(ob.timedPlannerTerminationCondition(cap_s))
+        planner.set_param("stop_when_connected", False)
+    result = planner.result()
+    return {
+        "mean_pair_cost": result.mean_pair_cost() if result.all_connected else None,
+        "memory_bytes": planner.memory_bytes(),
+        "nodes": result.nodes,
+        "iterations": planner.iterations,
+    }
+
+
+def _chunk(planner: Any, iterations: int, seconds: float) -> float:
+    from ompl import base as ob
+
+    planner.set_param("max_iterations", iterations)
+    started = time.perf_counter()
+    planner.solve(ob.timedPlannerTerminationCondition(seconds))
+    return time.perf_counter() - started
+
+
+def run_seed(item: dict[str, Any]) -> dict[str, Any]:
+    """One seed: initial solution, standard expansion to every n_b, pruned expansion for the same times."""
+    import faulthandler
+
+    faulthandler.enable()
+    seed, n_a, n_bs, chunk, cap_s = item["seed"], item["n_a"], sorted(item["n_b"]), item["chunk"], item["cap_s"]
+    out: dict[str, Any] = {"seed": seed}
+    # standard expansion
+    planner, problem = _planner(item["world"], seed)
+    out["initial"] = _initial(planner, n_a, cap_s)
+    if out["initial"]["mean_pair_cost"] is None:
+        out["error"] = "the initial solution does not connect every pair"
+        return out
+    tracemalloc.start()
+    elapsed, per_iter = 0.0, []
+    standard: dict[int, dict[str, Any]] = {}
+    for n_b in n_bs:
+        while planner.forest.node_count < n_b and elapsed < cap_s:
+            before = planner.iterations
+            dt = _chunk(planner, chunk, cap_s - elapsed)
+            elapsed += dt
+            per_iter.append(
+                {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
+            )
+        result = planner.result()
+        standard[n_b] = {
+            "mean_pair_cost": result.mean_pair_cost(),
+            "memory_bytes": planner.memory_bytes(),
+            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
+            "nodes": result.nodes,
+            "time_s": elapsed,
+            "iterations": planner.iterations - out["initial"]["iterations"],
+        }
+    tracemalloc.stop()
+    standard_iter = per_iter
+    del planner, problem
+    # expansion with pruning, from the same initial solution, for the same wall times
+    planner, _problem = _planner(item["world"], seed)
+    again = _initial(planner, n_a, cap_s)
+    if again["mean_pair_cost"] != out["initial"]["mean_pair_cost"]:
+        out["error"] = f"the initial solution is not reproducible ({again['mean_pair_cost']} != {out['initial']})"
+        return out
+    planner.set_param("max_nodes", planner.forest.node_count)
+    tracemalloc.start()
+    elapsed, per_iter = 0.0, []
+    pruned: dict[int, dict[str, Any]] = {}
+    for n_b in n_bs:
+        budget = standard[n_b]["time_s"]
+        while elapsed < budget - 1e-3:
+            before = planner.iterations
+            dt = _chunk(planner, chunk, budget - elapsed)
+            elapsed += dt
+            per_iter.append(
+                {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
+            )
+        result = planner.result()
+        pruned[n_b] = {
+            "mean_pair_cost": result.mean_pair_cost(),
+            "memory_bytes": planner.memory_bytes(),
+            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
+            "nodes": result.nodes,
+            "time_s": elapsed,
+            "iterations": planner.iterations - again["iterations"],
+            "statistics": planner.planner_statistics(),
+        }
+    tracemalloc.stop()
+    out["standard"] = {str(k): v for k, v in standard.items()}
+    out["pruned"] = {str(k): v for k, v in pruned.items()}
+    out["iteration_time_s"] = {"standard": standard_iter, "pruned": per_iter}
+    return out
+
+
+def _median(values: list[float]) -> float | None:
+    finite = [v for v in values if v is not None]
+    return float(statistics.median(finite)) if finite else None
+
+
+def _flatness(chunks: list[dict[str, Any]]) -> float | None:
+    """Time per iteration of the last quarter of the chunks over the first quarter's."""
+    if len(chunks) < 4:
+        return None
+    q = max(1, len(chunks) // 4)
+    first = statistics.median(c["s_per_iteration"] for c in chunks[:q])
+    last = statistics.median(c["s_per_iteration"] for c in chunks[-q:])
+    return float(last / first) if first > 0 else None
+
+
+def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str, Any]:
+    ok = [r for r in runs if "error" not in r]
+    settings = []
+    for n_b in n_bs:
+        key = str(n_b)
+        init_cost = [r["initial"]["mean_pair_cost"] for r in ok]
+        std_cost = [r["standard"][key]["mean_pair_cost"] for r in ok]
+        pr_cost = [r["pruned"][key]["mean_pair_cost"] for r in ok]
+        std_mem = [r["standard"][key]["memory_bytes"] for r in ok]
+        pr_mem = [r["pruned"][key]["memory_bytes"] for r in ok]
+        memory_ratio = [p / s for p, s in zip(pr_mem, std_mem, strict=True)]
+        cost_ratio = [p / s for p, s in zip(pr_cost, std_cost, strict=True)]
+        std_flat = [_flatness([c for c in r["iteration_time_s"]["standard"] if c["nodes"] <= n_b * 1.05]) for r in ok]
+        pr_flat = [_flatness(r["iteration_time_s"]["pruned"]) for r in ok]
+        settings.append(
+            {
+                "n_a": n_a,
+                "n_b": n_b,
+                "seeds": len(ok),
+                "initial": {
+                    "mean_pair_cost": _median(init_cost),
+                    "memory_bytes": _median([r["initial"]["memory_bytes"] for r in ok]),
+                    "nodes": _median([r["initial"]["nodes"] for r in ok]),
+                    "per_seed": {"mean_pair_cost": init_cost},
+                },
+                "standard": {
+                    "mean_pair_cost": _median(std_cost),
+                    "memory_bytes": _median(std_mem),
+                    "tracemalloc_peak_bytes": _median([r["standard"][key]["tracemalloc_peak_bytes"] for r in ok]),
+                    "nodes": _median([r["standard"][key]["nodes"] for r in ok]),
+                    "time_s": _median([r["standard"][key]["time_s"] for r in ok]),
+                    "per_seed": {"mean_pair_cost": std_cost, "memory_bytes": std_mem},
+                },
+                "pruned": {
+                    "mean_pair_cost": _median(pr_cost),
+                    "memory_bytes": _median(pr_mem),
+                    "tracemalloc_peak_bytes": _median([r["pruned"][key]["tracemalloc_peak_bytes"] for r in ok]),
+                    "nodes": _median([r["pruned"][key]["nodes"] for r in ok]),
+                    "time_s": _median([r["pruned"][key]["time_s"] for r in ok]),
+                    "per_seed": {"mean_pair_cost": pr_cost, "memory_bytes": pr_mem},
+                },
+                "pruned_over_standard": {
+                    "memory": _median(memory_ratio),
+                    "mean_pair_cost": _median(cost_ratio),
+                    "per_seed": {"memory": memory_ratio, "mean_pair_cost": cost_ratio},
+                },
+                "pruned_not_above_initial_every_seed": all(
+                    p <= i + 1e-9 for p, i in zip(pr_cost, init_cost, strict=True)
+                ),
+                "iteration_time_s": {
+                    "standard": [r["iteration_time_s"]["standard"] for r in ok],
+                    "pruned": [r["iteration_time_s"]["pruned"] for r in ok],
+                },
+                "iteration_time_last_over_first": {"standard": _median(std_flat), "pruned": _median(pr_flat)},
+            }
+        )
+    return {"settings": settings, "errors": [r for r in runs if "error" in r]}
+
+
+def targets(summary: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for s in summary["settings"]:
+        ratio = s["pruned_over_standard"]
+        flat = s["iteration_time_last_over_first"]
+        out[str(s["n_b"])] = {
+            "memory_ratio_le_3pct": ratio["memory"] is not None and ratio["memory"] <= 0.03,
+            "cost_within_1pct": ratio["mean_pair_cost"] is not None and ratio["mean_pair_cost"] <= 1.01,
+            "pruned_time_per_iteration_flat_20pct": flat["pruned"] is not None and flat["pruned"] <= 1.2,
+            "standard_time_per_iteration_grows": flat["standard"] is not None and flat["standard"] > 1.0,
+            "pruned_not_above_initial_every_seed": s["pruned_not_above_initial_every_seed"],
+        }
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="3 seeds, n_b = 10 000")
+    parser.add_argument("--json", dest="json_out", default=None, help="write the report here")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds (default 20, quick 3)")
+    parser.add_argument("--n-a", type=int, default=3000, help="nodes of the initial solution (= N_max)")
+    parser.add_argument("--n-b", type=int, nargs="+", default=None, help="node counts of standard expansion")
+    parser.add_argument("--world", default=WORLD, help="thesis world name")
+    parser.add_argument("--chunk", type=int, default=1000, help="iterations per timing chunk")
+    parser.add_argument("--cap", type=float, default=1800.0, help="seconds cap per phase")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--serial", action="store_true", help="run the seeds in this process")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    from robots.parallel import EngineOptions, iter_items
+
+    logging.basicConfig(level=logging.WARNING)
+    seeds = args.seeds if args.seeds is not None else (3 if args.quick else 20)
+    n_bs = args.n_b if args.n_b is not None else ([10000] if args.quick else [10000, 20000, 30000])
+    items = [
+        {"seed": s, "n_a": args.n_a, "n_b": n_bs, "chunk": args.chunk, "cap_s": args.cap, "world": args.world}
+        for s in range(seeds)
+    ]
+    engine = EngineOptions(
+        workers=args.workers, serial=args.serial, progress=False if args.quiet else None, description="seeds"
+    )
+    started = time.perf_counter()
+    runs: list[dict[str, Any]] = [{}] * len(items)
+    report: dict[str, Any] = {}
+    for index, run in iter_items(run_seed, items, engine):
+        runs[index] = run
+        done = [r for r in runs if r]
+        report = summarise(args.n_a, n_bs, done)
+        report.update(
+            world=args.world,
+            quick=args.quick,
+            seeds_done=len(done),
+            seeds_planned=seeds,
+            wall_s=time.perf_counter() - started,
+            machine="2 cores shared with other processes",
+            rules="same world, seed, initial solution, shortcut post-processing and wall time for both sides",
+        )
+        report["targets"] = targets(report)
+        if args.json_out:
+            tmp = Path(args.json_out + ".tmp")
+            tmp.write_text(json.dumps(report) + "\n", encoding="utf-8")
+            tmp.replace(args.json_out)
+    for s in report.get("settings", []):
+        r = s["pruned_over_standard"]
+        print(
+            f"n_b={s['n_b']}: seeds {s['seeds']}, cost initial {s['initial']['mean_pair_cost']:.3f} "
+            f"standard {s['standard']['mean_pair_cost']:.3f} pruned {s['pruned']['mean_pair_cost']:.3f}; memory KB "
+            f"initial {s['initial']['memory_bytes'] / 1024:.0f} standard {s['standard']['memory_bytes'] / 1024:.0f} "
+            f"pruned {s['pruned']['memory_bytes'] / 1024:.0f} "
+            f"(ratio {r['memory']:.3f}, cost ratio {r['mean_pair_cost']:.4f}); "
+            f"time/iteration last/first standard {s['iteration_time_last_over_first']['standard']} "
+            f"pruned {s['iteration_time_last_over_first']['pruned']}",
+            file=sys.stdout,
+        )
+    print(json.dumps(report.get("targets", {}), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,357 @@
+"""Benchmark tree repair and local path correction (thesis 5.4.1-5.4.2) against fresh re-planning.
+
+Per item (a thesis world and a seed): Multi-T-RRT* plans until every landmark pair is
+connected, then continues with pruning at N_max = 3000 nodes (or the node count at connection
+when larger) for ``--settle`` seconds.  Then a seeded event generator places 1 to 5 obstacles
+(boxes and discs, 1-3 % of the world's extent) on or near the current best paths, away from
+the landmarks, one event after another (the world keeps every obstacle).  For each event:
+
+* **local path correction** (Algorithm 2) for one pair whose best path the event blocks (a
+  random pair when none is blocked), the robot on its old path (a quarter of the way along):
+  the pair's two trees merged, repaired over the changed regions, the robot inserted;
+* **global repair** (Algorithm 3 lines 1-5) of every tree, timed with the assembly of the new
+  result (the repaired cost matrix and shortcut paths): ``global_repair_s``;
+* side by side, on the same changed world and validity checker, a **fresh** Multi-T-RRT* run
+  (same options, pruning included, a new seed): (a) given the same time as the repair, its mean
+  pair cost over the pairs both connect (``repaired_over_fresh_cost_at_equal_time``; a fresh run
+  that connects none of them counts as ratio 0: it returned no path); (b) continued until its
+  mean pair cost over the repaired result's connected pairs is <= the repaired one
+  (``fresh_time_to_same_cost_s``: its expansion time, not counting its result assembly, which
+  favours the fresh run; capped by ``--fresh-cap``, a capped event is flagged);
+* every returned path (the repaired result's and the local correction's) is checked by an
+  independent dense check against the changed world (analytic signed distance of every
+  obstacle, samples at extent / 4000): ``invalid_paths``; and the tree invariant
+  (``Forest.invariant_violations``) after every event: ``invariant_violations``.
+
+Targets (issue 12): local correction median <= 50 ms and p95 <= 180 ms; global repair median
+<= 0.3 x the time a fresh run needs to reach the same mean pair cost; repaired mean pair cost
+<= 1.03 x a fresh run's at equal time (median); zero invalid paths; zero invariant violations.
+
+``--quick``: 20 events (2 worlds x 2 seeds x 5 events).  Items run in parallel processes
+through ``robots.parallel`` (Dask).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TEMPERATURE = 0.1
+WORLDS = ("clutter25_100", "maze1_100", "clutter25_300", "maze1_300")
+QUICK_WORLDS = ("clutter25_100", "maze1_100")
+
+
+def _make_planner(problem: Any, seed: int, n_max: int) -> Any:
+    from planners.multi_trrt_star import MultiTrrtStar
+
+    planner = MultiTrrtStar(problem.si, seed=seed)
+    planner.set_param("initial_temperature", TEMPERATURE)
+    planner.set_param("max_nodes", n_max)
+    planner.setProblemDefinition(problem.pdef)
+    planner.setup()
+    return planner
+
+
+def _event_obstacles(rng: np.random.Generator, world: Any, result: Any, count: int, known: list[Any]) -> list[Any]:
+    """``count`` obstacles on or near current best paths, clear of every landmark."""
+    from robots.world import world_from_dict
+
+    extent = float(np.max(world.high - world.low))
+    pairs = [p for p in result.pairs if result.path(*p) is not None]
+    specs: list[dict[str, Any]] = []
+    for _ in range(50 * count):
+        if len(specs) == count or not pairs:
+            break
+        i, j = pairs[int(rng.integers(len(pairs)))]
+        path = result.path(i, j)
+        seg = int(rng.integers(len(path) - 1))
+        center = path[seg] + rng.random() * (path[seg + 1] - path[seg])
+        size = extent * rng.uniform(0.01, 0.03)
+        center = center + rng.normal(0.0, size / 3.0, 2)
+        reach = size * 0.75 + world.robot_radius + extent * 0.01
+        if np.min(np.linalg.norm(world.landmarks - center, axis=1)) <= reach:
+            continue
+        if np.any(center - size < world.low) or np.any(center + size > world.high):
+            continue
+        name = f"event{len(known) + len(specs)}"
+        if rng.random() < 0.5:
+            specs.append(
+                {"name": name, "type": "box", "center": center.tolist(), "size": [size, size * rng.uniform(0.5, 1.5)]}
+            )
+        else:
+            specs.append({"name": name, "type": "circle", "center": center.tolist(), "radius": size / 2.0})
+    bounds = {"low": world.low.tolist(), "high": world.high.tolist()}
+    return list(world_from_dict({"bounds": bounds, "obstacles": specs}).obstacles)
+
+
+def _common_mean(a: Any, b: Any, pairs: list[tuple[int, int]]) -> tuple[float | None, float | None, int]:
+    both = [p for p in pairs if math.isfinite(a.cost_matrix[p]) and math.isfinite(b.cost_matrix[p])]
+    if not both:
+        return None, None, 0
+    return (
+        float(np.mean([a.cost_matrix[p] for p in both])),
+        float(np.mean([b.cost_matrix[p] for p in both])),
+        len(both),
+    )
+
+
+def _fresh(problem: Any, seed: int, n_max: int, equal_s: float, target: Any, cap_s: float) -> dict[str, Any]:
+    from ompl import base as ob
+
+    planner = _make_planner(problem, seed, n_max)
+    planner.solve(ob.timedPlannerTerminationCondition(equal_s))
+    at_equal = planner.result()
+    pairs = [p for p in target.pairs if math.isfinite(target.cost_matrix[p])]
+    repaired_mean, fresh_mean, common = _common_mean(target, at_equal, pairs)
+    out: dict[str, Any] = {
+        "equal_time_s": planner.solve_time_s,
+        "equal_time_pairs_connected": at_equal.pairs_connected,
+        "equal_time_common_pairs": common,
+        "repaired_over_fresh_cost_at_equal_time": (repaired_mean / fresh_mean) if fresh_mean else 0.0,
+    }
+    goal = float(np.mean([target.cost_matrix[p] for p in pairs])) if pairs else math.inf
+    reached = None
+    while planner.solve_time_s < cap_s:
+        result = planner.result()
+        if all(math.isfinite(result.cost_matrix[p]) for p in pairs):
+            mean = float(np.mean([result.cost_matrix[p] for p in pairs]))
+            if mean <= goal * (1.0 + 1e-9):
+                reached = planner.solve_time_s
+                break
+        step = min(max(0.1, 0.1 * planner.solve_time_s), cap_s - planner.solve_time_s)
+        planner.solve(ob.timedPlannerTerminationCondition(max(step, 0.01)))
+    out["fresh_time_to_same_cost_s"] = reached if reached is not None else planner.solve_time_s
+    out["fresh_reached_same_cost"] = reached is not None
+    return out
+
+
+def run_item(item: dict[str, Any]) -> dict[str, Any]:
+    """One world and seed: plan, then the item's events one after another."""
+    import faulthandler
+
+    from ompl import base as ob
+
+    from ompl_ext.logs import set_ompl_log_level
+    from ompl_ext.multigoal import make_disc_problem
+    from robots.generators import thesis_world
+    from tasks.world_events import count_invalid_paths, obstacle_region
+
+    faulthandler.enable()
+    set_ompl_log_level("error")
+    world = thesis_world(item["world"], seed=0)
+    problem = make_disc_problem(world)
+    rng = np.random.default_rng(10_000 + item["seed"])
+    planner = _make_planner(problem, item["seed"], 0)
+    planner.set_param("stop_when_connected", True)
+    started = time.perf_counter()
+    planner.solve(ob.timedPlannerTerminationCondition(item["connect_cap_s"]))
+    planner.set_param("stop_when_connected", False)
+    out: dict[str, Any] = {"world": item["world"], "seed": item["seed"], "events": []}
+    if not planner.result().all_connected:
+        out["error"] = f"not every pair connected within {item['connect_cap_s']} s"
+        return out
+    n_max = max(3000, planner.forest.node_count)
+    planner.set_param("max_nodes", n_max)
+    planner.solve(ob.timedPlannerTerminationCondition(item["settle_s"]))
+    out.update(initial_time_s=time.perf_counter() - started, n_max=n_max, nodes=planner.forest.node_count)
+    spacing = float(np.max(world.high - world.low)) / 4000.0
+    known: list[Any] = []
+    for k in range(item["events"]):
+        before = planner.result()
+        obstacles = _event_obstacles(rng, world, before, int(rng.integers(1, 6)), known)
+        if not obstacles:
+            continue
+        known += obstacles
+        problem.checker.add_obstacles(obstacles)
+        regions = np.stack(
+            [obstacle_region(o, problem.checker.radius, problem.checker.grid_spacing) for o in obstacles]
+        )
+        all_obstacles = list(problem.checker.obstacles)
+        # the pair to correct: one whose old path the event blocks (else a random one)
+        blocked = [
+            p
+            for p in before.pairs
+            if before.path(*p) is not None
+            and count_invalid_paths(world.low, world.high, obstacles, world.robot_radius, {p: before.path(*p)}, spacing)
+        ]
+        candidates = blocked or [p for p in before.pairs if before.path(*p) is not None]
+        i, j = candidates[int(rng.integers(len(candidates)))]
+        old = before.path(i, j)
+        robot = None
+        for frac in (0.25, 0.2, 0.3, 0.15, 0.35, 0.1, 0.4, 0.05):
+            q = old[min(len(old) - 1, max(1, int(frac * (len(old) - 1))))]
+            if bool(problem.checker.is_valid_batch(q[None])[0]) and np.linalg.norm(q - old[-1]) > 1e-9:
+                robot = q
+                break
+        record: dict[str, Any] = {
+            "event": k,
+            "obstacles": len(obstacles),
+            "pair": [i, j],
+            "blocked_pairs": len(blocked),
+        }
+        if robot is not None:
+            correction = planner.local_path_correction(i, j, robot, regions=regions, old_path=old)
+            record.update(
+                local_correction_s=correction.time_s,
+                local_status=correction.status,
+                local_new_cost=correction.new_cost,
+                local_old_cost=correction.old_cost,
+                local_merged_nodes=correction.merged_nodes,
+                local_invalid=count_invalid_paths(
+                    world.low, world.high, all_obstacles, world.robot_radius, {(0, 1): correction.path}, spacing
+                )
+                if len(correction.path)
+                else 0,
+            )
+        t0 = time.perf_counter()
+        report = planner.repair(regions)
+        repaired = planner.result()
+        global_s = time.perf_counter() - t0
+        violations = planner.invariant_violations()
+        record.update(
+            global_repair_s=global_s,
+            repair_only_s=report.time_s,
+            invalidated_nodes=report.invalidated_nodes,
+            orphans=report.orphans,
+            reconnected_orphans=report.reconnected_orphans,
+            removed_nodes=report.removed_nodes,
+            dropped_connections=report.dropped_connections,
+            invalid_pairs=len(report.invalid_pairs),
+            checked_edges=report.checked_edges,
+            pairs_connected=repaired.pairs_connected,
+            mean_pair_cost=repaired.mean_pair_cost(),
+            invalid_paths=count_invalid_paths(
+                world.low, world.high, all_obstacles, world.robot_radius, repaired.paths, spacing
+            ),
+            invariant_violations=violations,
+            nodes=planner.forest.node_count,
+        )
+        record.update(_fresh(problem, 7919 * (item["seed"] + 1) + k, n_max, global_s, repaired, item["fresh_cap_s"]))
+        out["events"].append(record)
+        # planning continues between events (anytime), as in a run
+        planner.solve(ob.timedPlannerTerminationCondition(item["between_s"]))
+    return out
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    events = [e for r in runs for e in r.get("events", [])]
+    local = [e["local_correction_s"] for e in events if "local_correction_s" in e]
+    repair = [e["global_repair_s"] for e in events]
+    fresh_t = [e["fresh_time_to_same_cost_s"] for e in events]
+    repair_ratio = [
+        e["global_repair_s"] / e["fresh_time_to_same_cost_s"] for e in events if e["fresh_time_to_same_cost_s"] > 0
+    ]
+    cost_ratio = [e["repaired_over_fresh_cost_at_equal_time"] for e in events]
+    return {
+        "events": len(events),
+        "local_correction_s": {"median": _pct(local, 50), "p95": _pct(local, 95), "n": len(local)},
+        "local_correction_found_path": sum(1 for e in events if e.get("local_status") == "EXACT_SOLUTION"),
+        "global_repair_s": {"median": _pct(repair, 50), "p95": _pct(repair, 95)},
+        "fresh_time_to_same_cost_s": {
+            "median": _pct(fresh_t, 50),
+            "capped_events": sum(1 for e in events if not e["fresh_reached_same_cost"]),
+        },
+        "global_repair_over_fresh_time_to_same_cost": {"median": _pct(repair_ratio, 50)},
+        "repaired_over_fresh_cost_at_equal_time": {
+            "median": _pct(cost_ratio, 50),
+            "fresh_connected_none_events": sum(1 for e in events if e["equal_time_common_pairs"] == 0),
+        },
+        "invalid_paths": sum(e["invalid_paths"] + e.get("local_invalid", 0) for e in events),
+        "invariant_violations": sum(len(e["invariant_violations"]) for e in events),
+        "pairs_disconnected_after_repair": sum(1 for e in events if e["pairs_connected"] < 10),
+        "per_event": [{"world": r["world"], "seed": r["seed"], **e} for r in runs for e in r.get("events", [])],
+        "items": [{k: v for k, v in r.items() if k != "events"} for r in runs],
+    }
+
+
+def targets(s: dict[str, Any]) -> dict[str, Any]:
+    def le(value: float | None, bound: float) -> bool:
+        return value is not None and value <= bound
+
+    return {
+        "local_correction_median_le_50ms": le(s["local_correction_s"]["median"], 0.05),
+        "local_correction_p95_le_180ms": le(s["local_correction_s"]["p95"], 0.18),
+        "global_repair_le_0.3x_fresh_time_to_same_cost": le(
+            s["global_repair_over_fresh_time_to_same_cost"]["median"], 0.3
+        ),
+        "repaired_cost_le_1.03x_fresh_at_equal_time": le(s["repaired_over_fresh_cost_at_equal_time"]["median"], 1.03),
+        "zero_invalid_paths": s["invalid_paths"] == 0,
+        "zero_invariant_violations": s["invariant_violations"] == 0,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="20 events: 2 worlds x 2 seeds x 5 events")
+    parser.add_argument("--json", dest="json_out", default=None, help="write the report here")
+    parser.add_argument("--worlds", nargs="+", default=None, help=f"thesis worlds (default {' '.join(WORLDS)})")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per world (default 5, quick 2)")
+    parser.add_argument("--events", type=int, default=None, help="events per item (default 10, quick 5)")
+    parser.add_argument("--settle", type=float, default=5.0, help="seconds of pruned planning after connection")
+    parser.add_argument("--between", type=float, default=1.0, help="seconds of planning between events")
+    parser.add_argument("--connect-cap", type=float, default=120.0, help="seconds to connect every pair")
+    parser.add_argument("--fresh-cap", type=float, default=60.0, help="seconds cap of a fresh run")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--serial", action="store_true", help="run in this process")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    from robots.parallel import EngineOptions, iter_items
+
+    logging.basicConfig(level=logging.WARNING)
+    worlds = args.worlds or list(QUICK_WORLDS if args.quick else WORLDS)
+    seeds = args.seeds if args.seeds is not None else (2 if args.quick else 5)
+    per_item = args.events if args.events is not None else (5 if args.quick else 10)
+    items = [
+        {
+            "world": w,
+            "seed": s,
+            "events": per_item,
+            "settle_s": args.settle,
+            "between_s": args.between,
+            "connect_cap_s": args.connect_cap,
+            "fresh_cap_s": args.fresh_cap if not args.quick else min(args.fresh_cap, 30.0),
+        }
+        for s in range(seeds)
+        for w in worlds
+    ]
+    engine = EngineOptions(
+        workers=args.workers, serial=args.serial, progress=False if args.quiet else None, description="items"
+    )
+    started = time.perf_counter()
+    runs: list[dict[str, Any]] = []
+    report: dict[str, Any] = {}
+    for _, run in iter_items(run_item, items, engine):
+        runs.append(run)
+        report = summarise(runs)
+        report.update(
+            quick=args.quick,
+            items_done=len(runs),
+            items_planned=len(items),
+            wall_s=time.perf_counter() - started,
+            machine="2 cores shared with other processes",
+            errors=[r for r in runs if "error" in r],
+        )
+        report["targets"] = targets(report)
+        if args.json_out:
+            tmp = Path(args.json_out + ".tmp")
+            tmp.write_text(json.dumps(report) + "\n", encoding="utf-8")
+            tmp.replace(args.json_out)
+    brief = {k: v for k, v in report.items() if k not in ("per_event", "items")}
+    print(json.dumps(brief, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
