@@ -5,6 +5,7 @@ in its class body: nanobind types take a single base, so no mixin class):
 
 * :func:`repair`: every tree after the world changed (Algorithm 3 lines 1-5);
 * :func:`local_path_correction`: Algorithm 2 for the pair being executed;
+* :func:`global_replanning`: both of the above for Algorithm 3's motion layer;
 * :func:`add_virtual_landmark` / :func:`remove_virtual_landmark`:
   the robot's configuration as a landmark (Algorithm 3 line 7), incrementally: one more tree,
   one more row and column of the cost matrix, nothing rebuilt.
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -38,7 +40,9 @@ FloatArray = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "GlobalReplanning",
     "add_virtual_landmark",
+    "global_replanning",
     "local_path_correction",
     "planner_statistics",
     "remove_virtual_landmark",
@@ -214,6 +218,29 @@ def remove_virtual_landmark(self: MultiTrrtStar, index: int) -> None:
     self._assembler.forget_landmark(index)
     self._pair_cache = None
     self._result_cache = None
+
+
+@dataclass(frozen=True)
+class GlobalReplanning:
+    """Result of :func:`global_replanning` (Algorithm 3, motion layer)."""
+
+    repair: RepairReport
+    robot_landmark: int
+    """Index of the virtual landmark at the robot's configuration."""
+    costs_from_robot: FloatArray
+    """(m + 1,) cost from the robot to every landmark (inf where the trees hold no path)."""
+    time_s: float
+
+
+def global_replanning(self: MultiTrrtStar, regions: ArrayLike, robot_state: ArrayLike) -> GlobalReplanning:
+    """Algorithm 3 (motion layer): repair every tree, then add the robot's configuration as a
+    virtual landmark, giving the costs from the robot to every landmark (lines 1-7)."""
+    started = time.perf_counter()
+    self._check_state(robot_state, "robot configuration")
+    report = self.repair(regions)
+    index = self.add_virtual_landmark(robot_state)
+    costs = self.result().cost_matrix[index].copy()
+    return GlobalReplanning(report, index, costs, time.perf_counter() - started)
 
 
 def planner_statistics(self: MultiTrrtStar) -> dict[str, Any]:

@@ -102,6 +102,7 @@ class MultiTrrtStar(TampPlanner):
     local_path_correction = dynamic_ops.local_path_correction
     add_virtual_landmark = dynamic_ops.add_virtual_landmark
     remove_virtual_landmark = dynamic_ops.remove_virtual_landmark
+    global_replanning = dynamic_ops.global_replanning
     planner_statistics = dynamic_ops.planner_statistics
     _require_context = dynamic_ops._require_context
     _check_state = dynamic_ops._check_state

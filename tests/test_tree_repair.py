@@ -179,6 +179,13 @@ def test_local_path_correction_returns_a_valid_path_from_the_robot_to_the_goal()
     assert math.isfinite(correction.old_cost) and correction.repair is not None
     # the planner's trees are not changed by a local correction
     assert [planner.forest.tree_size(t) for t in range(4)] == sizes if planner.forest else True
+    # Algorithm 3: repair every tree, then the robot as a virtual landmark
+    replanned = planner.global_replanning(regions, robot)
+    assert replanned.robot_landmark == 4 and replanned.costs_from_robot.shape == (5,)
+    assert np.isfinite(replanned.costs_from_robot[1])
+    for states in planner.result().paths.values():
+        assert _free(obstacles, states)
+    assert planner.invariant_violations() == []
 
 
 def test_virtual_landmark_is_incremental_and_changes_no_other_pair() -> None:
