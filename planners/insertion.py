@@ -76,10 +76,11 @@ def remove_nodes(ctx: SearchContext, slots: IntArray) -> tuple[IntArray, int]:
     state_costs = forest.state_costs[slots].copy()
     dropped = ctx.connections.purge(slots)
     orphans = forest.remove_nodes(slots)
-    for t in np.unique(trees).tolist():
-        remaining = forest.state_costs[forest.tree_slots(t)]
-        for c in state_costs[trees == t].tolist():
-            ctx.transition.forget_node(t, c, remaining)
+    transition = ctx.transition
+    for t, c in zip(trees.tolist(), state_costs.tolist(), strict=True):
+        # the tree's remaining costs are needed only when the node held c_lo or c_hi
+        held = c <= transition.cost_low[t] or c >= transition.cost_high[t]
+        transition.forget_node(t, c, forest.state_costs[forest.tree_slots(t)] if held else None)
     return orphans, dropped
 
 

@@ -65,7 +65,7 @@ class MultiTrrtOptions:
     stop_at_nodes: int = 0
     """End solve() once the trees hold this many nodes in total (0: no limit; thesis 4.4 counts
     its 5000 "successful iterations" this way)."""
-    prune_refresh: int = 64
+    prune_refresh: int = 256
     """Iterations between refreshes of the per-pair best costs used by the usefulness of
     Eq. 5.3 (pruning condition 3; a Dijkstra over the forest per refresh)."""
     graph_paths: bool = True

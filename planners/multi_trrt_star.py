@@ -88,7 +88,7 @@ _PARAMS: list[tuple[str, type, str]] = [
     ("max_iterations", int, "0:1000:10000000"),
     ("max_nodes", int, "0:1000:10000000"),
     ("stop_at_nodes", int, "0:1000:10000000"),
-    ("prune_refresh", int, "1:64:100000"),
+    ("prune_refresh", int, "1:256:100000"),
     ("graph_paths", bool, "0,1"),
     ("single_tree", bool, "0,1"),
 ]

@@ -103,7 +103,9 @@ class SpatialIndex:
 
     def _maybe_compact(self, positions: FloatArray) -> None:
         dead = len(self._kd_slots) - self._kd_live
-        if dead > max(self._rebuild_min, self._kd_live):
+        # removals (pruning, repair) leave dead entries that nearest() must step over: rebuild
+        # once they are a quarter of the live ones (a rebuild is cheap next to many k-queries)
+        if dead > max(self._rebuild_min, self._kd_live // 4):
             self.rebuild(positions)
 
     def nearest(self, q: FloatArray, positions: FloatArray) -> tuple[int, float]:
@@ -122,11 +124,16 @@ class SpatialIndex:
                 if dd < best_dist:
                     best_slot, best_dist = int(self._kd_slots[ii]), float(dd)
                 return best_slot, best_dist
-            k = min(n, 1 + (n - self._kd_live))  # enough to pass every dead entry in the worst case
-            dist, idx = self._kd.query(q, k=k)
-            dist = np.atleast_1d(dist)
-            idx = np.atleast_1d(idx)
-            live = np.flatnonzero((idx < n) & ~self._kd_dead[np.minimum(idx, n - 1)])
+            worst = min(n, 1 + (n - self._kd_live))  # enough to pass every dead entry
+            k = min(worst, 8)
+            while True:  # few dead entries are near any query: try a small k first, grow if needed
+                dist, idx = self._kd.query(q, k=k)
+                dist = np.atleast_1d(dist)
+                idx = np.atleast_1d(idx)
+                live = np.flatnonzero((idx < n) & ~self._kd_dead[np.minimum(idx, n - 1)])
+                if live.size or k >= worst:
+                    break
+                k = min(worst, 4 * k)
             if live.size and dist[live[0]] < best_dist:
                 best_slot, best_dist = int(self._kd_slots[idx[live[0]]]), float(dist[live[0]])
         return best_slot, best_dist
