@@ -38,12 +38,12 @@ from numpy.typing import NDArray
 from ompl import base as ob
 
 from ompl_ext.costmaps import UniformCostMap
-from ompl_ext.multigoal import MultiGoalResult, declared_landmarks
+from ompl_ext.multigoal import MultiGoalResult
 from ompl_ext.objectives import PathCostObjective
 from ompl_ext.planner_base import TampPlanner, TreeArrays
 from ompl_ext.spaces import array_to_path, goal_state_array, space_bounds
 from ompl_ext.validity import check_edges, checker_of, resolution_of
-from planners import dynamic_ops
+from planners import dynamic_ops, landmark_input
 from planners.connections import ConnectionSet
 from planners.graph_search import direct_paths, graph_paths, tree_pair_path
 from planners.insertion import Candidates, SearchContext, insert_state, parent_candidates
@@ -227,58 +227,10 @@ class MultiTrrtStar(TampPlanner):
     # ------------------------------------------------------------------ input
 
     def _landmarks_from(self, starts: FloatArray) -> FloatArray:
-        pdef = self.getProblemDefinition()
-        dim = starts.shape[1]
-        goal = goal_state_array(pdef, dim)
-        marks = starts
-        if goal is not None and not np.any(np.all(np.isclose(starts, goal, rtol=0, atol=1e-12), axis=1)):
-            marks = np.vstack([starts, goal[None]])
-        return marks
+        return landmark_input.landmarks_from(self.getProblemDefinition(), starts)
 
     def validate_starts(self, starts: FloatArray) -> tuple[str, str] | None:
-        pdef = self.getProblemDefinition()
-        declared = declared_landmarks(pdef)
-        given = int(pdef.getStartStateCount())
-        if len(starts) < given:
-            # OMPL dropped some start states: name the first one (bounds or collision)
-            si = self.getSpaceInformation()
-            low, high = space_bounds(si)
-            if declared is not None and len(declared) == given:
-                kept = {tuple(np.round(s, 12)) for s in starts}
-                for k, q in enumerate(declared):
-                    if tuple(np.round(q, 12)) not in kept:
-                        outside = bool(np.any((q < low) | (q > high)))
-                        where = f"outside the bounds {low.tolist()}..{high.tolist()}" if outside else "in collision"
-                        return "INVALID_START", f"landmark {k} {q.tolist()} is {where}"
-            return "INVALID_START", (
-                f"{given - len(starts)} of {given} landmarks (start states) are outside the bounds or in collision"
-            )
-        problem = super().validate_starts(starts)
-        if problem is not None:
-            return problem
-        marks = self._landmarks_from(starts)
-        if len(marks) < 2:
-            return "INVALID_START", f"multi-goal planning needs at least two landmarks, got {len(marks)}"
-        if self.options.single_tree and len(marks) != 2:
-            return "INVALID_START", (
-                f"{self.getName()} plans one pair: expected one start and one goal, got {len(marks)} landmarks"
-            )
-        diff = np.linalg.norm(marks[:, None, :] - marks[None, :, :], axis=2)
-        i, j = np.triu_indices(len(marks), 1)
-        dup = np.flatnonzero(diff[i, j] <= 1e-9)
-        if dup.size:
-            k = int(dup[0])
-            a, b = int(i[k]), int(j[k])
-            return "INVALID_START", f"landmarks {a} and {b} are duplicates ({marks[a].tolist()})"
-        if len(marks) > len(starts):
-            goal = marks[-1]
-            low, high = space_bounds(self.getSpaceInformation())
-            checker = checker_of(self.getSpaceInformation())
-            inside = bool(np.all((goal >= low) & (goal <= high)))
-            valid = inside and (bool(checker.is_valid(goal)) if checker is not None else True)
-            if not valid:
-                return "INVALID_GOAL", f"goal state {goal.tolist()} is outside the bounds or in collision"
-        return None
+        return landmark_input.check_starts(self, starts, TampPlanner.validate_starts(self, starts))
 
     # ------------------------------------------------------------------ setup of one solve
 

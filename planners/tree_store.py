@@ -159,6 +159,10 @@ class Forest:
     def tree_size(self, tree: int) -> int:
         return self._sizes[tree]
 
+    def index_list(self) -> list[SpatialIndex]:
+        """The spatial index of every tree (index = tree id)."""
+        return list(self._index)
+
     def index_of(self, tree: int) -> SpatialIndex:
         return self._index[tree]
 
@@ -537,51 +541,10 @@ class Forest:
         return float(np.max(np.abs(self._cost[alive] - expected)))
 
     def invariant_violations(self, tolerance: float = 1e-6) -> list[str]:
-        """Every broken tree invariant, in words (empty: the forest is consistent).
+        """Every broken tree invariant, in words (see :func:`planners.tree_invariants.forest_violations`)."""
+        from planners.tree_invariants import forest_violations
 
-        Checks: no NaN cost; cost-to-root = parent's + edge cost (relative ``tolerance``);
-        rooted nodes have finite costs and reach their own tree's root; no orphan (or dead
-        slot) is in a spatial index, so none can be chosen as a parent; child counts agree
-        with the parent array.
-        """
-        problems: list[str] = []
-        alive = self.alive
-        costs = self.costs
-        if np.any(np.isnan(costs[alive])):
-            problems.append(f"{int(np.count_nonzero(np.isnan(costs[alive])))} NaN costs")
-        rooted = np.flatnonzero(alive & ~self.orphaned & (self.parents >= 0))
-        if rooted.size:
-            expected = costs[self.parents[rooted]] + self.edge_costs[rooted]
-            err = np.abs(costs[rooted] - expected) / (1.0 + np.abs(expected))
-            bad = int(np.count_nonzero(~(err <= tolerance)))
-            if bad:
-                problems.append(f"{bad} nodes break cost = parent cost + edge cost")
-            if np.any(self.orphaned[self.parents[rooted]]):
-                problems.append("a rooted node has an orphan parent")
-        if np.any(~np.isfinite(costs[alive & ~self.orphaned])):
-            problems.append("a rooted node has a non-finite cost")
-        for tree, index in enumerate(self._index):
-            slots = index.slots()
-            if np.any(~alive[slots]) or np.any(self.orphaned[slots]):
-                problems.append(f"tree {tree}: an orphan or dead slot is in the spatial index")
-            if np.any(self.tree_ids[slots] != tree):
-                problems.append(f"tree {tree}: its spatial index holds another tree's node")
-        counts = np.bincount(self.parents[alive & (self.parents >= 0)], minlength=self._used)[: self._used]
-        if np.any(counts != self.child_counts):
-            problems.append("child counts disagree with the parent array")
-        # every rooted node's parent chain ends at its own root: walk all chains at once
-        if rooted.size:
-            cur = rooted.copy()
-            for _ in range(self._used + 1):
-                up = self.parents[cur]
-                move = up >= 0
-                if not np.any(move):
-                    break
-                cur = np.where(move, up, cur)
-            roots = np.array(self.roots, dtype=np.intp)
-            if np.any(cur != roots[self.tree_ids[rooted]]):
-                problems.append("a rooted node does not reach its own tree's root")
-        return problems
+        return forest_violations(self, tolerance)
 
     def memory_bytes(self) -> int:
         """Bytes of every array and spatial index this forest holds (allocated capacity)."""
