@@ -8,9 +8,10 @@ edges plus their shared connection states, which are one state held by both tree
 original trees are not touched (other pairs use them).  Rooting at the goal means the root
 never moves while the robot does (thesis 2.1.2).
 
-Then, when changed regions are given, the merged tree is repaired (invalidateNodes,
-updateOrphans, rewireTree: Algorithm 2 lines 5-7, :func:`planners.repair.repair_forest`), the
-robot's configuration is inserted with the usual parent search (the cheapest neighbour with a
+Then, when changed regions are given, Algorithm 2 lines 5-7 run on the merge, vectorised
+(:func:`_local_repair`: invalid nodes and edges left out, bypass edges between valid neighbours
+around the regions added, the best-first merge as the rewire queue), the robot's configuration
+is inserted with the usual parent search (the cheapest neighbour with a
 collision-free edge) and the new path runs from it down the tree to the goal (line 8).  The
 new and old costs are returned; the caller applies Eq. 5.2 (global re-planning when the new
 cost exceeds eta_d times the old one; Algorithm 2 line 10 writes the factor as 1 + eta).
@@ -26,7 +27,7 @@ from numpy.typing import NDArray
 
 from planners.connections import ConnectionSet
 from planners.insertion import SearchContext, parent_candidates
-from planners.repair import ForestRepair, repair_forest
+from planners.repair import ForestRepair, points_in_boxes, segments_meet_boxes
 from planners.transition_test import TransitionTest
 from planners.tree_store import Forest
 
@@ -73,20 +74,37 @@ class MergedTree:
     """Slot in the planner's forest of each merged slot (index = merged slot; -1 unused)."""
 
 
-def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int, goal_tree: int) -> MergedTree:
+def merge_pair_trees(
+    forest: Forest,
+    connections: ConnectionSet,
+    start_tree: int,
+    goal_tree: int,
+    invalid_nodes: IntArray | None = None,
+    invalid_edges: IntArray | None = None,
+    extra_edges: tuple[IntArray, IntArray, FloatArray] | None = None,
+) -> MergedTree:
     """Best-first merge of two trees into one rooted at ``goal_tree``'s root (see the module docstring).
 
     The cost of every merged node is its shortest cost to the goal over both trees' valid
     edges (orphaned subtrees included: their edges are valid, only their own root is cut off)
-    and shared states; the two copies of a connection state become one node.
+    and shared states; the two copies of a connection state become one node.  ``invalid_nodes``
+    (slots) and ``invalid_edges`` (child slots of invalid parent edges) are left out;
+    ``extra_edges`` (slot a, slot b, cost) are added (the bypass edges of a local repair).
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree]))
+    keep_node = forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree])
+    if invalid_nodes is not None:
+        keep_node[invalid_nodes] = False
+    members = np.flatnonzero(keep_node)
     local = np.full(forest.used, -1, dtype=np.intp)
     local[members] = np.arange(len(members))
-    child = members[forest.parents[members] >= 0]
+    keep_edge = keep_node.copy()
+    if invalid_edges is not None:
+        keep_edge[invalid_edges] = False
+    child = members[(forest.parents[members] >= 0) & keep_edge[members]]
+    child = child[local[forest.parents[child]] >= 0]
     weight = np.maximum(forest.edge_costs[child], 1e-300)
     rows = [local[forest.parents[child]], local[child]]
     cols = [local[child], local[forest.parents[child]]]
@@ -99,6 +117,12 @@ def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int
     rows += [link_a, link_b]
     cols += [link_b, link_a]
     weights += [np.full(len(link_a), 1e-300)] * 2
+    if extra_edges is not None and len(extra_edges[0]):
+        ea, eb, ew = local[extra_edges[0]], local[extra_edges[1]], np.maximum(extra_edges[2], 1e-300)
+        fine = (ea >= 0) & (eb >= 0)
+        rows += [ea[fine], eb[fine]]
+        cols += [eb[fine], ea[fine]]
+        weights += [ew[fine], ew[fine]]
     k = len(members)
     graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(k, k))
     root_local = int(local[forest.roots[goal_tree]])
@@ -111,6 +135,11 @@ def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int
     twin[link_b[via_a]] = True
     via_b = pred[link_a] == link_b
     twin[link_a[via_b]] = True
+    # a bypass edge may join the same pair of nodes as a link: only a zero-length step is a twin
+    pos_m = forest.positions[members]
+    t = np.flatnonzero(twin)
+    same = np.linalg.norm(pos_m[t] - pos_m[np.maximum(pred[t], 0)], axis=1) <= 1e-12
+    twin[t[~same]] = False
     rep = np.arange(k)
     for _ in range(4):  # a twin's representative is its predecessor's (chains are short)
         t = np.flatnonzero(twin)
@@ -130,6 +159,58 @@ def merge_pair_trees(forest: Forest, connections: ConnectionSet, start_tree: int
     source = np.full(merged.used, -1, dtype=np.intp)
     source[slots] = src
     return MergedTree(merged, source)
+
+
+def _local_repair(
+    ctx: SearchContext, start_tree: int, goal_tree: int, regions: FloatArray
+) -> tuple[IntArray, IntArray, tuple[IntArray, IntArray, FloatArray], ForestRepair]:
+    """Algorithm 2 lines 5-7 for the merge, vectorised, without touching the planner's trees.
+
+    invalidateNodes: the pair's nodes inside a region are re-checked (one batch) and the edges
+    whose swept segment meets a region (one batch).  updateOrphans / rewireTree: the nodes cut
+    off are those the best-first merge no longer reaches; what reconnects them are the bypass
+    edges, every pair of valid neighbours (within the neighbour radius) near a region, costed
+    and checked in one batch.  The merge's best-first expansion (lowest cost to the goal
+    first, relaxing every edge) then is the rewire queue ordered by cost-to-root of RRTX's
+    reduceInconsistency, over the tree edges plus these new ones.
+    """
+    from scipy.spatial import cKDTree
+
+    forest = ctx.forest
+    out = ForestRepair()
+    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree]))
+    pos = forest.positions
+    inside = members[points_in_boxes(pos[members], regions)]
+    bad_nodes = inside[~ctx.states_valid(pos[inside])] if inside.size else inside
+    roots = np.array([forest.roots[start_tree], forest.roots[goal_tree]], dtype=np.intp)
+    bad_nodes = np.setdiff1d(bad_nodes, roots)
+    is_bad = np.zeros(forest.used, dtype=bool)
+    is_bad[bad_nodes] = True
+    child = members[(forest.parents[members] >= 0) & ~is_bad[members]]
+    child = child[~is_bad[forest.parents[child]]]
+    swept = child[segments_meet_boxes(pos[forest.parents[child]], pos[child], regions)]
+    bad_edges = swept[~ctx.edges_valid(pos[forest.parents[swept]], pos[swept])] if swept.size else swept
+    # bypass edges between valid neighbours around the regions
+    radius = max(ctx.radius(start_tree), ctx.radius(goal_tree))
+    grown = np.stack([regions[:, 0] - radius, regions[:, 1] + radius], axis=1)
+    around = members[points_in_boxes(pos[members], grown) & ~is_bad[members]]
+    empty = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
+    bypass = empty
+    if len(around) > 1:
+        pairs = cKDTree(pos[around]).query_pairs(radius, output_type="ndarray")
+        if len(pairs):
+            a, b = around[pairs[:, 0]], around[pairs[:, 1]]
+            apart = np.linalg.norm(pos[a] - pos[b], axis=1) > 1e-12
+            a, b = a[apart], b[apart]
+            ok = ctx.edges_valid(pos[a], pos[b]) if len(a) else np.zeros(0, dtype=bool)
+            out.checked_edges += len(a)
+            a, b = a[ok], b[ok]
+            bypass = (a, b, ctx.cost.segments(pos[a], pos[b]))
+    out.invalidated_nodes = len(bad_nodes)
+    out.invalidated_edges = len(bad_edges)
+    out.checked_edges += len(swept)
+    out.bypass_edges = len(bypass[0])
+    return bad_nodes, bad_edges, bypass, out
 
 
 def remaining_path(path: FloatArray, robot_state: FloatArray) -> FloatArray:
@@ -160,7 +241,12 @@ def correct_path(
 ) -> PathCorrection:
     """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring)."""
     started = time.perf_counter()
-    merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree)
+    fixed = None
+    if regions is not None and len(regions):
+        bad_nodes, bad_edges, bypass, fixed = _local_repair(ctx, start_tree, goal_tree, regions)
+        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree, bad_nodes, bad_edges, bypass)
+    else:
+        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree)
     sub = SearchContext(
         forest=merged.forest,
         connections=ConnectionSet(),
@@ -173,8 +259,9 @@ def correct_path(
         eta=ctx.eta,
         volume=ctx.volume,
     )
-    sub.transition.set_statistics(0, merged.forest.state_costs[merged.forest.tree_slots(0)])
-    fixed = repair_forest(sub, regions) if regions is not None and len(regions) else None
+    if fixed is not None:
+        members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, [start_tree, goal_tree])))
+        fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)
     d = ctx.forest.dimension
     old_cost = float("inf")
     if old_path is not None and len(old_path) >= 2:

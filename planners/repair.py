@@ -47,7 +47,14 @@ IntArray = NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["ForestRepair", "RepairReport", "check_regions", "repair_forest", "segments_meet_boxes"]
+__all__ = [
+    "ForestRepair",
+    "RepairReport",
+    "check_regions",
+    "points_in_boxes",
+    "repair_forest",
+    "segments_meet_boxes",
+]
 
 
 @dataclass(frozen=True)
@@ -98,6 +105,8 @@ class ForestRepair:
     rewired_nodes: int = 0
     blocked_trees: tuple[int, ...] = ()
     orphans_left: int = 0
+    bypass_edges: int = 0
+    """New valid edges between neighbours near the regions (the local correction's rewiring)."""
 
 
 def check_regions(regions: object, low: FloatArray, high: FloatArray) -> FloatArray:
@@ -157,7 +166,7 @@ def segments_meet_boxes(a: FloatArray, b: FloatArray, boxes: FloatArray) -> NDAr
     return hit
 
 
-def _points_in_boxes(q: FloatArray, boxes: FloatArray) -> NDArray[np.bool_]:
+def points_in_boxes(q: FloatArray, boxes: FloatArray) -> NDArray[np.bool_]:
     inside = np.zeros(len(q), dtype=bool)
     for lo, hi in boxes:
         inside |= np.all((q >= lo) & (q <= hi), axis=1)
@@ -177,7 +186,7 @@ def repair_forest(ctx: SearchContext, regions: FloatArray, trees: list[int] | No
     slots = np.flatnonzero(alive)
     # 1. invalidateNodes: nodes in a region, then the edges whose segment meets a region
     pos = forest.positions
-    candidates = slots[_points_in_boxes(pos[slots], regions)]
+    candidates = slots[points_in_boxes(pos[slots], regions)]
     invalid_nodes = candidates[~ctx.states_valid(pos[candidates])] if candidates.size else candidates
     roots = np.array(forest.roots, dtype=np.intp)
     dead_roots = np.intersect1d(invalid_nodes, roots)
