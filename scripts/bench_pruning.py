@@ -7,11 +7,16 @@ Per seed, on one thesis world (the same world for every seed, the planner seed v
    n_b nodes, for each n_b in turn (one run passes 10 000, 20 000, 30 000);
 3. **expansion with pruning**: a second planner with the same seed rebuilds the same initial
    solution (the search is deterministic for a seed), then continues with pruning at
-   N_max = n_a for the wall time standard expansion needed to reach each n_b.
+   N_max = n_a for the CPU time standard expansion needed to reach n_b.
+
+One work item is one (n_b, seed); the items of the smallest n_b run first, so a run cut short
+still reports whole settings.
 
 Both sides play by the same rules: the same world, seeds, initial solution and post-processing
 (cost-aware shortcutting of the final paths), the same success definition (the mean over the
-landmark pairs of the shortcut path cost, Eq. 4.1) and the same wall time; both run under
+landmark pairs of the shortcut path cost, Eq. 4.1) and the same CPU time of the worker process
+(the thesis says wall time; on a shared machine a wall-time budget hands each side whatever the
+other jobs leave it, so both budgets and the time per iteration are CPU seconds); both run under
 ``tracemalloc`` (its overhead applies to both alike).  Measured: mean pair cost, tree memory
 (bytes of every array and spatial index the planner holds for its trees and connections, and
 the ``tracemalloc`` peak of the phase), node count, and the time per iteration along the run
@@ -80,12 +85,16 @@ def _initial(planner: Any, n_a: int, cap_s: float) -> dict[str, Any]:
 
 
 def _chunk(planner: Any, iterations: int, seconds: float) -> float:
+    """Run ``iterations`` (at most ``seconds`` of wall time); returns the CPU seconds spent.
+
+    CPU time of this process, not wall time: the machine is shared, and a budget in wall time
+    would hand each side whatever share of the cores the other jobs left it."""
     from ompl import base as ob
 
     planner.set_param("max_iterations", iterations)
-    started = time.perf_counter()
+    started = time.process_time()
     planner.solve(ob.timedPlannerTerminationCondition(seconds))
-    return time.perf_counter() - started
+    return time.process_time() - started
 
 
 def run_seed(item: dict[str, Any]) -> dict[str, Any]:
@@ -107,7 +116,7 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     for n_b in n_bs:
         while planner.forest.node_count < n_b and elapsed < cap_s:
             before = planner.iterations
-            dt = _chunk(planner, chunk, cap_s - elapsed)
+            dt = _chunk(planner, chunk, 1e9)
             elapsed += dt
             per_iter.append(
                 {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
@@ -118,7 +127,7 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
             "memory_bytes": planner.memory_bytes(),
             "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
             "nodes": result.nodes,
-            "time_s": elapsed,
+            "cpu_s": elapsed,
             "iterations": planner.iterations - out["initial"]["iterations"],
         }
     tracemalloc.stop()
@@ -135,10 +144,13 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     elapsed, per_iter = 0.0, []
     pruned: dict[int, dict[str, Any]] = {}
     for n_b in n_bs:
-        budget = standard[n_b]["time_s"]
+        budget = standard[n_b]["cpu_s"]
         while elapsed < budget - 1e-3:
             before = planner.iterations
-            dt = _chunk(planner, chunk, budget - elapsed)
+            rate = per_iter[-1]["s_per_iteration"] if per_iter else None
+            # the last chunk only as long as the CPU budget left (no overshoot in favour of pruning)
+            size = chunk if rate is None else max(16, min(chunk, int((budget - elapsed) / max(rate, 1e-9))))
+            dt = _chunk(planner, size, 1e9)
             elapsed += dt
             per_iter.append(
                 {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
@@ -149,7 +161,7 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
             "memory_bytes": planner.memory_bytes(),
             "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
             "nodes": result.nodes,
-            "time_s": elapsed,
+            "cpu_s": elapsed,
             "iterations": planner.iterations - again["iterations"],
             "statistics": planner.planner_statistics(),
         }
@@ -176,10 +188,12 @@ def _flatness(chunks: list[dict[str, Any]]) -> float | None:
 
 
 def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str, Any]:
-    ok = [r for r in runs if "error" not in r]
     settings = []
     for n_b in n_bs:
         key = str(n_b)
+        ok = [r for r in runs if "error" not in r and key in r.get("standard", {})]
+        if not ok:
+            continue
         init_cost = [r["initial"]["mean_pair_cost"] for r in ok]
         std_cost = [r["standard"][key]["mean_pair_cost"] for r in ok]
         pr_cost = [r["pruned"][key]["mean_pair_cost"] for r in ok]
@@ -205,7 +219,7 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "memory_bytes": _median(std_mem),
                     "tracemalloc_peak_bytes": _median([r["standard"][key]["tracemalloc_peak_bytes"] for r in ok]),
                     "nodes": _median([r["standard"][key]["nodes"] for r in ok]),
-                    "time_s": _median([r["standard"][key]["time_s"] for r in ok]),
+                    "cpu_s": _median([r["standard"][key]["cpu_s"] for r in ok]),
                     "per_seed": {"mean_pair_cost": std_cost, "memory_bytes": std_mem},
                 },
                 "pruned": {
@@ -213,7 +227,7 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "memory_bytes": _median(pr_mem),
                     "tracemalloc_peak_bytes": _median([r["pruned"][key]["tracemalloc_peak_bytes"] for r in ok]),
                     "nodes": _median([r["pruned"][key]["nodes"] for r in ok]),
-                    "time_s": _median([r["pruned"][key]["time_s"] for r in ok]),
+                    "cpu_s": _median([r["pruned"][key]["cpu_s"] for r in ok]),
                     "per_seed": {"mean_pair_cost": pr_cost, "memory_bytes": pr_mem},
                 },
                 "pruned_over_standard": {
@@ -269,7 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     seeds = args.seeds if args.seeds is not None else (3 if args.quick else 20)
     n_bs = args.n_b if args.n_b is not None else ([10000] if args.quick else [10000, 20000, 30000])
     items = [
-        {"seed": s, "n_a": args.n_a, "n_b": n_bs, "chunk": args.chunk, "cap_s": args.cap, "world": args.world}
+        {"seed": s, "n_a": args.n_a, "n_b": [n_b], "chunk": args.chunk, "cap_s": args.cap, "world": args.world}
+        for n_b in sorted(n_bs)
         for s in range(seeds)
     ]
     engine = EngineOptions(
@@ -285,8 +300,9 @@ def main(argv: list[str] | None = None) -> int:
         report.update(
             world=args.world,
             quick=args.quick,
-            seeds_done=len(done),
-            seeds_planned=seeds,
+            items_done=len(done),
+            items_planned=len(items),
+            seeds_planned_per_setting=seeds,
             wall_s=time.perf_counter() - started,
             machine="2 cores shared with other processes",
             rules="same world, seed, initial solution, shortcut post-processing and wall time for both sides",
