@@ -70,6 +70,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--until-connected", action="store_true", help="stop once every pair has a path")
     parser.add_argument("--json", dest="json_out", default=None, help="write status, cost matrix and paths here")
     parser.add_argument("--png", default=None, help="draw the trees and paths to this image (PNG, SVG, PDF, ...)")
+    parser.add_argument(
+        "--events",
+        default=None,
+        metavar="EVENTS.yaml",
+        help="obstacles appearing during the run ({events: [{at_s | at_iteration, obstacles}]}); "
+        "the trees are repaired at each event and planning continues",
+    )
     parser.set_defaults(func=run)
 
 
@@ -128,6 +135,11 @@ def run(args: argparse.Namespace) -> int:
         count = len(world.landmarks)
         raise InvalidInputError(f"multigoal: world '{world.name}' has {count} landmarks, need at least 2")
     check_landmarks_clear(world, args.world)
+    events = None
+    if args.events:
+        from tasks.world_events import load_events
+
+        events = load_events(args.events, world)
     problem = make_disc_problem(world)
     planner = allocate_planner(args.planner, problem.si, args.seed)
     for item in args.param:
@@ -155,25 +167,32 @@ def run(args: argparse.Namespace) -> int:
         seconds=args.iterations is None,
     )
     started = time.perf_counter()
+    event_log = None
+    if events is not None:
+        from tasks.world_events import run_with_events
 
-    def stop() -> bool:
-        # called by the planner every 16 iterations (cheap): the time budget, and the progress bar
-        elapsed = time.perf_counter() - started
-        if not bar.disable:
-            bar.n = int(planner.iterations) if args.iterations is not None else round(min(elapsed, seconds), 1)
-            postfix = {"pairs": f"{pairs_fn()}/{total_pairs}"} if pairs_fn is not None else {}
-            if args.iterations is None:
-                postfix["iterations"] = str(planner.iterations)
-            bar.set_postfix(postfix, refresh=False)
-            bar.refresh()
-        return elapsed >= seconds
+        bar.close()  # the event loop reports each event in the log instead
+        status, event_log = run_with_events(planner, problem.checker, world, events, seconds, args.iterations or 0)
+    else:
 
-    ptc = ob.PlannerTerminationCondition(stop)
-    try:
-        status = planner.solve(ptc)
-    finally:
-        bar.close()
-    del ptc
+        def stop() -> bool:
+            # called by the planner every 16 iterations (cheap): the time budget, and the progress bar
+            elapsed = time.perf_counter() - started
+            if not bar.disable:
+                bar.n = int(planner.iterations) if args.iterations is not None else round(min(elapsed, seconds), 1)
+                postfix = {"pairs": f"{pairs_fn()}/{total_pairs}"} if pairs_fn is not None else {}
+                if args.iterations is None:
+                    postfix["iterations"] = str(planner.iterations)
+                bar.set_postfix(postfix, refresh=False)
+                bar.refresh()
+            return elapsed >= seconds
+
+        ptc = ob.PlannerTerminationCondition(stop)
+        try:
+            status = planner.solve(ptc)
+        finally:
+            bar.close()
+        del ptc
     elapsed = time.perf_counter() - started
     status_name = planner.last_status_name
     if status_name in ("INVALID_START", "INVALID_GOAL"):
@@ -207,6 +226,8 @@ def run(args: argparse.Namespace) -> int:
             pairs_total=int(total_pairs),
             mean_pair_cost=mean_cost,
         )
+        if event_log is not None:
+            data["events"] = event_log
         write_json(json_out, data, indent=None)
         print(f"wrote {json_out}")
     if png is not None:

@@ -1,0 +1,312 @@
+"""Local path correction (thesis 5.4.1, Algorithm 2): one pair's trees merged, the robot re-attached.
+
+The trees of the pair being executed, ``T_i`` (rooted at the start landmark) and ``T_j``
+(rooted at the goal), are merged into one tree ``T_merge`` rooted at the goal: a best-first
+expansion from ``l_j`` over both trees' nodes, where the next node added is always the one
+with the lowest cost to ``l_j`` through the tree built so far (Dijkstra over both trees'
+edges plus their shared connection states, which are one state held by both trees).  The
+original trees are not touched (other pairs use them).  Rooting at the goal means the root
+never moves while the robot does (thesis 2.1.2).
+
+Then, when changed regions are given, Algorithm 2 lines 5-7 run on the merge, vectorised
+(:func:`_local_repair`: invalid nodes and edges left out, bypass edges between valid neighbours
+around the regions added, the best-first merge as the rewire queue), the robot's configuration
+is inserted with the usual parent search (the cheapest neighbour with a
+collision-free edge) and the new path runs from it down the tree to the goal (line 8).  The
+new and old costs are returned; the caller applies Eq. 5.2 (global re-planning when the new
+cost exceeds eta_d times the old one; Algorithm 2 line 10 writes the factor as 1 + eta).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planners.connections import ConnectionSet
+from planners.insertion import SearchContext, parent_candidates
+from planners.repair import ForestRepair, points_in_boxes, segments_meet_boxes
+from planners.transition_test import TransitionTest
+from planners.tree_store import Forest
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+__all__ = ["MergedTree", "PathCorrection", "correct_path", "merge_pair_trees", "remaining_path"]
+
+
+@dataclass(frozen=True)
+class PathCorrection:
+    """Result of :meth:`MultiTrrtStar.local_path_correction`."""
+
+    status: str
+    """``EXACT_SOLUTION`` (a new path), ``TIMEOUT`` (no collision-free edge from the robot's
+    configuration to the merged tree: the trees hold no path; re-plan globally)."""
+    path: FloatArray
+    """(N, d) from the robot's configuration to the goal landmark (empty (0, d) without a path)."""
+    new_cost: float
+    """Eq. 4.1 cost of ``path`` (inf without a path)."""
+    old_cost: float
+    """Eq. 4.1 cost of the rest of the old path from the robot's configuration (inf without one)."""
+    time_s: float
+    merged_nodes: int = 0
+    """Nodes of the merged tree (after its repair)."""
+    repair: ForestRepair | None = None
+    """What the repair of the merged tree changed (None when no region was given)."""
+    message: str = ""
+
+    @property
+    def exceeds(self) -> float:
+        """new_cost / old_cost (Eq. 5.2's ratio; inf when the old cost is 0 or unknown)."""
+        if not np.isfinite(self.old_cost) or self.old_cost <= 0:
+            return float("inf")
+        return float(self.new_cost / self.old_cost)
+
+
+@dataclass(frozen=True)
+class MergedTree:
+    """``T_merge``: a one-tree forest rooted at the goal landmark and the origin of each node."""
+
+    forest: Forest
+    source_slot: IntArray
+    """Slot in the planner's forest of each merged slot (index = merged slot; -1 unused)."""
+
+
+def merge_pair_trees(
+    forest: Forest,
+    connections: ConnectionSet,
+    start_tree: int,
+    goal_tree: int,
+    invalid_nodes: IntArray | None = None,
+    invalid_edges: IntArray | None = None,
+    extra_edges: tuple[IntArray, IntArray, FloatArray] | None = None,
+) -> MergedTree:
+    """Best-first merge of two trees into one rooted at ``goal_tree``'s root (see the module docstring).
+
+    The cost of every merged node is its shortest cost to the goal over both trees' valid
+    edges (orphaned subtrees included: their edges are valid, only their own root is cut off)
+    and shared states; the two copies of a connection state become one node.  ``invalid_nodes``
+    (slots) and ``invalid_edges`` (child slots of invalid parent edges) are left out;
+    ``extra_edges`` (slot a, slot b, cost) are added (the bypass edges of a local repair).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    keep_node = forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree])
+    if invalid_nodes is not None:
+        keep_node[invalid_nodes] = False
+    members = np.flatnonzero(keep_node)
+    local = np.full(forest.used, -1, dtype=np.intp)
+    local[members] = np.arange(len(members))
+    keep_edge = keep_node.copy()
+    if invalid_edges is not None:
+        keep_edge[invalid_edges] = False
+    child = members[(forest.parents[members] >= 0) & keep_edge[members]]
+    child = child[local[forest.parents[child]] >= 0]
+    weight = np.maximum(forest.edge_costs[child], 1e-300)
+    rows = [local[forest.parents[child]], local[child]]
+    cols = [local[child], local[forest.parents[child]]]
+    weights = [weight, weight]
+    a, b, ta, tb = connections.arrays()
+    pair = ((ta == start_tree) & (tb == goal_tree)) | ((ta == goal_tree) & (tb == start_tree))
+    link_a, link_b = local[a[pair]], local[b[pair]]
+    ok = (link_a >= 0) & (link_b >= 0)
+    link_a, link_b = link_a[ok], link_b[ok]
+    rows += [link_a, link_b]
+    cols += [link_b, link_a]
+    weights += [np.full(len(link_a), 1e-300)] * 2
+    if extra_edges is not None and len(extra_edges[0]):
+        ea, eb, ew = local[extra_edges[0]], local[extra_edges[1]], np.maximum(extra_edges[2], 1e-300)
+        fine = (ea >= 0) & (eb >= 0)
+        rows += [ea[fine], eb[fine]]
+        cols += [eb[fine], ea[fine]]
+        weights += [ew[fine], ew[fine]]
+    k = len(members)
+    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(k, k))
+    root_local = int(local[forest.roots[goal_tree]])
+    dist, pred = dijkstra(graph.tocsr(), directed=True, indices=root_local, return_predecessors=True)
+    dist = np.asarray(dist, dtype=np.float64)
+    pred = np.asarray(pred, dtype=np.intp)
+    # a node reached through a link is the twin of its predecessor (the same state): collapse it
+    twin = np.zeros(k, dtype=bool)
+    via_a = pred[link_b] == link_a
+    twin[link_b[via_a]] = True
+    via_b = pred[link_a] == link_b
+    twin[link_a[via_b]] = True
+    # a bypass edge may join the same pair of nodes as a link: only a zero-length step is a twin
+    pos_m = forest.positions[members]
+    t = np.flatnonzero(twin)
+    same = np.linalg.norm(pos_m[t] - pos_m[np.maximum(pred[t], 0)], axis=1) <= 1e-12
+    twin[t[~same]] = False
+    rep = np.arange(k)
+    for _ in range(4):  # a twin's representative is its predecessor's (chains are short)
+        t = np.flatnonzero(twin)
+        rep[t] = rep[pred[t]]
+    reached = np.isfinite(dist)
+    keep = np.flatnonzero(reached & ~twin)
+    keep = np.concatenate([[root_local], keep[keep != root_local]])
+    row_of = np.full(k, -1, dtype=np.intp)
+    row_of[keep] = np.arange(len(keep))
+    parent_node = np.where(pred[keep] >= 0, rep[np.maximum(pred[keep], 0)], -1)
+    parent_row = np.where(parent_node >= 0, row_of[np.maximum(parent_node, 0)], -1)
+    parent_row[0] = -1
+    edge = np.where(parent_row >= 0, dist[keep] - dist[np.maximum(parent_node, 0)], 0.0)
+    src = members[keep]
+    merged = Forest(forest.dimension)
+    slots = merged.add_tree_bulk(forest.positions[src], parent_row, edge, forest.state_costs[src], dist[keep])
+    source = np.full(merged.used, -1, dtype=np.intp)
+    source[slots] = src
+    return MergedTree(merged, source)
+
+
+def _local_repair(
+    ctx: SearchContext, start_tree: int, goal_tree: int, regions: FloatArray
+) -> tuple[IntArray, IntArray, tuple[IntArray, IntArray, FloatArray], ForestRepair]:
+    """Algorithm 2 lines 5-7 for the merge, vectorised, without touching the planner's trees.
+
+    invalidateNodes: the pair's nodes inside a region are re-checked (one batch) and the edges
+    whose swept segment meets a region (one batch).  updateOrphans / rewireTree: the nodes cut
+    off are those the best-first merge no longer reaches; what reconnects them are the bypass
+    edges, every pair of valid neighbours (within the neighbour radius) near a region, costed
+    and checked in one batch.  The merge's best-first expansion (lowest cost to the goal
+    first, relaxing every edge) then is the rewire queue ordered by cost-to-root of RRTX's
+    reduceInconsistency, over the tree edges plus these new ones.
+    """
+    from scipy.spatial import cKDTree
+
+    forest = ctx.forest
+    out = ForestRepair()
+    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree]))
+    pos = forest.positions
+    inside = members[points_in_boxes(pos[members], regions)]
+    bad_nodes = inside[~ctx.states_valid(pos[inside])] if inside.size else inside
+    roots = np.array([forest.roots[start_tree], forest.roots[goal_tree]], dtype=np.intp)
+    bad_nodes = np.setdiff1d(bad_nodes, roots)
+    is_bad = np.zeros(forest.used, dtype=bool)
+    is_bad[bad_nodes] = True
+    child = members[(forest.parents[members] >= 0) & ~is_bad[members]]
+    child = child[~is_bad[forest.parents[child]]]
+    swept = child[segments_meet_boxes(pos[forest.parents[child]], pos[child], regions)]
+    bad_edges = swept[~ctx.edges_valid(pos[forest.parents[swept]], pos[swept])] if swept.size else swept
+    # bypass edges between valid neighbours around the regions
+    radius = max(ctx.radius(start_tree), ctx.radius(goal_tree))
+    grown = np.stack([regions[:, 0] - radius, regions[:, 1] + radius], axis=1)
+    around = members[points_in_boxes(pos[members], grown) & ~is_bad[members]]
+    empty = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
+    bypass = empty
+    if len(around) > 1:
+        pairs = cKDTree(pos[around]).query_pairs(radius, output_type="ndarray")
+        if len(pairs):
+            a, b = around[pairs[:, 0]], around[pairs[:, 1]]
+            apart = np.linalg.norm(pos[a] - pos[b], axis=1) > 1e-12
+            a, b = a[apart], b[apart]
+            ok = ctx.edges_valid(pos[a], pos[b]) if len(a) else np.zeros(0, dtype=bool)
+            out.checked_edges += len(a)
+            a, b = a[ok], b[ok]
+            bypass = (a, b, ctx.cost.segments(pos[a], pos[b]))
+    out.invalidated_nodes = len(bad_nodes)
+    out.invalidated_edges = len(bad_edges)
+    out.checked_edges += len(swept)
+    out.bypass_edges = len(bypass[0])
+    return bad_nodes, bad_edges, bypass, out
+
+
+def remaining_path(path: FloatArray, robot_state: FloatArray) -> FloatArray:
+    """The rest of ``path`` from its point closest to ``robot_state``, starting at the robot."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = np.clip(np.einsum("ij,ij->i", robot_state - a, ab) / denom, 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    k = int(np.argmin(np.linalg.norm(closest - robot_state, axis=1)))
+    rest = [robot_state[None]]
+    if np.linalg.norm(closest[k] - robot_state) > 1e-12:
+        rest.append(closest[k][None])
+    rest.append(path[k + 1 :])
+    out = np.vstack(rest)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(out, axis=0), axis=1) > 1e-12])
+    return np.asarray(out[keep], dtype=np.float64)
+
+
+def correct_path(
+    ctx: SearchContext,
+    start_tree: int,
+    goal_tree: int,
+    robot_state: FloatArray,
+    old_path: FloatArray | None,
+    regions: FloatArray | None,
+    post_process: object = None,
+) -> PathCorrection:
+    """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring)."""
+    started = time.perf_counter()
+    fixed = None
+    if regions is not None and len(regions):
+        bad_nodes, bad_edges, bypass, fixed = _local_repair(ctx, start_tree, goal_tree, regions)
+        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree, bad_nodes, bad_edges, bypass)
+    else:
+        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree)
+    sub = SearchContext(
+        forest=merged.forest,
+        connections=ConnectionSet(),
+        transition=TransitionTest(1, ctx.transition.options),
+        cost=ctx.cost,
+        edges_valid=ctx.edges_valid,
+        states_valid=ctx.states_valid,
+        options=replace(ctx.options, max_nodes=0),
+        step=ctx.step,
+        eta=ctx.eta,
+        volume=ctx.volume,
+    )
+    if fixed is not None:
+        members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, [start_tree, goal_tree])))
+        fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)
+    d = ctx.forest.dimension
+    old_cost = float("inf")
+    if old_path is not None and len(old_path) >= 2:
+        rest = remaining_path(old_path, robot_state)
+        old_cost = float(np.sum(ctx.cost.segments(rest[:-1], rest[1:]))) if len(rest) > 1 else 0.0
+    forest = merged.forest
+    nearest, dist = forest.nearest(0, robot_state)
+    none = np.zeros((0, d))
+    if nearest < 0:
+        return PathCorrection(
+            "TIMEOUT", none, float("inf"), old_cost, time.perf_counter() - started, 0, fixed, "the merged tree is empty"
+        )
+    if dist <= 1e-12:
+        chain = forest.path_to_root(nearest)
+        states = forest.positions[chain]
+    else:
+        found = parent_candidates(sub, robot_state, [0], [nearest], stop_early=False)
+        at = int(found.parent_at[0])
+        if at < 0:
+            # no valid edge in the neighbourhood: the cheapest few of a wider ball (bounded work)
+            wider = forest.near(0, robot_state, max(2.0 * dist, 2.0 * sub.radius(0)))
+            through = forest.costs[wider] + np.linalg.norm(forest.positions[wider] - robot_state, axis=1)
+            order = wider[np.argsort(through)][:64]
+            ok = ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
+            hits = np.flatnonzero(ok)
+            if hits.size == 0:
+                return PathCorrection(
+                    "TIMEOUT",
+                    none,
+                    float("inf"),
+                    old_cost,
+                    time.perf_counter() - started,
+                    forest.node_count,
+                    fixed,
+                    "no collision-free edge from the robot's configuration to the merged tree",
+                )
+            parent = int(order[hits[0]])
+        else:
+            parent = int(found.cand[at])
+        chain = forest.path_to_root(parent)
+        states = np.vstack([robot_state[None], forest.positions[chain]])
+    states = np.asarray(states, dtype=np.float64)
+    if callable(post_process) and len(states) > 2:
+        states = post_process(states)
+    cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
+    return PathCorrection(
+        "EXACT_SOLUTION", states, cost, old_cost, time.perf_counter() - started, forest.node_count, fixed, ""
+    )
