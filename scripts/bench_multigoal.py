@@ -423,7 +423,7 @@ def task_table42(world_name: str, seed: int, planner_name: str, nodes: int, cap_
     initial_cpu = time.process_time() - cpu0
     initial_nodes = initial.nodes
     planner.set_param("stop_when_connected", False)
-    planner.set_param("max_nodes", nodes)
+    planner.set_param("stop_at_nodes", nodes)
     planner.solve(ob.timedPlannerTerminationCondition(cap_s))
     final = planner.result()
     return {
