@@ -6,7 +6,7 @@ a command's own older ``status`` field keeps its meaning (the contract keys stay
 
 from __future__ import annotations
 
-__all__ = ["PLANNER_STATUS_NAMES", "rtsp_planner_status", "status_name"]
+__all__ = ["PLANNER_STATUS_NAMES", "drm_planner_status", "rtsp_planner_status", "status_name"]
 
 PLANNER_STATUS_NAMES = (
     "UNKNOWN",
@@ -40,3 +40,14 @@ def rtsp_planner_status(result_status: str) -> str:
     return {"success": "EXACT_SOLUTION", "sequenced": "EXACT_SOLUTION", "partial": "APPROXIMATE_SOLUTION"}.get(
         result_status, "UNKNOWN"
     )
+
+
+def drm_planner_status(result_status: str) -> str:
+    """``planner_status`` of a dynamic-roadmap query: a verified path is exact, a start or goal in
+    collision is OMPL's invalid start or goal, and no path within the budget is a time-out."""
+    return {
+        "exact": "EXACT_SOLUTION",
+        "invalid_start": "INVALID_START",
+        "invalid_goal": "INVALID_GOAL",
+        "no_path": "TIMEOUT",
+    }.get(result_status, "UNKNOWN")

@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema
 import pytest
 
 from ompl_tamp.cli import main
+from ompl_tamp.output import load_schema
 
 START = "--start=0.6,-0.7,2.1,-3.0,-1.57,-2.2"
 GOAL = "--goal=-0.6,-0.64,1.79,-2.72,-1.57,-0.96"
@@ -39,6 +41,8 @@ def test_query_contract(roadmap_file, tmp_path) -> None:  # type: ignore[no-unty
         ]
     )
     data = json.loads(out.read_text())
+    jsonschema.validate(data, load_schema("drm_query.schema.json"))
+    assert data["planner_status"] == ("EXACT_SOLUTION" if data["status"] == "exact" else data["planner_status"])
     assert set(data) >= {"status", "path", "execution_time_s", "query_time_s", "breakdown_s", "fallback"}
     assert set(data["breakdown_s"]) >= {"update", "insert", "search", "smooth", "parameterise"}
     assert code == (0 if data["status"] == "exact" else 1)
@@ -81,4 +85,5 @@ def test_pick_place_contract(roadmap_file, tmp_path) -> None:  # type: ignore[no
         ]
     )
     data = json.loads(out.read_text())
+    jsonschema.validate(data, load_schema("drm_pick_place.schema.json"))
     assert code == 0 and data["status"] == "done" and data["collisions"] == 0 and data["replans"] == 0

@@ -175,6 +175,7 @@ def _run_build(args: argparse.Namespace) -> int:
 
 def _run_query(args: argparse.Namespace) -> int:
     from ompl_ext.arm import make_arm_space_information
+    from ompl_tamp.status import drm_planner_status
     from planners.drm import BREAKDOWN_KEYS, DRM, DrmOptions
     from robots.arm.collision import ArmCollisionChecker, CollisionOptions
     from robots.arm.roadmap_store import load_roadmap
@@ -205,6 +206,7 @@ def _run_query(args: argparse.Namespace) -> int:
     _write(
         {
             "status": result.status,
+            "planner_status": drm_planner_status(result.status),
             "path": result.path.tolist(),
             "execution_time_s": result.execution_time_s,
             "query_time_s": result.query_time_s,
