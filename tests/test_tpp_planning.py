@@ -82,7 +82,8 @@ PDDL_ENGINES = ["fast-downward-opt", "lama", "lpg"]
 def test_pddl_round_trip_gives_a_valid_tour(engine: str) -> None:
     costs = _instance(5, 4)
     problem = TourProblem(costs, base=0)
-    plan = solve_tour(problem, engine, time_limit=3.0, seed=3)
+    limit = 0.3 if engine == "lpg" else 3.0  # LPG-td searches for its whole time limit
+    plan = solve_tour(problem, engine, time_limit=limit, seed=3)
     assert plan.solved, plan.message
     assert validate_order(problem, plan.order) is None
     assert plan.cost == pytest.approx(tour_cost(costs, plan.order))
@@ -91,7 +92,7 @@ def test_pddl_round_trip_gives_a_valid_tour(engine: str) -> None:
         assert plan.cost == pytest.approx(held_karp(problem).cost, rel=1e-3)  # integer-scaled costs
     # the robot's position as a virtual landmark: start elsewhere, end at base
     virtual = TourProblem(costs, base=0, start=4)
-    plan = solve_tour(virtual, engine, time_limit=3.0, seed=3)
+    plan = solve_tour(virtual, engine, time_limit=limit, seed=3)
     assert plan.solved and plan.order[0] == 4 and plan.order[-1] == 0
     assert validate_order(virtual, plan.order) is None
 

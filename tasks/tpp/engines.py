@@ -178,7 +178,9 @@ def _up_solve(info: EngineInfo, problem: TourProblem, tasks: tuple[int, ...], ti
             if durative:
                 params = {"-n": "1000", "-cputime": f"{time_limit:g}", "-seed": str(max(1, seed))}
             with OneshotPlanner(name=info.up_name, params=params) as planner:
-                result = planner.solve(up_problem, timeout=time_limit + (1.0 if durative else 0.0))
+                # LPG-td stops itself after -cputime seconds of CPU; the wall-clock timeout is
+                # only a safety net (on a loaded machine CPU time runs slower than the clock)
+                result = planner.solve(up_problem, timeout=3.0 * time_limit + 10.0 if durative else time_limit)
             plan = result.plan
             if result.status == St.SOLVED_OPTIMALLY:
                 status = "SOLVED_OPTIMALLY"
@@ -188,8 +190,8 @@ def _up_solve(info: EngineInfo, problem: TourProblem, tasks: tuple[int, ...], ti
                 status = "TIMEOUT"
             elif result.status in (St.UNSUPPORTED_PROBLEM, St.INTERNAL_ERROR):
                 status, message = "UNSUPPORTED", f"{info.name}: {result.status.name}"
-            if plan is None and result.status == St.TIMEOUT:
-                message = f"{info.name}: no plan within {time_limit} s"
+            if plan is None and not message:
+                message = f"{info.name}: {result.status.name} (time limit {time_limit} s)"
     elapsed = time.perf_counter() - started
     if plan is None:
         return TourPlan(status if status != "SOLVED" else "NO_PLAN", engine=info.name, time_s=elapsed, message=message)
