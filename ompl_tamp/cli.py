@@ -18,7 +18,7 @@ from ompl_tamp.errors import OmplTampError
 
 logger = logging.getLogger("ompl_tamp")
 
-COMMAND_MODULES = ("demo", "world", "multigoal", "ik", "rtsp")
+COMMAND_MODULES = ("demo", "world", "multigoal", "ik", "rtsp", "tour")
 
 
 def build_parser() -> argparse.ArgumentParser:

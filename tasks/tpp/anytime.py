@@ -83,8 +83,8 @@ class AnytimeTaskPlanner:
     motion: MotionLayer
     options: AnytimeOptions = field(default_factory=AnytimeOptions)
     base: int = 0
-    tasks: list[int] = field(default_factory=list)
-    """Landmarks still to visit (empty: every landmark but the base)."""
+    tasks: list[int] | None = None
+    """Landmarks still to visit (None: every landmark but the base and the start)."""
     start: int = -1
     """Where the robot is (or will be when the remaining plan starts); -1: the base."""
     plan: TourPlan = field(default_factory=lambda: TourPlan("NO_PLAN"))
@@ -98,9 +98,9 @@ class AnytimeTaskPlanner:
     def query(self, result: MultiGoalResult | None = None) -> TourPlan:
         """A task query now (initial plan, a task completed, a global re-plan)."""
         result = result if result is not None else self.motion.result()
-        if not self.tasks:
-            self.tasks = [k for k in range(result.landmark_count) if k not in (self.base, self.start)]
         start = self.base if self.start < 0 else self.start
+        if self.tasks is None:
+            self.tasks = [k for k in range(result.landmark_count) if k not in (self.base, start)]
         plan = plan_tour(
             result, self.base, self.tasks, (), start, self.options.engine, self.options.task_time_s, self.options.seed
         )
@@ -112,7 +112,7 @@ class AnytimeTaskPlanner:
 
     def _nodes(self) -> list[int]:
         start = self.base if self.start < 0 else self.start
-        return sorted({start, self.base, *self.tasks})
+        return sorted({start, self.base, *(self.tasks or [])})
 
     def _record(self, result: MultiGoalResult) -> None:
         self.history.append(
@@ -157,7 +157,7 @@ class AnytimeTaskPlanner:
 
     def visited(self, landmark: int) -> None:
         """The robot reached ``landmark``: it is the new start and no longer a task."""
-        if landmark in self.tasks:
+        if self.tasks is not None and landmark in self.tasks:
             self.tasks.remove(landmark)
         self.start = landmark
         order = list(self.plan.order)

@@ -31,7 +31,7 @@ def tour_problem(
     return TourProblem(
         np.asarray(result.cost_matrix, dtype=np.float64),
         base=base,
-        tasks=tuple(tasks or ()),
+        tasks=None if tasks is None else tuple(int(t) for t in tasks),
         start=-1 if start is None else int(start),
         precedence=tuple((int(a), int(b)) for a, b in precedence),
     )

@@ -95,9 +95,10 @@ class MotionLayer(Protocol):
         ...
 
     def correct(
-        self, robot_state: FloatArray, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
+        self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
     ) -> Correction:
-        """Algorithm 2: a collision-free path from ``robot_state`` to landmark ``goal`` avoiding
+        """Algorithm 2: a collision-free path from ``robot_state`` (on the move from landmark
+        ``origin``) to landmark ``goal`` avoiding
         ``obstacles`` (sensed; forgotten afterwards unless :meth:`replan` makes them permanent).
         ``path`` is the remaining current path (its cost is ``old_cost``)."""
         ...
@@ -206,7 +207,7 @@ class ScratchMotionLayer:
         return int(self._planner.result().nodes) if self._planner is not None else 0
 
     def correct(
-        self, robot_state: FloatArray, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
+        self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
     ) -> Correction:
         started = time.perf_counter()
         old_cost = self.path_cost(path)

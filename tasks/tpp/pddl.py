@@ -52,7 +52,7 @@ def problem_text(
 
     ``durative``: for the durative domain (adds its ``task-pending`` facts).
     """
-    todo = list(problem.tasks if tasks is None else tasks)
+    todo = list(problem.todo if tasks is None else tasks)
     nodes = sorted({problem.start, problem.base, *todo})
     scale = cost_scale(problem)
     lines = [f"(define (problem {name})", "  (:domain robot-world)", "  (:objects robot1 - robot"]

@@ -35,8 +35,8 @@ class TourProblem:
     costs: FloatArray
     """(n, n) move costs, ``inf`` where no path is known; the diagonal is ignored."""
     base: int = 0
-    tasks: tuple[int, ...] = ()
-    """Landmarks still to visit (each holds one undone task); empty: every landmark but base and start."""
+    tasks: tuple[int, ...] | None = None
+    """Landmarks still to visit (each holds one undone task); None: every landmark but base and start."""
     start: int = -1
     """Where the robot is (-1: at ``base``)."""
     precedence: tuple[tuple[int, int], ...] = ()
@@ -56,7 +56,10 @@ class TourProblem:
         if not 0 <= start < n:
             raise InvalidInputError(f"start: expected a landmark index in [0, {n}), got {self.start}")
         object.__setattr__(self, "start", start)
-        tasks = tuple(int(t) for t in self.tasks) or tuple(k for k in range(n) if k not in (self.base, start))
+        if self.tasks is None:
+            tasks = tuple(k for k in range(n) if k not in (self.base, start))
+        else:
+            tasks = tuple(int(t) for t in self.tasks)
         if len(set(tasks)) != len(tasks):
             raise InvalidInputError(f"tasks: expected distinct landmark indices, got {list(tasks)}")
         for t in tasks:
@@ -78,6 +81,12 @@ class TourProblem:
             raise InvalidInputError(f"precedence: expected an acyclic order, got the cycle-forming pairs {list(pairs)}")
 
     @property
+    def todo(self) -> tuple[int, ...]:
+        """The tasks (resolved by ``__post_init__``)."""
+        assert self.tasks is not None
+        return self.tasks
+
+    @property
     def size(self) -> int:
         return int(self.costs.shape[0])
 
@@ -90,7 +99,7 @@ class TourProblem:
         np.fill_diagonal(graph, 0.0)
         dist = shortest_path(graph, directed=True, indices=[self.start, self.base])
         to_base = shortest_path(graph.T, directed=True, indices=[self.base])[0]
-        ok = {t for t in self.tasks if math.isfinite(dist[0, t]) and math.isfinite(to_base[t])}
+        ok = {t for t in self.todo if math.isfinite(dist[0, t]) and math.isfinite(to_base[t])}
         changed = True
         while changed:  # a task whose predecessor is unreachable cannot be done either
             changed = False
@@ -98,8 +107,8 @@ class TourProblem:
                 if b in ok and a not in ok:
                     ok.discard(b)
                     changed = True
-        reach = tuple(t for t in self.tasks if t in ok)
-        return reach, tuple(t for t in self.tasks if t not in ok)
+        reach = tuple(t for t in self.todo if t in ok)
+        return reach, tuple(t for t in self.todo if t not in ok)
 
     def restricted(self, tasks: Sequence[int]) -> TourProblem:
         """The same problem over a subset of the tasks (precedence pairs among them kept)."""
@@ -137,7 +146,7 @@ def tour_cost(costs: ArrayLike, order: Sequence[int]) -> float:
 
 def validate_order(problem: TourProblem, order: Sequence[int], tasks: Sequence[int] | None = None) -> str | None:
     """Why ``order`` is not a valid tour of ``tasks`` (default: all) for ``problem``, or None."""
-    wanted = list(problem.tasks if tasks is None else tasks)
+    wanted = list(problem.todo if tasks is None else tasks)
     seq = [int(v) for v in order]
     if len(seq) < 2 or seq[0] != problem.start or seq[-1] != problem.base:
         return f"expected a sequence from start {problem.start} to base {problem.base}, got {seq}"

@@ -1,0 +1,169 @@
+"""The repairing motion layer: one Multi-T-RRT* kept for the whole tour (thesis 5.4, Algorithms 2-3).
+
+It calls the tree pruning and repair operations of the tree repair issue on the planner object:
+``repair(regions)`` after obstacles were added to the checker (``DiscRobotChecker.add_obstacles``),
+``local_path_correction(start_landmark, goal_landmark, robot_state)``,
+``add_virtual_landmark(state)`` / ``remove_virtual_landmark(index)`` and pruning through the
+``max_nodes`` parameter.  They are detected on the planner; a planner without them raises
+:class:`MotionLayerUnavailableError` (no silent substitute: ``make_motion_layer("auto", ...)``
+picks the re-planning-from-scratch layer instead and says so in its second return value).
+
+Deviation from the thesis, on purpose: a sensed obstacle stays in the planner's checker after a
+local correction that did not lead to a global re-plan (the checker has no removal); the trees
+are only repaired (``repair``) at the next global re-plan.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from ompl import base as ob
+
+from ompl_ext.multigoal import MultiGoalResult
+from robots.errors import OmplTampError, UnknownNameError
+from robots.world import Box, Obstacle, World
+from tasks.tpp.motion import Correction, MotionOptions, ScratchMotionLayer, known_world, plan_all_pairs
+from tasks.tpp.problem import FloatArray
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "REPAIR_OPERATIONS",
+    "MotionLayerUnavailableError",
+    "RepairingMotionLayer",
+    "make_motion_layer",
+    "repair_available",
+]
+
+REPAIR_OPERATIONS = ("repair", "local_path_correction", "add_virtual_landmark", "remove_virtual_landmark")
+
+
+class MotionLayerUnavailableError(OmplTampError):
+    """The requested motion layer needs planner operations this installation does not have."""
+
+
+def repair_available() -> tuple[bool, list[str]]:
+    """Whether Multi-T-RRT* has the tree repair operations, and the missing ones."""
+    from planners.multi_trrt_star import MultiTrrtStar
+
+    missing = [name for name in REPAIR_OPERATIONS if not callable(getattr(MultiTrrtStar, name, None))]
+    return not missing, missing
+
+
+def obstacle_regions(obstacles: Sequence[Obstacle], margin: float) -> FloatArray:
+    """Axis-aligned boxes (k, 2, 2) around each obstacle's footprint, grown by ``margin``."""
+    boxes = []
+    for o in obstacles:
+        centre = o.pose[:2, 3]
+        shape = o.shape
+        if isinstance(shape, Box):
+            corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * np.asarray(shape.half_extents[:2])
+            pts = corners @ o.pose[:2, :2].T + centre
+            low, high = pts.min(axis=0), pts.max(axis=0)
+        elif hasattr(shape, "radius"):
+            r = float(shape.radius)  # type: ignore[union-attr]
+            low, high = centre - r, centre + r
+        else:
+            pts = np.asarray(shape.vertices) @ o.pose[:2, :2].T + centre  # type: ignore[union-attr]
+            low, high = pts.min(axis=0), pts.max(axis=0)
+        boxes.append([low - margin, high + margin])
+    return np.asarray(boxes, dtype=np.float64).reshape(len(boxes), 2, 2)
+
+
+class RepairingMotionLayer:
+    """DA-TPP's motion layer proper: repair, local correction and virtual landmarks on one planner."""
+
+    def __init__(self, world: World, seed: int = 0, options: MotionOptions | None = None) -> None:
+        ok, missing = repair_available()
+        if not ok:
+            raise MotionLayerUnavailableError(
+                "motion layer 'repair': Multi-T-RRT* lacks the tree repair operations "
+                f"{', '.join(missing)} (the tree pruning and repair issue); use the 'scratch' motion layer"
+            )
+        self.world = world
+        self.seed = seed
+        self.options = options or MotionOptions()
+        self.landmarks = np.asarray(world.landmarks, dtype=np.float64)
+        self._problem: Any = None
+        self._planner: Any = None
+        self._virtual: int | None = None
+        self._unrepaired: list[Obstacle] = []
+        self.repair_reports: list[Any] = []
+
+    def plan(self) -> MultiGoalResult:
+        self._problem, self._planner, result = plan_all_pairs(
+            known_world(self.world), self.landmarks, self.seed, self.options
+        )
+        return result
+
+    def improve(self, seconds: float) -> MultiGoalResult:
+        if seconds > 0:
+            self._planner.solve(ob.timedPlannerTerminationCondition(seconds))
+        return self.result()
+
+    def result(self) -> MultiGoalResult:
+        result: MultiGoalResult = self._planner.result()
+        return result
+
+    @property
+    def nodes(self) -> int:
+        return int(self._planner.result().nodes)
+
+    def path_cost(self, states: FloatArray) -> float:
+        return float(self._problem.objective.path_cost(states)) if len(states) > 1 else 0.0
+
+    def _add(self, obstacles: Sequence[Obstacle]) -> None:
+        fresh = [o for o in obstacles if all(o.name != k.name for k in self._problem.checker.obstacles)]
+        if fresh:
+            self._problem.checker.add_obstacles(fresh)
+            self._unrepaired.extend(fresh)
+
+    def correct(
+        self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
+    ) -> Correction:
+        started = time.perf_counter()
+        old_cost = self.path_cost(path)
+        self._add(obstacles)
+        fix = self._planner.local_path_correction(origin, goal, np.asarray(robot_state, dtype=np.float64))
+        elapsed = time.perf_counter() - started
+        status = str(getattr(fix, "status", "FAILED")).upper()
+        states = np.asarray(getattr(fix, "path", np.zeros((0, 2))), dtype=np.float64)
+        if len(states) < 2 or "FAIL" in status or "NO" in status:
+            return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
+        return Correction(
+            "CORRECTED", states, float(getattr(fix, "new_cost", self.path_cost(states))), old_cost, elapsed
+        )
+
+    def replan(self, robot_state: FloatArray, obstacles: Sequence[Obstacle], remaining: Sequence[int]) -> int:
+        self._add(obstacles)
+        if self._unrepaired:
+            regions = obstacle_regions(self._unrepaired, float(self.world.robot_radius) + 1e-6)
+            self.repair_reports.append(self._planner.repair(regions))
+            self._unrepaired = []
+        if self._virtual is not None:
+            self._planner.remove_virtual_landmark(self._virtual)
+        self._virtual = int(self._planner.add_virtual_landmark(np.asarray(robot_state, dtype=np.float64)))
+        self.landmarks = np.asarray(self._planner.result().landmarks, dtype=np.float64)
+        # connect the virtual landmark (and whatever the repair disconnected) before the task query
+        self._planner.set_param("stop_when_connected", True)
+        self._planner.solve(ob.timedPlannerTerminationCondition(self.options.connect_time_s))
+        self._planner.set_param("stop_when_connected", False)
+        return self._virtual
+
+    def finish_visit(self, landmark: int) -> None:
+        return None
+
+
+def make_motion_layer(kind: str, world: World, seed: int, options: MotionOptions) -> tuple[Any, str]:
+    """``repair``, ``scratch`` or ``auto`` (repair when available); returns (layer, the name used)."""
+    if kind == "repair" or (kind == "auto" and repair_available()[0]):
+        return RepairingMotionLayer(world, seed, options), "repair"
+    if kind in ("scratch", "auto"):
+        if kind == "auto":
+            logger.warning("tree repair operations not available: re-planning from scratch (recorded as 'scratch')")
+        return ScratchMotionLayer(world, seed, options), "scratch"
+    raise UnknownNameError("motion layer", kind, ["auto", "repair", "scratch"])

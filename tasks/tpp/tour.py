@@ -1,0 +1,435 @@
+"""Dynamic re-planning while driving (thesis 5.3.3, Fig. 5.3b; Algorithms 2-3; Eq. 5.2), simulated.
+
+The disc robot drives its task plan at ``speed`` in simulated time.  Every ``step`` of travel
+the range sensor scans the TRUE world (:mod:`tasks.tpp.sensing`); the planner knows only the
+world's known obstacles and what the robot has reported.  When a seen obstacle the planner does
+not know meets the remaining current path (an *event*):
+
+1. local path correction (Algorithm 2) to the current goal; the robot stands still meanwhile
+   (its wait is the correction's CPU time);
+2. if the corrected cost exceeds ``eta_d`` times the old one (Eq. 5.2) - or no correction was
+   found - global re-planning (Algorithm 3): the obstacle becomes permanent, all paths needed for
+   the remaining landmarks are repaired or re-planned with the robot as a virtual landmark, and
+   the remaining tasks get a new task plan.  The virtual landmark is placed ahead of the robot on
+   its corrected path (as far as it drives in the expected re-plan time: the mean of earlier
+   global re-plans, else the initial planning time), so the robot keeps driving while the
+   planner works; it waits at the virtual landmark only if the planner is not done by then;
+3. otherwise the robot follows the corrected path and the obstacle is forgotten (as in the
+   thesis).
+
+Between events the trees keep improving (anytime, Eq. 5.1): ``anytime_share`` seconds of
+planner time per simulated second; when the robot reaches a landmark it takes the latest plan
+for the rest.  Policy ``from-scratch`` (baseline (a)) answers every event with a global re-plan
+at the robot's position, the robot stopped until it is done.
+
+Every executed state and the segments between them are checked against the true world.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from robots.disc_robot import DiscRobotChecker, signed_distance_2d
+from robots.errors import InvalidInputError
+from robots.world import Obstacle, World
+from tasks.tpp.anytime import AnytimeOptions, AnytimeTaskPlanner
+from tasks.tpp.base_planner import path_length, plan_length
+from tasks.tpp.engines import ENGINES
+from tasks.tpp.motion import MotionLayer, MotionOptions
+from tasks.tpp.problem import FloatArray, TourPlan
+from tasks.tpp.sensing import RangeSensor
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["POLICIES", "TourEvent", "TourOptions", "TourResult", "collisions_in", "hindsight_length", "run_tour"]
+
+POLICIES = ("da-tpp", "from-scratch")
+
+
+@dataclass(frozen=True)
+class TourOptions:
+    """Parameters of a simulated tour (units: the world's; times: s)."""
+
+    engine: str = "auto"
+    task_time_s: float = 1.0
+    eta_a: float = 0.95
+    """Anytime bound (Eq. 5.1; thesis run 0.95)."""
+    eta_d: float = 1.05
+    """Dynamic bound (Eq. 5.2; thesis 1.05)."""
+    speed: float = 0.15
+    """Driving speed (world units per simulated second; thesis P3DX 0.15 m/s)."""
+    sensor_range: float = 0.0
+    """0: the world's ``sensing_range``, or 30 % of its largest extent when that is 0."""
+    fov_deg: float = 240.0
+    rays: int = 121
+    step: float = 0.0
+    """Travel between scans; 0: half the robot radius (at least 1/400 of the extent)."""
+    anytime: bool = True
+    anytime_share: float = 0.05
+    """Planner seconds of tree expansion per simulated second of driving."""
+    policy: str = "da-tpp"
+    max_events: int = 60
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            from robots.errors import UnknownNameError
+
+            raise UnknownNameError("tour policy", self.policy, POLICIES)
+        if self.engine not in ENGINES:
+            from robots.errors import UnknownNameError
+
+            raise UnknownNameError("task-planning engine", self.engine, list(ENGINES))
+        if not 0 < self.eta_a <= 1:
+            raise InvalidInputError(f"eta_a: expected a number in (0, 1], got {self.eta_a}")
+        if not self.eta_d >= 1:
+            raise InvalidInputError(f"eta_d: expected a number >= 1, got {self.eta_d}")
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise InvalidInputError(f"speed: expected a finite speed > 0, got {self.speed}")
+        if self.sensor_range < 0 or self.step < 0 or self.anytime_share < 0:
+            raise InvalidInputError("sensor_range, step and anytime_share: expected numbers >= 0")
+
+
+@dataclass(frozen=True)
+class TourEvent:
+    time_s: float
+    """Simulated time of the event."""
+    kind: str
+    """``local_correction``, ``global_replan``, ``anytime_replan`` or ``replan_from_scratch``."""
+    duration_s: float
+    """Planner CPU (wall-clock) time."""
+    detail: str = ""
+
+
+@dataclass
+class TourResult:
+    """The key performance indicators of thesis Table 5.2 and the run's trace."""
+
+    status: str
+    task_plan: list[int] = field(default_factory=list)
+    executed_order: list[int] = field(default_factory=list)
+    initial_length: float = math.nan
+    executed_length: float = 0.0
+    hindsight_length: float | None = None
+    collisions: int = 0
+    local_corrections: int = 0
+    global_replans: int = 0
+    anytime_replans: int = 0
+    initial_planning_time_s: float = 0.0
+    mean_local_correction_s: float | None = None
+    mean_global_replan_s: float | None = None
+    max_wait_s: float = 0.0
+    """Longest time the robot stood still waiting for the planner."""
+    simulated_time_s: float = 0.0
+    unreachable: list[int] = field(default_factory=list)
+    events: list[TourEvent] = field(default_factory=list)
+    executed_path: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    seen_obstacles: list[str] = field(default_factory=list)
+    frames: list[dict[str, Any]] = field(default_factory=list)
+    """Snapshots for the animation (not in the JSON)."""
+
+    def to_json(self) -> dict[str, Any]:
+        out = {k: v for k, v in self.__dict__.items() if k not in ("frames", "events", "executed_path")}
+        out["events"] = [e.__dict__ for e in self.events]
+        out["executed_path"] = self.executed_path.tolist()
+        for key in ("initial_length",):
+            if not math.isfinite(out[key]):
+                out[key] = None
+        return out
+
+
+def _resample(route: FloatArray, spacing: float) -> FloatArray:
+    """Points along a polyline at most ``spacing`` apart (vertices included)."""
+    if len(route) < 2:
+        return route
+    seg = np.diff(route, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    counts = np.maximum(1, np.ceil(lengths / spacing).astype(int))
+    parts = [route[k] + seg[k] * (np.arange(counts[k])[:, None] / counts[k]) for k in range(len(seg))]
+    return np.vstack([*parts, route[-1:]])
+
+
+def _advance(route: FloatArray, distance: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Move ``distance`` along ``route`` (route[0] is the robot).
+
+    Returns the new position, the rest of the route (starting there) and the points passed
+    (the route's vertices crossed, then the new position), so that the executed polyline is the
+    driven one.
+    """
+    left = distance
+    for k in range(len(route) - 1):
+        seg = route[k + 1] - route[k]
+        length = float(np.linalg.norm(seg))
+        if length >= left:
+            if length - left <= 1e-12:
+                return route[k + 1].copy(), route[k + 1 :].copy(), route[1 : k + 2].copy()
+            point = route[k] + seg * (left / length)
+            return point, np.vstack([point[None], route[k + 1 :]]), np.vstack([route[1 : k + 1], point[None]])
+        left -= length
+    return route[-1].copy(), route[-1:].copy(), route[1:].copy()
+
+
+def _point_at(route: FloatArray, distance: float) -> tuple[FloatArray, FloatArray]:
+    """The point at arc length ``distance`` and the route up to it."""
+    point, rest, _ = _advance(route, distance)
+    travelled = len(route) - len(rest) + 1
+    return point, np.vstack([route[:travelled], point[None]])
+
+
+def _blocks(route: FloatArray, obstacle: Obstacle, radius: float, spacing: float) -> bool:
+    samples = _resample(route, spacing)
+    return bool(np.min(signed_distance_2d([obstacle], samples)) <= radius + 1e-6)
+
+
+class _Run:
+    """The state of one simulated tour (see :func:`run_tour`)."""
+
+    def __init__(self, world: World, motion: MotionLayer, options: TourOptions, frames: bool) -> None:
+        self.world = world
+        self.motion = motion
+        self.options = options
+        self.truth = list(world.obstacles)
+        self.hidden = {k for k, o in enumerate(self.truth) if o.hidden}
+        extent = float(np.max(world.extent))
+        rng = options.sensor_range or world.sensing_range or 0.3 * extent
+        self.sensor = RangeSensor(rng, math.radians(options.fov_deg), options.rays)
+        self.radius = float(world.robot_radius)
+        self.step = options.step or max(self.radius / 2.0, extent / 400.0)
+        self.spacing = max(self.radius / 4.0, extent / 2000.0)
+        self.permanent: set[int] = set()
+        self.seen: set[int] = set()
+        self.result = TourResult("RUNNING")
+        self.sim_t = 0.0
+        self.record_frames = frames
+        self.replan_done_at = -math.inf
+        self.trees: list[Any] = []
+        self.origin = 0
+        """The landmark the current move started from (a virtual landmark after a re-plan)."""
+
+    # ------------------------------------------------------------------ helpers
+
+    def _event(self, kind: str, duration: float, detail: str = "") -> None:
+        self.result.events.append(TourEvent(self.sim_t, kind, duration, detail))
+
+    def _wait(self, seconds: float) -> None:
+        self.sim_t += seconds
+        self.result.max_wait_s = max(self.result.max_wait_s, seconds)
+
+    def _frame(self, pos: FloatArray, route: FloatArray, plan: TourPlan, scan_ends: FloatArray | None) -> None:
+        if not self.record_frames:
+            return
+        self.result.frames.append(
+            {
+                "t": self.sim_t,
+                "pos": pos.copy(),
+                "route": route.copy(),
+                "seen": sorted(self.seen),
+                "plan": [plan.paths[m] for m in plan.moves() if m in plan.paths],
+                "scan": None if scan_ends is None else scan_ends.copy(),
+                "trees": self.trees,
+            }
+        )
+
+    def _snapshot_trees(self) -> None:
+        if not self.record_frames:
+            return
+        planner = getattr(self.motion, "_planner", None)
+        if planner is None:
+            return
+        self.trees = [t.edges() for t in planner.tree_arrays()]
+
+    def _collisions(self, path: FloatArray) -> int:
+        return collisions_in(self.world, path, self.spacing)
+
+    def _expected_replan_s(self) -> float:
+        durations = [e.duration_s for e in self.result.events if e.kind == "global_replan"]
+        return float(np.mean(durations)) if durations else self.result.initial_planning_time_s
+
+    # ------------------------------------------------------------------ the run
+
+    def run(self) -> TourResult:
+        opts = self.options
+        started = time.perf_counter()
+        first = self.motion.plan()
+        anytime = AnytimeTaskPlanner(
+            self.motion, AnytimeOptions(opts.eta_a, opts.engine, opts.task_time_s, opts.seed), base=0
+        )
+        plan = anytime.query(first)
+        self.result.initial_planning_time_s = time.perf_counter() - started
+        self._snapshot_trees()
+        res = self.result
+        res.unreachable = list(plan.unreachable)
+        if not plan.solved:
+            res.status = "NO_PLAN"
+            return res
+        res.task_plan = list(plan.order)
+        res.initial_length = plan_length(plan)
+        pos = np.asarray(self.world.landmarks[0], dtype=np.float64)
+        executed = [pos.copy()]
+        res.executed_order = [0]
+        goal = plan.order[1]
+        self.origin = plan.order[0]
+        route = plan.paths[(plan.order[0], goal)]
+        anytime.visited(goal)
+        virtual_goal = False
+        while True:
+            if len(res.events) > opts.max_events:
+                res.status = "ABORTED"
+                break
+            at_goal = len(route) < 2 or float(np.linalg.norm(route[-1] - pos)) <= 1e-9
+            if at_goal:
+                if self.sim_t < self.replan_done_at:
+                    self._wait(self.replan_done_at - self.sim_t)
+                self.motion.finish_visit(goal)
+                if not virtual_goal:
+                    res.executed_order.append(goal)
+                rest = anytime.plan
+                if len(rest.order) < 2:
+                    res.status = "COMPLETED" if goal == 0 else "INCOMPLETE"
+                    break
+                nxt = rest.order[1]
+                route = rest.paths[(rest.order[0], nxt)]
+                route = np.vstack([pos[None], route[1:]])
+                self.origin = goal
+                goal, virtual_goal = nxt, False
+                anytime.visited(goal)
+                continue
+            ahead = route[np.linalg.norm(route - pos, axis=1) > 1e-9]
+            heading_vec = ahead[0] - pos if len(ahead) else np.zeros(2)
+            heading = math.atan2(heading_vec[1], heading_vec[0])
+            scan = self.sensor.scan(pos, heading, self.truth)
+            fresh = [k for k in scan.seen if k in self.hidden]
+            self.seen.update(fresh)
+            blocking = [
+                k for k in fresh if k not in self.permanent and _blocks(route, self.truth[k], self.radius, self.spacing)
+            ]
+            if blocking:
+                outcome = self._handle(pos, goal, route, [self.truth[k] for k in blocking], blocking, anytime)
+                if outcome is None:
+                    res.status = "NO_PLAN"
+                    break
+                route, goal, virtual_goal = outcome
+                continue
+            self._frame(pos, route, anytime.plan, scan.ends)
+            pos, route, passed = _advance(route, self.step)
+            executed.extend(p.copy() for p in passed)
+            dt = self.step / opts.speed
+            self.sim_t += dt
+            if opts.anytime and opts.anytime_share > 0 and self.sim_t >= self.replan_done_at:
+                before = anytime.replans
+                anytime_start = time.perf_counter()
+                anytime.improve(opts.anytime_share * dt)
+                if anytime.replans > before:
+                    res.anytime_replans += 1
+                    self._event("anytime_replan", time.perf_counter() - anytime_start)
+        res.executed_path = np.asarray(executed)
+        res.executed_length = path_length(res.executed_path)
+        res.seen_obstacles = [self.truth[k].name for k in sorted(self.seen)]
+        res.simulated_time_s = self.sim_t
+        res.collisions = self._collisions(res.executed_path)
+        local = [e.duration_s for e in res.events if e.kind == "local_correction"]
+        glob = [e.duration_s for e in res.events if e.kind in ("global_replan", "replan_from_scratch")]
+        res.local_corrections = len(local)
+        res.global_replans = len(glob)
+        res.mean_local_correction_s = float(np.mean(local)) if local else None
+        res.mean_global_replan_s = float(np.mean(glob)) if glob else None
+        res.unreachable = sorted(set(res.unreachable) | set(anytime.plan.unreachable))
+        self._snapshot_trees()
+        self._frame(pos, route, anytime.plan, None)
+        return res
+
+    def _handle(
+        self,
+        pos: FloatArray,
+        goal: int,
+        route: FloatArray,
+        obstacles: list[Obstacle],
+        indices: list[int],
+        anytime: AnytimeTaskPlanner,
+    ) -> tuple[FloatArray, int, bool] | None:
+        """One event: Eq. 5.2 between local correction and global re-planning; the new route."""
+        opts = self.options
+        names = ",".join(o.name for o in obstacles)
+        remaining = sorted(set(anytime.tasks or []) | ({goal} if goal < len(self.world.landmarks) else set()))
+        corrected: FloatArray | None = None
+        if opts.policy == "da-tpp":
+            correction = self.motion.correct(pos, self.origin, goal, route, obstacles)
+            self._wait(correction.time_s)
+            self._event("local_correction", correction.time_s, f"{names}: {correction.status}")
+            if correction.status == "CORRECTED":
+                corrected = np.vstack([pos[None], correction.path[1:]])
+                if correction.new_cost <= opts.eta_d * correction.old_cost:
+                    return corrected, goal, goal >= len(self.world.landmarks)  # the obstacle is forgotten
+        # global re-planning (Algorithm 3) from a virtual landmark ahead of the robot
+        if corrected is not None:
+            ahead = min(opts.speed * self._expected_replan_s(), 0.8 * path_length(corrected))
+            virtual, drive = _point_at(corrected, ahead)
+        else:
+            virtual, drive = pos.copy(), pos[None].copy()
+        self.permanent.update(indices)
+        tasks = [t for t in remaining if t != 0]
+        started = time.perf_counter()
+        v = self.motion.replan(virtual, obstacles, [*tasks, 0])
+        anytime.start, anytime.tasks = v, tasks
+        plan = anytime.query(self.motion.result())
+        duration = time.perf_counter() - started
+        kind = "global_replan" if opts.policy == "da-tpp" else "replan_from_scratch"
+        self._event(kind, duration, names)
+        self._snapshot_trees()
+        self.result.unreachable = sorted(set(self.result.unreachable) | set(plan.unreachable))
+        if not plan.solved:
+            return None
+        self.replan_done_at = self.sim_t + duration
+        if len(drive) < 2 or float(np.linalg.norm(virtual - pos)) <= 1e-9:
+            self._wait(duration)
+            self.motion.finish_visit(v)
+            self.origin = v
+            nxt = plan.order[1]
+            anytime.visited(nxt)
+            route = np.vstack([pos[None], plan.paths[(v, nxt)][1:]])
+            return route, nxt, False
+        return drive, v, True
+
+
+def run_tour(world: World, motion: MotionLayer, options: TourOptions | None = None, frames: bool = False) -> TourResult:
+    """Simulate the tour of ``world`` (landmark 0 is the base) with ``motion`` under ``options``."""
+    if world.dimension != 2:
+        raise InvalidInputError(f"tour: expected a 2-D world, '{world.name}' has dimension {world.dimension}")
+    if len(world.landmarks) < 2:
+        raise InvalidInputError(
+            f"tour: world '{world.name}' needs a base (landmark 0) and at least one more landmark, "
+            f"it has {len(world.landmarks)}"
+        )
+    return _Run(world, motion, options or TourOptions(), frames).run()
+
+
+def collisions_in(world: World, states: Sequence[FloatArray] | FloatArray, resolution: float) -> int:
+    """Executed states and segments (at ``resolution``) in collision with the TRUE world."""
+    from ompl_ext.validity import check_edges
+
+    arr = np.asarray(states, dtype=np.float64)
+    checker = DiscRobotChecker(world, include_hidden=True)
+    bad = int(np.count_nonzero(~checker.is_valid_batch(arr)))
+    if len(arr) > 1:
+        bad += int(np.count_nonzero(~check_edges(checker, arr[:-1], arr[1:], resolution)))
+    return bad
+
+
+def hindsight_length(world: World, seed: int, options: MotionOptions, engine: str = "auto") -> float | None:
+    """Length of the plan made knowing every obstacle from the start (the same planners and budget)."""
+    from dataclasses import replace
+
+    from tasks.tpp.base_planner import plan_tour
+    from tasks.tpp.motion import ScratchMotionLayer
+
+    full = replace(world, obstacles=tuple(replace(o, hidden=False) for o in world.obstacles))
+    result = ScratchMotionLayer(full, seed, options).plan()
+    plan = plan_tour(result, engine=engine)
+    return plan_length(plan) if plan.solved else None

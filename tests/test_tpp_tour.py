@@ -1,0 +1,172 @@
+"""Simulated DA-TPP tours: sensing, local correction vs global re-planning, the command's errors."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ompl_tamp.cli import main
+from robots.errors import InvalidInputError, UnknownNameError, WorldFileError
+from robots.office_world import all_connected, office_world
+from robots.world import Box, Obstacle, Sphere, World, pose_from_xyz_rpy, save_world
+from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
+from tasks.tpp.repairing import MotionLayerUnavailableError, RepairingMotionLayer, repair_available
+from tasks.tpp.sensing import RangeSensor
+from tasks.tpp.tour import TourOptions, collisions_in, run_tour
+
+FAST = MotionOptions(connect_time_s=60.0, correction_time_s=10.0, range=0.3)
+
+
+def _box(name: str, cx: float, cy: float, sx: float, sy: float, hidden: bool = False) -> Obstacle:
+    return Obstacle(name, Box((sx / 2, sy / 2, 1.0)), pose_from_xyz_rpy((cx, cy)), hidden)
+
+
+def _ring_world(blocked: bool) -> World:
+    """A block in the middle of a 10 x 6 room: corridors below and above; a hidden wall may close
+    the lower one (the only short way from the base to landmark 1; the tour command test adds
+    it through ``--unknown``)."""
+    obstacles = [_box("block", 5.0, 3.0, 6.0, 3.0)]
+    if blocked:
+        obstacles.append(_box("blocker", 5.0, 0.75, 0.4, 1.5, hidden=True))
+    marks = np.array([[1.0, 0.75], [9.0, 0.75], [9.0, 5.25], [1.0, 5.25]])
+    return World(
+        "ring",
+        2,
+        np.zeros(2),
+        np.array([10.0, 6.0]),
+        tuple(obstacles),
+        marks,
+        ("base", "l1", "l2", "l3"),
+        robot_radius=0.2,
+        sensing_range=2.5,
+    )
+
+
+def test_range_sensor_hits_at_the_surface_and_walls_occlude() -> None:
+    disc = Obstacle("disc", Sphere(0.5), pose_from_xyz_rpy((3.0, 0.0)), hidden=True)
+    sensor = RangeSensor(5.0, math.radians(10.0), rays=3)
+    scan = sensor.scan(np.zeros(2), 0.0, [disc])
+    assert scan.seen == (0,) and scan.hits[1]
+    assert np.linalg.norm(scan.ends[1]) == pytest.approx(2.5, abs=2e-3)
+    wall = _box("wall", 1.5, 0.0, 0.2, 4.0)
+    behind = sensor.scan(np.zeros(2), 0.0, [wall, disc])
+    assert behind.seen == (0,)  # only the wall: the disc is behind it
+    assert sensor.scan(np.zeros(2), math.pi, [disc]).seen == ()
+
+
+def test_office_variants_keep_every_landmark_reachable() -> None:
+    for seed in range(3):
+        world = office_world(seed)
+        assert len(world.hidden_obstacles) == 5 and len(world.landmarks) == 8
+        assert all_connected(list(world.obstacles), world.low, world.high, world.landmarks, world.robot_radius)
+    assert office_world(0).obstacles != office_world(1).obstacles
+
+
+def test_no_unknown_obstacles_executes_the_initial_plan() -> None:
+    world = _ring_world(blocked=False)
+    result = run_tour(world, ScratchMotionLayer(world, 1, FAST), TourOptions(anytime=False, speed=1.0))
+    assert result.status == "COMPLETED"
+    assert result.local_corrections == 0 and result.global_replans == 0
+    assert result.executed_order == result.task_plan
+    assert result.collisions == 0 == collisions_in(world, result.executed_path, 0.02)
+    assert result.executed_length == pytest.approx(result.initial_length, rel=1e-6)
+    steps = np.linalg.norm(np.diff(result.executed_path, axis=0), axis=1)
+    assert steps.max() <= 0.1 + 1e-9  # at most the sensor step apart (half the radius)
+
+
+def test_from_scratch_policy_replans_at_every_event_without_local_correction() -> None:
+    world = _ring_world(blocked=True)
+    result = run_tour(
+        world, ScratchMotionLayer(world, 2, FAST), TourOptions(anytime=False, speed=1.0, policy="from-scratch")
+    )
+    assert result.status == "COMPLETED" and result.local_corrections == 0 and result.global_replans >= 1
+    assert result.collisions == 0
+
+
+def test_bad_input_gives_clear_errors(tmp_path: Path) -> None:
+    with pytest.raises(UnknownNameError, match="task-planning engine"):
+        TourOptions(engine="metric-ff")
+    with pytest.raises(InvalidInputError, match="eta_d"):
+        TourOptions(eta_d=0.9)
+    lonely = World("lonely", 2, np.zeros(2), np.ones(2) * 5, (), np.zeros((0, 2)))
+    with pytest.raises(InvalidInputError, match="base"):
+        run_tour(lonely, ScratchMotionLayer(lonely, 0, FAST))
+    if not repair_available()[0]:
+        with pytest.raises(MotionLayerUnavailableError, match="local_path_correction"):
+            RepairingMotionLayer(_ring_world(False))
+    world_file = tmp_path / "ring.yaml"
+    save_world(_ring_world(False), world_file)
+    bad = tmp_path / "unknown.yaml"
+    bad.write_text("obstacles:\n  - {type: box, size: [1, 1], center: [5, 5], colour: red}\n", encoding="utf-8")
+    extra = tmp_path / "extra.yaml"
+    extra.write_text("obstacles: []\nwhen: later\n", encoding="utf-8")
+    out = tmp_path / "out.json"
+    from ompl_tamp.commands.tour import load_unknown
+
+    with pytest.raises(WorldFileError, match="colour"):
+        load_unknown(str(bad), _ring_world(False))
+    with pytest.raises(WorldFileError, match="when"):
+        load_unknown(str(extra), _ring_world(False))
+    assert main(["tour", str(world_file), "--unknown", str(bad), "--json", str(out)]) == 2
+    assert main(["tour", str(world_file), "--engine", "metric-ff", "--json", str(out)]) == 2
+    assert main(["tour", str(tmp_path / "missing.yaml"), "--json", str(out)]) == 2
+    assert not out.exists()
+
+
+def test_tour_command_writes_the_contract(tmp_path: Path) -> None:
+    world_file = tmp_path / "ring.yaml"
+    save_world(_ring_world(False), world_file)
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text(
+        "obstacles:\n  - {type: box, name: blocker, size: [0.4, 1.5], center: [5, 0.75]}\n", encoding="utf-8"
+    )
+    out = tmp_path / "tour.json"
+    code = main(
+        [
+            "-q",
+            "tour",
+            str(world_file),
+            "--unknown",
+            str(unknown),
+            "--speed",
+            "1",
+            "--no-anytime",
+            "--motion",
+            "scratch",
+            "--seed",
+            "2",
+            "--json",
+            str(out),
+        ]
+    )
+    data = json.loads(out.read_text())
+    assert code == 0 and data["status"] == "COMPLETED" and data["motion_layer"] == "scratch"
+    for key in (
+        "task_plan",
+        "executed_order",
+        "initial_length",
+        "executed_length",
+        "hindsight_length",
+        "collisions",
+        "local_corrections",
+        "global_replans",
+        "initial_planning_time_s",
+        "mean_local_correction_s",
+        "mean_global_replan_s",
+        "events",
+        "executed_path",
+    ):
+        assert key in data
+    assert data["task_plan"][0] == data["task_plan"][-1] == 0
+    # the unknown wall closes the lower corridor (the short way to landmark 1): the corrected
+    # path is far longer than eta_d x the old one, so a global re-plan follows the correction
+    assert data["local_corrections"] >= 1 and data["global_replans"] >= 1
+    kinds = [e["kind"] for e in data["events"]]
+    assert kinds.index("local_correction") < kinds.index("global_replan")
+    assert sorted(data["executed_order"][1:-1]) == [1, 2, 3] and data["executed_order"][-1] == 0
+    assert data["collisions"] == 0 and "blocker" in data["seen_obstacles"]
+    assert data["hindsight_length"] > 0
