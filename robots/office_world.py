@@ -1,4 +1,5 @@
-"""An indoor office like the thesis's dynamic re-planning experiment (Fig. 5.12), in metres.
+"""An indoor office like the thesis's dynamic re-planning experiment (Fig. 5.12), in metres, and
+unknown-obstacle variants of any world (:func:`with_unknown_obstacles`, e.g. the thesis worlds).
 
 Two rooms joined by two doors in a partition wall, a corridor strip along the right room,
 desks and cabinets (known: mapped beforehand, as with SLAM in the thesis) and boxes and chairs
@@ -21,7 +22,7 @@ from robots.disc_robot import signed_distance_2d
 from robots.errors import InvalidInputError
 from robots.world import Box, Obstacle, Sphere, World, pose_from_xyz_rpy
 
-__all__ = ["OFFICE_SIZE", "all_connected", "office_world"]
+__all__ = ["OFFICE_SIZE", "all_connected", "office_world", "with_unknown_obstacles"]
 
 OFFICE_SIZE = (10.0, 7.0)
 _ROBOT_RADIUS = 0.25
@@ -162,3 +163,36 @@ def office_world(seed: int = 0, landmarks: int = 8, unknown: int = 5, block_door
             "note": "thesis Fig. 5.12-like office; hidden obstacles are placed after mapping",
         },
     )
+
+
+def with_unknown_obstacles(world: World, count: int, seed: int = 0) -> World:
+    """``world`` with ``count`` of its obstacles made hidden (unknown until sensed).
+
+    They are drawn (seeded) among the obstacles that cross the straight line between two
+    landmarks, so that they are likely to meet planned paths; the true world is unchanged, so
+    every landmark stays reachable.
+    """
+    if count < 0:
+        raise InvalidInputError(f"unknown obstacles: expected a count >= 0, got {count}")
+    rng = np.random.default_rng(seed)
+    marks = np.asarray(world.landmarks, dtype=np.float64)
+    t = np.linspace(0.0, 1.0, 50)[:, None]
+    crossing: list[int] = []
+    for k, obstacle in enumerate(world.obstacles):
+        if obstacle.hidden:
+            continue
+        for i in range(len(marks)):
+            for j in range(i + 1, len(marks)):
+                line = marks[i] + t * (marks[j] - marks[i])
+                if np.min(signed_distance_2d([obstacle], line)) <= world.robot_radius:
+                    crossing.append(k)
+                    break
+            else:
+                continue
+            break
+    chosen = set(rng.permutation(crossing)[:count].tolist()) if crossing else set()
+    obstacles = tuple(
+        Obstacle(o.name, o.shape, o.pose, True, o.trajectory) if k in chosen else o
+        for k, o in enumerate(world.obstacles)
+    )
+    return World(**{**world.__dict__, "name": f"{world.name}_u{count}s{seed}", "obstacles": obstacles})

@@ -37,6 +37,7 @@ __all__ = [
     "MotionLayer",
     "MotionOptions",
     "ScratchMotionLayer",
+    "coinciding_landmark",
     "known_world",
     "plan_all_pairs",
 ]
@@ -119,6 +120,14 @@ def known_world(world: World, sensed: Sequence[Obstacle] = ()) -> World:
     return replace(world, obstacles=tuple(world.known_obstacles) + extra)
 
 
+def coinciding_landmark(landmarks: FloatArray, state: FloatArray, candidates: Sequence[int]) -> int | None:
+    """The landmark among ``candidates`` at ``state`` (within 1e-9), if any."""
+    for k in candidates:
+        if float(np.linalg.norm(np.asarray(landmarks[k]) - np.asarray(state))) <= 1e-9:
+            return int(k)
+    return None
+
+
 def _expand(result: MultiGoalResult, ids: Sequence[int], size: int, landmarks: FloatArray) -> MultiGoalResult:
     """A result over ``ids`` (landmark k of ``result`` is global landmark ids[k]) in global indices."""
     matrix = np.full((size, size), math.inf)
@@ -153,7 +162,10 @@ def plan_all_pairs(
         planner.set_param("stop_when_connected", False)
         planner.solve(ob.timedPlannerTerminationCondition(options.extra_time_s))
     planner.set_param("stop_when_connected", False)
-    return problem, planner, planner.result()
+    result = planner.result()
+    if result.landmark_count != len(landmarks):
+        raise InvalidInputError(f"Multi-T-RRT* rejected the landmarks: {planner.last_message}")
+    return problem, planner, result
 
 
 class ScratchMotionLayer:
@@ -224,6 +236,15 @@ class ScratchMotionLayer:
     def replan(self, robot_state: FloatArray, obstacles: Sequence[Obstacle], remaining: Sequence[int]) -> int:
         self.sensed.extend(obstacles)
         m = len(self.world.landmarks)
+        virtual = coinciding_landmark(self.world.landmarks, robot_state, remaining)
+        if virtual is not None:  # the robot stands on a landmark (the base, before leaving): no virtual one
+            self.landmarks = np.asarray(self.world.landmarks, dtype=np.float64)
+            self._ids = sorted(set(remaining) | {virtual})
+            self._problem, self._planner, result = plan_all_pairs(
+                known_world(self.world, self.sensed), self.landmarks[self._ids], self._next_seed(), self.options
+            )
+            self._result = _expand(result, self._ids, len(self.landmarks), self.landmarks)
+            return virtual
         virtual = m
         self.landmarks = np.vstack([np.asarray(self.world.landmarks, dtype=np.float64), np.asarray(robot_state)[None]])
         self._ids = [virtual, *sorted(set(remaining))]

@@ -26,7 +26,14 @@ from ompl import base as ob
 from ompl_ext.multigoal import MultiGoalResult
 from robots.errors import OmplTampError, UnknownNameError
 from robots.world import Box, Obstacle, World
-from tasks.tpp.motion import Correction, MotionOptions, ScratchMotionLayer, known_world, plan_all_pairs
+from tasks.tpp.motion import (
+    Correction,
+    MotionOptions,
+    ScratchMotionLayer,
+    coinciding_landmark,
+    known_world,
+    plan_all_pairs,
+)
 from tasks.tpp.problem import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -144,15 +151,18 @@ class RepairingMotionLayer:
             regions = obstacle_regions(self._unrepaired, float(self.world.robot_radius) + 1e-6)
             self.repair_reports.append(self._planner.repair(regions))
             self._unrepaired = []
+        standing = coinciding_landmark(self.landmarks, robot_state, remaining)
         if self._virtual is not None:
             self._planner.remove_virtual_landmark(self._virtual)
-        self._virtual = int(self._planner.add_virtual_landmark(np.asarray(robot_state, dtype=np.float64)))
+            self._virtual = None
+        if standing is None:  # else the robot stands on a landmark (the base, before leaving)
+            self._virtual = int(self._planner.add_virtual_landmark(np.asarray(robot_state, dtype=np.float64)))
         self.landmarks = np.asarray(self._planner.result().landmarks, dtype=np.float64)
         # connect the virtual landmark (and whatever the repair disconnected) before the task query
         self._planner.set_param("stop_when_connected", True)
         self._planner.solve(ob.timedPlannerTerminationCondition(self.options.connect_time_s))
         self._planner.set_param("stop_when_connected", False)
-        return self._virtual
+        return standing if standing is not None else int(self._virtual)  # type: ignore[arg-type]
 
     def finish_visit(self, landmark: int) -> None:
         return None

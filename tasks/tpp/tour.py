@@ -377,7 +377,7 @@ class _Run:
         tasks = [t for t in remaining if t != 0]
         started = time.perf_counter()
         v = self.motion.replan(virtual, obstacles, [*tasks, 0])
-        anytime.start, anytime.tasks = v, tasks
+        anytime.start, anytime.tasks = v, [t for t in tasks if t != v]
         plan = anytime.query(self.motion.result())
         duration = time.perf_counter() - started
         kind = "global_replan" if opts.policy == "da-tpp" else "replan_from_scratch"

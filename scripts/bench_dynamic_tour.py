@@ -1,0 +1,230 @@
+"""Dynamic re-planning while driving (thesis 5.5.3, Table 5.2): DA-TPP vs re-planning from scratch vs hindsight.
+
+Seeded runs over the built-in office world (thesis Fig. 5.12-like, 5 unknown obstacles) and
+variants of the thesis clutter worlds with 4 of their obstacles unknown.  Each run simulates
+the same world and planner seed three ways, with the same planners, budgets, sensor and speed:
+
+* DA-TPP: local correction (Algorithm 2) -> Eq. 5.2 (eta_d = 1.05) -> global re-plan
+  (Algorithm 3) on the motion layer given by ``--motion`` (``repair``: the tree repair
+  operations; ``scratch``: new planners at every event; ``auto``: repair when available -
+  the JSON records which), with anytime improvement (eta_a = 0.95) between events;
+* (a) from scratch: every event is a new Multi-T-RRT* plus task plan at the robot's position
+  (the robot waits for it), same anytime improvement;
+* (b) hindsight: the plan made knowing every obstacle from the start (its tour length).
+
+Speed and sensor scale with the world (speed 1.5 % of the extent per second: the P3DX's
+0.15 m/s in the 10 m office; sensor range 30 %: 3 m, 240 degrees).  Targets (issue 13): local
+correction median <= 50 ms; global re-plan mean <= 0.3 x the initial planning time and <= 0.3 x
+re-planning from scratch; executed length <= 1.10 x hindsight (median) and shorter than (a)'s
+(median); zero collisions; every reachable landmark visited; the robot never waits longer than
+the local-correction budget.  Times are wall clock on a shared machine: compare within a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import faulthandler
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+faulthandler.enable()
+
+KPIS = (
+    "initial_length",
+    "executed_length",
+    "hindsight_length",
+    "collisions",
+    "local_corrections",
+    "global_replans",
+    "initial_planning_time_s",
+    "mean_local_correction_s",
+    "mean_global_replan_s",
+    "max_wait_s",
+)
+
+
+def _world(item: dict[str, Any]) -> Any:
+    from robots.generators import thesis_world
+    from robots.office_world import office_world, with_unknown_obstacles
+
+    if item["world"] == "office":
+        return office_world(item["world_seed"], landmarks=item["landmarks"])
+    base = thesis_world(item["world"], landmarks=item["landmarks"], seed=item["world_seed"])
+    return with_unknown_obstacles(base, 4, item["world_seed"])
+
+
+def run_item(item: dict[str, Any]) -> dict[str, Any]:
+    """One seeded world: DA-TPP, from scratch, hindsight (module level for the Dask workers)."""
+    from ompl_ext.logs import set_ompl_log_level
+    from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
+    from tasks.tpp.repairing import make_motion_layer
+    from tasks.tpp.tour import TourOptions, hindsight_length, run_tour
+
+    set_ompl_log_level("error")
+    world = _world(item)
+    extent = float(max(world.extent))
+    motion_options = MotionOptions(
+        connect_time_s=item["connect_s"],
+        correction_time_s=item["correction_s"],
+        range=0.025 * extent,
+        max_nodes=item["max_nodes"],
+    )
+    common = {
+        "engine": item["engine"],
+        "eta_a": 0.95,
+        "eta_d": 1.05,
+        "speed": 0.015 * extent,
+        "seed": item["seed"],
+        "anytime_share": item["anytime_share"],
+    }
+    started = time.perf_counter()
+    motion, layer = make_motion_layer(item["motion"], world, item["seed"], motion_options)
+    ours = run_tour(world, motion, TourOptions(policy="da-tpp", **common))
+    scratch = run_tour(
+        world, ScratchMotionLayer(world, item["seed"], motion_options), TourOptions(policy="from-scratch", **common)
+    )
+    hind = hindsight_length(world, item["seed"], motion_options, item["engine"])
+    reachable = list(range(1, len(world.landmarks)))  # the office and clutter variants keep all reachable
+
+    def kpis(result: Any) -> dict[str, Any]:
+        data = result.to_json()
+        data.pop("executed_path")
+        data["visited_all"] = sorted(set(result.executed_order[1:-1])) == reachable and result.executed_order[-1] == 0
+        data["local_correction_s"] = [e.duration_s for e in result.events if e.kind == "local_correction"]
+        data["global_replan_s"] = [
+            e.duration_s for e in result.events if e.kind in ("global_replan", "replan_from_scratch")
+        ]
+        return data
+
+    row = {"world": world.name, "seed": item["seed"], "motion_layer": layer, **kpis(ours)}
+    row["hindsight_length"] = hind
+    row["from_scratch"] = kpis(scratch)
+    row["wall_s"] = time.perf_counter() - started
+    return row
+
+
+def _median(values: list[float]) -> float | None:
+    finite = [v for v in values if v is not None]
+    return statistics.median(finite) if finite else None
+
+
+def summarise(runs: list[dict[str, Any]], correction_budget: float) -> dict[str, Any]:
+    local = [t for r in runs for t in r["local_correction_s"]]
+    glob = [t for r in runs for t in r["global_replan_s"]]
+    scratch_glob = [t for r in runs for t in r["from_scratch"]["global_replan_s"]]
+    initial = [r["initial_planning_time_s"] for r in runs]
+    ratio_h = [r["executed_length"] / r["hindsight_length"] for r in runs if r["hindsight_length"]]
+    ratio_a = [
+        r["executed_length"] / r["from_scratch"]["executed_length"]
+        for r in runs
+        if r["from_scratch"]["executed_length"]
+    ]
+    mean = statistics.fmean
+    med: dict[str, Any] = {k: _median([r[k] for r in runs]) for k in KPIS}
+    med["from_scratch"] = {k: _median([r["from_scratch"][k] for r in runs]) for k in KPIS if k != "hindsight_length"}
+    med.update(
+        local_correction_s=_median(local),
+        executed_over_hindsight=_median(ratio_h),
+        executed_over_from_scratch=_median(ratio_a),
+    )
+    targets = {
+        "local_correction_median_le_50ms": (statistics.median(local) <= 0.05) if local else None,
+        "global_replan_mean_le_0.3x_initial": (mean(glob) <= 0.3 * mean(initial)) if glob else None,
+        "global_replan_mean_le_0.3x_from_scratch": (mean(glob) <= 0.3 * mean(scratch_glob))
+        if glob and scratch_glob
+        else None,
+        "executed_le_1.10x_hindsight_median": (statistics.median(ratio_h) <= 1.10) if ratio_h else None,
+        "executed_shorter_than_from_scratch_median": (statistics.median(ratio_a) < 1.0) if ratio_a else None,
+        "zero_collisions_every_run": all(r["collisions"] == 0 for r in runs),
+        "every_reachable_landmark_visited": all(r["visited_all"] for r in runs),
+        "max_wait_le_local_correction_budget": all(r["max_wait_s"] <= correction_budget for r in runs),
+    }
+    numbers = {
+        "local_correction_median_s": statistics.median(local) if local else None,
+        "global_replan_mean_s": mean(glob) if glob else None,
+        "initial_planning_mean_s": mean(initial),
+        "from_scratch_replan_mean_s": mean(scratch_glob) if scratch_glob else None,
+        "global_over_initial": mean(glob) / mean(initial) if glob else None,
+        "global_over_from_scratch": mean(glob) / mean(scratch_glob) if glob and scratch_glob else None,
+        "max_wait_s": max(r["max_wait_s"] for r in runs),
+        "from_scratch_max_wait_s": max(r["from_scratch"]["max_wait_s"] for r in runs),
+        "from_scratch_collisions": sum(r["from_scratch"]["collisions"] for r in runs),
+    }
+    return {"medians": med, "targets": targets, "numbers": numbers}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="2 runs (one office, one clutter), short budgets")
+    parser.add_argument("--json", default=None, help="write the runs and medians here")
+    parser.add_argument("--runs", type=int, default=None, help="number of runs (default 50: 35 office + 15 clutter)")
+    parser.add_argument("--motion", choices=("auto", "repair", "scratch"), default="auto", help="DA-TPP's motion layer")
+    parser.add_argument("--engine", default="auto", help="task-planning engine")
+    parser.add_argument("--landmarks", type=int, default=6, help="landmarks per world (base included)")
+    parser.add_argument(
+        "--correction-budget",
+        type=float,
+        default=0.05,
+        help="local-correction budget the robot may wait (s; the target's 50 ms)",
+    )
+    parser.add_argument("--max-nodes", type=int, default=0, help="Multi-T-RRT* max_nodes (pruning N_max)")
+    parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
+    parser.add_argument("--serial", action="store_true", help="run in this process")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    from robots.parallel import EngineOptions, iter_items
+
+    count = args.runs or (2 if args.quick else 50)
+    items = []
+    for k in range(count):
+        office = k % 10 < 7
+        items.append(
+            {
+                "world": "office" if office else ("clutter20_50" if k % 2 else "clutter25_100"),
+                "world_seed": k,
+                "seed": k + 1,
+                "landmarks": args.landmarks,
+                "motion": args.motion,
+                "engine": args.engine,
+                "connect_s": 30.0 if args.quick else 120.0,
+                "correction_s": 10.0,
+                "max_nodes": args.max_nodes,
+                "anytime_share": 0.05,
+            }
+        )
+    runs: list[dict[str, Any]] = []
+    out: dict[str, Any] = {
+        "machine": {"cpus": os.cpu_count(), "note": "shared machine; compare within this run"},
+        "runs": runs,
+    }
+    options = EngineOptions(
+        workers=args.workers, serial=args.serial, progress=False if args.quiet else None, description="tours"
+    )
+    for _, row in iter_items(run_item, items, options):
+        runs.append(row)
+        if args.json:  # a crash loses one run at most
+            Path(args.json).write_text(json.dumps(out) + "\n", encoding="utf-8")
+    out.update(summarise(runs, args.correction_budget))
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+    n = out["numbers"]
+    print(f"{len(runs)} runs, DA-TPP motion layer(s): {sorted({r['motion_layer'] for r in runs})}")
+    for key, value in n.items():
+        print(f"  {key}: {value if not isinstance(value, float) else round(value, 4)}")
+    print(
+        "medians:",
+        {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out["medians"].items() if k != "from_scratch"},
+    )
+    print("targets:", out["targets"])
+    return 0
+
+
+if __name__ == "__main__":
+    code = main()
+    sys.stdout.flush()
+    os._exit(code)
