@@ -59,7 +59,25 @@ def _world(item: dict[str, Any]) -> Any:
 
 
 def run_item(item: dict[str, Any]) -> dict[str, Any]:
-    """One seeded world: DA-TPP, from scratch, hindsight (module level for the Dask workers)."""
+    """One seeded world: DA-TPP, from scratch, hindsight (module level for the Dask workers).
+
+    An exception is recorded in the row (``status: ERROR``) and counted in the summary."""
+    import traceback
+
+    try:
+        return _run_item(item)
+    except Exception as exc:
+        return {
+            "world": item["world"],
+            "world_seed": item["world_seed"],
+            "seed": item["seed"],
+            "status": "ERROR",
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=6),
+        }
+
+
+def _run_item(item: dict[str, Any]) -> dict[str, Any]:
     from ompl_ext.logs import set_ompl_log_level
     from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
     from tasks.tpp.repairing import make_motion_layer
@@ -113,7 +131,11 @@ def _median(values: list[float]) -> float | None:
     return statistics.median(finite) if finite else None
 
 
-def summarise(runs: list[dict[str, Any]], correction_budget: float) -> dict[str, Any]:
+def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[str, Any]:
+    runs = [r for r in all_runs if r["status"] != "ERROR"]
+    errors = len(all_runs) - len(runs)
+    if not runs:
+        return {"medians": {}, "targets": {}, "numbers": {"errors": errors}}
     local = [t for r in runs for t in r["local_correction_s"]]
     glob = [t for r in runs for t in r["global_replan_s"]]
     scratch_glob = [t for r in runs for t in r["from_scratch"]["global_replan_s"]]
@@ -140,11 +162,13 @@ def summarise(runs: list[dict[str, Any]], correction_budget: float) -> dict[str,
         else None,
         "executed_le_1.10x_hindsight_median": (statistics.median(ratio_h) <= 1.10) if ratio_h else None,
         "executed_shorter_than_from_scratch_median": (statistics.median(ratio_a) < 1.0) if ratio_a else None,
-        "zero_collisions_every_run": all(r["collisions"] == 0 for r in runs),
-        "every_reachable_landmark_visited": all(r["visited_all"] for r in runs),
+        "zero_collisions_every_run": all(r["collisions"] == 0 for r in runs) and not errors,
+        "every_reachable_landmark_visited": all(r["visited_all"] for r in runs) and not errors,
         "max_wait_le_local_correction_budget": all(r["max_wait_s"] <= correction_budget for r in runs),
     }
     numbers = {
+        "runs": len(all_runs),
+        "errors": errors,
         "local_correction_median_s": statistics.median(local) if local else None,
         "global_replan_mean_s": mean(glob) if glob else None,
         "initial_planning_mean_s": mean(initial),
@@ -213,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     n = out["numbers"]
-    print(f"{len(runs)} runs, DA-TPP motion layer(s): {sorted({r['motion_layer'] for r in runs})}")
+    layers = sorted({r["motion_layer"] for r in runs if "motion_layer" in r})
+    print(f"{len(runs)} runs, DA-TPP motion layer(s): {layers}")
     for key, value in n.items():
         print(f"  {key}: {value if not isinstance(value, float) else round(value, 4)}")
     print(

@@ -9,8 +9,9 @@ It calls the tree pruning and repair operations of the tree repair issue on the 
 picks the re-planning-from-scratch layer instead and says so in its second return value).
 
 Deviation from the thesis, on purpose: a sensed obstacle stays in the planner's checker after a
-local correction that did not lead to a global re-plan (the checker has no removal); the trees
-are only repaired (``repair``) at the next global re-plan.
+local correction that did not lead to a global re-plan (the checker has no removal); the local
+correction repairs only the pair's merged tree inside the obstacle's region, and the trees
+themselves are repaired (``repair``) before the next anytime expansion or global re-plan.
 """
 
 from __future__ import annotations
@@ -108,9 +109,20 @@ class RepairingMotionLayer:
         return result
 
     def improve(self, seconds: float) -> MultiGoalResult:
-        if seconds > 0:
-            self._planner.solve(ob.timedPlannerTerminationCondition(seconds))
+        started = time.perf_counter()
+        self._repair_pending()  # obstacles kept after a local correction: repair before growing on
+        left = seconds - (time.perf_counter() - started)
+        if left > 0:
+            self._planner.solve(ob.timedPlannerTerminationCondition(left))
         return self.result()
+
+    def _regions(self) -> FloatArray:
+        return obstacle_regions(self._unrepaired, float(self.world.robot_radius) + 1e-6)
+
+    def _repair_pending(self) -> None:
+        if self._unrepaired:
+            self.repair_reports.append(self._planner.repair(self._regions()))
+            self._unrepaired = []
 
     def result(self) -> MultiGoalResult:
         result: MultiGoalResult = self._planner.result()
@@ -133,36 +145,42 @@ class RepairingMotionLayer:
         self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
     ) -> Correction:
         started = time.perf_counter()
-        old_cost = self.path_cost(path)
+        old_cost = self.path_cost(path)  # in the world before the new obstacles (their clearance cost)
         self._add(obstacles)
-        fix = self._planner.local_path_correction(origin, goal, np.asarray(robot_state, dtype=np.float64))
-        elapsed = time.perf_counter() - started
-        status = str(getattr(fix, "status", "FAILED")).upper()
-        states = np.asarray(getattr(fix, "path", np.zeros((0, 2))), dtype=np.float64)
-        if len(states) < 2 or "FAIL" in status or "NO" in status:
-            return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
-        return Correction(
-            "CORRECTED", states, float(getattr(fix, "new_cost", self.path_cost(states))), old_cost, elapsed
+        # Algorithm 2 on the pair's merged tree, repaired inside the new obstacles' regions only
+        fix = self._planner.local_path_correction(
+            origin, goal, np.asarray(robot_state, dtype=np.float64), regions=self._regions(), old_path=path
         )
+        elapsed = time.perf_counter() - started
+        states = np.asarray(fix.path, dtype=np.float64)
+        if fix.status != "EXACT_SOLUTION" or len(states) < 2:
+            return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
+        return Correction("CORRECTED", states, float(fix.new_cost), old_cost, elapsed)
 
     def replan(self, robot_state: FloatArray, obstacles: Sequence[Obstacle], remaining: Sequence[int]) -> int:
         self._add(obstacles)
-        if self._unrepaired:
-            regions = obstacle_regions(self._unrepaired, float(self.world.robot_radius) + 1e-6)
-            self.repair_reports.append(self._planner.repair(regions))
-            self._unrepaired = []
-        standing = coinciding_landmark(self.landmarks, robot_state, remaining)
+        self._repair_pending()  # Algorithm 3 lines 1-5
+        # the robot may stand on any landmark of the trees (visited ones too): then no virtual one
+        standing = coinciding_landmark(
+            self.landmarks, robot_state, [k for k in range(len(self.landmarks)) if k != self._virtual]
+        )
         if self._virtual is not None:
             self._planner.remove_virtual_landmark(self._virtual)
             self._virtual = None
         if standing is None:  # else the robot stands on a landmark (the base, before leaving)
             self._virtual = int(self._planner.add_virtual_landmark(np.asarray(robot_state, dtype=np.float64)))
         self.landmarks = np.asarray(self._planner.result().landmarks, dtype=np.float64)
-        # connect the virtual landmark (and whatever the repair disconnected) before the task query
-        self._planner.set_param("stop_when_connected", True)
-        self._planner.solve(ob.timedPlannerTerminationCondition(self.options.connect_time_s))
-        self._planner.set_param("stop_when_connected", False)
-        return standing if standing is not None else int(self._virtual)  # type: ignore[arg-type]
+        # connect the virtual landmark (and whatever the repair disconnected) to the landmarks the
+        # task query needs: expand in slices until every pair among them has a path (or the cap)
+        start = standing if standing is not None else int(self._virtual)  # type: ignore[arg-type]
+        needed = np.asarray(sorted({start, *remaining}), dtype=np.intp)
+        deadline = time.perf_counter() + self.options.connect_time_s
+        while time.perf_counter() < deadline:
+            costs = self._planner.result().cost_matrix[np.ix_(needed, needed)]
+            if np.all(np.isfinite(costs)):
+                break
+            self._planner.solve(ob.timedPlannerTerminationCondition(min(0.25, deadline - time.perf_counter())))
+        return start
 
     def finish_visit(self, landmark: int) -> None:
         return None
