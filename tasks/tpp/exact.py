@@ -64,7 +64,14 @@ def held_karp(problem: TourProblem, time_limit: float = math.inf) -> TourPlan:
     bits = np.int64(1) << np.arange(n, dtype=np.int64)
     free = need == 0
     best[bits[free], np.flatnonzero(free)] = first[free]
+    # only subsets closed under precedence can be visited prefixes (an order ideal): the others
+    # are skipped, which is most of them when the constraints chain many tasks
+    all_masks = np.arange(1 << n, dtype=np.int64)
+    closed = np.ones(1 << n, dtype=bool)
+    for j in np.flatnonzero(need):
+        closed &= ((all_masks & bits[j]) == 0) | ((need[j] & ~all_masks) == 0)
     for layer in _layers(n)[1:n]:
+        layer = layer[closed[layer]]
         if time.perf_counter() - started > time_limit:
             return TourPlan(
                 "TIMEOUT",
