@@ -170,3 +170,12 @@ def test_tour_command_writes_the_contract(tmp_path: Path) -> None:
     assert sorted(data["executed_order"][1:-1]) == [1, 2, 3] and data["executed_order"][-1] == 0
     assert data["collisions"] == 0 and "blocker" in data["seen_obstacles"]
     assert data["hindsight_length"] > 0
+
+
+@pytest.mark.skipif(not repair_available()[0], reason="needs the tree repair operations of the tree repair issue")
+def test_repairing_layer_completes_the_blocked_tour() -> None:
+    world = _ring_world(blocked=True)
+    result = run_tour(world, RepairingMotionLayer(world, 2, FAST), TourOptions(anytime=False, speed=1.0))
+    assert result.status == "COMPLETED", result.events
+    assert result.local_corrections >= 1 and result.global_replans >= 1
+    assert sorted(result.executed_order[1:-1]) == [1, 2, 3] and result.collisions == 0
