@@ -200,8 +200,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run in this process")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--summarise",
+        default=None,
+        metavar="JSON",
+        help="recompute the medians and targets of the runs in an existing JSON (e.g. a run "
+        "stopped early) and write them back to it",
+    )
     args = parser.parse_args(argv)
     from robots.parallel import EngineOptions, iter_items
+
+    if args.summarise:
+        path = Path(args.summarise)
+        data = json.loads(path.read_text(encoding="utf-8"))
+        data.update(summarise(data["runs"], args.correction_budget))
+        path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        _print_summary(data)
+        return 0
 
     count = args.runs or (2 if args.quick else 50)
     items = []
@@ -236,6 +251,12 @@ def main(argv: list[str] | None = None) -> int:
     out.update(summarise(runs, args.correction_budget))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+    _print_summary(out)
+    return 0
+
+
+def _print_summary(out: dict[str, Any]) -> None:
+    runs = out["runs"]
     n = out["numbers"]
     layers = sorted({r["motion_layer"] for r in runs if "motion_layer" in r})
     print(f"{len(runs)} runs, DA-TPP motion layer(s): {layers}")
@@ -246,7 +267,6 @@ def main(argv: list[str] | None = None) -> int:
         {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out["medians"].items() if k != "from_scratch"},
     )
     print("targets:", out["targets"])
-    return 0
 
 
 if __name__ == "__main__":
