@@ -73,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None, help="write the results here")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per eta_a (default 20)")
     parser.add_argument("--budget", type=float, default=None, help="anytime budget per run (s; default 6)")
+    parser.add_argument("--etas", type=float, nargs="*", default=None, help="eta_a values (default: the thesis's six)")
     parser.add_argument("--slice", type=float, default=0.25, help="expansion between Eq. 5.1 checks (s)")
     parser.add_argument("--world", default="clutter20_50", help="thesis world name")
     parser.add_argument("--landmarks", type=int, default=7, help="landmarks (base included)")
@@ -85,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     from robots.parallel import EngineOptions, map_items
 
     seeds = args.seeds or (2 if args.quick else 20)
-    etas = (0.80, 0.97) if args.quick else ETAS
+    etas = tuple(args.etas) if args.etas else (0.80, 0.97) if args.quick else ETAS
     budget = args.budget or (1.0 if args.quick else 6.0)
     items = [
         {
