@@ -68,10 +68,10 @@ def held_karp(problem: TourProblem, time_limit: float = math.inf) -> TourPlan:
     # are skipped, which is most of them when the constraints chain many tasks
     all_masks = np.arange(1 << n, dtype=np.int64)
     closed = np.ones(1 << n, dtype=bool)
-    for j in np.flatnonzero(need):
-        closed &= ((all_masks & bits[j]) == 0) | ((need[j] & ~all_masks) == 0)
-    for layer in _layers(n)[1:n]:
-        layer = layer[closed[layer]]
+    for task in np.flatnonzero(need):
+        closed &= ((all_masks & bits[task]) == 0) | ((need[task] & ~all_masks) == 0)
+    for size_layer in _layers(n)[1:n]:
+        layer = size_layer[closed[size_layer]]
         if time.perf_counter() - started > time_limit:
             return TourPlan(
                 "TIMEOUT",
