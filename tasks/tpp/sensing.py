@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robots.disc_robot import _obstacle_signed_distance
 from robots.errors import InvalidInputError
+from robots.geometry2d import obstacle_signed_distance
 from robots.world import Obstacle
 from tasks.tpp.problem import FloatArray
 
@@ -75,7 +75,7 @@ class RangeSensor:
                 break
             idx = np.flatnonzero(active)
             points = start + dirs[idx] * travelled[idx, None]
-            dist = np.stack([_obstacle_signed_distance(o, points) for o in obstacles], axis=1)
+            dist = np.stack([obstacle_signed_distance(o, points) for o in obstacles], axis=1)
             nearest = np.argmin(dist, axis=1)
             step = dist[np.arange(len(idx)), nearest]
             landed = step <= self.hit_tolerance
