@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from ompl_tamp.arguments import (
+    EXIT_BAD_INPUT,
     EXIT_INCOMPLETE,
     EXIT_OK,
     add_command,
@@ -35,7 +37,7 @@ from ompl_tamp.arguments import (
     positive_int,
     progress_bar,
 )
-from ompl_tamp.errors import InvalidInputError, ScenarioError
+from ompl_tamp.errors import InvalidInputError, OmplTampError, ScenarioError
 
 __all__ = ["register", "run"]
 
@@ -90,8 +92,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``ompl-tamp rtsp``; returns the exit code (a user mistake raises an OmplTampError,
-    which ``ompl-tamp`` prints as one line with exit code 2)."""
+    """Run ``ompl-tamp rtsp``; returns the exit code (2 with one error line for a user mistake,
+    also when called directly rather than through ``ompl-tamp``)."""
+    try:
+        return _run(args)
+    except OmplTampError as exc:
+        print(f"ompl-tamp rtsp: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _run(args: argparse.Namespace) -> int:
     from ompl_tamp.output import IMAGE_SUFFIXES, atomic_path, check_distinct, check_output_file, write_json
     from ompl_tamp.status import rtsp_planner_status
     from robots.arm.cells import load_cell
