@@ -97,7 +97,9 @@ class DrmOptions:
     speed_scale: float = 0.5
     """Fraction of the limits the trajectory may use (the thesis executes at 50 %)."""
     check_resolution: float | None = None
-    """Joint-space spacing (rad) of the independent dense check; None: the space's edge resolution."""
+    """Joint-space spacing (rad) of the independent dense check; None: a quarter of the space's edge
+    resolution (a path checked only at the planner's own spacing can graze an obstacle between its
+    samples: seen on the fallback's paths)."""
     inflate: float = 0.0
     """Growth of every obstacle before its voxels are looked up (m)."""
     topp_gridpoints_per_segment: int = 10
@@ -356,7 +358,7 @@ class DRM(TampPlanner):
         opts = self.options
         checker = self._checker()
         res = self._resolution()
-        dense = opts.check_resolution or res
+        dense = opts.check_resolution or res / 4.0
         breakdown = dict.fromkeys(BREAKDOWN_KEYS, 0.0)
         breakdown["check"] = 0.0
         breakdown["update"] = self._update_time
@@ -465,14 +467,23 @@ class DRM(TampPlanner):
                     breakdown_s=breakdown,
                     message=f"no roadmap path and RRT-Connect found none in {opts.fallback_time} s",
                 )
+            if not bool(check_edges(checker, path[:-1], path[1:], dense).all()):
+                # OMPL checked the fallback's edges at the space's resolution only
+                return DrmResult(
+                    "no_path",
+                    empty,
+                    fallback=True,
+                    breakdown_s=breakdown,
+                    message=f"RRT-Connect's path failed the independent check at {dense:.4f} rad",
+                )
 
         t0 = time.perf_counter()
-        path = self._shortcut(path, checker, res)
+        path = self._shortcut(path, checker, dense)
         breakdown["smooth"] = time.perf_counter() - t0
         result = DrmResult("exact", path, fallback=fallback, breakdown_s=breakdown, roadmap_path=roadmap_path)
         if opts.velocity_limits is not None and opts.acceleration_limits is not None:
             t0 = time.perf_counter()
-            result.trajectory = self._parameterise(path, checker, res)
+            result.trajectory = self._parameterise(path, checker, dense)
             result.execution_time_s = float(result.trajectory.duration)
             breakdown["parameterise"] = time.perf_counter() - t0
         return result
