@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from robots.arm.cells import Cell, load_cell
-from robots.arm.collision import ArmCollisionChecker
+from robots.arm.collision import ArmCollisionChecker, CollisionOptions
 from robots.arm.ik import solve_task_points
 from robots.arm.model import load_arm
 from robots.arm.moving_obstacle import random_walk_obstacle, scripted_obstacle
@@ -109,6 +109,28 @@ def test_moving_obstacles_follow_time() -> None:
     offsets = np.array([walk.pose_at(t)[:3, 3] for t in np.linspace(0, 5, 30)])
     assert np.all(offsets >= -1e-9) and np.all(offsets <= 1 + 1e-9)
     assert np.ptp(offsets, axis=0).max() > 0.1
+
+
+def test_obstacle_pose_update_keeps_the_pool_and_matches_a_rebuilt_checker() -> None:
+    from dataclasses import replace
+
+    cell = load_cell("D", points=4)
+    checker = ArmCollisionChecker(cell.arm, cell.obstacles, CollisionOptions(threads=2, parallel_min_batch=64))
+    Q = np.random.default_rng(5).uniform(cell.arm.lower, cell.arm.upper, (400, 6))
+    before = checker.is_valid_batch(Q)  # builds the pool
+    pool = checker._pool
+    moved = list(cell.obstacles)
+    for step, k in enumerate((len(moved) - 1, 0, len(moved) - 1)):  # move two obstacles, one twice
+        pose = moved[k].pose.copy()
+        pose[:3, 3] += [-0.08 * (step + 1), 0.05, 0.1]
+        moved[k] = replace(moved[k], pose=pose)
+        checker.set_obstacle_pose(moved[k].name, pose)
+        assert checker._pool is pool  # updated in place, not rebuilt
+        fresh = ArmCollisionChecker(cell.arm, moved, CollisionOptions(threads=2, parallel_min_batch=64))
+        want = fresh.is_valid_batch(Q)
+        assert np.array_equal(checker.is_valid_batch(Q), want)  # both threads' copies
+        assert np.array_equal([checker.is_valid(q) for q in Q[:100]], want[:100])
+    assert not np.array_equal(before, want)  # the moves changed answers
 
 
 def test_checker_from_a_world_file(tmp_path: Path) -> None:
