@@ -9,6 +9,7 @@ an unreachable task point) is never an exception: it is a status or a field of a
 from __future__ import annotations
 
 __all__ = [
+    "HomeInCollisionError",
     "InvalidInputError",
     "OmplBindingError",
     "OmplTampError",
@@ -25,6 +26,11 @@ class OmplTampError(Exception):
 
 class InvalidInputError(OmplTampError, ValueError):
     """An argument has the wrong shape, type, range or value (NaN, out of bounds, ...)."""
+
+
+class HomeInCollisionError(InvalidInputError):
+    """A home (start and end) configuration is in collision or outside the joint limits; the message
+    names the geometry pairs in contact."""
 
 
 class WorldFileError(OmplTampError):

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from ompl_tamp.errors import ScenarioError, UnknownNameError
-from robots.arm.cells import load_cell
-from robots.arm.ik import solve_task_points
+from robots.arm.cells import elbow_up, load_cell
+from robots.arm.ik import THESIS_IK, solve_task_points
 from robots.arm.scenario import find_erica_folder, load_scenario
+from robots.errors import HomeInCollisionError
 
 
 @pytest.mark.parametrize("robot", ["kr6", "ur5"])
@@ -21,7 +22,7 @@ def test_generated_cells_share_points_and_have_free_homes(robot: str) -> None:
     for cell in cells.values():
         assert cell.points.shape == (40, 3) and cell.normals.shape == (40, 3)
         assert np.allclose(np.linalg.norm(cell.normals, axis=1), 1.0)
-        assert cell.checker.is_valid(cell.home)
+        assert cell.checker.is_valid(cell.home) and not cell.home_substituted
         assert cell.arm.name == robot
         assert np.allclose(cell.points, cells["A"].points)  # same task points in every environment
     assert len(cells["A"].obstacles) == 0
@@ -33,6 +34,37 @@ def test_generated_cells_share_points_and_have_free_homes(robot: str) -> None:
         reach[name] = sum(s.shape[0] > 0 for s in sols)
     assert reach["A"] == 40  # clutter-free: every point reachable
     assert reach["D"] < reach["A"]
+
+
+def test_cell_c_bar_rules_out_elbow_up_for_upper_points() -> None:
+    a, c = load_cell("A", points=80, seed=4), load_cell("C", points=80, seed=4)
+    args = (a.points, a.normals, a.yaw_step, a.standoff, THESIS_IK)
+    free = solve_task_points(a.arm, a.checker, *args)
+    in_c = solve_task_points(c.arm, c.checker, *args)
+    upper = a.points[:, 2] > np.median(a.points[:, 2])
+    had = np.array([bool(elbow_up(a.arm, s).any()) for s in free])
+    has = np.array([bool(elbow_up(c.arm, s).any()) for s in in_c])
+    # independent check: every C solution really is collision-free and reaches its point
+    rows = np.vstack([s for s in in_c if s.shape[0]])
+    assert np.all(c.checker.is_valid_batch(rows))
+    assert had[upper].mean() > 0.9  # without the bar nearly every upper point has an elbow-up solution
+    assert (had & upper & ~has).sum() > 0.8 * (had & upper).sum()  # the bar takes most of them
+    assert elbow_up(a.arm, a.home[None])[0] and c.checker.is_valid(c.home)  # but not the home's
+    lower = ~upper
+    assert has[lower].mean() > 0.5  # lower points keep elbow-up solutions
+
+
+def test_home_in_collision_is_an_error_unless_a_fallback_is_asked() -> None:
+    bad = np.array([0.0, -1.5708, 1.5708, 0.0, 0.0, 0.0])  # upper arm vertical: through C's bar
+    with pytest.raises(HomeInCollisionError, match=r"link_2.* - bar"):
+        load_cell("C", points=5, home=bad)
+    with pytest.raises(HomeInCollisionError, match="outside the joint limits"):
+        load_cell("A", points=5, home=np.full(6, 3.1))
+    cell = load_cell("C", points=5, home=bad, home_fallback=True)
+    assert cell.home_substituted and np.array_equal(cell.requested_home, bad)
+    assert cell.checker.is_valid(cell.home) and not np.array_equal(cell.home, bad)
+    plain = load_cell("C", points=5)
+    assert not plain.home_substituted and plain.requested_home is None
 
 
 def test_pipe_cell_points_lie_on_pipe_surfaces() -> None:

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from ompl_tamp.errors import InvalidInputError
-from robots.arm.ik import IKOptions, solve_ik, solve_ik_batch, solve_task_points
+from robots.arm.ik import THESIS_IK, IKOptions, solve_ik, solve_ik_batch, solve_task_points
 from robots.arm.ik_numeric import NumericIKOptions
 from robots.arm.model import ArmModel, load_arm
 from robots.arm.targets import poses_for_target, poses_for_targets
@@ -71,6 +71,28 @@ def test_extra_turns_of_wide_joints(kr6: ArmModel) -> None:
         assert np.all(q6 >= kr6.lower[5] - 1e-9) and np.all(q6 <= kr6.upper[5] + 1e-9)
         # every solution's wrapped copy is also the same pose (FK is 2 pi periodic)
         assert np.allclose(kr6.fk_batch(res.solutions)[:, :3, 3], T[with_turns.index(res)][:3, 3], atol=1e-6)
+
+
+def test_thesis_sampling_is_eight_principal_branches_per_pose(kr6: ArmModel) -> None:
+    _Q, T = _random_poses(kr6, 30, seed=11)
+    thesis = solve_ik_batch(kr6, T, THESIS_IK)
+    extended = solve_ik_batch(kr6, T)
+    for pose, few, many in zip(T, thesis, extended, strict=True):
+        assert few.solutions.shape[0] <= 8 <= max(8, many.solutions.shape[0])
+        assert np.allclose(kr6.fk_batch(few.solutions)[:, :3, 3], pose[:3, 3], atol=1e-6) if few.reachable else True
+        inside = (few.solutions >= kr6.lower - 1e-9) & (few.solutions <= kr6.upper + 1e-9)
+        assert np.all(inside)
+        # principal values: a6 (+-350 deg) stays in [-pi, pi]; each thesis solution is one of ours
+        assert np.all(np.abs(few.solutions[:, 5]) <= math.pi + 1e-9)
+        for q in few.solutions:
+            diff = np.abs(many.solutions - q).max(axis=1)
+            assert diff.min() < 1e-6
+        # the single-pose path gives the same set
+        one = solve_ik(kr6, pose, THESIS_IK)
+        assert np.allclose(np.sort(one.solutions, axis=0), np.sort(few.solutions, axis=0))
+    # a point at pi/6 has at most 8 x 12 = 96 solutions (thesis 6.3.2)
+    sets = solve_task_points(kr6, None, T[:5, :3, 3], -T[:5, :3, 2], math.pi / 6, 0.0, THESIS_IK)
+    assert all(s.shape[0] <= 96 for s in sets) and any(s.shape[0] > 48 for s in sets)
 
 
 def test_numeric_fallback_for_the_panda() -> None:

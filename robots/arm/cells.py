@@ -2,20 +2,20 @@
 
 ``load_cell(name)`` gives
 
-- ``A``-``D``: the project's generated cells modelled on the thesis environments A-D (6.3.2,
-  figure 6.3), for the built-in KR6 R900 (default, as the thesis: ``load_arm("kr6")``, no external
-  data) or any other arm (``robot="ur5"``).  The task points
-  are the same in all four (thesis: "the same sets of task points were used in each
-  environment"): jittered grids on four planar patches in front of the robot (a vertical
-  panel, a table, two side panels), normals facing the robot.  A is clutter-free; B adds three
-  thin plates between groups of points (they block motions more than they invalidate IK
-  solutions); C one bar just above and in front of the shoulder, so that most upper points
-  need elbow-down configurations; D heavy clutter (ceiling slab, pillars, back and side walls,
-  a low block, an upper bar, a post in front of the panel).  Sizes scale with the arm's reach,
-  so the layout suits both arms.  Reachable fractions of 150 points at pi/6 (KR6 / UR5):
-  A 1.0 / 1.0, B 0.87 / 0.87, C 0.78 / 1.0, D 0.58 / 0.71 (thesis Table 6.4: 1.0, 0.96,
-  0.79, 0.59 for its KR6; the KR6 with the ERICA example's collision meshes: 1.0, 0.87, 0.83,
-  0.66 - the built-in model's primitives are slightly larger than the meshes).
+- ``A``-``D``: the thesis environments A-D (6.3.2, Fig. 6.3) rebuilt for the built-in KR6 R900
+  (default, as the thesis: ``load_arm("kr6")``, no external data); other arms (``robot="ur5"``)
+  get the same layout scaled by their reach.  The task points are the same in all four (thesis:
+  "the same sets of task points were used in each environment"): jittered grids on four planar
+  patches in front of the robot (a vertical panel, a table, two side panels), normals facing the
+  robot.  A is clutter-free; B has three thin fins between groups of points (they take few IK
+  solutions but block the moves between the groups); C one bar close to joint 2 that rules out
+  elbow-up configurations for most of the upper half of the points; D clutter around the robot
+  (C's bar, a ceiling slab, back and side walls, three pillars, a low block, a bar above the
+  panel).  With the thesis's IK sampling (:data:`robots.arm.ik.THESIS_IK`) the KR6 reaches, of
+  224 / 561 / 1844 points, the fractions of Table 6.4 within 3 percentage points (A 100 %, B
+  95.5 %, C 80-81 %, D 59 %; scripts/measure_cells.py, docs/rtsp.md), and D keeps 0.67 of A's
+  collision-free IK solutions per reached point (Table 6.2: 0.77).  The homes are collision-free
+  (UR arms use :data:`_UR_CELL_HOME` here: their own home passes through C's bar).
 - ``pipe``: our own pipe-inspection cell (floor, four walls, four vertical pipes, points on the
   pipe surfaces facing the robot), default robot UR5; for robots other than the KR6 of ERICA.
 - a scenario folder path, or ``erica``: the ERICA pipe cell with its own KR6 URDF and meshes, read in
@@ -25,15 +25,16 @@
 ``points`` selects the number of task points (the thesis uses 224 to 1844; a scenario folder
 is sub-sampled without replacement), ``seed`` the jitter and sub-sampling.  UR arms in the
 generated cells use joint limits of +-pi (instead of +-2 pi) so that each pose has at most
-eight solutions per turn-free branch.  When the arm's home collides in a cell, the cell's
-``home`` is the nearest collision-free configuration of a seeded perturbation search.
+eight solutions per turn-free branch.  A home in collision is an error naming the contacts
+(:class:`~robots.errors.HomeInCollisionError`); ``home_fallback=True`` substitutes the nearest
+collision-free configuration of a seeded search and records it (``Cell.home_substituted``).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,12 +43,12 @@ from numpy.typing import NDArray
 from robots.arm.collision import ArmCollisionChecker
 from robots.arm.model import ArmModel, load_arm
 from robots.arm.scenario import DEFAULT_YAW_STEP, find_erica_folder, load_scenario
-from robots.errors import InvalidInputError, UnknownNameError
+from robots.errors import HomeInCollisionError, InvalidInputError, UnknownNameError
 from robots.world import Box, Cylinder, Obstacle, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["CELL_NAMES", "Cell", "load_cell"]
+__all__ = ["CELL_NAMES", "Cell", "HomeInCollisionError", "elbow_up", "home_problem", "load_cell"]
 
 _log = logging.getLogger(__name__)
 
@@ -74,6 +75,22 @@ class Cell:
     """Discretisation of the free tool rotation (rad)."""
     standoff: float
     """Stand-off along the normal (m)."""
+    home_substituted: bool = False
+    """True when the arm's own home collided here and ``home_fallback=True`` put the nearest
+    collision-free sample of a seeded search in its place (``requested_home`` is the original)."""
+    requested_home: FloatArray | None = None
+    """The home asked for (the arm's or the caller's), when ``home`` is a substitute; else None."""
+
+
+def elbow_up(arm: ArmModel, configurations: FloatArray) -> NDArray[np.bool_]:
+    """Which rows of ``configurations`` (N, dof) are elbow-up: the elbow (axis 3) lies above the
+    line from the shoulder (axis 2) to the wrist centre (axis 5), in world z."""
+    Q = np.asarray(configurations, dtype=np.float64).reshape(-1, arm.dof)
+    frames = arm.joint_frames_batch(Q)
+    shoulder, elbow, wrist = frames[:, 1, :3, 3], frames[:, 2, :3, 3], frames[:, 4, :3, 3]
+    a, b = elbow - shoulder, wrist - shoulder
+    along = np.einsum("ij,ij->i", a, b) / np.maximum(np.einsum("ij,ij->i", b, b), 1e-12)
+    return np.asarray((a - along[:, None] * b)[:, 2] > 0.0)
 
 
 def _box(name: str, center: tuple[float, float, float], half: tuple[float, float, float], yaw: float = 0.0) -> Obstacle:
@@ -143,24 +160,44 @@ def _plane_points(count: int, r: float, shoulder: FloatArray, seed: int) -> tupl
     return np.concatenate(pts), np.concatenate(nrm)
 
 
+def _shoulder_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
+    """The bar of cell C (and D): along y, 0.35 m above and 8 cm in front of axis 2 for the KR6.
+
+    There it meets the upper arm of the elbow-up configurations of the upper points (elbow
+    elevations of 60-95 deg) but not the home's (60 deg); the elbow-down ones pass below it.
+    """
+    return _box(name, (shoulder[0] + 0.08 * r, 0.0, shoulder[2] + 0.342 * r), (0.0245 * r, 0.8 * r, 0.0245 * r))
+
+
 def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle, ...]:
+    """Obstacles of cells A-D (thesis Fig. 6.3), sized by the reach ``r`` and placed about the shoulder.
+
+    Tuned for the built-in KR6 R900 with the thesis's IK sampling (8 branches x pi/6 yaw,
+    :data:`robots.arm.ik.THESIS_IK`) against Table 6.4's reached fractions (A 100 %, B ~95 %,
+    C ~79-80 %, D ~57-61 %) and Table 6.2's thinning of the IK sets (scripts/measure_cells.py
+    measures every size; docs/rtsp.md has the table).
+    """
     h = shoulder[2]
     t = 0.005  # half thickness of the thin plates (m)
     if name == "A":
         return ()
     if name == "B":
-        # Shallow fins standing on the panel and the table: they split the points into groups.
+        # Three fins, 5 cm deep: two standing on the upper part of the front panel, one on the
+        # table.  They take few IK solutions (only points within a tool radius of a fin lose
+        # theirs) but block the straight moves between the groups of points they separate.
         return (
-            _box("plate_front_left", (0.585 * r, 0.12 * r, h + 0.08 * r), (0.035 * r, t, 0.30 * r)),
-            _box("plate_front_right", (0.585 * r, -0.12 * r, h + 0.08 * r), (0.035 * r, t, 0.30 * r)),
-            _box("plate_table", (0.45 * r, 0.0, h - 0.32 * r), (0.15 * r, t, 0.03 * r)),
+            _box("plate_front_left", (0.595 * r, 0.12 * r, h + 0.22 * r), (0.025 * r, t, 0.16 * r)),
+            _box("plate_front_right", (0.595 * r, -0.12 * r, h + 0.22 * r), (0.025 * r, t, 0.16 * r)),
+            _box("plate_table", (0.45 * r, 0.0, h - 0.32 * r), (0.10 * r, t, 0.03 * r)),
         )
     if name == "C":
-        # A bar along y just above and in front of the shoulder: elbow-up configurations of the
-        # upper points would pass the upper arm through it.
-        return (_box("bar", (shoulder[0] + 0.22 * r, 0.0, h + 0.42 * r), (0.03 * r, 0.8 * r, 0.03 * r)),)
+        # One bar close to joint 2: elbow-up is ruled out for most upper points (tested).
+        return (_shoulder_bar("bar", r, shoulder),)
     if name == "D":
+        # Clutter all around: C's bar over the shoulder, a ceiling slab, back and side walls,
+        # three pillars, a low block under the table points and a bar above the front panel.
         return (
+            _shoulder_bar("bar_shoulder", r, shoulder),
             _box("ceiling", (0.35 * r, 0.0, h + 0.75 * r), (0.55 * r, 0.8 * r, 0.02 * r)),
             _box("back_wall", (-0.45 * r, 0.0, h), (0.02 * r, 0.8 * r, 0.8 * r)),
             _box("side_wall_left", (0.1 * r, 0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
@@ -169,8 +206,7 @@ def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle
             Obstacle("pillar_right", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
             Obstacle("pillar_back", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
             _box("low_block", (0.42 * r, 0.0, h - 0.45 * r), (0.08 * r, 0.25 * r, 0.06 * r)),
-            _box("bar_upper", (0.50 * r, 0.0, h + 0.45 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
-            Obstacle("post_front", Cylinder(0.03 * r, 0.25 * r), pose_from_xyz_rpy((0.50 * r, 0.0, h))),
+            _box("bar_upper", (0.50 * r, 0.0, h + 0.41 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
         )
     raise UnknownNameError("cell", name, CELL_NAMES)
 
@@ -209,18 +245,38 @@ def _pipe_cell(
     return tuple(obstacles), np.concatenate(pts_list), np.concatenate(nrm_list)
 
 
+_UR_CELL_HOME = (0.0, -math.pi / 3, 2 * math.pi / 3, -5 * math.pi / 6, -math.pi / 2, 0.0)
+"""Home of UR arms in cells A-D: the upper arm 60 deg above horizontal and the elbow at 120 deg,
+like the KR6's home, tool pointing down.  The UR's own home (upper arm vertical) passes through
+the bar of cells C and D."""
+
+
 def _ur_limits(robot: str) -> dict[str, object]:
     if robot.lower().startswith("ur"):
         return {"lower": [-math.pi] * 6, "upper": [math.pi] * 6}
     return {}
 
 
-def load_cell(name_or_folder: str, robot: str | None = None, points: int | None = None, seed: int = 0) -> Cell:
+def load_cell(
+    name_or_folder: str,
+    robot: str | None = None,
+    points: int | None = None,
+    seed: int = 0,
+    *,
+    home: object = None,
+    home_fallback: bool = False,
+) -> Cell:
     """Load a work cell by name (``A``, ``B``, ``C``, ``D``, ``pipe``, ``erica``) or scenario folder path.
 
     ``robot`` is a name or URDF for :func:`~robots.arm.model.load_arm` (default ``kr6`` for A-D,
     ``ur5`` for ``pipe``, the folder's own robot for a scenario), ``points`` the number of task
-    points (default 224 for generated cells, all for a scenario folder), ``seed`` the seed.
+    points (default 224 for generated cells, all for a scenario folder), ``seed`` the seed,
+    ``home`` a start and end configuration (rad; default the arm's).
+
+    A home outside the joint limits or in collision raises :class:`HomeInCollisionError` naming
+    the geometry pairs in contact.  ``home_fallback=True`` asks instead for the nearest
+    collision-free configuration of a seeded perturbation search; the cell then says so
+    (``home_substituted``, ``requested_home``) and a warning is logged.
     """
     if points is not None and points < 0:
         raise InvalidInputError(f"points must be >= 0, got {points}")
@@ -238,8 +294,9 @@ def load_cell(name_or_folder: str, robot: str | None = None, points: int | None 
             pts, nrm = _plane_points(count, r, shoulder, seed)
             obstacles = _obstacles_abcd(cell_name, r, shoulder)
         checker = ArmCollisionChecker(arm, obstacles)
+        own_home = np.array(_UR_CELL_HOME) if cell_name != "pipe" and arm.name.lower().startswith("ur") else arm.home
         cell = Cell(
-            f"{cell_name}:{arm.name}", arm, checker, obstacles, pts, nrm, arm.home.copy(), DEFAULT_YAW_STEP, 0.0
+            f"{cell_name}:{arm.name}", arm, checker, obstacles, pts, nrm, own_home.copy(), DEFAULT_YAW_STEP, 0.0
         )
     else:
         folder = find_erica_folder() if key.lower() == "erica" else Path(key).expanduser()
@@ -262,21 +319,37 @@ def load_cell(name_or_folder: str, robot: str | None = None, points: int | None 
             scenario.yaw_step,
             scenario.standoff,
         )
-    if not cell.checker.is_valid(cell.home):
-        home = _nearest_free(cell.checker, cell.home, seed)
-        _log.info("cell %s: the arm's home collides here; using the nearest free sample %s", cell.name, home)
-        cell = Cell(
-            cell.name,
-            cell.arm,
-            cell.checker,
-            cell.obstacles,
-            cell.points,
-            cell.normals,
-            home,
-            cell.yaw_step,
-            cell.standoff,
+    q0 = cell.home if home is None else cell.arm.check_q(np.asarray(home, dtype=np.float64))
+    problem = home_problem(cell.checker, q0)
+    if problem is None:
+        return replace(cell, home=np.array(q0, dtype=np.float64))
+    if not home_fallback:
+        raise HomeInCollisionError(
+            f"cell {cell.name}: the home {np.round(q0, 4).tolist()} {problem}; "
+            "give another home or ask for home_fallback=True"
         )
-    return cell
+    substitute = _nearest_free(cell.checker, q0, seed)
+    _log.warning(
+        "cell %s: the home %s %s; using the nearest free sample %s (home_substituted)",
+        cell.name,
+        np.round(q0, 4).tolist(),
+        problem,
+        np.round(substitute, 4).tolist(),
+    )
+    return replace(cell, home=substitute, home_substituted=True, requested_home=np.array(q0, dtype=np.float64))
+
+
+def home_problem(checker: ArmCollisionChecker, q: FloatArray) -> str | None:
+    """Why ``q`` cannot be a home (outside the limits, or the colliding pairs by name), or None."""
+    arm = checker.model
+    if not bool(arm.within_limits(np.asarray(q, dtype=np.float64)[None])[0]):
+        return f"is outside the joint limits {np.round(arm.lower, 4).tolist()} .. {np.round(arm.upper, 4).tolist()}"
+    if checker.is_valid(q):
+        return None
+    pairs = checker.colliding_pairs(q)
+    named = ", ".join(f"{a.removeprefix('obstacle:')} - {b.removeprefix('obstacle:')}" for a, b in pairs[:8])
+    more = f" and {len(pairs) - 8} more" if len(pairs) > 8 else ""
+    return f"is in collision ({len(pairs)} pairs in contact: {named}{more})"
 
 
 def _nearest_free(checker: ArmCollisionChecker, q: FloatArray, seed: int) -> FloatArray:

@@ -46,6 +46,7 @@ IntArray = NDArray[np.int64]
 
 __all__ = [
     "IKMETHODS",
+    "THESIS_IK",
     "IKOptions",
     "IKResult",
     "IKSolver",
@@ -87,7 +88,12 @@ class IKOptions:
     orientation_tolerance: float = 1e-6
     """Largest accepted TCP rotation error of a solution (rad)."""
     extra_turns: bool = True
-    """Add ``q + 2 pi k`` copies for joints whose range exceeds 2 pi."""
+    """Add ``q + 2 pi k`` copies for joints whose range exceeds 2 pi (our extension: the KR6 gets
+    up to 184 solutions per pose sample instead of the thesis's 8)."""
+    principal_angles: bool = False
+    """Give each branch its representative nearest to 0 within the limits (the closed form's
+    principal value, as ikfast/OpenRAVE returned it to the thesis) instead of the lowest one;
+    meant with ``extra_turns=False`` (:data:`THESIS_IK`)."""
     dedup_distance: float = 1e-6
     """Solutions of one pose closer than this (rad, max-norm) are merged."""
     numeric: NumericIKOptions = field(default_factory=NumericIKOptions)
@@ -135,6 +141,20 @@ class IKResult:
 
 _DEFAULT_OPTIONS = IKOptions()
 """Shared default (frozen): building an ``IKOptions`` costs as much as solving one pose."""
+
+THESIS_IK = IKOptions(extra_turns=False, principal_angles=True)
+"""The thesis's IK sampling (6.3.2): the closed form's 8 branches per yaw sample, each once, at its
+principal joint values - "up to 96 IK solutions" per point for the KR6 at pi/6 (Table 6.2) - with
+no extra turns of the joints spanning more than 2 pi (a6 of the KR6: +-350 deg)."""
+
+
+def _principal(rows: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
+    """Each value's representative modulo 2 pi nearest to 0 where that lies within the limits, else
+    the value itself (rows come from :func:`_wrap`, so they are within the limits)."""
+    near = rows - _TWO_PI * np.round(rows / _TWO_PI)
+    inside = (near >= lower - 1e-9) & (near <= upper + 1e-9)
+    return np.where(inside, np.minimum(np.maximum(near, lower), upper), rows)
+
 
 _SOLVERS: weakref.WeakKeyDictionary[ArmModel, dict[str, Any]] = weakref.WeakKeyDictionary()
 
@@ -260,6 +280,8 @@ def _candidates(
     idx = np.repeat(np.arange(P, dtype=np.int64), B)
     keep = np.all(np.isfinite(flat), axis=1)
     rows, ids = _wrap_into_limits(flat[keep], idx[keep], model.lower, model.upper)
+    if options.principal_angles:
+        rows = _principal(rows, model.lower, model.upper)
     # Verify once per branch: FK is 2 pi periodic, so the extra turns inherit the errors.
     pos_err, rot_err = _pose_errors(_chain_fk(_chain(model), rows), poses[ids])
     good = (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance)
@@ -354,6 +376,8 @@ def _singular_retry(
         jjt = jac @ jac.transpose(0, 2, 1) + 1e-10 * np.eye(6)
         rows = rows + np.einsum("nji,nj->ni", jac, np.linalg.solve(jjt, err[..., None])[..., 0])
     rows, ids = _wrap_into_limits(rows, ids, model.lower, model.upper)
+    if options.principal_angles:
+        rows = _principal(rows, model.lower, model.upper)
     if rows.shape[0] == 0:
         return np.zeros((0, dof)), np.zeros(0, dtype=np.int64), empty, empty
     pos_err, rot_err = _pose_errors(_chain_fk(_chain(model), rows), poses[ids])
@@ -524,6 +548,8 @@ def _solve_one(model: ArmModel, T: FloatArray, options: IKOptions) -> IKResult:
     # than dropping them first (boolean row selections cost more than the FK of a few rows).
     chain = _chain(model)
     rows, ok = _wrap(raw, model.lower, model.upper, chain.span)
+    if options.principal_angles:
+        rows = _principal(rows, model.lower, model.upper)
     pos_err, rot_err = _pose_errors(_chain_fk(chain, rows), T)
     good = np.flatnonzero(ok & (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance))
     if good.size == 0:

@@ -29,12 +29,16 @@ from threadpoolctl import ThreadpoolController
 
 from robots.errors import InvalidInputError
 
-__all__ = ["ClusteringResult", "XMeansOptions", "bic", "kmeans", "xmeans"]
+__all__ = ["SPLITS", "VARIANCES", "ClusteringResult", "XMeansOptions", "bic", "kmeans", "xmeans"]
 
 log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+
+VARIANCES: tuple[str, ...] = ("eq6.7", "distance_sum")
+SPLITS: tuple[str, ...] = ("2means", "farthest")
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,13 @@ class XMeansOptions:
     ``max_samples``: fit the structure on at most this many randomly drawn points (None: all),
     every point is then labelled by its nearest centroid; ``seed``: seed of the generator that
     drives k-means initialisation and subsampling; ``penalty``: ``"total"`` (Eq. 6.6) or
-    ``"per_cluster"`` (pyclustering's variant, see :func:`bic`).
+    ``"per_cluster"`` (pyclustering's variant, see :func:`bic`); ``variance``: ``"eq6.7"`` (the
+    squared distances over ``r_n - k``, Eq. 6.7) or ``"distance_sum"`` (the thesis author's example
+    code, Cuebong/Cluster-RTSP ``XMeans.py``: the plain sum of the Euclidean distances to the
+    centroids, undivided, in the log of Eq. 6.8); ``split``: children of a parent by ``"2means"``
+    (k-means++ seeding and Lloyd iterations) or ``"farthest"`` (the author's code: centres a third of
+    the way from the parent's centre towards its farthest member and the opposite way, one
+    assignment step, then the members' means).
     """
 
     k_min: int = 3
@@ -56,10 +66,16 @@ class XMeansOptions:
     max_samples: int | None = None
     seed: int = 0
     penalty: str = "total"
+    variance: str = "eq6.7"
+    split: str = "2means"
 
     def __post_init__(self) -> None:
         if self.penalty not in ("total", "per_cluster"):
             raise InvalidInputError(f"penalty must be 'total' or 'per_cluster', got {self.penalty!r}")
+        if self.variance not in VARIANCES:
+            raise InvalidInputError(f"variance must be one of {VARIANCES}, got {self.variance!r}")
+        if self.split not in SPLITS:
+            raise InvalidInputError(f"split must be one of {SPLITS}, got {self.split!r}")
         if self.k_min < 1:
             raise InvalidInputError(f"k_min must be >= 1, got {self.k_min}")
         if self.k_max < self.k_min:
@@ -85,14 +101,20 @@ class ClusteringResult:
         return int(self.centers.shape[0])
 
 
-def bic(points: FloatArray, labels: IntArray, centers: FloatArray, *, penalty: str = "total") -> float:
+def bic(
+    points: FloatArray, labels: IntArray, centers: FloatArray, *, penalty: str = "total", variance: str = "eq6.7"
+) -> float:
     """BIC of a spherical-Gaussian clustering (Eq. 6.6-6.8); ``-inf`` when ``r_n <= k``.
 
     ``k`` is the number of rows of ``centers``; empty clusters contribute no likelihood term but
     still count in ``k`` and in the parameter count, as in Pelleg & Moore.  ``penalty="total"``
     subtracts ``h/2 log r_n`` once (Eq. 6.6); ``"per_cluster"`` once per cluster, as pyclustering's
     X-means does (it sums a penalised score per cluster), a k times stronger penalty that
-    selects fewer clusters.
+    selects fewer clusters.  ``variance="distance_sum"`` puts the sum of the Euclidean distances
+    (not squared, not divided by ``r_n - k``) in place of Eq. 6.7's ``sigma^2``, as the thesis
+    author's example code does: the log-likelihood gain of a split is then about half of Eq. 6.7's
+    (the log of a ratio of distances instead of squared distances) against the same penalty and
+    mixing terms, so fewer splits pass.
     """
     x = np.asarray(points, dtype=np.float64)
     c = np.asarray(centers, dtype=np.float64)
@@ -102,7 +124,10 @@ def bic(points: FloatArray, labels: IntArray, centers: FloatArray, *, penalty: s
     if r_n <= k:
         return -math.inf
     resid = x - c[lab]
-    sigma2 = float((resid * resid).sum()) / (r_n - k)  # Eq. 6.7
+    if variance == "distance_sum":
+        sigma2 = float(np.sqrt((resid * resid).sum(1)).sum())
+    else:
+        sigma2 = float((resid * resid).sum()) / (r_n - k)  # Eq. 6.7
     sigma2 = max(sigma2, np.finfo(np.float64).tiny)  # coincident points: a finite, very good fit
     r_c = np.bincount(lab, minlength=k).astype(np.float64)
     r_c = r_c[r_c > 0]
@@ -143,6 +168,18 @@ def _two_means(x: FloatArray, rng: np.random.Generator, max_iter: int) -> tuple[
             members = x[labels == c]
             if members.shape[0]:
                 centers[c] = members.mean(0)
+    return labels, centers
+
+
+def _farthest_split(x: FloatArray, center: FloatArray) -> tuple[IntArray, FloatArray]:
+    """Children of a parent as in the thesis author's code: centres at +-1/3 of the way to the
+    farthest member, one nearest-centre assignment, then each child's mean."""
+    dist = np.sqrt(((x - center) ** 2).sum(1))
+    far = int(np.argmax(dist))
+    step = (x[far] - center) / 3.0
+    seeds = np.vstack([center + step, center - step])
+    labels = np.argmin(((x[:, None, :] - seeds[None, :, :]) ** 2).sum(-1), axis=1).astype(np.intp)
+    centers = np.vstack([x[labels == c].mean(0) if np.any(labels == c) else seeds[c] for c in range(2)])
     return labels, centers
 
 
@@ -223,11 +260,15 @@ def xmeans(points: FloatArray, options: XMeansOptions | None = None) -> Clusteri
             members = fit_x[labels == c]
             if members.shape[0] < 3 or float(np.ptp(members, axis=0).max()) == 0.0:
                 continue
-            parent = bic(
-                members, np.zeros(members.shape[0], dtype=np.intp), members.mean(0, keepdims=True), penalty=opts.penalty
-            )
-            child_labels, child_centers = _two_means(members, rng, opts.max_iter)
-            children = bic(members, child_labels, child_centers, penalty=opts.penalty)
+            one = np.zeros(members.shape[0], dtype=np.intp)
+            parent = bic(members, one, members.mean(0, keepdims=True), penalty=opts.penalty, variance=opts.variance)
+            if opts.split == "farthest":
+                child_labels, child_centers = _farthest_split(members, members.mean(0))
+            else:
+                child_labels, child_centers = _two_means(members, rng, opts.max_iter)
+            if np.all(child_labels == child_labels[0]):
+                continue
+            children = bic(members, child_labels, child_centers, penalty=opts.penalty, variance=opts.variance)
             if children > parent:
                 gains.append((children - parent, c, child_centers))
         room = k_max - centers.shape[0]
