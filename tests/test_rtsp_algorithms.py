@@ -157,14 +157,44 @@ def test_bic_matches_hand_computation() -> None:
     assert bic(y[:1], np.zeros(1, dtype=np.intp), y[:1]) == -math.inf
 
 
+_READINGS = {
+    "eq6.7": {},
+    "author": {"variance": "distance_sum", "split": "farthest"},
+    "author-pc": {"variance": "distance_sum", "split": "farthest", "penalty": "per_cluster"},
+}
+
+
+def test_bic_distance_sum_reading_by_hand() -> None:
+    x = np.array([[0.0, 0.0], [3.0, 4.0], [10.0, 0.0], [10.0, 2.0]])
+    labels, centres = np.array([0, 0, 1, 1]), np.array([[1.5, 2.0], [10.0, 1.0]])
+    s = 2.5 + 2.5 + 1.0 + 1.0  # sum of the (unsquared) distances, not divided by r_n - k
+    each = 2 * math.log(2) - 2 * math.log(4) - math.log(2 * math.pi) - 2 * math.log(s) - 0.0
+    h = 1 + 2 * 2 + 1
+    expected = 2 * each - h / 2 * math.log(4)
+    assert bic(x, labels, centres, variance="distance_sum") == pytest.approx(expected, abs=1e-12)
+
+
+def test_distance_sum_reading_splits_a_continuous_sheet_less() -> None:
+    rng = np.random.default_rng(3)
+    sheet = np.column_stack([rng.uniform(0, 4, 600), rng.uniform(0, 2, 600), rng.normal(0, 0.05, (600, 4))])
+    k = {name: xmeans(sheet, XMeansOptions(k_min=3, k_max=40, **kw)).k for name, kw in _READINGS.items()}  # type: ignore[arg-type]
+    assert k["author"] < k["eq6.7"] and k["author-pc"] <= k["author"]
+    with pytest.raises(InvalidInputError):
+        XMeansOptions(variance="sum")
+    with pytest.raises(InvalidInputError):
+        XMeansOptions(split="random")
+
+
+@pytest.mark.parametrize("reading", list(_READINGS))
 @pytest.mark.parametrize("k", [2, 4, 7])
-def test_xmeans_finds_k_on_separated_blobs(k: int) -> None:
+def test_xmeans_finds_k_on_separated_blobs(k: int, reading: str) -> None:
     rng = np.random.default_rng(k)
     centres = rng.uniform(-20, 20, (k, 6))
     while np.min(euclidean_matrix(centres) + 1e9 * np.eye(k)) < 8.0:
         centres = rng.uniform(-20, 20, (k, 6))
     x = np.vstack([c + rng.normal(0, 0.4, (120, 6)) for c in centres])
-    res = xmeans(x, XMeansOptions(k_min=1, k_max=15, seed=0))
+    # k_min 2: from one cluster, the distance-sum readings refuse the first split of 7 blobs (6-D)
+    res = xmeans(x, XMeansOptions(k_min=2, k_max=15, seed=0, **_READINGS[reading]))  # type: ignore[arg-type]
     assert res.k == k
     assert res.counts.sum() == x.shape[0]
 

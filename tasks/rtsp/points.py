@@ -1,4 +1,5 @@
-"""Task-point input: validation and CSV reading (``x, y, z, nx, ny, nz`` per row, no header)."""
+"""Task-point input: validation, CSV reading (``x, y, z, nx, ny, nz`` per row, no header) and
+the even subsets of the thesis's point-set sizes (:func:`even_subset`)."""
 
 from __future__ import annotations
 
@@ -9,9 +10,14 @@ from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
 
-__all__ = ["check_task_points", "read_points_csv"]
+__all__ = ["ERICA_SIZES", "check_task_points", "even_subset", "read_points_csv", "surface_groups"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+ERICA_SIZES: tuple[int | None, ...] = (425, 645, 948, None)
+"""Point-set sizes of the thesis's pipe-cell runs (6.4: 425, 645, 948 and 1499 points); None is
+every point of the cell (1113 in the ERICA data, which has no 1499-point set)."""
 
 
 def check_task_points(points: object, normals: object, source: str = "task points") -> tuple[FloatArray, FloatArray]:
@@ -56,3 +62,58 @@ def read_points_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
         raise InvalidInputError(f"{f}: no task point in the file")
     data = np.asarray(rows, dtype=np.float64)
     return check_task_points(data[:, :3], data[:, 3:], str(f))
+
+
+def surface_groups(points: object, link_distance: float = 0.04) -> IntArray:
+    """Label (N,) of the surface each point lies on: the connected components of the points joined
+    when closer than ``link_distance`` (m).
+
+    On the ERICA cell (points 1.2-2.5 cm apart on a pipe, pipes at least 10 cm apart) the four
+    components are the four pipes.
+    """
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InvalidInputError(f"points must have shape (N, 3), got {p.shape}")
+    if not (np.isfinite(link_distance) and link_distance > 0):
+        raise InvalidInputError(f"link_distance must be > 0 m, got {link_distance}")
+    graph = cKDTree(p).sparse_distance_matrix(cKDTree(p), link_distance, output_type="coo_matrix")
+    _count, labels = connected_components(graph, directed=False)
+    return np.asarray(labels, dtype=np.intp)
+
+
+def even_subset(points: object, count: int | None, *, groups: object = None, link_distance: float = 0.04) -> IntArray:
+    """Indices (sorted) of ``count`` task points spread evenly over the surfaces they lie on.
+
+    The rule (deterministic, no seed): the surfaces are :func:`surface_groups` (or ``groups``, one
+    label per point); each surface gets a share of ``count`` proportional to its number of points
+    (largest remainders, ties to the larger surface, then the lower label); within a surface the
+    share is taken at evenly spaced positions of the surface's points in input order,
+    ``round(linspace(0, m - 1, c))`` - the ERICA CSV lists each pipe column by column (18 deg apart)
+    and bottom to top, so that walks every column and height.  ``count=None`` or ``count >= N``
+    gives every point.  The thesis's pipe-cell sets (425, 645, 948 points, :data:`ERICA_SIZES`)
+    were drawn "equally distributed across the outer surfaces of the four pipes" (6.4).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    n = p.shape[0] if p.ndim == 2 else 0
+    if count is None or count >= n:
+        return np.arange(n, dtype=np.intp)
+    if count < 0:
+        raise InvalidInputError(f"count must be >= 0, got {count}")
+    labels = surface_groups(p, link_distance) if groups is None else np.asarray(groups).reshape(-1)
+    if labels.shape[0] != n:
+        raise InvalidInputError(f"groups must have one label per point ({n}), got {labels.shape[0]}")
+    names, inverse, sizes = np.unique(labels, return_inverse=True, return_counts=True)
+    exact = count * sizes / n
+    share = np.floor(exact).astype(np.intp)
+    remainder = exact - share
+    order = np.lexsort((np.arange(names.size), -sizes, -remainder))  # largest remainder first
+    share[order[: count - int(share.sum())]] += 1
+    picked: list[IntArray] = []
+    for g in range(names.size):
+        members = np.flatnonzero(inverse == g)
+        if share[g]:
+            picked.append(members[np.round(np.linspace(0, members.size - 1, int(share[g]))).astype(np.intp)])
+    return np.sort(np.concatenate(picked)) if picked else np.zeros(0, dtype=np.intp)
