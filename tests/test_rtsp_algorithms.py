@@ -158,8 +158,8 @@ def test_bic_matches_hand_computation() -> None:
 
 
 _READINGS = {
-    "eq6.7": {},
-    "author": {"variance": "distance_sum", "split": "farthest"},
+    "eq6.7": {"variance": "eq6.7", "split": "2means", "penalty": "total"},
+    "author": {"variance": "distance_sum", "split": "farthest", "penalty": "total"},
     "author-pc": {"variance": "distance_sum", "split": "farthest", "penalty": "per_cluster"},
 }
 

@@ -203,7 +203,7 @@ def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle
             _box("side_wall_left", (0.1 * r, 0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
             _box("side_wall_right", (0.1 * r, -0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
             Obstacle("pillar_left", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, 0.42 * r, h))),
-            Obstacle("pillar_right", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
+            Obstacle("pillar_right", Cylinder(0.037 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
             Obstacle("pillar_back", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
             _box("low_block", (0.42 * r, 0.0, h - 0.45 * r), (0.08 * r, 0.25 * r, 0.06 * r)),
             _box("bar_upper", (0.50 * r, 0.0, h + 0.41 * r), (0.03 * r, 0.6 * r, 0.03 * r)),

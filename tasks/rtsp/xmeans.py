@@ -1,4 +1,4 @@
-"""X-means clustering (Pelleg & Moore 2000) with the BIC of thesis Eq. 6.6-6.9.
+"""X-means clustering (Pelleg & Moore 2000) with the BIC of thesis Eq. 6.6-6.9 and its readings.
 
 k-means itself is scikit-learn's; the model selection is ours (pyclustering's X-means breaks on
 numpy 2).  Under the spherical Gaussian model, for data ``Q`` of ``r_n`` points in ``d`` dimensions
@@ -10,6 +10,10 @@ partitioned into ``k`` clusters ``Q_c`` of ``r_c`` points with centroids ``x_c``
   (k-1 mixing weights, d k centroid coordinates, one variance).
 * Eq. 6.9  a parent cluster is replaced by its two 2-means children when ``BIC(children) >
   BIC(parent)``, both evaluated on the parent's points only.
+
+:class:`XMeansOptions` also has the reading of the thesis author's example code (``variance``:
+the sum of Euclidean distances in place of ``sigma^2``; ``split``: farthest-point children), which
+with the per-cluster penalty is the default because it gives the thesis's k.
 
 The search starts from ``k_min`` clusters and alternates improve-params (k-means from the current
 centroids) and improve-structure (one split test per cluster) until no split is accepted or
@@ -45,6 +49,14 @@ SPLITS: tuple[str, ...] = ("2means", "farthest")
 class XMeansOptions:
     """Options of :func:`xmeans`.
 
+    The defaults are the reading that reproduces the thesis's k (Table 6.4: 3-8): the variance and
+    the split of the thesis author's example code with pyclustering's per-cluster penalty; on the
+    rebuilt cells A-D it chooses k = 3-5 at every size of Table 6.4, where Eq. 6.6-6.9 as written
+    (``variance="eq6.7", split="2means", penalty="total"``) always reaches ``k_max`` = 40, with
+    the same execution time and less planning time (docs/rtsp.md).  With ``k_min=1`` the default
+    reading can refuse the first split of well separated blobs (the distance ratio of one split of
+    7 blobs in 6-D is below its threshold); the thesis starts from ``k_min=3``.
+
     ``k_min``/``k_max``: bounds on the number of clusters (thesis Table 6.3 uses 3 and 40);
     ``n_init``: k-means restarts of the final fit; ``max_iter``: Lloyd iterations per k-means;
     ``max_samples``: fit the structure on at most this many randomly drawn points (None: all),
@@ -65,9 +77,9 @@ class XMeansOptions:
     max_iter: int = 100
     max_samples: int | None = None
     seed: int = 0
-    penalty: str = "total"
-    variance: str = "eq6.7"
-    split: str = "2means"
+    penalty: str = "per_cluster"
+    variance: str = "distance_sum"
+    split: str = "farthest"
 
     def __post_init__(self) -> None:
         if self.penalty not in ("total", "per_cluster"):
