@@ -319,15 +319,31 @@ def test_retreat_detours_follow_the_checked_retreat_steps() -> None:
     """Regression (cell D, KR6, seed 1): a detour between two retreats whose path used only the
     chords task configuration -> last retreat step hit the workpiece and failed the independent
     check in every attempt; through every checked step it verifies.  The configurations were
-    found with the ERICA example's KR6 meshes, so cell D is rebuilt around that robot."""
+    found with the ERICA example's KR6 meshes in the session-4 cell D (before issue 15 rebuilt the
+    cells), so that cell is rebuilt here around that robot."""
     from ompl_ext.validity import check_edges
-    from robots.arm.cells import _obstacles_abcd, _reach
+    from robots.arm.cells import _box, _reach
     from robots.arm.collision import ArmCollisionChecker
     from robots.arm.model import ArmOverrides
     from robots.arm.scenario import find_erica_folder, load_scenario_robot
+    from robots.world import Cylinder, Obstacle, pose_from_xyz_rpy
 
     arm = load_scenario_robot(find_erica_folder(), ArmOverrides(base_pose=np.eye(4)))
-    cell = SimpleNamespace(arm=arm, checker=ArmCollisionChecker(arm, _obstacles_abcd("D", *_reach(arm))))
+    r, shoulder = _reach(arm)
+    h = shoulder[2]
+    session4_d = (
+        _box("ceiling", (0.35 * r, 0.0, h + 0.75 * r), (0.55 * r, 0.8 * r, 0.02 * r)),
+        _box("back_wall", (-0.45 * r, 0.0, h), (0.02 * r, 0.8 * r, 0.8 * r)),
+        _box("side_wall_left", (0.1 * r, 0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
+        _box("side_wall_right", (0.1 * r, -0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
+        Obstacle("pillar_left", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, 0.42 * r, h))),
+        Obstacle("pillar_right", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
+        Obstacle("pillar_back", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
+        _box("low_block", (0.42 * r, 0.0, h - 0.45 * r), (0.08 * r, 0.25 * r, 0.06 * r)),
+        _box("bar_upper", (0.50 * r, 0.0, h + 0.45 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
+        Obstacle("post_front", Cylinder(0.03 * r, 0.25 * r), pose_from_xyz_rpy((0.50 * r, 0.0, h))),
+    )
+    cell = SimpleNamespace(arm=arm, checker=ArmCollisionChecker(arm, session4_d))
     qa = np.array([-2.868643376496562, -2.7178125043612598, -1.5569430893376432])
     qa = np.concatenate([qa, [3.1415921022856406, 0.4376331581977717, -2.345044101550551]])
     qb = np.array([-2.359756161160397, -2.6816310435345154, -1.7152775196520944])
