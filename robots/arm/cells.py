@@ -13,7 +13,7 @@
   (C's bar, a ceiling slab, back and side walls, three pillars, a low block, a bar above the
   panel).  With the thesis's IK sampling (:data:`robots.arm.ik.THESIS_IK`) the KR6 reaches, of
   224 / 561 / 1844 points, the fractions of Table 6.4 within 3 percentage points (A 100 %, B
-  95.5 %, C 80-81 %, D 59 %; scripts/measure_cells.py, docs/rtsp.md), and D keeps 0.67 of A's
+  95.5 %, C 80-81 %, D 59 %; scripts/measure_cells.py, docs/rtsp.md), and D keeps 0.64-0.67 of A's
   collision-free IK solutions per reached point (Table 6.2: 0.77).  The homes are collision-free
   (UR arms use :data:`_UR_CELL_HOME` here: their own home passes through C's bar).
 - ``pipe``: our own pipe-inspection cell (floor, four walls, four vertical pipes, points on the

@@ -51,7 +51,7 @@ class XMeansOptions:
 
     The defaults are the reading that reproduces the thesis's k (Table 6.4: 3-8): the variance and
     the split of the thesis author's example code with pyclustering's per-cluster penalty; on the
-    rebuilt cells A-D it chooses k = 3-5 at every size of Table 6.4, where Eq. 6.6-6.9 as written
+    rebuilt cells A-D it chooses k = 3-8 at every size of Table 6.4, where Eq. 6.6-6.9 as written
     (``variance="eq6.7", split="2means", penalty="total"``) always reaches ``k_max`` = 40, with
     the same execution time and less planning time (docs/rtsp.md).  With ``k_min=1`` the default
     reading can refuse the first split of well separated blobs (the distance ratio of one split of
