@@ -7,6 +7,7 @@ it without importing upwards; ``from ompl_tamp.errors import OmplTampError`` kee
 from __future__ import annotations
 
 from robots.errors import (
+    HomeInCollisionError,
     InvalidInputError,
     OmplBindingError,
     OmplTampError,
@@ -18,6 +19,7 @@ from robots.errors import (
 )
 
 __all__ = [
+    "HomeInCollisionError",
     "InvalidInputError",
     "OmplBindingError",
     "OmplTampError",

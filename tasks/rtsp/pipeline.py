@@ -61,7 +61,8 @@ class ClusterRTSP:
     the clustered TSP (``"euclidean"`` rad, thesis; ``"weighted"``; ``"max_time"`` s;
     ``"trapezoid"`` s, the exact duration of a straight move under the scaled limits); ``b_s``/``b_0``:
     Eq. 6.2 biases; ``k_min``/``k_max``: X-means bounds (Table 6.3: 3, 40); ``bic_penalty``:
-    ``"total"`` (Eq. 6.6) or ``"per_cluster"`` (pyclustering's); ``population``: Eq. 6.5
+    ``"per_cluster"`` (pyclustering's; default, with XMeansOptions' author-code reading it gives the
+    thesis's k = 3-8) or ``"total"`` (Eq. 6.6 as written: k reaches k_max); ``population``: Eq. 6.5
     over X-means centroids (``"xmeans"``) or Eq. 6.3 in closed form (``"exact"``); ``refine``:
     re-choose the configurations for the final order by the layered-graph shortest path;
     ``edge_rounds``: collision-aware re-solves of the tour (blocked straight edges made dearer);
@@ -82,7 +83,7 @@ class ClusterRTSP:
     b_0: float = 0.1
     k_min: int = 3
     k_max: int = 40
-    bic_penalty: str = "total"
+    bic_penalty: str = "per_cluster"
     population: str = "xmeans"
     refine: bool = False
     edge_rounds: int = 0
