@@ -38,8 +38,9 @@ from numpy.typing import NDArray
 from ompl import base as ob
 from ompl import geometric as og
 
+from ompl_ext.ompl_planners import solve_simplified
 from ompl_ext.planner_base import TampPlanner
-from ompl_ext.spaces import array_to_path, array_to_state, goal_state_array, path_to_array
+from ompl_ext.spaces import array_to_path, array_to_state, goal_state_array
 from ompl_ext.validity import check_edges, checker_of, resolution_of
 from robots.arm.trajectory import time_parameterize
 from robots.errors import InvalidInputError
@@ -524,25 +525,11 @@ class DRM(TampPlanner):
 
     def _rrt_connect(self, start: FloatArray, goal: FloatArray) -> FloatArray | None:
         si = self.getSpaceInformation()
-        pdef = ob.ProblemDefinition(si)
-        sa, sb = array_to_state(si, start), array_to_state(si, goal)
-        pdef.setStartAndGoalStates(sa, sb)
         planner = og.RRTConnect(si)
-        planner.setProblemDefinition(pdef)
         planner.setup()
-        budget = self.options.fallback_time
-        t0 = time.perf_counter()
-        planner.solve(budget)
-        out = None
-        if pdef.hasExactSolution():
-            path = pdef.getSolutionPath()
-            left = budget - (time.perf_counter() - t0)
-            if left > 0:
-                og.PathSimplifier(si).simplify(path, left)
-            out = path_to_array(path, si)
-            out[0], out[-1] = start, goal
-        del planner, pdef, sa, sb
-        return out
+        out = solve_simplified(planner, si, start, goal, self.options.fallback_time)
+        del planner
+        return None if out is None else np.asarray(out, dtype=np.float64)
 
     # ------------------------------------------------------------------ OMPL contract
     def solve_starts(self, starts: FloatArray, ptc: ob.PlannerTerminationCondition) -> str:

@@ -225,18 +225,7 @@ def insert_state(
                 continue
             # line 17; re-test: an earlier rewire in this batch may have lowered this cost already
             if forest.costs[new_slot] + e < forest.costs[node] - 1e-12 * (1.0 + forest.costs[new_slot]):
-                if forest.orphaned[node] and _is_ancestor(forest, node, new_slot):
+                if forest.orphaned[node] and forest.is_ancestor(node, new_slot):
                     continue
                 forest.set_parent(node, new_slot, e)
     return added
-
-
-def _is_ancestor(forest: Forest, u: int, v: int) -> bool:
-    """True when ``u`` is an ancestor of ``v`` (re-parenting u under v would close a cycle)."""
-    parents = forest.parents
-    p = int(parents[v])
-    while p >= 0:
-        if p == u:
-            return True
-        p = int(parents[p])
-    return False

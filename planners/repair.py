@@ -39,7 +39,6 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from planners.insertion import SearchContext, remove_nodes
-from planners.tree_store import Forest
 from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
@@ -337,14 +336,3 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
             for w in sub.tolist():
                 heapq.heappush(heap, (float(forest.costs[w]), w))
     return reconnected, rewired, checked
-
-
-def _is_ancestor(forest: Forest, u: int, v: int) -> bool:
-    """True when ``u`` is an ancestor of ``v`` (re-parenting u under v would close a cycle)."""
-    parents = forest.parents
-    p = int(parents[v])
-    while p >= 0:
-        if p == u:
-            return True
-        p = int(parents[p])
-    return False

@@ -351,6 +351,15 @@ class Forest:
                 raise InvalidInputError("path_to_root: cycle in the parent links")
         return np.array(out, dtype=np.intp)
 
+    def is_ancestor(self, u: int, v: int) -> bool:
+        """True when ``u`` is an ancestor of ``v`` (re-parenting u under v would close a cycle)."""
+        p = int(self.parents[v])
+        while p >= 0:
+            if p == u:
+                return True
+            p = int(self.parents[p])
+        return False
+
     def set_parent(self, slot: int, parent: int, edge_cost: float) -> int:
         """Re-parent ``slot`` (RRT* rewire, or reconnecting an orphan) and update its subtree.
 

@@ -83,27 +83,9 @@ def _independent_ok(cell: Any, boxes: list[Any], path: np.ndarray, trajectory: A
 
 
 def _ompl_query(planner: Any, si: Any, start: np.ndarray, goal: np.ndarray, budget: float) -> np.ndarray | None:
-    from ompl import base as ob
-    from ompl import geometric as og
+    from ompl_ext.ompl_planners import solve_simplified
 
-    from ompl_ext.spaces import array_to_state, path_to_array
-
-    pdef = ob.ProblemDefinition(si)
-    sa, sb = array_to_state(si, start), array_to_state(si, goal)
-    pdef.setStartAndGoalStates(sa, sb)
-    planner.setProblemDefinition(pdef)
-    t0 = time.perf_counter()
-    planner.solve(budget)
-    out = None
-    if pdef.hasExactSolution():
-        path = pdef.getSolutionPath()
-        left = budget - (time.perf_counter() - t0)
-        if left > 0:
-            og.PathSimplifier(si).simplify(path, left)
-        out = path_to_array(path, si)
-        out[0], out[-1] = start, goal
-    del pdef, sa, sb
-    return out
+    return solve_simplified(planner, si, start, goal, budget)
 
 
 def _stats(times: list[float], ok: list[bool], exec_times: list[float | None]) -> dict[str, Any]:
