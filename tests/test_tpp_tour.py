@@ -144,7 +144,13 @@ def test_tour_command_writes_the_contract(tmp_path: Path) -> None:
         ]
     )
     data = json.loads(out.read_text())
+    import jsonschema
+
+    from ompl_tamp.output import load_schema
+
+    jsonschema.validate(data, load_schema("tour.schema.json"))
     assert code == 0 and data["status"] == "COMPLETED" and data["motion_layer"] == "scratch"
+    assert data["planner_status"] == "EXACT_SOLUTION"
     for key in (
         "task_plan",
         "executed_order",

@@ -9,7 +9,6 @@ performance indicators (``--json``) and an animation (``--gif``).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 from dataclasses import replace
@@ -103,10 +102,16 @@ def _world(args: argparse.Namespace) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from ompl_tamp.errors import InvalidInputError
+    from ompl_tamp.output import check_distinct, check_output_file, write_json
     from tasks.tpp.motion import MotionOptions
     from tasks.tpp.repairing import make_motion_layer
     from tasks.tpp.tour import TourOptions, hindsight_length, run_tour
 
+    # every output path checked before any work (a long tour never ends in a lost result)
+    json_path = check_output_file(args.json_out, "--json", suffixes=(".json",))
+    gif_path = check_output_file(args.gif, "--gif", suffixes=(".gif",))
+    check_distinct([("--json", json_path), ("--gif", gif_path)])
+    assert json_path is not None  # --json is required by the parser
     world = _world(args)
     if args.unknown:
         world = replace(world, obstacles=tuple(world.obstacles) + load_unknown(args.unknown, world))
@@ -132,7 +137,10 @@ def run(args: argparse.Namespace) -> int:
         result.hindsight_length = hindsight_length(world, args.seed, motion_options, args.engine)
     data = result.to_json()
     data.update(world=world.name, motion_layer=layer_name, policy=args.policy, engine=args.engine, seed=args.seed)
-    Path(args.json_out).write_text(json.dumps(data) + "\n", encoding="utf-8")
+    ok = result.status == "COMPLETED" and result.collisions == 0 and not math.isnan(result.executed_length)
+    # OMPL's vocabulary: a completed collision-free tour is exact, an incomplete one approximate
+    data["planner_status"] = "EXACT_SOLUTION" if ok else "APPROXIMATE_SOLUTION"
+    write_json(json_path, data, indent=None)
     hind = f"{result.hindsight_length:.2f}" if result.hindsight_length is not None else "-"
     print(
         f"{world.name}: {result.status}, visited {result.executed_order}, executed length "
@@ -141,9 +149,11 @@ def run(args: argparse.Namespace) -> int:
         f"{result.collisions} collisions [{layer_name} motion layer]"
     )
     print(f"wrote {args.json_out}")
-    if args.gif:
+    if gif_path is not None:
+        from ompl_tamp.output import atomic_path
         from tasks.tpp.animation import save_tour_animation
 
-        print(f"wrote {save_tour_animation(world, result, args.gif)}")
-    ok = result.status == "COMPLETED" and result.collisions == 0 and not math.isnan(result.executed_length)
+        with atomic_path(gif_path) as tmp:
+            save_tour_animation(world, result, tmp)
+        print(f"wrote {gif_path}")
     return 0 if ok else 1
