@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ompl_tamp.arguments import add_command
 from robots.errors import InvalidInputError
 
 __all__ = ["parse_obstacle", "register"]
@@ -40,7 +41,8 @@ log = logging.getLogger(__name__)
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``drm build|query|pick-place`` to the ``ompl-tamp`` parser."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "drm",
         help="dynamic roadmaps: millisecond arm queries among moving obstacles",
         description=__doc__,

@@ -15,13 +15,16 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ompl_tamp.arguments import add_command
+
 logger = logging.getLogger(__name__)
 
 OFFICE_NAME = "office-fig5.12"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "tour",
         help="simulate a tour of every landmark with sensing and dynamic re-planning (DA-TPP)",
         description=__doc__,

@@ -22,6 +22,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ompl_tamp.arguments import add_command
+
 if TYPE_CHECKING:
     from ompl_tamp.viewer import ViewerOptions
 
@@ -46,7 +48,8 @@ def viewer_options(args: argparse.Namespace) -> ViewerOptions:
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``view`` sub-command to the ``ompl-tamp`` parser."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "view",
         help="3-D viewer of a saved arm plan (meshcat HTML or live server)",
         description=__doc__,
