@@ -68,6 +68,20 @@ def _group(a: str, b: str) -> str:
     return f"{pb}-{pa}"
 
 
+
+def _mesh_variant_row(cell: Any, checker: Any, label: str, off: float, yaw: float, ik: Any, n: int) -> dict[str, Any]:
+    """One row of the author-settings variants on the ERICA meshes (also printed)."""
+    reached, sols, seconds = _reached(cell, checker, off, yaw, ik)
+    print(f"{'author, ' + label:40s} {'ERICA URDF meshes':24s} reached {int(reached.sum()):4d} / {n}")
+    return {
+        "setting": f"author, {label}",
+        "model": "ERICA URDF meshes",
+        "points": n,
+        "reached": int(reached.sum()),
+        "ik_solutions": sols,
+        "seconds": seconds,
+    }
+
 def _reached(cell: Any, checker: Any, standoff: float, yaw: float, ik: IKOptions) -> tuple[np.ndarray, int, float]:
     t0 = time.perf_counter()
     sets = solve_task_points(cell.arm, checker, cell.points, cell.normals, yaw, standoff, ik)
@@ -167,36 +181,14 @@ def main(argv: list[str] | None = None) -> int:
     }
     for label, options in variants.items():
         checker = ArmCollisionChecker(cell.arm, cell.obstacles, options)
-        reached, sols, seconds = _reached(cell, checker, off, yaw, ik)
-        rows.append(
-            {
-                "setting": f"author, {label}",
-                "model": "ERICA URDF meshes",
-                "points": n,
-                "reached": int(reached.sum()),
-                "ik_solutions": sols,
-                "seconds": seconds,
-            }
-        )
-        print(f"{'author, ' + label:40s} {'ERICA URDF meshes':24s} reached {int(reached.sum()):4d} / {n}")
+        rows.append(_mesh_variant_row(cell, checker, label, off, yaw, ik, n))
     for label, obstacle_names in (
         ("without the panels", ("back_panel", "left_panel", "right_panel", "front_panel")),
         ("without pedestal and base plate", ("robot_pedestal", "base_plate")),
     ):
         kept = [o for o in cell.obstacles if o.name not in obstacle_names]
         checker = ArmCollisionChecker(cell.arm, kept)
-        reached, sols, seconds = _reached(cell, checker, off, yaw, ik)
-        rows.append(
-            {
-                "setting": f"author, {label}",
-                "model": "ERICA URDF meshes",
-                "points": n,
-                "reached": int(reached.sum()),
-                "ik_solutions": sols,
-                "seconds": seconds,
-            }
-        )
-        print(f"{'author, ' + label:40s} {'ERICA URDF meshes':24s} reached {int(reached.sum()):4d} / {n}")
+        rows.append(_mesh_variant_row(cell, checker, label, off, yaw, ik, n))
     stats = explain(cell, off, yaw, ik)
     print(
         f"\nunreachable with the author's settings: {stats['unreachable']} "
