@@ -57,13 +57,8 @@ def test_bad_pick_place_options() -> None:
         PickPlaceOptions(camera_period=0.0)
 
 
-def test_kr6_scene_loads_when_available() -> None:
-    from robots.arm.scenario import find_erica_folder
-
-    try:
-        find_erica_folder()
-    except Exception:
-        pytest.skip("ERICA scenario data (KR6) not present")
+def test_kr6_scene_loads() -> None:
+    # the built-in KR6 R900: no shared data needed
     scene = load_pick_place_scene("kr6", seed=0)
     assert scene.cell.checker.is_valid(scene.pick) and scene.cell.checker.is_valid(scene.place)
     tcp = scene.cell.arm.fk(scene.pick)[:3, 3]
