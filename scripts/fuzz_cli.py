@@ -192,29 +192,19 @@ def run_forked(cases: list[tuple[str, Any]], root: Path, workers: int, timeout: 
                     os.kill(child, signal.SIGKILL)
                     os.waitpid(child, 0)
                     del running[child]
-                    err = err_path.read_text(errors="replace") if err_path.exists() else ""
-                    yield {
-                        "index": index,
-                        "kind": cases[index][0],
-                        "argv": argv,
-                        "files": shown,
-                        "exit_code": None,
-                        "stderr": err,
-                    }
+                    yield _record(cases, index, argv, shown, err_path, None)
             time.sleep(0.005)
             continue
         index, argv, shown, err_path, started = running.pop(pid)
-        code = os.waitstatus_to_exitcode(status)
-        err = err_path.read_text(errors="replace") if err_path.exists() else ""
-        yield {
-            "index": index,
-            "kind": cases[index][0],
-            "argv": argv,
-            "files": shown,
-            "exit_code": code,
-            "stderr": err,
-            "seconds": time.perf_counter() - started,
-        }
+        record = _record(cases, index, argv, shown, err_path, os.waitstatus_to_exitcode(status))
+        record["seconds"] = time.perf_counter() - started
+        yield record
+
+
+def _record(cases: Any, index: int, argv: Any, shown: Any, err_path: Path, code: int | None) -> dict[str, Any]:
+    """One finished (or, with ``code`` None, timed-out and killed) case with its stderr."""
+    err = err_path.read_text(errors="replace") if err_path.exists() else ""
+    return {"index": index, "kind": cases[index][0], "argv": argv, "files": shown, "exit_code": code, "stderr": err}
 
 
 def main() -> int:
