@@ -455,6 +455,13 @@ class MultiTrrtStar(TampPlanner):
         path = tree_pair_path(ctx.forest, *conn)
         return path if i < j else np.ascontiguousarray(path[::-1])
 
+    def tree_pair_paths(self) -> dict[tuple[int, int], tuple[float, FloatArray]]:
+        """(i < j) -> (tree cost, states) of every connected pair's best path now, before
+        shortcutting (read-only: the search and its generator are not touched; for snapshots)."""
+        if self.context is None:
+            return {}
+        return {pair: (cost, make()) for pair, (cost, make) in self._pair_tree_paths().items()}
+
     def _assembly_options(self) -> AssemblyOptions:
         o = self.options
         return AssemblyOptions(o.shortcut, o.shortcut_random_rounds, o.refine_rounds, self._step, self.seed)

@@ -2,18 +2,29 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.world import Box, Cylinder, Polygon, Sphere, World
+from robots.errors import InvalidInputError
+from robots.world import Box, Cylinder, Obstacle, Polygon, Sphere, World
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["draw_paths", "draw_tree_edges", "draw_world", "new_figure", "save_figure"]
+__all__ = [
+    "ANIMATION_SUFFIXES",
+    "check_animation_path",
+    "draw_obstacle",
+    "draw_paths",
+    "draw_tree_edges",
+    "draw_world",
+    "new_figure",
+    "save_figure",
+    "write_animation",
+]
 
 
 def new_figure(world: World, width_inches: float = 7.0) -> tuple[Any, Any]:
@@ -29,17 +40,19 @@ def new_figure(world: World, width_inches: float = 7.0) -> tuple[Any, Any]:
     return fig, ax
 
 
-def draw_world(ax: Any, world: World, show_hidden: bool = True, label_landmarks: bool = True) -> None:
-    """Draw bounds, height map, obstacles (hidden ones dashed) and landmarks on ``ax``."""
-    from matplotlib import patches
-
+def draw_world(
+    ax: Any, world: World, show_hidden: bool = True, label_landmarks: bool = True, colorbar: bool = True
+) -> None:
+    """Draw bounds, height map, obstacles (hidden ones dashed) and landmarks on ``ax``
+    (``colorbar``: the height map's elevation key; off when redrawing animation frames)."""
     low, high = world.low, world.high
     if world.height_map is not None:
         hm = world.height_map
         image = ax.imshow(
             hm.values, origin="lower", extent=(hm.low[0], hm.high[0], hm.low[1], hm.high[1]), cmap="terrain", alpha=0.8
         )
-        ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="elevation")
+        if colorbar:
+            ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="elevation")
     for obstacle in world.obstacles:
         if obstacle.hidden and not show_hidden:
             continue
@@ -48,17 +61,7 @@ def draw_world(ax: Any, world: World, show_hidden: bool = True, label_landmarks:
             if obstacle.hidden
             else {"facecolor": "0.35", "edgecolor": "0.2", "linewidth": 0.3}
         )
-        pose = obstacle.pose
-        shape = obstacle.shape
-        if isinstance(shape, Box):
-            hx, hy = shape.half_extents[0], shape.half_extents[1]
-            corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ pose[:2, :2].T + pose[:2, 3]
-            ax.add_patch(patches.Polygon(corners, closed=True, **style))
-        elif isinstance(shape, Sphere | Cylinder):
-            ax.add_patch(patches.Circle((pose[0, 3], pose[1, 3]), shape.radius, **style))
-        elif isinstance(shape, Polygon):
-            corners = np.asarray(shape.vertices) @ pose[:2, :2].T + pose[:2, 3]
-            ax.add_patch(patches.Polygon(corners, closed=True, **style))
+        draw_obstacle(ax, obstacle, **style)
     if len(world.landmarks):
         ax.scatter(world.landmarks[:, 0], world.landmarks[:, 1], s=60, c="tab:orange", edgecolors="k", zorder=5)
         if label_landmarks:
@@ -68,6 +71,24 @@ def draw_world(ax: Any, world: World, show_hidden: bool = True, label_landmarks:
     ax.set_ylim(low[1], high[1])
     ax.set_aspect("equal")
     ax.set_title(world.name)
+
+
+def draw_obstacle(ax: Any, obstacle: Obstacle, **style: Any) -> None:
+    """Draw one obstacle's footprint (box, circle of a sphere or cylinder, polygon) with
+    matplotlib patch ``style`` (facecolor, edgecolor, alpha, linestyle, zorder, ...)."""
+    from matplotlib import patches
+
+    pose = obstacle.pose
+    shape = obstacle.shape
+    if isinstance(shape, Box):
+        hx, hy = shape.half_extents[0], shape.half_extents[1]
+        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ pose[:2, :2].T + pose[:2, 3]
+        ax.add_patch(patches.Polygon(corners, closed=True, **style))
+    elif isinstance(shape, Sphere | Cylinder):
+        ax.add_patch(patches.Circle((pose[0, 3], pose[1, 3]), shape.radius, **style))
+    elif isinstance(shape, Polygon):
+        corners = np.asarray(shape.vertices) @ pose[:2, :2].T + pose[:2, 3]
+        ax.add_patch(patches.Polygon(corners, closed=True, **style))
 
 
 def draw_tree_edges(ax: Any, parents_xy: FloatArray, children_xy: FloatArray, color: Any = "tab:blue") -> None:
@@ -99,4 +120,72 @@ def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
     plt.close(fig)
+    return out
+
+
+ANIMATION_SUFFIXES = (".gif", ".mp4")
+"""Animation formats: GIF (Pillow, always available) and MP4 (needs ``ffmpeg`` on the PATH)."""
+
+
+def check_animation_path(path: Path, flag: str) -> None:
+    """Reject an animation format this machine cannot write, before any work: ``.mp4`` needs
+    ffmpeg (matplotlib's ``FFMpegWriter``); ``.gif`` is written by Pillow."""
+    suffix = path.suffix.lower()
+    if suffix not in ANIMATION_SUFFIXES:
+        raise InvalidInputError(f"{flag}: expected a file name ending in .gif or .mp4, got '{path}'")
+    if suffix == ".mp4":
+        from matplotlib.animation import FFMpegWriter
+
+        if not FFMpegWriter.isAvailable():
+            raise InvalidInputError(
+                f"{flag}: writing '{path}' (MP4) needs ffmpeg on the PATH, which is not installed here; "
+                "install ffmpeg or name a .gif file"
+            )
+
+
+def write_animation(
+    fig: Any,
+    draw_frame: Callable[[int], None],
+    frame_count: int,
+    path: str | Path,
+    *,
+    fps: int = 5,
+    dpi: int = 80,
+    progress: bool = False,
+    suffix: str | None = None,
+) -> Path:
+    """Render ``frame_count`` frames (``draw_frame(k)`` redraws the figure for frame k) into an
+    animated GIF (Pillow) or MP4 (ffmpeg), chosen by ``suffix`` (default: the path's).
+
+    ``progress``: a tqdm bar on stderr while rendering.  The figure is closed afterwards.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+    from tqdm import tqdm
+
+    if frame_count < 1:
+        raise InvalidInputError(f"animation: expected at least one frame, got {frame_count}")
+    if fps < 1:
+        raise InvalidInputError(f"animation: expected fps >= 1, got {fps}")
+    out = Path(path)
+    kind = (suffix or out.suffix).lower()
+    if kind not in ANIMATION_SUFFIXES:
+        raise InvalidInputError(f"animation: expected a .gif or .mp4 file, got '{out}'")
+    writer = FFMpegWriter(fps=fps) if kind == ".mp4" else PillowWriter(fps=fps)
+
+    def update(k: int) -> list[Any]:
+        draw_frame(k)
+        return []
+
+    anim = FuncAnimation(fig, update, frames=frame_count, blit=False, repeat=False)
+    with tqdm(total=frame_count, desc=f"rendering {out.name}", unit="frame", disable=not progress, leave=False) as bar:
+
+        def advance(done: int, total: int) -> None:
+            bar.n = done + 1
+            bar.refresh()
+
+        try:
+            anim.save(str(out), writer=writer, dpi=dpi, progress_callback=advance)
+        finally:
+            plt.close(fig)
     return out

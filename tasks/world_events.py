@@ -156,8 +156,13 @@ def count_invalid_paths(
     return bad
 
 
-def _plan_until(planner: Any, started: float, deadline_s: float, until_iteration: int | None) -> Any:
-    """One ``solve`` until the deadline (seconds since ``started``) or the iteration count; None if none is left."""
+def _plan_until(
+    planner: Any, started: float, deadline_s: float, until_iteration: int | None, recorder: Any = None
+) -> Any:
+    """One ``solve`` until the deadline (seconds since ``started``) or the iteration count; None if none is left.
+
+    ``recorder``: polled at each termination check (``poll()``, see
+    :class:`tasks.multigoal_animation.FrameRecorder`); without one the C++ timed condition is used."""
     from ompl import base as ob
 
     remaining = deadline_s - (time.perf_counter() - started)
@@ -169,18 +174,38 @@ def _plan_until(planner: Any, started: float, deadline_s: float, until_iteration
         if left <= 0:
             return None
     planner.set_param("max_iterations", left)
-    return planner.solve(ob.timedPlannerTerminationCondition(remaining))
+    if recorder is None:
+        return planner.solve(ob.timedPlannerTerminationCondition(remaining))
+    end = time.perf_counter() + remaining
+
+    def stop() -> bool:
+        recorder.poll()
+        return time.perf_counter() >= end
+
+    ptc = ob.PlannerTerminationCondition(stop)
+    try:
+        return planner.solve(ptc)
+    finally:
+        del ptc
 
 
 def run_with_events(
-    planner: Any, checker: Any, world: World, events: list[WorldEvent], seconds: float, iterations: int = 0
+    planner: Any,
+    checker: Any,
+    world: World,
+    events: list[WorldEvent],
+    seconds: float,
+    iterations: int = 0,
+    recorder: Any = None,
 ) -> tuple[Any, list[dict[str, Any]]]:
     """Plan for ``seconds`` (and at most ``iterations`` of Algorithm 1 when > 0), applying each
     event when its time or iteration comes (or when planning ends earlier, e.g. all pairs
     connected with ``stop_when_connected``), then continue to the budget.
 
     Returns the last ``solve`` status and one record per event (the JSON of ``ompl-tamp
-    multigoal --events``).  The final result is that of the changed world.
+    multigoal --events``).  The final result is that of the changed world.  ``recorder`` (a
+    :class:`tasks.multigoal_animation.FrameRecorder`) is polled while planning and told about
+    each event (``before_event`` with the new obstacles, ``after_event`` after the repair).
     """
     records: list[dict[str, Any]] = []
     started = time.perf_counter()
@@ -191,13 +216,15 @@ def run_with_events(
         deadline = seconds if event.at_s is None else min(seconds, event.at_s)
         targets = [x for x in (budget_it, event.at_iteration) if x is not None]
         until = min(targets) if targets else None
-        planned = _plan_until(planner, started, deadline, until)
+        planned = _plan_until(planner, started, deadline, until, recorder)
         status = planned if planned is not None else status
         if planner.context is None:  # an event before any planning: one iteration builds the trees
             status = _plan_until(
                 planner, started, time.perf_counter() - started + max(seconds, 1.0), planner.iterations + 1
             )
         at = time.perf_counter() - started
+        if recorder is not None:
+            recorder.before_event(event.obstacles)
         checker.add_obstacles(list(event.obstacles))
         regions = np.stack([obstacle_region(o, checker.radius, checker.grid_spacing) for o in event.obstacles])
         report = planner.repair(regions)
@@ -221,8 +248,10 @@ def run_with_events(
                 ),
             }
         )
+        if recorder is not None:
+            recorder.after_event(event.obstacles, records[-1])
         logger.info("event at %.2f s: %d obstacles, repair %.3f s", at, len(event.obstacles), report.time_s)
-    planned = _plan_until(planner, started, seconds, budget_it)
+    planned = _plan_until(planner, started, seconds, budget_it, recorder)
     status = planned if planned is not None else status
     planner.set_param("max_iterations", iterations)
     return status, records

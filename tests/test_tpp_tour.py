@@ -185,3 +185,15 @@ def test_repairing_layer_completes_the_blocked_tour() -> None:
     assert result.status == "COMPLETED", result.events
     assert result.local_corrections >= 1 and result.global_replans >= 1
     assert sorted(result.executed_order[1:-1]) == [1, 2, 3] and result.collisions == 0
+
+
+def test_tour_animation_uses_the_shared_writer(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from tasks.tpp.animation import save_tour_animation
+
+    world = _ring_world(blocked=True)
+    result = run_tour(world, ScratchMotionLayer(world, 1, FAST), TourOptions(anytime=False, speed=1.0), frames=True)
+    gif = save_tour_animation(world, result, tmp_path / "tour.gif", max_frames=4, fps=4)
+    with Image.open(gif) as image:
+        assert image.format == "GIF" and 2 <= image.n_frames <= 4

@@ -1,8 +1,12 @@
 """``ompl-tamp multigoal``: plan every landmark pair of a 2-D world with Multi-T-RRT*.
 
 Prints the cost matrix, writes the paths (``--json``, the contract of issue 4; schema
-``ompl_tamp/schemas/multigoal.schema.json``) and a picture of the trees and the paths
-(``--png``, one colour per tree and per pair, with a legend).  A progress bar (iterations,
+``ompl_tamp/schemas/multigoal.schema.json``), a picture of the trees and the paths
+(``--png``, one colour per tree and per pair, with a legend) and an animation of the trees
+growing and the pair paths improving (``--gif OUT.gif``, or ``OUT.mp4`` where ffmpeg is
+installed; with ``--events`` the obstacles appear and the trees are repaired).  The animation
+keeps at most ``--frames`` snapshots taken while planning (default 40), so its size does not
+grow with the budget; rendering shows a progress bar.  A progress bar (iterations,
 pairs connected) goes to stderr when it is a terminal, unless ``--quiet``.
 
 Exit codes: 0 every landmark pair connected, 1 some pair not connected within the budget (the
@@ -77,7 +81,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="obstacles appearing during the run ({events: [{at_s | at_iteration, obstacles}]}); "
         "the trees are repaired at each event and planning continues",
     )
+    parser.add_argument(
+        "--gif",
+        default=None,
+        metavar="OUT.gif",
+        help="write an animation of the run here (.gif, or .mp4 where ffmpeg is installed)",
+    )
+    parser.add_argument(
+        "--frames",
+        type=positive_int,
+        default=None,
+        help="snapshots the animation keeps, events and the final frame included (2..1000, default 40)",
+    )
+    parser.add_argument("--fps", type=positive_int, default=None, help="animation frames per second (default 5)")
+    parser.add_argument(
+        "--frame-dpi", type=positive_int, default=None, help="animation resolution (30..300 dpi, default 80)"
+    )
     parser.set_defaults(func=run)
+
+
+def _frame_options(args: argparse.Namespace) -> Any:
+    """The animation options (None without ``--gif``; its flags without it are an error)."""
+    from ompl_tamp.errors import InvalidInputError
+    from tasks.multigoal_animation import FrameOptions
+
+    given = [flag for flag, value in (("--frames", args.frames), ("--fps", args.fps), ("--frame-dpi", args.frame_dpi))
+             if value is not None]  # fmt: skip
+    if args.gif is None:
+        if given:
+            raise InvalidInputError(f"{given[0]}: only with --gif (the animation it sets up)")
+        return None
+    defaults = FrameOptions()
+    try:
+        return FrameOptions(
+            max_frames=defaults.max_frames if args.frames is None else args.frames,
+            fps=defaults.fps if args.fps is None else args.fps,
+            dpi=defaults.dpi if args.frame_dpi is None else args.frame_dpi,
+        )
+    except InvalidInputError as exc:
+        flag = {"frames": "--frames", "fps": "--fps", "frame dpi": "--frame-dpi"}[str(exc).split(":")[0]]
+        raise InvalidInputError(f"{flag}: {str(exc).split(': ', 1)[1]}") from None
 
 
 def _is_world_file(spec: str) -> bool:
@@ -115,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
     from ompl_tamp.output import IMAGE_SUFFIXES, check_distinct, check_output_file, save_figure, write_json
     from planners.registry import allocate_planner
     from robots.disc_robot import check_landmarks_clear
+    from robots.plot2d import ANIMATION_SUFFIXES, check_animation_path
 
     # every check before any work: flags, output paths, the world and its landmarks, parameters
     if _is_world_file(args.world):
@@ -125,7 +169,11 @@ def run(args: argparse.Namespace) -> int:
                 )
     json_out = check_output_file(args.json_out, "--json", suffixes=(".json",))
     png = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
-    check_distinct([("--json", json_out), ("--png", png)])
+    gif = check_output_file(args.gif, "--gif", suffixes=ANIMATION_SUFFIXES)
+    if gif is not None:
+        check_animation_path(gif, "--gif")
+    frame_options = _frame_options(args)
+    check_distinct([("--json", json_out), ("--png", png), ("--gif", gif)])
     world = load_named_world(
         args.world, 0 if args.world_seed is None else args.world_seed, 5 if args.landmarks is None else args.landmarks
     )
@@ -166,13 +214,24 @@ def run(args: argparse.Namespace) -> int:
         unit="it",
         seconds=args.iterations is None,
     )
+    recorder = None
+    if frame_options is not None:
+        from tasks.multigoal_animation import FrameRecorder
+
+        recorder = FrameRecorder(
+            planner, frame_options, seconds, args.iterations, events=len(events) if events is not None else 0
+        )
     started = time.perf_counter()
+    if recorder is not None:
+        recorder.start()
     event_log = None
     if events is not None:
         from tasks.world_events import run_with_events
 
         bar.close()  # the event loop reports each event in the log instead
-        status, event_log = run_with_events(planner, problem.checker, world, events, seconds, args.iterations or 0)
+        status, event_log = run_with_events(
+            planner, problem.checker, world, events, seconds, args.iterations or 0, recorder=recorder
+        )
     else:
 
         def stop() -> bool:
@@ -185,6 +244,8 @@ def run(args: argparse.Namespace) -> int:
                     postfix["iterations"] = str(planner.iterations)
                 bar.set_postfix(postfix, refresh=False)
                 bar.refresh()
+            if recorder is not None:
+                recorder.poll()
             return elapsed >= seconds
 
         ptc = ob.PlannerTerminationCondition(stop)
@@ -230,65 +291,38 @@ def run(args: argparse.Namespace) -> int:
             data["events"] = event_log
         write_json(json_out, data, indent=None)
         print(f"wrote {json_out}")
+    known_events = tuple(o for event in events for o in event.obstacles) if events is not None else ()
     if png is not None:
-        fig = draw_result(world, planner.tree_arrays(), result)
+        fig = draw_result(world, planner, result, known_events)
         save_figure(fig, png, dpi=120, bbox_inches="tight")
         print(f"wrote {png}")
+    if gif is not None and recorder is not None:
+        from ompl_tamp.arguments import progress_enabled
+        from ompl_tamp.output import atomic_path
+        from tasks.multigoal_animation import save_multigoal_animation
+
+        recorder.finish(result)
+        logger.info(
+            "animation: %d snapshots took %.3f s of %.3f s planning",
+            len(recorder.frames),
+            recorder.capture_time_s,
+            elapsed,
+        )
+        with atomic_path(gif) as tmp:
+            save_multigoal_animation(
+                world, recorder.frames, tmp, total_pairs, frame_options, progress_enabled(args), suffix=gif.suffix
+            )
+        print(f"wrote {gif} ({len(recorder.frames)} frames; capturing them took {recorder.capture_time_s:.2f} s)")
     return EXIT_OK if connected else EXIT_INCOMPLETE
 
 
-TREE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
-"""Tree k (rooted at landmark k) is drawn thin and pale in ``TREE_COLOURS[k % 8]``."""
-PAIR_COLOURMAP = "Dark2"
-"""Pair paths are drawn thick in this qualitative colour map (another palette than the trees')."""
-
-
-def draw_result(world: Any, trees: list[Any], result: Any, png: str | None = None) -> Any:
-    """Trees (thin, one colour per landmark's tree) and every pair's path (one colour per pair),
-    with a legend naming them; returns the figure (written to ``png`` when given)."""
-    from matplotlib.lines import Line2D
-
-    from robots.plot2d import draw_paths, draw_tree_edges, draw_world, new_figure
+def draw_result(world: Any, planner: Any, result: Any, known_obstacles: tuple[Any, ...] = ()) -> Any:
+    """The trees of ``planner`` and every pair's returned path of ``result`` with a legend (the
+    drawing of :func:`tasks.multigoal_animation.draw_multigoal_frame`, the animation's last
+    frame); returns the figure."""
+    from robots.plot2d import new_figure
+    from tasks.multigoal_animation import draw_multigoal_frame, frame_from_result
 
     fig, ax = new_figure(world)
-    draw_world(ax, world)
-    names = list(world.landmark_names)
-    handles: list[Any] = []
-    for k, tree in enumerate(trees):
-        parents_xy, children_xy = tree.edges()
-        colour = TREE_COLOURS[k % len(TREE_COLOURS)]
-        draw_tree_edges(ax, parents_xy, children_xy, color=colour)
-        root = names[k] if k < len(names) else f"l{k}"
-        handles.append(Line2D([], [], color=colour, linewidth=1.0, alpha=0.7, label=f"tree of {root}"))
-    pairs = [(i, j, states) for (i, j), states in sorted(result.paths.items()) if i < j]
-    # pair paths in a second palette (dark, thick) so they stand apart from the pale trees
-    from matplotlib import colormaps
-
-    palette = colormaps[PAIR_COLOURMAP].colors  # type: ignore[attr-defined]
-    pair_colours = [palette[k % len(palette)] for k in range(len(pairs))]
-    draw_paths(ax, [states for _, _, states in pairs], colors=pair_colours, width=2.2)
-    for (i, j, _), colour in zip(pairs, pair_colours, strict=True):
-        cost = result.cost_matrix[i, j]
-        label = f"{names[i] if i < len(names) else i} - {names[j] if j < len(names) else j}: {cost:.2f}"
-        handles.append(Line2D([], [], color=colour, linewidth=2.2, label=label))
-    missing = len(result.pairs) - len(pairs)
-    if missing:
-        handles.append(Line2D([], [], color="none", label=f"{missing} pair(s) not connected"))
-    ax.set_title(
-        f"{world.name}: {result.pairs_connected}/{len(result.pairs)} pairs connected, {result.iterations} iterations",
-        fontsize=10,
-    )
-    ax.legend(
-        handles=handles,
-        loc="upper left",
-        bbox_to_anchor=(1.02, 1.0),
-        fontsize=7,
-        title="trees / pair paths (cost)",
-        title_fontsize=8,
-        frameon=False,
-    )
-    if png is not None:
-        from ompl_tamp.output import save_figure
-
-        save_figure(fig, png, bbox_inches="tight")
+    draw_multigoal_frame(ax, world, frame_from_result(planner, result, known_obstacles), len(result.pairs))
     return fig

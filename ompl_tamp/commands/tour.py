@@ -3,7 +3,8 @@
 The disc robot visits every landmark of a 2-D world and returns to the base (landmark 0); it
 senses obstacles it did not know (world-file entries marked ``hidden: true``, or the
 ``obstacles`` of ``--unknown FILE``) with a range sensor and re-plans.  Writes the key
-performance indicators (``--json``) and an animation (``--gif``).
+performance indicators (``--json``) and an animation (``--gif``: a GIF, or an MP4 where ffmpeg
+is installed; at most 80 frames, a progress bar while rendering).
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--world-seed", type=int, default=0, help="seed of a built-in or generated world")
     parser.add_argument("--landmarks", type=int, default=8, help="landmarks of a built-in or generated world")
     parser.add_argument("--json", dest="json_out", required=True, help="write the KPIs here")
-    parser.add_argument("--gif", default=None, metavar="ANIMATION.gif", help="write an animation here")
+    parser.add_argument(
+        "--gif", default=None, metavar="ANIMATION.gif", help="write an animation here (.gif, or .mp4 with ffmpeg)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -112,7 +115,11 @@ def run(args: argparse.Namespace) -> int:
 
     # every output path checked before any work (a long tour never ends in a lost result)
     json_path = check_output_file(args.json_out, "--json", suffixes=(".json",))
-    gif_path = check_output_file(args.gif, "--gif", suffixes=(".gif",))
+    from robots.plot2d import ANIMATION_SUFFIXES, check_animation_path
+
+    gif_path = check_output_file(args.gif, "--gif", suffixes=ANIMATION_SUFFIXES)
+    if gif_path is not None:
+        check_animation_path(gif_path, "--gif")
     check_distinct([("--json", json_path), ("--gif", gif_path)])
     assert json_path is not None  # --json is required by the parser
     world = _world(args)
@@ -153,10 +160,11 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.json_out}")
     if gif_path is not None:
+        from ompl_tamp.arguments import progress_enabled
         from ompl_tamp.output import atomic_path
         from tasks.tpp.animation import save_tour_animation
 
         with atomic_path(gif_path) as tmp:
-            save_tour_animation(world, result, tmp)
+            save_tour_animation(world, result, tmp, progress=progress_enabled(args), suffix=gif_path.suffix)
         print(f"wrote {gif_path}")
     return 0 if ok else 1

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -13,16 +12,23 @@ from tasks.tpp.tour import TourResult
 __all__ = ["save_tour_animation"]
 
 
-def save_tour_animation(world: World, result: TourResult, path: str | Path, max_frames: int = 80, fps: int = 8) -> Path:
-    """Write an animated GIF of ``result`` (needs a run with ``frames=True``)."""
+def save_tour_animation(
+    world: World,
+    result: TourResult,
+    path: str | Path,
+    max_frames: int = 80,
+    fps: int = 8,
+    progress: bool = False,
+    suffix: str | None = None,
+) -> Path:
+    """Write an animated GIF or MP4 (by ``suffix`` or the path's) of ``result`` (needs a run with
+    ``frames=True``); ``progress``: a tqdm bar on stderr while rendering."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib import patches
-    from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from robots.plot2d import draw_tree_edges, draw_world
+    from robots.plot2d import draw_obstacle, draw_tree_edges, draw_world, write_animation
 
     frames = result.frames
     if not frames:
@@ -34,14 +40,22 @@ def save_tour_animation(world: World, result: TourResult, path: str | Path, max_
     hidden = [k for k, o in enumerate(world.obstacles) if o.hidden]
     known_world = type(world)(**{**world.__dict__, "obstacles": world.known_obstacles})
 
-    def draw(index: int) -> Any:
+    def draw(index: int) -> None:
         frame = frames[int(picks[index])]
         ax.clear()
         draw_world(ax, known_world, show_hidden=False)
         for k in hidden:  # seen: filled blue; not yet seen: faint outline
             obstacle = world.obstacles[k]
             seen = k in frame["seen"]
-            _draw_obstacle(ax, obstacle, patches, "tab:blue" if seen else "none", 0.7 if seen else 0.25)
+            draw_obstacle(
+                ax,
+                obstacle,
+                facecolor="tab:blue" if seen else "none",
+                edgecolor="tab:blue",
+                alpha=0.7 if seen else 0.25,
+                linestyle="--",
+                zorder=3,
+            )
         for colour, (parents, children) in zip(_colours(), frame["trees"], strict=False):
             draw_tree_edges(ax, parents, children, color=colour)
         for states in frame["plan"]:
@@ -56,20 +70,16 @@ def save_tour_animation(world: World, result: TourResult, path: str | Path, max_
             from matplotlib.collections import LineCollection
 
             ax.add_collection(LineCollection(list(segs), colors="gold", linewidths=0.4, alpha=0.5, zorder=3))
+        from matplotlib import patches
+
         ax.add_patch(
             patches.Circle(
                 frame["pos"], max(world.robot_radius, 0.01 * float(world.extent[0])), color="tab:red", zorder=7
             )
         )
         ax.set_title(f"{world.name}  t = {frame['t']:.1f} s")
-        return []
 
-    anim = FuncAnimation(fig, draw, frames=len(picks), blit=False)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(out), writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    return out
+    return write_animation(fig, draw, len(picks), path, fps=fps, dpi=100, progress=progress, suffix=suffix)
 
 
 def _times(result: TourResult) -> np.ndarray:
@@ -80,21 +90,3 @@ def _times(result: TourResult) -> np.ndarray:
 
 def _colours() -> list[str]:
     return ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"] * 4
-
-
-def _draw_obstacle(ax: Any, obstacle: Any, patches: Any, face: str, alpha: float) -> None:
-    from robots.world import Box, Cylinder, Polygon, Sphere
-
-    pose = obstacle.pose
-    centre = pose[:2, 3]
-    shape = obstacle.shape
-    style = {"facecolor": face, "edgecolor": "tab:blue", "alpha": alpha, "linestyle": "--", "zorder": 3}
-    if isinstance(shape, Box):
-        hx, hy = shape.half_extents[:2]
-        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ pose[:2, :2].T + centre
-        ax.add_patch(patches.Polygon(corners, closed=True, **style))
-    elif isinstance(shape, Sphere | Cylinder):
-        ax.add_patch(patches.Circle(centre, shape.radius, **style))
-    elif isinstance(shape, Polygon):
-        corners = np.asarray(shape.vertices) @ pose[:2, :2].T + centre
-        ax.add_patch(patches.Polygon(corners, closed=True, **style))
