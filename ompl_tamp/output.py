@@ -233,6 +233,11 @@ SCHEMAS = {
     "scripts/bench_tsplib.py --json": "bench_tsplib.schema.json",
     "scripts/bench_validity.py --json": "bench_validity.schema.json",
     "scripts/summarise_rtsp.py --json": "summarise_rtsp.schema.json",
+    "scripts/bench_anytime.py --json": "bench_anytime.schema.json",
+    "scripts/measure_cells.py --json": "measure_cells.schema.json",
+    "scripts/erica_reachability.py --json": "erica_reachability.schema.json",
+    "scripts/compare_bic.py --json": "compare_bic.schema.json",
+    "scripts/fit_kr6_primitives.py --json": "fit_kr6_primitives.schema.json",
 }
 """The JSON Schema (in ``ompl_tamp/schemas/``) of every JSON file a command or benchmark script writes."""
 

@@ -8,9 +8,16 @@ of the budget (the thesis's trade-off: more queries, less expansion).  Reported 
 cost after the budget and number of task re-plans (median, quartiles over the seeds), and the
 plan cost over time of every run.
 
-Tree pruning (N_max = 3000 in the thesis) comes with the tree repair issue: ``--max-nodes``
-is passed to Multi-T-RRT* as ``max_nodes``; on a planner without pruning that option ends the
-expansion, so the default is 0 (no pruning) and the JSON says which was used.
+Tree pruning: ``--max-nodes`` (N_max, default 3000 as in the thesis's run) is set on
+Multi-T-RRT* as ``max_nodes`` (planners.pruning, thesis 5.4.3) for the anytime phase, after the
+initial plan (made without pruning, capped at ``--connect-cap`` s; ``initial_all_connected``
+says whether it connected every pair); ``--max-nodes 0`` turns it off.  The JSON says which was used.
+
+The report (``--json``, schema ``ompl_tamp/schemas/bench_anytime.schema.json``) is rewritten
+atomically after every finished trial, so an interrupted sweep keeps every trial done;
+``--resume`` reads such a report and runs only the trials it lacks (the same configuration).
+Trials run through robots.parallel (a local Dask cluster, ``--scheduler`` for an existing one,
+``--serial`` in this process) with a progress bar on stderr.
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import json
+import logging
+import math
 import os
 import statistics
 import sys
@@ -25,7 +34,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-faulthandler.enable()
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_output_path, write_json_atomic
 
 ETAS = (0.80, 0.85, 0.90, 0.93, 0.95, 0.97)
 
@@ -38,11 +48,17 @@ def run_trial(item: dict[str, Any]) -> dict[str, Any]:
     from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
 
     set_ompl_log_level("error")
+    _enable_faulthandler()
     world = thesis_world(item["world"], landmarks=item["landmarks"], seed=item["world_seed"])
-    motion = ScratchMotionLayer(world, item["seed"], MotionOptions(connect_time_s=600.0, max_nodes=item["max_nodes"]))
+    # the initial plan without pruning (until every pair is connected, as in the thesis), then the
+    # anytime phase with N_max (pruning while connecting can keep a pair from ever connecting:
+    # measured, 600 s without all pairs at N_max = 3000 on clutter20_50 with 7 landmarks)
+    motion = ScratchMotionLayer(world, item["seed"], MotionOptions(connect_time_s=item["connect_cap_s"]))
     started = time.perf_counter()
     result = motion.plan()
     initial_s = time.perf_counter() - started
+    if item["max_nodes"]:
+        motion.set_max_nodes(item["max_nodes"])
     planner = AnytimeTaskPlanner(motion, AnytimeOptions(eta_a=item["eta_a"], engine=item["engine"], seed=item["seed"]))
     initial = planner.query(result)
     clock = time.perf_counter()
@@ -51,26 +67,123 @@ def run_trial(item: dict[str, Any]) -> dict[str, Any]:
     return {
         **item,
         "initial_planning_s": initial_s,
-        "initial_cost": initial.cost,
-        "final_cost": planner.plan.cost,
+        "initial_all_connected": bool(result.all_connected),
+        "initial_cost": _finite(initial.cost),
+        "final_cost": _finite(planner.plan.cost),
         "replans": planner.replans,
         "task_time_s": planner.task_time_total_s,
         "nodes": motion.nodes,
-        "curve": [[round(h.time_s, 3), h.cost] for h in planner.history],
+        "curve": [[round(h.time_s, 3), _finite(h.cost)] for h in planner.history],
     }
 
 
-def _quartiles(values: list[float]) -> dict[str, float]:
+def _enable_faulthandler() -> None:
+    """Tracebacks of a crash in a long run (e.g. inside OMPL), where stderr is a real file."""
+    if not faulthandler.is_enabled():
+        try:
+            faulthandler.enable()
+        except (AttributeError, ValueError, OSError):  # stderr without a file descriptor (captured)
+            logging.getLogger(__name__).debug("faulthandler not enabled: stderr has no file descriptor")
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+ITEM_KEYS = (
+    "world",
+    "landmarks",
+    "world_seed",
+    "seed",
+    "eta_a",
+    "budget_s",
+    "slice_s",
+    "engine",
+    "max_nodes",
+    "connect_cap_s",
+)
+"""The fields that identify a trial (``--resume`` skips the trials of the report with equal fields)."""
+
+
+def _key(item: dict[str, Any]) -> tuple[Any, ...]:
+    return tuple(item[k] for k in ITEM_KEYS)
+
+
+def _quartiles(values: list[float | None]) -> dict[str, float | None]:
+    values = [v for v in values if v is not None]
+    if not values:
+        return {"median": None, "q1": None, "q3": None}
     if len(values) < 2:
         return {"median": values[0], "q1": values[0], "q3": values[0]}
     q = statistics.quantiles(values, n=4)
     return {"median": statistics.median(values), "q1": q[0], "q3": q[2]}
 
 
+def summarize(runs: list[dict[str, Any]], etas: tuple[float, ...]) -> dict[str, Any]:
+    """Per eta_a: quartiles over the seeds of the final and initial plan cost, re-plans, task time."""
+    summary = {}
+    for eta in etas:
+        mine = [r for r in runs if r["eta_a"] == eta]
+        if not mine:
+            continue
+        summary[f"{eta:.2f}"] = {
+            "trials": len(mine),
+            "final_cost": _quartiles([r["final_cost"] for r in mine]),
+            "initial_cost": _quartiles([r["initial_cost"] for r in mine]),
+            "replans": _quartiles([float(r["replans"]) for r in mine]),
+            "task_time_s": _quartiles([r["task_time_s"] for r in mine]),
+        }
+    return summary
+
+
+def _report(config: dict[str, Any], items: list[dict[str, Any]], runs: list[dict[str, Any]]) -> dict[str, Any]:
+    order = {_key(item): k for k, item in enumerate(items)}
+    runs = sorted(runs, key=lambda r: order.get(_key(r), len(order)))
+    etas = tuple(config["etas"])
+    return {
+        **config,
+        "complete": len(runs) == len(items),
+        "trials_total": len(items),
+        "trials_done": len(runs),
+        "summary": summarize(runs, etas),
+        "runs": runs,
+    }
+
+
+def _resume(path: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
+    """The trials of an earlier report with the same configuration (exit 2 when it differs)."""
+    if not path.is_file():
+        return []
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        print(f"error: --resume {path}: expected a bench_anytime report, got unreadable JSON ({exc})", file=sys.stderr)
+        raise SystemExit(2) from None
+    differs = [k for k in config if k != "machine" and old.get(k) != config[k]]
+    if differs:
+        print(
+            f"error: --resume {path}: the report was made with other settings ({', '.join(differs)}); "
+            "use the same flags or another --json",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
+    runs: list[dict[str, Any]] = old.get("runs", [])
+    return runs
+
+
 def main(argv: list[str] | None = None) -> int:
+    from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="2 seeds, eta_a 0.8 and 0.97, 1 s budget")
-    parser.add_argument("--json", default=None, help="write the results here")
+    parser.add_argument(
+        "--json",
+        dest="json_out",
+        type=Path,
+        default=Path("bench_anytime.json"),
+        help="report path (rewritten per trial)",
+    )
+    parser.add_argument("--resume", action="store_true", help="keep the trials of an existing --json report")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per eta_a (default 20)")
     parser.add_argument("--budget", type=float, default=None, help="anytime budget per run (s; default 6)")
     parser.add_argument("--etas", type=float, nargs="*", default=None, help="eta_a values (default: the thesis's six)")
@@ -78,12 +191,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--world", default="clutter20_50", help="thesis world name")
     parser.add_argument("--landmarks", type=int, default=7, help="landmarks (base included)")
     parser.add_argument("--engine", default="auto", help="task-planning engine")
-    parser.add_argument("--max-nodes", type=int, default=0, help="Multi-T-RRT* max_nodes (pruning N_max; see above)")
-    parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
-    parser.add_argument("--serial", action="store_true", help="run in this process")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--connect-cap", type=float, default=600.0, help="time cap of the initial plan (all pairs connected; s)"
+    )
+    parser.add_argument(
+        "--max-nodes", type=int, default=3000, help="Multi-T-RRT* max_nodes (pruning N_max; 0: no pruning)"
+    )
+    add_engine_arguments(parser)
     args = parser.parse_args(argv)
-    from robots.parallel import EngineOptions, map_items
+    _enable_faulthandler()
+    for flag, value, low in (
+        ("--seeds", args.seeds, 1),
+        ("--landmarks", args.landmarks, 2),
+        ("--max-nodes", args.max_nodes, 0),
+    ):
+        if value is not None and value < low:
+            parser.error(f"{flag}: expected an integer >= {low}, got {value}")
+    for flag, value in (("--budget", args.budget), ("--slice", args.slice), ("--connect-cap", args.connect_cap)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            parser.error(f"{flag}: expected a number > 0, got {value}")
+    if args.etas is not None and not all(0 < e <= 1 for e in args.etas):
+        parser.error(f"--etas: expected values in (0, 1], got {args.etas}")
+    check_output_path(args.json_out)
 
     seeds = args.seeds or (2 if args.quick else 20)
     etas = tuple(args.etas) if args.etas else (0.80, 0.97) if args.quick else ETAS
@@ -99,39 +228,51 @@ def main(argv: list[str] | None = None) -> int:
             "slice_s": args.slice,
             "engine": args.engine,
             "max_nodes": args.max_nodes,
+            "connect_cap_s": args.connect_cap,
         }
         for s in range(1, seeds + 1)
         for eta in etas
     ]
-    progress = False if args.quiet else None
-    runs = map_items(
-        run_trial,
-        items,
-        EngineOptions(workers=args.workers, serial=args.serial, progress=progress, description="anytime trials"),
-    )
-    summary = {}
-    for eta in etas:
-        mine = [r for r in runs if r["eta_a"] == eta]
-        summary[f"{eta:.2f}"] = {
-            "final_cost": _quartiles([r["final_cost"] for r in mine]),
-            "initial_cost": _quartiles([r["initial_cost"] for r in mine]),
-            "replans": _quartiles([float(r["replans"]) for r in mine]),
-            "task_time_s": _quartiles([r["task_time_s"] for r in mine]),
-        }
-    out = {
+    config = {
+        "quick": bool(args.quick),
+        "world": args.world,
+        "landmarks": args.landmarks,
+        "seeds": seeds,
+        "etas": list(etas),
         "budget_s": budget,
+        "slice_s": args.slice,
+        "engine": args.engine,
         "pruning": f"max_nodes={args.max_nodes}" if args.max_nodes else "none",
+        "pruning_phase": "anytime phase only (the initial plan is made without pruning)",
+        "connect_cap_s": args.connect_cap,
         "machine": {"cpus": os.cpu_count(), "note": "shared machine"},
-        "summary": summary,
-        "runs": runs,
     }
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+    runs = _resume(args.json_out, config) if args.resume else []
+    done = {_key(r) for r in runs}
+    todo = [item for item in items if _key(item) not in done]
+    if runs:
+        print(f"bench_anytime: resuming {args.json_out}: {len(runs)} trials done, {len(todo)} to run", file=sys.stderr)
+    write_json_atomic(args.json_out, _report(config, items, runs))
+    options = engine_options_from_args(args, "anytime trials")
+    try:
+        for _, result in iter_items(run_trial, todo, options):
+            runs.append(result)
+            write_json_atomic(args.json_out, _report(config, items, runs))
+    except KeyboardInterrupt:
+        print(
+            f"bench_anytime: interrupted; {len(runs)} of {len(items)} trials kept in {args.json_out} "
+            "(run again with --resume)",
+            file=sys.stderr,
+        )
+        return 130
+    report = _report(config, items, runs)
+    write_json_atomic(args.json_out, report)
     print(f"{'eta_a':>6} {'final cost (median [q1, q3])':>32} {'re-plans (median [q1, q3])':>28}")
-    for eta, s in summary.items():
-        fc, rp = s["final_cost"], s["replans"]
-        cost = f"{fc['median']:>14.3f} [{fc['q1']:.3f}, {fc['q3']:.3f}]"
+    for eta, row in report["summary"].items():
+        fc, rp = row["final_cost"], row["replans"]
+        cost = f"{fc['median']:>14.3f} [{fc['q1']:.3f}, {fc['q3']:.3f}]" if fc["median"] is not None else f"{'-':>14}"
         print(f"{eta:>6} {cost} {rp['median']:>12.1f} [{rp['q1']:.1f}, {rp['q3']:.1f}]")
+    print(f"wrote {args.json_out}")
     return 0
 
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ompl_tamp.output import write_json
 from robots.arm.cells import load_cell
 from robots.arm.ik import THESIS_IK, solve_task_points
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -51,6 +52,19 @@ class _WithReading(ClusterRTSP):
         return replace(base, clustering=clustering, assignment=assignment)
 
 
+def _check_json(path: Path | None) -> None:
+    """Exit 2 with one line before any work when ``--json`` cannot be written (schema:
+    ``ompl_tamp/schemas/compare_bic.schema.json``; the file is written atomically)."""
+    from ompl_tamp.errors import InvalidInputError
+    from ompl_tamp.output import check_output_file
+
+    try:
+        check_output_file(path, "--json", suffixes=(".json",))
+    except InvalidInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cells", nargs="+", default=["C", "D"])
@@ -61,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    _check_json(args.json)
     faulthandler.enable()
     logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
     cells, points, seeds = (["C"], 100, [0]) if args.quick else (args.cells, args.points, args.seeds)
@@ -113,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
                 row["execution_ratio"] = row["execution_time_s"] / base.execution_time_s
                 row["planning_ratio"] = row["planning_time_s"] / (base.planning_time_s + ik_time)
             if args.json:
-                args.json.write_text(json.dumps({"rows": rows}, indent=1))
+                write_json(args.json, {"rows": rows})
     print("| cell | n | seed | method | k | status | execution (s) | vs RoboTSP | planning (s) | vs RoboTSP |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:

@@ -24,7 +24,6 @@ several settings and, for the headline setting, explains every unreachable point
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import sys
@@ -36,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ompl_tamp.output import write_json
 from robots.arm.cells import load_cell
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
 from robots.arm.ik import THESIS_IK, IKOptions, get_solver, solve_task_points
@@ -68,7 +68,6 @@ def _group(a: str, b: str) -> str:
     return f"{pb}-{pa}"
 
 
-
 def _mesh_variant_row(cell: Any, checker: Any, label: str, off: float, yaw: float, ik: Any, n: int) -> dict[str, Any]:
     """One row of the author-settings variants on the ERICA meshes (also printed)."""
     reached, sols, seconds = _reached(cell, checker, off, yaw, ik)
@@ -81,6 +80,7 @@ def _mesh_variant_row(cell: Any, checker: Any, label: str, off: float, yaw: floa
         "ik_solutions": sols,
         "seconds": seconds,
     }
+
 
 def _reached(cell: Any, checker: Any, standoff: float, yaw: float, ik: IKOptions) -> tuple[np.ndarray, int, float]:
     t0 = time.perf_counter()
@@ -136,16 +136,34 @@ def explain(cell: Any, standoff: float, yaw: float, ik: IKOptions) -> dict[str, 
     }
 
 
+def _check_json(path: Path | None) -> None:
+    """Exit 2 with one line before any work when ``--json`` cannot be written (schema:
+    ``ompl_tamp/schemas/erica_reachability.schema.json``; the file is written atomically)."""
+    from ompl_tamp.errors import InvalidInputError
+    from ompl_tamp.output import check_output_file
+
+    try:
+        check_output_file(path, "--json", suffixes=(".json",))
+    except InvalidInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="every 4th task point")
+    parser.add_argument("--every", type=int, default=None, help="every N-th task point only (--quick: 4)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    _check_json(args.json)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr)
     cell = load_cell("erica")
-    if args.quick:
-        cell = replace(cell, points=cell.points[::4], normals=cell.normals[::4])
+    every = args.every or (4 if args.quick else 1)
+    if every < 1:
+        parser.error(f"--every: expected an integer >= 1, got {every}")
+    if every > 1:
+        cell = replace(cell, points=cell.points[::every], normals=cell.normals[::every])
     n = cell.points.shape[0]
     builtin = load_cell("erica", robot="kr6")
     builtin = replace(builtin, points=cell.points, normals=cell.normals)
@@ -202,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     for group, count in stats["points_where_group_hits_every_candidate"].items():
         print(f"  {group:28s} {count}")
     if args.json:
-        args.json.write_text(json.dumps({"rows": rows, "contacts": stats}, indent=1))
+        write_json(args.json, {"rows": rows, "contacts": stats})
     return 0
 
 

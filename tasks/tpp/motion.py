@@ -204,6 +204,15 @@ class ScratchMotionLayer:
         self._result = _expand(self._planner.result(), self._ids, len(self.landmarks), self.landmarks)
         return self._result
 
+    def set_max_nodes(self, max_nodes: int) -> None:
+        """Cap the current planner's nodes over all trees from now on (tree pruning, thesis
+        5.4.3): the anytime phase prunes at N_max while the initial plan was made without it."""
+        if self._planner is None:
+            raise InvalidInputError("set_max_nodes: call plan() first")
+        if max_nodes < 0:
+            raise InvalidInputError(f"set_max_nodes: expected max_nodes >= 0, got {max_nodes}")
+        self._planner.set_param("max_nodes", int(max_nodes))
+
     def result(self) -> MultiGoalResult:
         if self._result is None:
             raise InvalidInputError("result: call plan() first")
