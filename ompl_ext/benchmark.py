@@ -32,8 +32,11 @@ from robots.errors import InvalidInputError
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "ARENA_TABLES",
     "BenchmarkRequest",
+    "ExternalRun",
     "PlannerSummary",
+    "add_external_runs",
     "case_seed",
     "log_to_database",
     "reseed_ompl",
@@ -124,6 +127,102 @@ def log_to_database(log_paths: Sequence[str | Path], db_path: str | Path) -> Pat
     return Path(db_path)
 
 
+ARENA_TABLES = ("experiments", "plannerConfigs", "runs", "progress", "enums")
+"""The tables of a Planner Arena database (``ompl_benchmark_statistics.py`` / ``ot.readBenchmarkLog``)."""
+
+
+@dataclass(frozen=True)
+class ExternalRun:
+    """One run of a planner that did not run under ``ompl.tools.Benchmark`` (e.g. one pair of a
+    multi-goal planner's shared search), in the columns Planner Arena reads."""
+
+    time_s: float
+    """The run's time (the ``runs.time`` column; say in the planner's settings what it means)."""
+    best_cost: float | None
+    """Cost of the solution under the experiment's objective; None: not solved."""
+    exact: bool = True
+    iterations: int | None = None
+    graph_states: int | None = None
+    memory_mb: float | None = None
+    solution_length: float | None = None
+    solution_segments: int | None = None
+    progress: tuple[tuple[float, float | None], ...] = ()
+    """(time, best cost) samples for the ``progress`` table."""
+
+
+def add_external_runs(
+    db_path: str | Path, experiment: str, planner: str, settings: Mapping[str, object], runs: Sequence[ExternalRun]
+) -> int:
+    """Add ``runs`` of ``planner`` (a new ``plannerConfigs`` row with ``settings`` in OMPL's
+    ``key = value\n;`` form) to the experiment named ``experiment`` of a Planner Arena database.
+
+    Returns the number of runs added.  Raises :class:`InvalidInputError` when the database lacks
+    the experiment or the Planner Arena tables.
+    """
+    connection = sqlite3.connect(str(db_path))
+    try:
+        tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        missing = [t for t in ARENA_TABLES if t not in tables]
+        if missing:
+            raise InvalidInputError(
+                f"Planner Arena database {db_path}: expected the tables {missing}, found {sorted(tables)}"
+            )
+        row = connection.execute("SELECT id FROM experiments WHERE name = ?", (experiment,)).fetchone()
+        if row is None:
+            names = [r[0] for r in connection.execute("SELECT name FROM experiments")]
+            raise InvalidInputError(f"Planner Arena database {db_path}: no experiment '{experiment}' (has {names})")
+        experiment_id = int(row[0])
+        status = {
+            str(d).lower(): int(v)
+            for v, d in connection.execute("SELECT value, description FROM enums WHERE name='status'")
+        }
+        exact_code = next((v for d, v in status.items() if d.startswith("exact")), None)
+        approximate_code = next((v for d, v in status.items() if d.startswith("approximate")), None)
+        timeout_code = next((v for d, v in status.items() if "timeout" in d), None)
+        text = "".join(f"{key} = {value}\n;" for key, value in settings.items())
+        cursor = connection.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (planner, text))
+        planner_id = int(cursor.lastrowid or 0)
+        columns = {r[1] for r in connection.execute("PRAGMA table_info(runs)")}
+        progress_columns = {r[1] for r in connection.execute("PRAGMA table_info(progress)")}
+        for run in runs:
+            solved = run.best_cost is not None and math.isfinite(run.best_cost)
+            values: dict[str, object] = {
+                "experimentid": experiment_id,
+                "plannerid": planner_id,
+                "solved": int(solved),
+                "status": (exact_code if run.exact else approximate_code) if solved else timeout_code,
+                "time": float(run.time_s),
+                "best_cost": float(run.best_cost) if solved and run.best_cost is not None else None,
+                "approximate_solution": int(solved and not run.exact),
+                "correct_solution": int(solved),
+                "iterations": run.iterations,
+                "graph_states": run.graph_states,
+                "memory": run.memory_mb,
+                "solution_length": run.solution_length,
+                "solution_segments": run.solution_segments,
+            }
+            kept = {k: v for k, v in values.items() if k in columns}
+            cursor = connection.execute(
+                f"INSERT INTO runs ({', '.join(kept)}) VALUES ({', '.join('?' for _ in kept)})", tuple(kept.values())
+            )
+            run_id = int(cursor.lastrowid or 0)
+            if "best_cost" in progress_columns:
+                seen: set[float] = set()
+                for t, cost in run.progress:
+                    if t in seen:  # (runid, time) is the primary key
+                        continue
+                    seen.add(t)
+                    connection.execute(
+                        "INSERT INTO progress (runid, time, best_cost) VALUES (?, ?, ?)", (run_id, float(t), cost)
+                    )
+        total_runs = connection.execute("SELECT COUNT(*) FROM runs WHERE experimentid = ?", (experiment_id,)).fetchone()
+        logger.debug("experiment %s now holds %s runs", experiment, total_runs[0])
+        connection.commit()
+    finally:
+        connection.close()
+    return len(runs)
+
+
 def summarize_database(db_path: str | Path) -> dict[str, PlannerSummary]:
     """Per-planner medians (time, best cost) and solved counts from a benchmark database."""
     connection = sqlite3.connect(str(db_path))
@@ -165,8 +264,13 @@ def run_benchmark(
     log_path: str | Path,
     db_path: str | Path | None = None,
     experiment: str = "ompl-tamp",
+    convert: bool = True,
 ) -> dict[str, PlannerSummary]:
     """Run each planner ``request.runs`` times on ``setup``; write the log (and database).
+
+    ``convert=False``: write the log only (many logs are converted into one database with
+    :func:`log_to_database` afterwards) and return an empty summary.  ``experiment`` must not
+    contain spaces (OMPL's log reader keeps only the last word of the name).
 
     ``planners`` maps a display name to an allocator ``si -> planner``; the planner's own
     ``getName()`` is what OMPL records, so allocators should name their planner (e.g.
@@ -174,6 +278,8 @@ def run_benchmark(
     """
     if not planners:
         raise InvalidInputError("planners: expected at least one planner allocator")
+    if not experiment or any(c.isspace() for c in experiment):
+        raise InvalidInputError(f"experiment: expected a name without spaces (OMPL's log format), got '{experiment}'")
     benchmark = ot.Benchmark(setup, experiment)
     keep_alive: list[ob.Planner] = []
 
@@ -213,6 +319,8 @@ def run_benchmark(
     log = Path(log_path)
     log.parent.mkdir(parents=True, exist_ok=True)
     benchmark.saveResultsToFile(str(log))
+    if not convert:
+        return {}
     database = Path(db_path) if db_path is not None else log.with_suffix(".db")
     if database.exists():
         database.unlink()

@@ -454,6 +454,8 @@ def build_report(
         if "error" in done.get(index, {}):
             continue  # its world is left incomplete (not assembled) and the failure is listed
         kind = item["kind"]
+        if kind == "arena":  # Planner Arena runs: written to the database, not to the report's tables
+            continue
         if kind in ("table42", "profile"):
             if index in done:
                 if kind == "table42":

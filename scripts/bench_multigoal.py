@@ -117,6 +117,13 @@ def _pair_costs(result: Any) -> list[float | None]:
     return [_finite(c) for c in result.pair_costs()]
 
 
+def _tree_pair_costs(result: Any) -> list[float | None]:
+    """Pair costs before shortcutting (the raw tree paths), in ``result.pairs`` order."""
+    if result.tree_costs is None:
+        return [None for _ in result.pairs]
+    return [_finite(result.tree_costs[i, j]) for i, j in result.pairs]
+
+
 def _case_seed(world_name: str, *parts: int) -> int:
     from ompl_ext.benchmark import case_seed
 
@@ -178,9 +185,11 @@ def _run_ours(
     result = planner.result()
     out: dict[str, Any] = {}
     trajectory: list[tuple[float, list[float | None]]] = []
+    tree_trajectory: list[tuple[float, list[float | None]]] = []
     if result.all_connected:
         out["connect"] = (elapsed(), _pair_costs(result), planner.iterations)
         trajectory.append(out["connect"][:2])
+        tree_trajectory.append((out["connect"][0], _tree_pair_costs(result)))
         planner.set_param("stop_when_connected", False)
         # anytime: continue to the budget, recording the costs at geometric checkpoints
         checkpoint = max(elapsed(), 0.05)
@@ -189,15 +198,19 @@ def _run_ours(
             if checkpoint > elapsed():
                 planner.solve(ob.timedPlannerTerminationCondition(checkpoint - elapsed()))
             trajectory.append((elapsed(), _pair_costs(planner.result())))
+            tree_trajectory.append((trajectory[-1][0], _tree_pair_costs(planner.result())))
         out["budget"] = _pair_costs(planner.result())
+        out["budget_tree"] = _tree_pair_costs(planner.result())
     else:
         out["budget"] = _pair_costs(result)
+        out["budget_tree"] = _tree_pair_costs(result)
         if elapsed() < cap_s:
             planner.solve(ob.timedPlannerTerminationCondition(cap_s - elapsed()))
         result = planner.result()
         out["connect"] = (elapsed() if result.all_connected else None, _pair_costs(result), planner.iterations)
     out["time_s"] = elapsed()
     out["trajectory"] = trajectory
+    out["tree_trajectory"] = tree_trajectory
     out["checks"] = problem.checker.checks - checks0
     out["nodes"] = planner.result().nodes
     out["iterations"] = planner.iterations
@@ -240,7 +253,9 @@ def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dic
         "iterations_at_connection_graph": graph["iterations"],
         "direct_pairs_at_end": run["direct_pairs"],
         "budget_pair_costs": run["budget"],
+        "budget_pair_tree_costs": run["budget_tree"],
         "anytime": [{"time_s": t, "mean_pair_cost": _mean(c), "pair_costs": c} for t, c in run["trajectory"]],
+        "anytime_tree": [{"time_s": t, "pair_costs": c} for t, c in run["tree_trajectory"]],
         "checks_per_s": run["checks"] / run["time_s"] if run["time_s"] > 0 else None,
         "nodes": run["nodes"],
         "iterations": run["iterations"],
@@ -357,6 +372,139 @@ def task_per_pair_ompl(
         "pair_times_s": times,
         "checks_per_s": checks / spent if spent > 0 else None,
         "nodes": None,
+    }
+
+
+# ----------------------------------------------------------------------------- Planner Arena
+
+
+def arena_experiment(world_name: str, seed: int, i: int, j: int) -> str:
+    """The Planner Arena experiment of one landmark pair (no spaces: OMPL's log format)."""
+    return f"{world_name}_s{seed}_pair_{i}-{j}"
+
+
+def task_arena(world_name: str, seed: int, budget_s: float, log_dir: str, with_ompl: bool) -> dict[str, Any]:
+    """Per pair, one ``ompl.tools.Benchmark`` experiment: per-pair T-RRT* (ours, a Python
+    ``ob.Planner``) and OMPL's RRTstar and BITstar, one run each of B / P seconds, raw paths
+    (no post-processing on any side).  Writes one OMPL log per pair; the database is built
+    from all logs by the main process (Multi-T-RRT*'s runs are added there)."""
+    _quiet()
+    from ompl_ext.benchmark import BenchmarkRequest, run_benchmark
+    from planners.registry import allocate_planner
+
+    problem = _problem(world_name, seed)
+    ws = problem.setup
+    m = len(problem.world.landmarks)
+    pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
+    per_pair = budget_s / len(pairs)
+    logs: list[str] = []
+    for k, (i, j) in enumerate(pairs):
+
+        def ours(si: Any, k: int = k) -> Any:
+            planner = allocate_planner("trrt-star", si, seed * 100 + k)
+            planner.set_param("initial_temperature", BENCH_TEMPERATURE)
+            planner.set_param("refine_rounds", 0)
+            planner.set_param("shortcut", False)  # raw paths, as OMPL's (Benchmark's simplify is off)
+            return planner
+
+        planners: dict[str, Any] = {"trrt-star": ours}
+        if with_ompl:
+            planners["rrtstar"] = lambda si: allocate_planner("rrtstar", si)
+            planners["bitstar"] = lambda si: allocate_planner("bitstar", si)
+        ws.set_pair(i, j)
+        ss = ws.setup
+        ss.setOptimizationObjective(problem.objective)
+        name = arena_experiment(world_name, seed, i, j)
+        log = Path(log_dir) / f"{name}.log"
+        request = BenchmarkRequest(max_time_s=per_pair, runs=1, seed=_case_seed(world_name, seed, k, 7))
+        run_benchmark(ss, planners, request, log, experiment=name, convert=False)
+        logs.append(str(log))
+    return {"method": "arena", "logs": logs, "pairs": [list(p) for p in pairs], "per_pair_s": per_pair}
+
+
+MULTI_ARENA_NAME = "geometric_multi-trrt-star"
+
+
+def write_arena_database(
+    db_path: Path, items: list[dict[str, Any]], done: dict[int, dict[str, Any]], budget_s: float
+) -> dict[str, Any]:
+    """The Planner Arena database of the arena items' logs, with Multi-T-RRT*'s per-pair results
+    added to each pair's experiment (one run per pair: its raw tree path at the budget).  Written
+    to a temporary file, then moved over ``db_path``."""
+    import sqlite3
+    import tempfile
+
+    from ompl_ext.benchmark import ARENA_TABLES, ExternalRun, add_external_runs, log_to_database
+
+    logs = [log for index, r in sorted(done.items()) if items[index]["kind"] == "arena" and "logs" in r
+            for log in r["logs"]]  # fmt: skip
+    if not logs:
+        return {"path": None, "experiments": 0, "reason": "no arena runs finished"}
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{db_path.name}.", suffix=".tmp.db", dir=str(db_path.resolve().parent))
+    os.close(fd)
+    tmp = Path(tmp_name)
+    tmp.unlink()  # readBenchmarkLog creates the database
+    try:
+        log_to_database(logs, tmp)
+        added = 0
+        for index, r in sorted(done.items()):
+            item = items[index]
+            if item["kind"] != "multi_trrt_star" or "error" in r:
+                continue
+            count = len(r["budget_pair_tree_costs"])
+            m = round((1 + math.sqrt(1 + 8 * count)) / 2)  # count = m (m - 1) / 2 pairs
+            pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
+            share = budget_s / len(pairs)
+            settings = {
+                "shared_planning_time_s": budget_s,
+                "pairs": len(pairs),
+                "time_column": f"the per-pair share B / P = {share:.4g} s of the shared planning time B = {budget_s} s "
+                "(one search plans all P pairs at once); progress times are scaled by 1 / P as well",
+                "cost_column": "the pair's raw tree path (no shortcutting), the Eq. 4.1 objective of the experiment",
+                "initial_temperature": BENCH_TEMPERATURE,
+                "refine_rounds": 0,
+                "graph_paths": 0,
+                "seed": item["seed"],
+            }
+            for k, (i, j) in enumerate(pairs):
+                progress = tuple(
+                    (point["time_s"] / len(pairs), point["pair_costs"][k]) for point in r.get("anytime_tree", [])
+                )
+                run = ExternalRun(
+                    time_s=share,
+                    best_cost=r["budget_pair_tree_costs"][k],
+                    iterations=r.get("iterations"),
+                    graph_states=r.get("nodes"),
+                    memory_mb=r.get("peak_rss_mb"),
+                    progress=progress,
+                )
+                experiment = arena_experiment(item["world"], item["seed"], i, j)
+                try:
+                    added += add_external_runs(tmp, experiment, MULTI_ARENA_NAME, settings, [run])
+                except Exception as exc:  # an arena item of this world failed: its experiment is missing
+                    print(f"Planner Arena: {experiment}: {exc}", file=sys.stderr)
+        connection = sqlite3.connect(str(tmp))
+        try:
+            tables = sorted(r[0] for r in connection.execute("SELECT name FROM sqlite_master WHERE type='table'"))
+            experiments = connection.execute("SELECT COUNT(*) FROM experiments").fetchone()[0]
+            planners = sorted({r[0] for r in connection.execute("SELECT name FROM plannerConfigs")})
+        finally:
+            connection.close()
+        missing = [t for t in ARENA_TABLES if t not in tables]
+        if missing:
+            raise RuntimeError(f"Planner Arena database without the tables {missing}")
+        os.replace(tmp, db_path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return {
+        "path": str(db_path),
+        "experiments": int(experiments),
+        "planners": planners,
+        "multi_trrt_star_runs": added,
+        "rules": "one experiment per (world, seed, pair); per-pair planners through ompl.tools.Benchmark, one run "
+        "of B / P s each, raw paths (simplify off, our shortcutting off); Multi-T-RRT*: one run per pair from its "
+        f"shared search of B s, time = B / P, cost = the raw tree path at B (planner '{MULTI_ARENA_NAME}')",
     }
 
 
@@ -496,6 +644,8 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
         elif kind.startswith("per_pair_ompl_"):
             planner = kind.removeprefix("per_pair_ompl_")
             out = task_per_pair_ompl(item["world"], item["seed"], item["budget"], item["pair_cap"], planner)
+        elif kind == "arena":
+            out = task_arena(item["world"], item["seed"], item["budget"], item["log_dir"], item["with_ompl"])
         elif kind == "reference":
             out = task_reference(item["world"], item["seed"], item["cells"])
         elif kind == "table42":
@@ -518,6 +668,7 @@ def build_items(
     cap: float,
     pair_cap: float,
     t42_seeds: int,
+    arena_dir: Path | None = None,
 ) -> list[dict[str, Any]]:
     items: list[dict[str, Any]] = []
     for name in worlds:
@@ -530,6 +681,8 @@ def build_items(
                 items.append({**base, "kind": "per_pair_ompl_bitstar"})
             if not args.skip_reference:
                 items.append({"world": name, "seed": seed, "kind": "reference", "cells": args.reference_cells})
+            if arena_dir is not None:
+                items.append({**base, "kind": "arena", "log_dir": str(arena_dir), "with_ompl": not args.skip_ompl})
     if not args.skip_table42:
         for world in ("table42_clutter", "table42_mountain"):
             for seed in range(t42_seeds):
@@ -548,6 +701,7 @@ def build_items(
         "per_pair_ompl_bitstar": 2,
         "multi_trrt_star": 3,
         "reference": 4,
+        "arena": 4.5,
         "table42": 5,
         "profile": 6,
     }
@@ -578,6 +732,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
     parser.add_argument("--skip-reference", action="store_true", help="no grid reference optimum")
+    parser.add_argument(
+        "--arena-db",
+        type=Path,
+        default=None,
+        metavar="DB",
+        help="Planner Arena database (default: the --json path with .db; its OMPL logs in DB_logs/)",
+    )
+    parser.add_argument("--skip-arena", action="store_true", help="no Planner Arena database")
     parser.add_argument("--skip-table42", action="store_true")
     parser.add_argument("--skip-profile", action="store_true")
     parser.add_argument("--table42-seeds", type=int, default=None)
@@ -618,7 +780,15 @@ def main(argv: list[str] | None = None) -> int:
     cap = args.cap or (30.0 if args.quick else 60.0)
     pair_cap = args.pair_cap or (5.0 if args.quick else 10.0)
     t42_seeds = args.table42_seeds or (2 if args.quick else 10)
-    items = build_items(args, worlds, seeds, budget, cap, pair_cap, t42_seeds)
+    arena_db = None if args.skip_arena else (args.arena_db or args.json_out.with_suffix(".db"))
+    arena_dir = None
+    if arena_db is not None:
+        check_output_path(arena_db, "--arena-db")
+        if arena_db.suffix.lower() != ".db" or arena_db.resolve() == args.json_out.resolve():
+            parser.error(f"--arena-db: expected a .db file other than the --json report, got {arena_db}")
+        arena_dir = arena_db.with_name(f"{arena_db.stem}_logs")
+        arena_dir.mkdir(exist_ok=True)
+    items = build_items(args, worlds, seeds, budget, cap, pair_cap, t42_seeds, arena_dir)
     options = engine_options_from_args(args, "bench_multigoal items")
     config = {
         "quick": bool(args.quick),
@@ -638,6 +808,7 @@ def main(argv: list[str] | None = None) -> int:
         "extent over the Eq. 4.1 objective (planners.grid_reference), paths shortcut; the half-resolution "
         "grid gives the discretisation change",
         "engine": {"scheduler": args.scheduler, "workers": options.worker_count(), "serial": bool(args.serial)},
+        "planner_arena_db": str(arena_db) if arena_db is not None else None,
         "cpu_count": os.cpu_count(),
     }
     started = time.perf_counter()
@@ -658,6 +829,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         write_json_atomic(args.json_out, build_report(config, items, done, started))
     report = build_report(config, items, done, started)
+    if arena_db is not None:
+        report["planner_arena"] = write_arena_database(arena_db, items, done, budget)
+        arena = report["planner_arena"]
+        print(
+            f"Planner Arena database {arena['path']}: {arena['experiments']} experiments, planners "
+            f"{', '.join(arena.get('planners', []))} (open it at plannerarena.org or with ompl's plannerarena)"
+        )
     for entry in report["worlds_done"]:
         print_world(entry)
     summary = report["summary"]

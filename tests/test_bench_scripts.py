@@ -60,6 +60,7 @@ def test_bench_multigoal_tiny_run_matches_its_schema_and_rules(tmp_path: Path) -
     report = json.loads(out.read_text())
     _validate("bench_multigoal", report)
     assert report["complete"] and report["bench_refine_rounds"] == 0
+    _check_arena_database(tmp_path / "mg.db", report)
     (world,) = report["worlds_done"]
     multi = world["methods"]["multi_trrt_star"]
     if multi["time_all_pairs_s"] is not None:
@@ -76,6 +77,45 @@ def test_bench_multigoal_tiny_run_matches_its_schema_and_rules(tmp_path: Path) -
             # a feasible path cannot beat the reference by more than its discretisation error
             assert ratio is None or ratio > 1.0 - slack
         assert row["peak_rss_mb"] > 0
+
+
+def _check_arena_database(db: Path, report: dict[str, Any]) -> None:
+    """The Planner Arena database: its tables, one experiment per pair holding OMPL's planners,
+    per-pair T-RRT* (through ompl.tools.Benchmark) and Multi-T-RRT* (one run per pair)."""
+    import sqlite3
+
+    assert report["planner_arena_db"] == str(db) and report["planner_arena"]["path"] == str(db)
+    connection = sqlite3.connect(str(db))
+    try:
+        tables = {r[0] for r in connection.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        assert {"experiments", "plannerConfigs", "runs", "progress"} <= tables
+        experiments = [r[0] for r in connection.execute("SELECT name FROM experiments")]
+        assert len(experiments) == 10 and all(name.startswith("clutter25_50_s0_pair_") for name in experiments)
+        rows = connection.execute(
+            "SELECT experiments.name, plannerConfigs.name, plannerConfigs.settings, runs.time, runs.solved,"
+            " runs.best_cost FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id"
+            " JOIN experiments ON runs.experimentid = experiments.id"
+        ).fetchall()
+    finally:
+        connection.close()
+    by_planner: dict[str, list[tuple[Any, ...]]] = {}
+    for row in rows:
+        by_planner.setdefault(row[1], []).append(row)
+    assert set(by_planner) == {
+        "geometric_trrt-star",
+        "geometric_RRTstar",
+        "geometric_kBITstar",
+        "geometric_multi-trrt-star",
+    }
+    assert all(len(runs) == 10 for runs in by_planner.values())  # one run per pair (experiment)
+    multi = by_planner["geometric_multi-trrt-star"]
+    share = report["budget_s"] / 10
+    assert all(abs(r[3] - share) < 1e-9 and "shared_planning_time_s" in r[2] for r in multi)
+    # the database's costs are the report's raw tree costs of Multi-T-RRT*
+    (world,) = report["worlds_done"]
+    solved = [r for r in multi if r[4]]
+    assert all(r[5] is not None and r[5] > 0 for r in solved)
+    assert len(solved) == sum(c is not None for c in world["methods"]["multi_trrt_star"]["pair_costs_at_budget"])
 
 
 def test_local_cluster_gives_the_serial_results() -> None:
