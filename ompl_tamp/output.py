@@ -238,6 +238,7 @@ SCHEMAS = {
     "scripts/erica_reachability.py --json": "erica_reachability.schema.json",
     "scripts/compare_bic.py --json": "compare_bic.schema.json",
     "scripts/fit_kr6_primitives.py --json": "fit_kr6_primitives.schema.json",
+    "scripts/measure_frame_capture.py --json": "measure_frame_capture.schema.json",
 }
 """The JSON Schema (in ``ompl_tamp/schemas/``) of every JSON file a command or benchmark script writes."""
 

@@ -138,3 +138,13 @@ def test_analysis_scripts_reject_an_unwritable_json(tmp_path: Path) -> None:
         with pytest.raises(SystemExit) as exit_info:
             _script(name).main(["--json", str(tmp_path / "missing" / "x.json")])
         assert exit_info.value.code == 2, name
+
+
+def test_measure_frame_capture_tiny_run_matches_its_schema(tmp_path: Path) -> None:
+    script = _script("measure_frame_capture")
+    out = tmp_path / "fc.json"
+    argv = ["--iterations", "600", "--repeats", "1", "--frames", "5", "--landmarks", "3", "--quiet", "--json", str(out)]
+    assert script.main(argv) == 0
+    data = json.loads(out.read_text())
+    _validate(data, "measure_frame_capture")
+    assert data["same_search"] and data["rounds"][0]["on"]["frames"] <= 5
