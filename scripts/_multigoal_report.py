@@ -97,6 +97,8 @@ def assemble_world(name: str, seed: int, budget_s: float, results: dict[str, dic
                 iterations_at_connection=r["iterations_at_connection"],
                 iterations_at_connection_graph=r["iterations_at_connection_graph"],
             )
+        if r.get("anytime"):  # the anytime curve (Fig. 5.9 style): mean pair cost at each checkpoint
+            row["anytime"] = [{"time_s": p["time_s"], "mean_pair_cost": p["mean_pair_cost"]} for p in r["anytime"]]
         if "budget_pair_costs_raw" in r:
             row["mean_pair_cost_raw"] = _mean(r["connect_pair_costs_raw"])
             row["mean_pair_cost_at_budget_raw"] = _mean(r["budget_pair_costs_raw"])

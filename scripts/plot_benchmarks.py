@@ -1,18 +1,23 @@
 """Figures of the benchmark reports, as a paper would have them.
 
 Reads the JSON reports of ``bench_multigoal.py``, ``bench_rtsp.py``, ``bench_tsplib.py``,
-``bench_ik.py`` and ``bench_validity.py`` (the kind is told by the report's keys) and writes PNGs
-into ``--out``:
+``bench_ik.py``, ``bench_validity.py``, ``bench_anytime.py`` and ``bench_pruning.py`` (the kind is
+told by the report's keys) and writes PNGs into ``--out``:
 
-- multigoal: mean pair cost against time per method (each method's two measured points: when
-  all pairs were connected and at the common budget; the reports hold no denser anytime curve),
+- multigoal: mean pair cost against time per method (Multi-T-RRT*'s anytime curve where the
+  report has it, and each method's measured points: when all pairs were connected and at the
+  common budget),
   box plots over worlds and seeds of the time to connect all pairs and of the cost ratios, the
   Table 4.2 runs (initial and 5000-node costs) as box plots over seeds;
 - rtsp: execution and planning time against the number of task points, per cell and method
   (thesis Fig. 6.9, 6.12), and box plots of the Cluster-RTSP / RoboTSP ratios per cell;
 - tsplib: box plots of the gap to the best known tour per solver, time against instance size;
 - ik: time per pose (batch, one call per pose) and solutions per pose per robot;
-- validity: states checked per second, one at a time and in batches, per world.
+- validity: states checked per second, one at a time and in batches, per world;
+- anytime: plan cost against time per eta_a (thesis Fig. 5.9: every run thin, the median thick),
+  box plots over seeds of the plan cost after the budget and of the task re-plans (Fig. 5.8);
+- pruning: tree memory of the initial solution, standard expansion and pruned expansion as a bar
+  chart per setting, and box plots over seeds of their mean pair costs (Fig. 5.10).
 
 Titles carry the measured ratios (medians) the reports give.  Example::
 
@@ -102,6 +107,17 @@ def multigoal_figures(report: dict[str, Any]) -> dict[str, Figure]:
         for ax, world in zip(axes, worlds, strict=True):
             for i, entry in enumerate(e for e in entries if e["name"] == world):
                 for k, (method, m) in enumerate(entry["methods"].items()):
+                    curve = [(p["time_s"], p["mean_pair_cost"]) for p in m.get("anytime", [])
+                             if p.get("mean_pair_cost") is not None]  # fmt: skip
+                    if len(curve) > 1:
+                        ax.step(
+                            *zip(*curve, strict=True),
+                            where="post",
+                            color=f"C{k}",
+                            lw=1.0,
+                            alpha=0.6,
+                            label=f"{_label(method)} anytime" if i == 0 else None,
+                        )
                     xs = [m.get("time_all_pairs_s"), entry.get("budget_s")]
                     ys = [m.get("mean_pair_cost"), m.get("mean_pair_cost_at_budget")]
                     pts = [(x, y) for x, y in zip(xs, ys, strict=True) if x is not None and y is not None]
@@ -345,10 +361,134 @@ def validity_figures(report: dict[str, Any]) -> dict[str, Figure]:
     return {"validity_rates": fig}
 
 
+# --------------------------------------------------------------------------- anytime (Fig. 5.8, 5.9)
+
+
+def anytime_figures(report: dict[str, Any]) -> dict[str, Figure]:
+    """Figures of a ``bench_anytime.py`` report (the eta_a sweep of thesis 5.5.1)."""
+    import numpy as np
+
+    runs = report.get("runs", [])
+    etas = sorted({float(r["eta_a"]) for r in runs})
+    if not etas:
+        return {}
+    figures: dict[str, Figure] = {}
+    # the last slice may end past the budget: the curves run to the last query
+    budget = max([float(report.get("budget_s") or 0.0), *(float(c[0]) for r in runs for c in r["curve"])]) or 1.0
+    grid = np.linspace(0.0, budget, 200)
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    medians_final: dict[float, float] = {}
+    for k, eta in enumerate(etas):
+        curves = []
+        for run in (r for r in runs if float(r["eta_a"]) == eta):
+            points = [(float(t), float(c)) for t, c in run["curve"] if c is not None]
+            if not points:
+                continue
+            ts, cs = zip(*points, strict=True)
+            ax.step([*ts, budget], [*cs, cs[-1]], where="post", color=f"C{k}", lw=0.6, alpha=0.3)
+            index = np.searchsorted(np.asarray(ts), grid, side="right") - 1
+            curves.append(np.where(index >= 0, np.asarray(cs)[np.clip(index, 0, None)], np.nan))
+        if curves:
+            import warnings
+
+            with warnings.catch_warnings():  # before a run's first query its curve is undefined (NaN)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                median = np.nanmedian(np.vstack(curves), axis=0)
+            ax.plot(grid, median, color=f"C{k}", lw=2.0, label=f"eta_a = {eta:.2f} (median of {len(curves)})")
+            medians_final[eta] = float(median[-1])
+    ax.plot([], [], color="grey", lw=0.6, alpha=0.5, label="one run")
+    ax.set_xlabel("time since the initial plan (s)")
+    ax.set_ylabel("plan cost (world units)")
+    ax.legend(fontsize=7)
+    low, high = min(etas), max(etas)
+    ratio = medians_final.get(low, math.nan) / medians_final.get(high, math.nan) if medians_final else math.nan
+    ax.set_title(
+        f"Anytime plan cost over time ({report.get('world', '')}, pruning {report.get('pruning', '?')})\n"
+        f"median final cost eta_a {low:.2f} / eta_a {high:.2f}: {_fmt(ratio)}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    figures["anytime_cost_vs_time"] = fig
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    _boxes(a1, {f"{e:.2f}": _finite([r["final_cost"] for r in runs if float(r["eta_a"]) == e]) for e in etas},
+           "plan cost after the budget (world units)")  # fmt: skip
+    a1.set_xlabel("eta_a")
+    _boxes(a2, {f"{e:.2f}": _finite([r["replans"] for r in runs if float(r["eta_a"]) == e]) for e in etas},
+           "task re-plans (count)")  # fmt: skip
+    a2.set_xlabel("eta_a")
+    replans = {e: _median_text([r["replans"] for r in runs if float(r["eta_a"]) == e], "{:.1f}") for e in etas}
+    fig.suptitle(
+        f"Anytime planning over {len({r['seed'] for r in runs})} seeds, budget {budget:.1f} s: median re-plans "
+        + ", ".join(f"{e:.2f}: {v}" for e, v in replans.items())
+        + f"; final cost ratio eta_a {low:.2f} / {high:.2f}: {_fmt(ratio)}",
+        fontsize=9,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
+    figures["anytime_box"] = fig
+    return figures
+
+
+# --------------------------------------------------------------------------- pruning (Fig. 5.10)
+
+
+def pruning_figures(report: dict[str, Any]) -> dict[str, Figure]:
+    """Figures of a ``bench_pruning.py`` report: the memory bar chart and the cost box plots."""
+    import numpy as np
+
+    settings = [s for s in report.get("settings", []) if "standard" in s and "pruned" in s]
+    if not settings:
+        return {}
+    figures: dict[str, Figure] = {}
+    phases = ("initial", "standard", "pruned")
+    labels = {"initial": "initial solution", "standard": "standard expansion", "pruned": "pruned expansion"}
+    fig, ax = plt.subplots(figsize=(max(6.0, 2.4 * len(settings)), 4.2))
+    width = 0.27
+    for k, phase in enumerate(phases):
+        xs = np.arange(len(settings)) + (k - 1) * width
+        heights = [(s[phase].get("memory_bytes") or 0.0) / 1024.0 for s in settings]
+        ax.bar(xs, heights, width, color=f"C{k}", label=labels[phase])
+        for x, s in zip(xs, settings, strict=True):
+            per_seed = s[phase].get("per_seed", {}).get("memory_bytes", [])
+            ax.plot([x] * len(per_seed), [v / 1024.0 for v in per_seed], "o", ms=2.5, color="k", alpha=0.5)
+    ax.plot([], [], "o", ms=2.5, color="k", alpha=0.5, label="one seed")
+    ax.set_xticks(np.arange(len(settings)), [f"N_max = {s['n_a']}\nn_b = {s['n_b']}" for s in settings])
+    ax.set_xlabel("setting (node cap, expansion target)")
+    ax.set_ylabel("tree memory (KiB)")
+    ax.legend(fontsize=7)
+    memory = [s.get("pruned_over_standard", {}).get("memory") for s in settings]
+    ax.set_title(
+        "Tree memory: pruned / standard expansion " + ", ".join(_fmt(m) for m in memory) + " (per setting)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    figures["pruning_memory_bars"] = fig
+
+    fig, axes = _grid(len(settings), width=4.6)
+    for ax, s in zip(axes, settings, strict=True):
+        _boxes(ax, {labels[p]: _finite(s[p].get("per_seed", {}).get("mean_pair_cost", [])) for p in phases},
+               "mean pair cost (world units)")  # fmt: skip
+        ax.set_xlabel("solution")
+        ax.set_title(f"N_max = {s['n_a']}, n_b = {s['n_b']}", fontsize=9)
+    costs = [s.get("pruned_over_standard", {}).get("mean_pair_cost") for s in settings]
+    fig.suptitle(
+        "Plan cost over seeds (thesis Fig. 5.10)\n"
+        f"pruned / standard mean pair cost {', '.join(_fmt(c) for c in costs)}",
+        fontsize=9,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.88))
+    figures["pruning_cost_box"] = fig
+    return figures
+
+
 def report_kind(report: dict[str, Any]) -> str:
-    """Which benchmark wrote ``report``: multigoal, rtsp, tsplib, ik or validity."""
+    """Which benchmark wrote ``report``: multigoal, rtsp, tsplib, ik, validity, anytime or pruning."""
     if _multigoal_entries(report) or "table_4_2" in report:
         return "multigoal"
+    if "etas" in report and "runs" in report:
+        return "anytime"
+    if "settings" in report and any(isinstance(s, dict) and "pruned" in s for s in report["settings"]):
+        return "pruning"
     if "runs" in report:
         return "rtsp"
     if "instances" in report:
@@ -366,6 +506,8 @@ FIGURES: dict[str, Callable[[dict[str, Any]], dict[str, Figure]]] = {
     "tsplib": tsplib_figures,
     "ik": ik_figures,
     "validity": validity_figures,
+    "anytime": anytime_figures,
+    "pruning": pruning_figures,
 }
 
 

@@ -133,9 +133,57 @@ VALIDITY = {
 }
 
 
+ANYTIME = {
+    "world": "clutter20_50",
+    "etas": [0.8, 0.97],
+    "budget_s": 2.0,
+    "pruning": "max_nodes=3000",
+    "summary": {},
+    "runs": [
+        {
+            "eta_a": eta,
+            "seed": seed,
+            "final_cost": 90.0 - 5 * eta - seed,
+            "initial_cost": 100.0,
+            "replans": int(10 * (1 - eta)) + seed,
+            "curve": [[0.0, 100.0], [0.5 + seed, 95.0 - seed], [1.5, 90.0 - 5 * eta - seed]],
+        }
+        for eta in (0.8, 0.97)
+        for seed in range(3)
+    ],
+}
+
+
+def _phase(cost: float, memory: float | None) -> dict[str, Any]:
+    per_seed: dict[str, Any] = {"mean_pair_cost": [cost, cost * 1.01, cost * 0.99]}
+    if memory is not None:
+        per_seed["memory_bytes"] = [memory, memory * 1.02, memory * 0.98]
+    return {"mean_pair_cost": cost, "memory_bytes": memory or 650_000.0, "per_seed": per_seed}
+
+
+PRUNING = {
+    "world": "clutter20_50",
+    "rules": "same seeds",
+    "settings": [
+        {
+            "n_a": 3000,
+            "n_b": n_b,
+            "seeds": 3,
+            "initial": _phase(20.0, None),
+            "standard": _phase(18.8, 2.5e6 * n_b / 10000),
+            "pruned": _phase(19.7, 6.6e5),
+            "pruned_over_standard": {"memory": 6.6e5 / (2.5e6 * n_b / 10000), "mean_pair_cost": 19.7 / 18.8},
+        }
+        for n_b in (10000, 30000)
+    ],
+}
+
+
 @pytest.mark.parametrize(
     ("report", "kind", "names"),
     [
+        (ANYTIME, "anytime", {"anytime_cost_vs_time", "anytime_box"}),
+        (PRUNING, "pruning", {"pruning_memory_bars", "pruning_cost_box"}),
         (MULTIGOAL, "multigoal", {"multigoal_cost_vs_time", "multigoal_box_time", "multigoal_table42_box"}),
         (RTSP, "rtsp", {"rtsp_execution_vs_points", "rtsp_planning_vs_points", "rtsp_ratios_box"}),
         (TSPLIB, "tsplib", {"tsplib_gaps"}),
@@ -186,3 +234,37 @@ def test_command_line_writes_pngs(tmp_path: Path, plotter: Any) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"hello": 1}))
     assert plotter.main(["--json", str(bad), "--out", str(out)]) == 2
+
+
+def test_anytime_median_curve_and_multigoal_anytime_curve(plotter: Any) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = plotter.figures_for(ANYTIME)["anytime_cost_vs_time"]
+    lines = {line.get_label(): line for line in fig.axes[0].get_lines()}
+    median = lines["eta_a = 0.80 (median of 3)"]
+    # the median over seeds at the end of the budget is the median final cost
+    finals = sorted(r["final_cost"] for r in ANYTIME["runs"] if r["eta_a"] == 0.8)
+    assert median.get_ydata()[-1] == pytest.approx(finals[1])
+    plt.close(fig)
+    report = json.loads(json.dumps(MULTIGOAL))
+    report["worlds"][0]["methods"]["multi_trrt_star"]["anytime"] = [
+        {"time_s": 2.0, "mean_pair_cost": 30.0},
+        {"time_s": 5.0, "mean_pair_cost": 29.0},
+        {"time_s": 10.0, "mean_pair_cost": 28.0},
+    ]
+    fig = plotter.figures_for(report)["multigoal_cost_vs_time"]
+    labels = [line.get_label() for ax in fig.axes for line in ax.get_lines()]
+    assert "Multi-T-RRT* anytime" in labels
+    plt.close(fig)
+
+
+def test_pruning_bars_hold_the_reported_memory(plotter: Any) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = plotter.figures_for(PRUNING)["pruning_memory_bars"]
+    heights = sorted(round(p.get_height()) for p in fig.axes[0].patches)
+    expected = sorted(
+        round(s[k]["memory_bytes"] / 1024) for s in PRUNING["settings"] for k in ("initial", "standard", "pruned")
+    )
+    assert heights == expected
+    plt.close(fig)
