@@ -131,18 +131,22 @@ class FrameRecorder:
         """Restart the clock (call just before planning starts)."""
         self._started = time.perf_counter()
 
-    def _due(self) -> bool:
-        # snapshot k of the regular schedule is due at k / regular of the budget (k = 0 at the start)
-        if self._taken >= self._regular:
-            return False
+    def _slot(self) -> int:
+        """The regular snapshot slot the run is in now: k while at k / regular of the budget."""
         if self.budget_iterations is not None:
-            return bool(self.planner.iterations >= self._taken * self.budget_iterations / self._regular)
-        return time.perf_counter() - self._started >= self._taken * self.budget_s / self._regular
+            fraction = self.planner.iterations / max(1, self.budget_iterations)
+        else:
+            fraction = (time.perf_counter() - self._started) / self.budget_s
+        return math.floor(fraction * self._regular)
 
     def poll(self) -> None:
-        """Take the next regular snapshot if it is due (call from the termination condition)."""
-        if self.planner.context is not None and self._due():
-            self._taken += 1
+        """Take a regular snapshot when the run has entered a new slot (call from the termination
+        condition); slots skipped while the planner was busy elsewhere (an event) are not caught up."""
+        if self._taken >= self._regular or self.planner.context is None:
+            return
+        slot = self._slot()
+        if slot >= self._taken:
+            self._taken = min(slot, self._regular - 1) + 1
             self.capture()
 
     def capture(self, label: str = "", appearing: Sequence[Obstacle] = ()) -> None:
