@@ -41,6 +41,7 @@ __all__ = [
     "log_to_database",
     "reseed_ompl",
     "run_benchmark",
+    "set_run_costs",
     "summarize_database",
 ]
 
@@ -223,6 +224,40 @@ def add_external_runs(
     return len(runs)
 
 
+def set_run_costs(db_path: str | Path, experiment: str, planner: str, costs: Sequence[float | None]) -> int:
+    """Write ``costs`` (in run order) into ``runs.best_cost`` of ``planner``'s runs in
+    ``experiment`` where the log had none (a Python planner's runs, see :func:`run_benchmark`);
+    adds the column when no planner of the database reported one.  Returns the rows changed."""
+    connection = sqlite3.connect(str(db_path))
+    try:
+        columns = {r[1] for r in connection.execute("PRAGMA table_info(runs)")}
+        if "best_cost" not in columns:
+            connection.execute("ALTER TABLE runs ADD COLUMN best_cost REAL")
+        ids = [
+            int(r[0])
+            for r in connection.execute(
+                "SELECT runs.id FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id"
+                " JOIN experiments ON runs.experimentid = experiments.id"
+                " WHERE experiments.name = ? AND plannerConfigs.name = ? ORDER BY runs.id",
+                (experiment, planner),
+            )
+        ]
+        if len(ids) != len(costs):
+            raise InvalidInputError(
+                f"set_run_costs: {experiment}/{planner} has {len(ids)} runs in {db_path}, got {len(costs)} costs"
+            )
+        changed = 0
+        for run_id, cost in zip(ids, costs, strict=True):
+            if cost is not None and math.isfinite(cost):
+                changed += connection.execute(
+                    "UPDATE runs SET best_cost = ? WHERE id = ? AND best_cost IS NULL", (float(cost), run_id)
+                ).rowcount
+        connection.commit()
+    finally:
+        connection.close()
+    return changed
+
+
 def summarize_database(db_path: str | Path) -> dict[str, PlannerSummary]:
     """Per-planner medians (time, best cost) and solved counts from a benchmark database."""
     connection = sqlite3.connect(str(db_path))
@@ -265,8 +300,15 @@ def run_benchmark(
     db_path: str | Path | None = None,
     experiment: str = "ompl-tamp",
     convert: bool = True,
+    solution_costs: dict[str, list[float | None]] | None = None,
 ) -> dict[str, PlannerSummary]:
     """Run each planner ``request.runs`` times on ``setup``; write the log (and database).
+
+    ``solution_costs``: filled with planner name -> the cost of each run's exact solution under
+    the problem's objective (None: none), read after every run.  OMPL's Benchmark takes a run's
+    ``best cost`` from the planner's progress properties, which a Python planner cannot declare,
+    and a post-run event cannot add properties from Python (the run is passed by copy); write
+    these with :func:`set_run_costs` after the conversion.
 
     ``convert=False``: write the log only (many logs are converted into one database with
     :func:`log_to_database` afterwards) and return an empty summary.  ``experiment`` must not
@@ -306,6 +348,16 @@ def run_benchmark(
             reseed_ompl(case_seed(base, order.get(name, len(order)), run))
 
         benchmark.setPreRunEvent(before_run)
+    if solution_costs is not None:
+
+        def after_run(planner: ob.Planner, _run: object) -> None:
+            pdef = planner.getProblemDefinition()
+            cost = None
+            if pdef.hasExactSolution():
+                cost = float(pdef.getSolutionPath().cost(pdef.getOptimizationObjective()).value())
+            solution_costs.setdefault(planner.getName(), []).append(cost)
+
+        benchmark.setPostRunEvent(after_run)
     ot_request = ot.Request(
         request.max_time_s,
         request.max_memory_mb,

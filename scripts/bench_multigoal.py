@@ -398,6 +398,7 @@ def task_arena(world_name: str, seed: int, budget_s: float, log_dir: str, with_o
     pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
     per_pair = budget_s / len(pairs)
     logs: list[str] = []
+    python_costs: dict[str, list[float | None]] = {}
     for k, (i, j) in enumerate(pairs):
 
         def ours(si: Any, k: int = k) -> Any:
@@ -417,9 +418,19 @@ def task_arena(world_name: str, seed: int, budget_s: float, log_dir: str, with_o
         name = arena_experiment(world_name, seed, i, j)
         log = Path(log_dir) / f"{name}.log"
         request = BenchmarkRequest(max_time_s=per_pair, runs=1, seed=_case_seed(world_name, seed, k, 7))
-        run_benchmark(ss, planners, request, log, experiment=name, convert=False)
+        costs: dict[str, list[float | None]] = {}
+        run_benchmark(ss, planners, request, log, experiment=name, convert=False, solution_costs=costs)
         logs.append(str(log))
-    return {"method": "arena", "logs": logs, "pairs": [list(p) for p in pairs], "per_pair_s": per_pair}
+        # our planner's run costs (OMPL's Benchmark reads best cost from progress properties,
+        # which a Python planner cannot declare): written into the database afterwards
+        python_costs[name] = costs.get("trrt-star", [])
+    return {
+        "method": "arena",
+        "logs": logs,
+        "pairs": [list(p) for p in pairs],
+        "per_pair_s": per_pair,
+        "trrt_star_costs": python_costs,
+    }
 
 
 MULTI_ARENA_NAME = "geometric_multi-trrt-star"
@@ -434,7 +445,7 @@ def write_arena_database(
     import sqlite3
     import tempfile
 
-    from ompl_ext.benchmark import ARENA_TABLES, ExternalRun, add_external_runs, log_to_database
+    from ompl_ext.benchmark import ARENA_TABLES, ExternalRun, add_external_runs, log_to_database, set_run_costs
 
     logs = [log for index, r in sorted(done.items()) if items[index]["kind"] == "arena" and "logs" in r
             for log in r["logs"]]  # fmt: skip
@@ -446,6 +457,10 @@ def write_arena_database(
     tmp.unlink()  # readBenchmarkLog creates the database
     try:
         log_to_database(logs, tmp)
+        for index, r in sorted(done.items()):
+            if items[index]["kind"] == "arena" and "trrt_star_costs" in r:
+                for experiment, costs in r["trrt_star_costs"].items():
+                    set_run_costs(tmp, experiment, "geometric_trrt-star", costs)
         added = 0
         for index, r in sorted(done.items()):
             item = items[index]

@@ -111,6 +111,9 @@ def _check_arena_database(db: Path, report: dict[str, Any]) -> None:
     multi = by_planner["geometric_multi-trrt-star"]
     share = report["budget_s"] / 10
     assert all(abs(r[3] - share) < 1e-9 and "shared_planning_time_s" in r[2] for r in multi)
+    # every solved run has a cost, our Python planner's too (written after the conversion)
+    for runs in by_planner.values():
+        assert all(r[5] is not None and r[5] > 0 for r in runs if r[4])
     # the database's costs are the report's raw tree costs of Multi-T-RRT*
     (world,) = report["worlds_done"]
     solved = [r for r in multi if r[4]]
