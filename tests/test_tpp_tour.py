@@ -197,3 +197,14 @@ def test_tour_animation_uses_the_shared_writer(tmp_path: Path) -> None:
     gif = save_tour_animation(world, result, tmp_path / "tour.gif", max_frames=4, fps=4)
     with Image.open(gif) as image:
         assert image.format == "GIF" and 2 <= image.n_frames <= 4
+
+
+def test_tour_animation_flags_are_checked_before_work(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    world_file = tmp_path / "ring.yaml"
+    save_world(_ring_world(False), world_file)
+    out = str(tmp_path / "t.json")
+    assert main(["tour", str(world_file), "--json", out, "--frames", "5"]) == 2
+    assert main(["tour", str(world_file), "--json", out, "--gif", str(tmp_path / "a.gif"), "--frames", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "--frames" in err and "Traceback" not in err
+    assert not (tmp_path / "t.json").exists()

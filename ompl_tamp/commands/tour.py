@@ -4,7 +4,7 @@ The disc robot visits every landmark of a 2-D world and returns to the base (lan
 senses obstacles it did not know (world-file entries marked ``hidden: true``, or the
 ``obstacles`` of ``--unknown FILE``) with a range sensor and re-plans.  Writes the key
 performance indicators (``--json``) and an animation (``--gif``: a GIF, or an MP4 where ffmpeg
-is installed; at most 80 frames, a progress bar while rendering).
+is installed; at most ``--frames`` frames, default 80, a progress bar while rendering).
 """
 
 from __future__ import annotations
@@ -62,6 +62,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument(
         "--gif", default=None, metavar="ANIMATION.gif", help="write an animation here (.gif, or .mp4 with ffmpeg)"
     )
+    parser.add_argument(
+        "--frames", type=int, default=None, help="frames of the animation at most (2..1000, default 80; with --gif)"
+    )
+    parser.add_argument("--fps", type=int, default=None, help="animation frames per second (1..60, default 8)")
     parser.set_defaults(func=run)
 
 
@@ -121,6 +125,11 @@ def run(args: argparse.Namespace) -> int:
     if gif_path is not None:
         check_animation_path(gif_path, "--gif")
     check_distinct([("--json", json_path), ("--gif", gif_path)])
+    for flag, value, low, high in (("--frames", args.frames, 2, 1000), ("--fps", args.fps, 1, 60)):
+        if value is not None and gif_path is None:
+            raise InvalidInputError(f"{flag}: only with --gif (the animation it sets up)")
+        if value is not None and not low <= value <= high:
+            raise InvalidInputError(f"{flag}: expected an integer in {low}..{high}, got {value}")
     assert json_path is not None  # --json is required by the parser
     world = _world(args)
     if args.unknown:
@@ -165,6 +174,14 @@ def run(args: argparse.Namespace) -> int:
         from tasks.tpp.animation import save_tour_animation
 
         with atomic_path(gif_path) as tmp:
-            save_tour_animation(world, result, tmp, progress=progress_enabled(args), suffix=gif_path.suffix)
+            save_tour_animation(
+                world,
+                result,
+                tmp,
+                max_frames=80 if args.frames is None else args.frames,
+                fps=8 if args.fps is None else args.fps,
+                progress=progress_enabled(args),
+                suffix=gif_path.suffix,
+            )
         print(f"wrote {gif_path}")
     return 0 if ok else 1
