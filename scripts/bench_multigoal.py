@@ -80,14 +80,25 @@ QUICK_WORLDS = ("clutter25_50", "clutter25_300")
 # thesis value 1e-9 makes every tree spend its first ~3000 iterations heating up (rejections
 # multiply H by 2**0.01); 0.1 is close to the temperature the trees settle at on these worlds.
 BENCH_TEMPERATURE = 0.1
-# Equal post-processing: no refinement rounds for ours (OMPL's planners have none); every
-# side's final paths get the thesis' triplet shortcutting (Alg. 1 line 28) only.
-BENCH_REFINE_ROUNDS = 0
-POST_PROCESSING = (
-    "every method's final paths get the thesis' cost-aware triplet shortcutting (Alg. 1 line 28, "
-    "planners.shortcut.shortcut_path, random_rounds = 0) and nothing else: our planners run with "
-    "refine_rounds = 0, OMPL's solution paths are shortcut by the same function after their solve"
-)
+# Equal post-processing (--post-processing): "shortcut" (default, the thesis's): every side's
+# final paths get the triplet shortcutting of Alg. 1 line 28 only (ours run with refine_rounds
+# = 0); "refine": every side's final paths are shortcut and then refined by the same
+# planners.shortcut.refine_path rounds (ours inside the planner, within its budget; OMPL's after
+# their solve, the time counted as theirs) - what it takes to reach the grid reference (issue 11).
+BENCH_REFINE_ROUNDS = 30
+POST_PROCESSING = {
+    "shortcut": (
+        "every method's final paths get the thesis' cost-aware triplet shortcutting (Alg. 1 line 28, "
+        "planners.shortcut.shortcut_path, random_rounds = 0) and nothing else: our planners run with "
+        "refine_rounds = 0, OMPL's solution paths are shortcut by the same function after their solve"
+    ),
+    "refine": (
+        "every method's final paths get the thesis' triplet shortcutting and then {rounds} rounds of "
+        "planners.shortcut.refine_path (the same function and options on every side): our planners run "
+        "with refine_rounds = {rounds} (inside their budget), OMPL's solution paths are shortcut and refined "
+        "after their solve, the time counted as theirs"
+    ),
+}
 MEMORY_METHOD = "peak resident set per work item: VmHWM after resetting it via /proc/self/clear_refs"
 # Grid reference: cells along the largest extent (h = extent / cells); the half-resolution
 # grid is computed as well and their difference is reported as the discretisation error.
@@ -132,28 +143,43 @@ def _edges_valid(problem: Any) -> Any:
     return edges_valid
 
 
-def _post_process(problem: Any, states: np.ndarray, seed: int) -> tuple[float, float]:
-    """The equal post-processing of a solution path: (raw cost, shortcut cost)."""
-    from planners.shortcut import ShortcutOptions, shortcut_path
+def _post_process(problem: Any, states: np.ndarray, seed: int, refine_rounds: int = 0) -> tuple[float, float]:
+    """The equal post-processing of a solution path: (raw cost, post-processed cost).
+
+    Shortcut (thesis Alg. 1 line 28), then, with ``refine_rounds``, the refinement our planners
+    apply in their result assembly (planners.result_assembly: the same function and options).
+    """
+    from planners.shortcut import RefineOptions, ShortcutOptions, refine_path, shortcut_path
 
     raw = problem.objective.path_cost(states)
     if len(states) < 3:
         return raw, raw
-    short = shortcut_path(states, problem.objective.segment_costs, _edges_valid(problem), ShortcutOptions(seed=seed))
-    return raw, min(raw, short.cost)
+    edges_valid = _edges_valid(problem)
+    short = shortcut_path(states, problem.objective.segment_costs, edges_valid, ShortcutOptions(seed=seed))
+    states, cost = (short.states, short.cost) if short.cost < raw else (states, raw)
+    if refine_rounds:
+        # max_segment = the step our planners refine with (planners.multi_trrt_star._geometry: extent / 100)
+        step = float(np.max(problem.world.high - problem.world.low)) / 100.0
+        refined = refine_path(
+            states, problem.objective.segment_costs, edges_valid, RefineOptions(refine_rounds, step, seed=seed)
+        )
+        cost = min(cost, refined.cost)
+    return raw, cost
 
 
 # ----------------------------------------------------------------------------- our planners
 
 
-def _allocate_ours(problem: Any, landmarks: np.ndarray, name: str, seed: int, graph_paths: bool) -> tuple[Any, Any]:
+def _allocate_ours(
+    problem: Any, landmarks: np.ndarray, name: str, seed: int, graph_paths: bool, refine_rounds: int = 0
+) -> tuple[Any, Any]:
     from ompl_ext.multigoal import make_multigoal_problem
     from planners.registry import allocate_planner
 
     pdef = make_multigoal_problem(problem.si, landmarks, problem.objective)
     planner = allocate_planner(name, problem.si, seed)
     planner.set_param("initial_temperature", BENCH_TEMPERATURE)
-    planner.set_param("refine_rounds", BENCH_REFINE_ROUNDS)
+    planner.set_param("refine_rounds", refine_rounds)
     planner.set_param("graph_paths", graph_paths)
     planner.setProblemDefinition(pdef)
     planner.setup()
@@ -161,12 +187,12 @@ def _allocate_ours(problem: Any, landmarks: np.ndarray, name: str, seed: int, gr
 
 
 def _run_ours(
-    problem: Any, landmarks: np.ndarray, name: str, seed: int, budget_s: float, cap_s: float
+    problem: Any, landmarks: np.ndarray, name: str, seed: int, budget_s: float, cap_s: float, refine_rounds: int = 0
 ) -> dict[str, Any]:
     """Anytime run with direct connections: until all pairs are connected (capped), then on to the budget."""
     from ompl import base as ob
 
-    planner, _pdef = _allocate_ours(problem, landmarks, name, seed, graph_paths=False)
+    planner, _pdef = _allocate_ours(problem, landmarks, name, seed, graph_paths=False, refine_rounds=refine_rounds)
     checks0 = problem.checker.checks
     started = time.perf_counter()
 
@@ -224,10 +250,10 @@ def _run_graph_measure(problem: Any, seed: int, cap_s: float) -> dict[str, Any]:
     }
 
 
-def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dict[str, Any]:
+def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float, refine_rounds: int = 0) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
-    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s)
+    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s, refine_rounds)
     graph = _run_graph_measure(problem, seed, cap_s)
     t_connect, costs_connect, iterations_connect = run["connect"]
     return {
@@ -247,7 +273,9 @@ def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dic
     }
 
 
-def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: float) -> dict[str, Any]:
+def task_per_pair_trrt(
+    world_name: str, seed: int, budget_s: float, pair_cap_s: float, refine_rounds: int = 0
+) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
     marks = problem.world.landmarks
@@ -261,7 +289,7 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
     spent = 0.0
     nodes = 0
     for k, (i, j) in enumerate(pairs):
-        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s)
+        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s, refine_rounds)
         t, costs, _ = run["connect"]
         times.append(t)
         connect_costs.append(costs[0])
@@ -284,7 +312,7 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
 
 
 def task_per_pair_ompl(
-    world_name: str, seed: int, budget_s: float, pair_cap_s: float, planner_name: str
+    world_name: str, seed: int, budget_s: float, pair_cap_s: float, planner_name: str, refine_rounds: int = 0
 ) -> dict[str, Any]:
     """Per pair: time to a first exact solution (cost threshold inf), then a solve of B / P.
 
@@ -336,7 +364,7 @@ def task_per_pair_ompl(
             raw = short = None
             if ss.haveExactSolutionPath():
                 states = path_to_array(ss.getSolutionPath(), problem.si)
-                raw, short = _post_process(problem, states, seed=31 * i + j)
+                raw, short = _post_process(problem, states, 31 * i + j, refine_rounds)
             took = time.perf_counter() - started  # the post-processing counts, as it does for ours
             checks += problem.checker.checks - c0
             spent += took
@@ -490,12 +518,16 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
     kind = item["kind"]
     with peak_memory() as memory:
         if kind == "multi_trrt_star":
-            out = task_multi(item["world"], item["seed"], item["budget"], item["cap"])
+            out = task_multi(item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0))
         elif kind == "per_pair_trrt_star":
-            out = task_per_pair_trrt(item["world"], item["seed"], item["budget"], item["cap"])
+            out = task_per_pair_trrt(
+                item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0)
+            )
         elif kind.startswith("per_pair_ompl_"):
             planner = kind.removeprefix("per_pair_ompl_")
-            out = task_per_pair_ompl(item["world"], item["seed"], item["budget"], item["pair_cap"], planner)
+            out = task_per_pair_ompl(
+                item["world"], item["seed"], item["budget"], item["pair_cap"], planner, item.get("refine_rounds", 0)
+            )
         elif kind == "reference":
             out = task_reference(item["world"], item["seed"], item["cells"])
         elif kind == "table42":
@@ -522,7 +554,14 @@ def build_items(
     items: list[dict[str, Any]] = []
     for name in worlds:
         for seed in seeds:
-            base = {"world": name, "seed": seed, "budget": budget, "cap": cap, "pair_cap": pair_cap}
+            base = {
+                "world": name,
+                "seed": seed,
+                "budget": budget,
+                "cap": cap,
+                "pair_cap": pair_cap,
+                "refine_rounds": args.refine_rounds if args.post_processing == "refine" else 0,
+            }
             items.append({**base, "kind": "multi_trrt_star"})
             items.append({**base, "kind": "per_pair_trrt_star"})
             if not args.skip_ompl:
@@ -576,6 +615,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--reference-cells", type=int, default=REFERENCE_CELLS, help="grid reference: cells along the largest extent"
     )
+    parser.add_argument(
+        "--post-processing",
+        choices=sorted(POST_PROCESSING),
+        default="shortcut",
+        help="the same post-processing of every method's final paths: the thesis' shortcutting only "
+        "(default) or shortcutting plus --refine-rounds rounds of refine_path",
+    )
+    parser.add_argument(
+        "--refine-rounds",
+        type=int,
+        default=BENCH_REFINE_ROUNDS,
+        help="refine_path rounds with --post-processing refine",
+    )
     parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
     parser.add_argument("--skip-reference", action="store_true", help="no grid reference optimum")
     parser.add_argument("--skip-table42", action="store_true")
@@ -618,6 +670,9 @@ def main(argv: list[str] | None = None) -> int:
     cap = args.cap or (30.0 if args.quick else 60.0)
     pair_cap = args.pair_cap or (5.0 if args.quick else 10.0)
     t42_seeds = args.table42_seeds or (2 if args.quick else 10)
+    if args.refine_rounds < 1:
+        parser.error(f"--refine-rounds: expected an integer >= 1, got {args.refine_rounds}")
+    refine_rounds = args.refine_rounds if args.post_processing == "refine" else 0
     items = build_items(args, worlds, seeds, budget, cap, pair_cap, t42_seeds)
     options = engine_options_from_args(args, "bench_multigoal items")
     config = {
@@ -628,8 +683,9 @@ def main(argv: list[str] | None = None) -> int:
         "cap_s": cap,
         "pair_cap_s": pair_cap,
         "bench_initial_temperature": BENCH_TEMPERATURE,
-        "bench_refine_rounds": BENCH_REFINE_ROUNDS,
-        "post_processing": POST_PROCESSING,
+        "bench_refine_rounds": refine_rounds,
+        "post_processing_mode": args.post_processing,
+        "post_processing": POST_PROCESSING[args.post_processing].format(rounds=refine_rounds),
         "success_rule": "direct: every pair has its own direct tree-to-tree connection (graph_paths=False); "
         "the graph-path measure is reported as *_graph",
         "ompl_seeding": "per case: ompl_ext.benchmark.reseed_ompl before every pair's solve",

@@ -163,3 +163,39 @@ def test_an_unwritable_json_path_exits_before_any_work(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as exit_info:
         bench.main(["--worlds", "clutter25_50", "--json", str(tmp_path / "missing" / "out.json"), "--serial"])
     assert exit_info.value.code == 2
+
+
+def test_bench_multigoal_refine_mode_gives_every_side_the_same_refinement(tmp_path: Path) -> None:
+    bench = _script("bench_multigoal")
+    out = tmp_path / "mg_refine.json"
+    argv = ["--worlds", "clutter25_50", "--seeds", "1", "--budget", "0.4", "--cap", "0.8", "--pair-cap", "0.2"]
+    argv += ["--reference-cells", "200", "--skip-table42", "--skip-profile", "--skip-ompl", "--serial", "--quiet"]
+    argv += ["--post-processing", "refine", "--refine-rounds", "5", "--json", str(out)]
+    assert bench.main(argv) == 0
+    report = json.loads(out.read_text())
+    _validate("bench_multigoal", report)
+    assert report["post_processing_mode"] == "refine" and report["bench_refine_rounds"] == 5
+    assert "refine_path" in report["post_processing"]
+
+
+def test_bench_multigoal_post_processing_never_raises_a_cost() -> None:
+    """The OMPL side's post-processing: refinement after shortcutting, never above either."""
+    bench = _script("bench_multigoal")
+    problem = bench._problem("clutter25_50", 0)
+    marks = problem.world.landmarks
+    # a zig-zag between two landmarks through valid states (the grid reference's path is valid)
+    from planners.grid_reference import GridReferenceOptions, grid_reference
+
+    ref = grid_reference(
+        marks[:2],
+        problem.world.low,
+        problem.world.high,
+        problem.objective.segment_costs,
+        bench._edges_valid(problem),
+        problem.checker.is_valid_batch,
+        GridReferenceOptions(cells=60, shortcut=False),
+    )
+    states = ref.paths[(0, 1)]
+    raw, short = bench._post_process(problem, states, 3)
+    raw2, refined = bench._post_process(problem, states, 3, refine_rounds=20)
+    assert raw == raw2 and short <= raw and refined <= short + 1e-9
