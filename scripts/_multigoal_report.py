@@ -102,6 +102,8 @@ def assemble_world(name: str, seed: int, budget_s: float, results: dict[str, dic
             row["mean_pair_cost_at_budget_raw"] = _mean(r["budget_pair_costs_raw"])
         if ref_costs is not None:
             row["optimality_ratio_at_budget"] = optimality(r["budget_pair_costs"], ref_costs)
+            if "budget_pair_costs_graph" in r:  # Multi-T-RRT*'s trees read with graph paths
+                row["optimality_ratio_at_budget_graph"] = optimality(r["budget_pair_costs_graph"], ref_costs)
         methods[method] = row
         at_budget[method] = row["mean_pair_cost_at_budget"]
     entry: dict[str, Any] = {
@@ -246,6 +248,16 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
         }
         for method in METHODS
     }
+    graph_rows = [
+        row["optimality_ratio_at_budget_graph"]
+        for entry in worlds
+        for row in [entry["methods"].get("multi_trrt_star", {})]
+        if row.get("optimality_ratio_at_budget_graph") is not None
+    ]
+    out["optimality"]["multi_trrt_star_graph_paths"] = {
+        "median_mean": _median([o["mean"] for o in graph_rows]),
+        "max_worst": _max([o["worst"] for o in graph_rows]),
+    }
     big = [w for w in worlds if w["size"] >= 300 and "per_pair_trrt_star" in w["ratios_vs"]]
     targets: dict[str, Any] = {}
     if big:
@@ -261,6 +273,7 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
         ]
         m_ratio = [w["ratios_vs"]["per_pair_trrt_star"].get("time_to_comparable_cost") for w in big]
         opt = [w.get("optimality_ratio") or {} for w in big]
+        opt_graph = [w["methods"]["multi_trrt_star"].get("optimality_ratio_at_budget_graph") or {} for w in big]
         targets = {
             "worlds": [f"{w['name']}/s{w['seed']}" for w in big],
             "time_vs_trrt_star_at_most_0.5": [r is not None and r <= 0.5 for r in t_ratio],
@@ -276,6 +289,10 @@ def summarize(worlds: list[dict[str, Any]]) -> dict[str, Any]:
             "optimality_worst_at_most_1.05": [o.get("complete") and o["worst"] <= 1.05 for o in opt],
             "optimality_means": [o.get("mean") for o in opt],
             "optimality_worsts": [o.get("worst") for o in opt],
+            "optimality_graph_mean_at_most_1.02": [o.get("complete") and o["mean"] <= 1.02 for o in opt_graph],
+            "optimality_graph_worst_at_most_1.05": [o.get("complete") and o["worst"] <= 1.05 for o in opt_graph],
+            "optimality_graph_means": [o.get("mean") for o in opt_graph],
+            "optimality_graph_worsts": [o.get("worst") for o in opt_graph],
             "time_ratios": t_ratio,
             "cost_ratios": c_ratio,
             "budget_cost_ratios_vs_bitstar": b_ratio,

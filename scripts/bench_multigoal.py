@@ -143,6 +143,24 @@ def _edges_valid(problem: Any) -> Any:
     return edges_valid
 
 
+CLOCKS = ("wall", "cpu")
+
+
+def _clock(kind: str) -> Any:
+    """The budget clock: wall time (the thesis's) or this process's CPU time (a shared machine)."""
+    return time.perf_counter if kind == "wall" else time.process_time
+
+
+def _termination(kind: str, seconds: float) -> Any:
+    """A termination condition ``seconds`` from now on the ``kind`` clock."""
+    from ompl import base as ob
+
+    if kind == "wall":
+        return ob.timedPlannerTerminationCondition(seconds)
+    deadline = time.process_time() + seconds
+    return ob.PlannerTerminationCondition(lambda: time.process_time() >= deadline)
+
+
 def _post_process(problem: Any, states: np.ndarray, seed: int, refine_rounds: int = 0) -> tuple[float, float]:
     """The equal post-processing of a solution path: (raw cost, post-processed cost).
 
@@ -187,20 +205,26 @@ def _allocate_ours(
 
 
 def _run_ours(
-    problem: Any, landmarks: np.ndarray, name: str, seed: int, budget_s: float, cap_s: float, refine_rounds: int = 0
+    problem: Any,
+    landmarks: np.ndarray,
+    name: str,
+    seed: int,
+    budget_s: float,
+    cap_s: float,
+    refine_rounds: int = 0,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """Anytime run with direct connections: until all pairs are connected (capped), then on to the budget."""
-    from ompl import base as ob
-
     planner, _pdef = _allocate_ours(problem, landmarks, name, seed, graph_paths=False, refine_rounds=refine_rounds)
     checks0 = problem.checker.checks
-    started = time.perf_counter()
+    now = _clock(clock)
+    started = now()
 
     def elapsed() -> float:
-        return time.perf_counter() - started
+        return now() - started
 
     planner.set_param("stop_when_connected", True)
-    planner.solve(ob.timedPlannerTerminationCondition(budget_s))
+    planner.solve(_termination(clock, budget_s))
     result = planner.result()
     out: dict[str, Any] = {}
     trajectory: list[tuple[float, list[float | None]]] = []
@@ -213,16 +237,21 @@ def _run_ours(
         while elapsed() < budget_s:
             checkpoint = min(budget_s, checkpoint * 1.6)
             if checkpoint > elapsed():
-                planner.solve(ob.timedPlannerTerminationCondition(checkpoint - elapsed()))
+                planner.solve(_termination(clock, checkpoint - elapsed()))
             trajectory.append((elapsed(), _pair_costs(planner.result())))
         out["budget"] = _pair_costs(planner.result())
     else:
         out["budget"] = _pair_costs(result)
         if elapsed() < cap_s:
-            planner.solve(ob.timedPlannerTerminationCondition(cap_s - elapsed()))
+            planner.solve(_termination(clock, cap_s - elapsed()))
         result = planner.result()
         out["connect"] = (elapsed() if result.all_connected else None, _pair_costs(result), planner.iterations)
     out["time_s"] = elapsed()
+    if name == "multi-trrt-star":
+        # the same trees read with graph paths (the planner's default: a pair's best path may run
+        # through other trees, thesis 4.4) - no further search, only the path extraction differs
+        planner.set_param("graph_paths", True)
+        out["budget_graph"] = _pair_costs(planner.result())
     out["trajectory"] = trajectory
     out["checks"] = problem.checker.checks - checks0
     out["nodes"] = planner.result().nodes
@@ -233,15 +262,14 @@ def _run_ours(
     return out
 
 
-def _run_graph_measure(problem: Any, seed: int, cap_s: float) -> dict[str, Any]:
+def _run_graph_measure(problem: Any, seed: int, cap_s: float, clock: str = "wall") -> dict[str, Any]:
     """The graph-path measure: the same seeded search with graph paths, until all pairs are joined."""
-    from ompl import base as ob
-
     planner, _pdef = _allocate_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, graph_paths=True)
     planner.set_param("stop_when_connected", True)
-    started = time.perf_counter()
-    planner.solve(ob.timedPlannerTerminationCondition(cap_s))
-    took = time.perf_counter() - started
+    now = _clock(clock)
+    started = now()
+    planner.solve(_termination(clock, cap_s))
+    took = now() - started
     result = planner.result()
     return {
         "time_s": took if result.all_connected else None,
@@ -250,11 +278,13 @@ def _run_graph_measure(problem: Any, seed: int, cap_s: float) -> dict[str, Any]:
     }
 
 
-def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float, refine_rounds: int = 0) -> dict[str, Any]:
+def task_multi(
+    world_name: str, seed: int, budget_s: float, cap_s: float, refine_rounds: int = 0, clock: str = "wall"
+) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
-    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s, refine_rounds)
-    graph = _run_graph_measure(problem, seed, cap_s)
+    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s, refine_rounds, clock)
+    graph = _run_graph_measure(problem, seed, cap_s, clock)
     t_connect, costs_connect, iterations_connect = run["connect"]
     return {
         "method": "multi_trrt_star",
@@ -266,6 +296,7 @@ def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float, refine
         "iterations_at_connection_graph": graph["iterations"],
         "direct_pairs_at_end": run["direct_pairs"],
         "budget_pair_costs": run["budget"],
+        "budget_pair_costs_graph": run["budget_graph"],
         "anytime": [{"time_s": t, "mean_pair_cost": _mean(c), "pair_costs": c} for t, c in run["trajectory"]],
         "checks_per_s": run["checks"] / run["time_s"] if run["time_s"] > 0 else None,
         "nodes": run["nodes"],
@@ -274,7 +305,7 @@ def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float, refine
 
 
 def task_per_pair_trrt(
-    world_name: str, seed: int, budget_s: float, pair_cap_s: float, refine_rounds: int = 0
+    world_name: str, seed: int, budget_s: float, pair_cap_s: float, refine_rounds: int = 0, clock: str = "wall"
 ) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
@@ -289,7 +320,7 @@ def task_per_pair_trrt(
     spent = 0.0
     nodes = 0
     for k, (i, j) in enumerate(pairs):
-        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s, refine_rounds)
+        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s, refine_rounds, clock)
         t, costs, _ = run["connect"]
         times.append(t)
         connect_costs.append(costs[0])
@@ -312,7 +343,13 @@ def task_per_pair_trrt(
 
 
 def task_per_pair_ompl(
-    world_name: str, seed: int, budget_s: float, pair_cap_s: float, planner_name: str, refine_rounds: int = 0
+    world_name: str,
+    seed: int,
+    budget_s: float,
+    pair_cap_s: float,
+    planner_name: str,
+    refine_rounds: int = 0,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """Per pair: time to a first exact solution (cost threshold inf), then a solve of B / P.
 
@@ -359,13 +396,14 @@ def task_per_pair_ompl(
             ss.setPlanner(planner)
             ss.setup()
             c0 = problem.checker.checks
-            started = time.perf_counter()
-            ss.solve(pair_cap_s if phase == "connect" else per_pair)
+            now = _clock(clock)
+            started = now()
+            ss.solve(_termination(clock, pair_cap_s if phase == "connect" else per_pair))
             raw = short = None
             if ss.haveExactSolutionPath():
                 states = path_to_array(ss.getSolutionPath(), problem.si)
                 raw, short = _post_process(problem, states, 31 * i + j, refine_rounds)
-            took = time.perf_counter() - started  # the post-processing counts, as it does for ours
+            took = now() - started  # the post-processing counts, as it does for ours
             checks += problem.checker.checks - c0
             spent += took
             if phase == "connect":
@@ -516,17 +554,26 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
     from robots.parallel import peak_memory
 
     kind = item["kind"]
+    clock = item.get("clock", "wall")
     with peak_memory() as memory:
         if kind == "multi_trrt_star":
-            out = task_multi(item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0))
+            out = task_multi(
+                item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0), clock
+            )
         elif kind == "per_pair_trrt_star":
             out = task_per_pair_trrt(
-                item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0)
+                item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0), clock
             )
         elif kind.startswith("per_pair_ompl_"):
             planner = kind.removeprefix("per_pair_ompl_")
             out = task_per_pair_ompl(
-                item["world"], item["seed"], item["budget"], item["pair_cap"], planner, item.get("refine_rounds", 0)
+                item["world"],
+                item["seed"],
+                item["budget"],
+                item["pair_cap"],
+                planner,
+                item.get("refine_rounds", 0),
+                clock,
             )
         elif kind == "reference":
             out = task_reference(item["world"], item["seed"], item["cells"])
@@ -561,6 +608,7 @@ def build_items(
                 "cap": cap,
                 "pair_cap": pair_cap,
                 "refine_rounds": args.refine_rounds if args.post_processing == "refine" else 0,
+                "clock": args.clock,
             }
             items.append({**base, "kind": "multi_trrt_star"})
             items.append({**base, "kind": "per_pair_trrt_star"})
@@ -628,6 +676,13 @@ def main(argv: list[str] | None = None) -> int:
         default=BENCH_REFINE_ROUNDS,
         help="refine_path rounds with --post-processing refine",
     )
+    parser.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="wall",
+        help="the clock of every budget, cap and measured time: wall (default, the thesis's) or each work "
+        "item's process CPU time (on a shared machine every method then gets the same computation)",
+    )
     parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
     parser.add_argument("--skip-reference", action="store_true", help="no grid reference optimum")
     parser.add_argument("--skip-table42", action="store_true")
@@ -685,6 +740,7 @@ def main(argv: list[str] | None = None) -> int:
         "bench_initial_temperature": BENCH_TEMPERATURE,
         "bench_refine_rounds": refine_rounds,
         "post_processing_mode": args.post_processing,
+        "clock": args.clock,
         "post_processing": POST_PROCESSING[args.post_processing].format(rounds=refine_rounds),
         "success_rule": "direct: every pair has its own direct tree-to-tree connection (graph_paths=False); "
         "the graph-path measure is reported as *_graph",

@@ -170,12 +170,17 @@ def test_bench_multigoal_refine_mode_gives_every_side_the_same_refinement(tmp_pa
     out = tmp_path / "mg_refine.json"
     argv = ["--worlds", "clutter25_50", "--seeds", "1", "--budget", "0.4", "--cap", "0.8", "--pair-cap", "0.2"]
     argv += ["--reference-cells", "200", "--skip-table42", "--skip-profile", "--skip-ompl", "--serial", "--quiet"]
-    argv += ["--post-processing", "refine", "--refine-rounds", "5", "--json", str(out)]
+    argv += ["--post-processing", "refine", "--refine-rounds", "5", "--clock", "cpu", "--json", str(out)]
     assert bench.main(argv) == 0
     report = json.loads(out.read_text())
     _validate("bench_multigoal", report)
     assert report["post_processing_mode"] == "refine" and report["bench_refine_rounds"] == 5
-    assert "refine_path" in report["post_processing"]
+    assert "refine_path" in report["post_processing"] and report["clock"] == "cpu"
+    multi = report["worlds_done"][0]["methods"]["multi_trrt_star"]
+    direct, graph = multi["optimality_ratio_at_budget"], multi["optimality_ratio_at_budget_graph"]
+    # the same trees read with graph paths: a pair's graph path never costs more than its direct one
+    for d, g in zip(direct["per_pair"], graph["per_pair"], strict=True):
+        assert d is None or (g is not None and g <= d + 1e-9)
 
 
 def test_bench_multigoal_post_processing_never_raises_a_cost() -> None:
