@@ -80,14 +80,25 @@ QUICK_WORLDS = ("clutter25_50", "clutter25_300")
 # thesis value 1e-9 makes every tree spend its first ~3000 iterations heating up (rejections
 # multiply H by 2**0.01); 0.1 is close to the temperature the trees settle at on these worlds.
 BENCH_TEMPERATURE = 0.1
-# Equal post-processing: no refinement rounds for ours (OMPL's planners have none); every
-# side's final paths get the thesis' triplet shortcutting (Alg. 1 line 28) only.
-BENCH_REFINE_ROUNDS = 0
-POST_PROCESSING = (
-    "every method's final paths get the thesis' cost-aware triplet shortcutting (Alg. 1 line 28, "
-    "planners.shortcut.shortcut_path, random_rounds = 0) and nothing else: our planners run with "
-    "refine_rounds = 0, OMPL's solution paths are shortcut by the same function after their solve"
-)
+# Equal post-processing (--post-processing): "shortcut" (default, the thesis's): every side's
+# final paths get the triplet shortcutting of Alg. 1 line 28 only (ours run with refine_rounds
+# = 0); "refine": every side's final paths are shortcut and then refined by the same
+# planners.shortcut.refine_path rounds (ours inside the planner, within its budget; OMPL's after
+# their solve, the time counted as theirs) - what it takes to reach the grid reference (issue 11).
+BENCH_REFINE_ROUNDS = 30
+POST_PROCESSING = {
+    "shortcut": (
+        "every method's final paths get the thesis' cost-aware triplet shortcutting (Alg. 1 line 28, "
+        "planners.shortcut.shortcut_path, random_rounds = 0) and nothing else: our planners run with "
+        "refine_rounds = 0, OMPL's solution paths are shortcut by the same function after their solve"
+    ),
+    "refine": (
+        "every method's final paths get the thesis' triplet shortcutting and then {rounds} rounds of "
+        "planners.shortcut.refine_path (the same function and options on every side): our planners run "
+        "with refine_rounds = {rounds} (inside their budget), OMPL's solution paths are shortcut and refined "
+        "after their solve, the time counted as theirs"
+    ),
+}
 MEMORY_METHOD = "peak resident set per work item: VmHWM after resetting it via /proc/self/clear_refs"
 # Grid reference: cells along the largest extent (h = extent / cells); the half-resolution
 # grid is computed as well and their difference is reported as the discretisation error.
@@ -139,28 +150,61 @@ def _edges_valid(problem: Any) -> Any:
     return edges_valid
 
 
-def _post_process(problem: Any, states: np.ndarray, seed: int) -> tuple[float, float]:
-    """The equal post-processing of a solution path: (raw cost, shortcut cost)."""
-    from planners.shortcut import ShortcutOptions, shortcut_path
+CLOCKS = ("wall", "cpu")
+
+
+def _clock(kind: str) -> Any:
+    """The budget clock: wall time (the thesis's) or this process's CPU time (a shared machine)."""
+    return time.perf_counter if kind == "wall" else time.process_time
+
+
+def _termination(kind: str, seconds: float) -> Any:
+    """A termination condition ``seconds`` from now on the ``kind`` clock."""
+    from ompl import base as ob
+
+    if kind == "wall":
+        return ob.timedPlannerTerminationCondition(seconds)
+    deadline = time.process_time() + seconds
+    return ob.PlannerTerminationCondition(lambda: time.process_time() >= deadline)
+
+
+def _post_process(problem: Any, states: np.ndarray, seed: int, refine_rounds: int = 0) -> tuple[float, float]:
+    """The equal post-processing of a solution path: (raw cost, post-processed cost).
+
+    Shortcut (thesis Alg. 1 line 28), then, with ``refine_rounds``, the refinement our planners
+    apply in their result assembly (planners.result_assembly: the same function and options).
+    """
+    from planners.shortcut import RefineOptions, ShortcutOptions, refine_path, shortcut_path
 
     raw = problem.objective.path_cost(states)
     if len(states) < 3:
         return raw, raw
-    short = shortcut_path(states, problem.objective.segment_costs, _edges_valid(problem), ShortcutOptions(seed=seed))
-    return raw, min(raw, short.cost)
+    edges_valid = _edges_valid(problem)
+    short = shortcut_path(states, problem.objective.segment_costs, edges_valid, ShortcutOptions(seed=seed))
+    states, cost = (short.states, short.cost) if short.cost < raw else (states, raw)
+    if refine_rounds:
+        # max_segment = the step our planners refine with (planners.multi_trrt_star._geometry: extent / 100)
+        step = float(np.max(problem.world.high - problem.world.low)) / 100.0
+        refined = refine_path(
+            states, problem.objective.segment_costs, edges_valid, RefineOptions(refine_rounds, step, seed=seed)
+        )
+        cost = min(cost, refined.cost)
+    return raw, cost
 
 
 # ----------------------------------------------------------------------------- our planners
 
 
-def _allocate_ours(problem: Any, landmarks: np.ndarray, name: str, seed: int, graph_paths: bool) -> tuple[Any, Any]:
+def _allocate_ours(
+    problem: Any, landmarks: np.ndarray, name: str, seed: int, graph_paths: bool, refine_rounds: int = 0
+) -> tuple[Any, Any]:
     from ompl_ext.multigoal import make_multigoal_problem
     from planners.registry import allocate_planner
 
     pdef = make_multigoal_problem(problem.si, landmarks, problem.objective)
     planner = allocate_planner(name, problem.si, seed)
     planner.set_param("initial_temperature", BENCH_TEMPERATURE)
-    planner.set_param("refine_rounds", BENCH_REFINE_ROUNDS)
+    planner.set_param("refine_rounds", refine_rounds)
     planner.set_param("graph_paths", graph_paths)
     planner.setProblemDefinition(pdef)
     planner.setup()
@@ -168,20 +212,26 @@ def _allocate_ours(problem: Any, landmarks: np.ndarray, name: str, seed: int, gr
 
 
 def _run_ours(
-    problem: Any, landmarks: np.ndarray, name: str, seed: int, budget_s: float, cap_s: float
+    problem: Any,
+    landmarks: np.ndarray,
+    name: str,
+    seed: int,
+    budget_s: float,
+    cap_s: float,
+    refine_rounds: int = 0,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """Anytime run with direct connections: until all pairs are connected (capped), then on to the budget."""
-    from ompl import base as ob
-
-    planner, _pdef = _allocate_ours(problem, landmarks, name, seed, graph_paths=False)
+    planner, _pdef = _allocate_ours(problem, landmarks, name, seed, graph_paths=False, refine_rounds=refine_rounds)
     checks0 = problem.checker.checks
-    started = time.perf_counter()
+    now = _clock(clock)
+    started = now()
 
     def elapsed() -> float:
-        return time.perf_counter() - started
+        return now() - started
 
     planner.set_param("stop_when_connected", True)
-    planner.solve(ob.timedPlannerTerminationCondition(budget_s))
+    planner.solve(_termination(clock, budget_s))
     result = planner.result()
     out: dict[str, Any] = {}
     trajectory: list[tuple[float, list[float | None]]] = []
@@ -196,7 +246,7 @@ def _run_ours(
         while elapsed() < budget_s:
             checkpoint = min(budget_s, checkpoint * 1.6)
             if checkpoint > elapsed():
-                planner.solve(ob.timedPlannerTerminationCondition(checkpoint - elapsed()))
+                planner.solve(_termination(clock, checkpoint - elapsed()))
             trajectory.append((elapsed(), _pair_costs(planner.result())))
             tree_trajectory.append((trajectory[-1][0], _tree_pair_costs(planner.result())))
         out["budget"] = _pair_costs(planner.result())
@@ -205,10 +255,15 @@ def _run_ours(
         out["budget"] = _pair_costs(result)
         out["budget_tree"] = _tree_pair_costs(result)
         if elapsed() < cap_s:
-            planner.solve(ob.timedPlannerTerminationCondition(cap_s - elapsed()))
+            planner.solve(_termination(clock, cap_s - elapsed()))
         result = planner.result()
         out["connect"] = (elapsed() if result.all_connected else None, _pair_costs(result), planner.iterations)
     out["time_s"] = elapsed()
+    if name == "multi-trrt-star":
+        # the same trees read with graph paths (the planner's default: a pair's best path may run
+        # through other trees, thesis 4.4) - no further search, only the path extraction differs
+        planner.set_param("graph_paths", True)
+        out["budget_graph"] = _pair_costs(planner.result())
     out["trajectory"] = trajectory
     out["tree_trajectory"] = tree_trajectory
     out["checks"] = problem.checker.checks - checks0
@@ -220,15 +275,14 @@ def _run_ours(
     return out
 
 
-def _run_graph_measure(problem: Any, seed: int, cap_s: float) -> dict[str, Any]:
+def _run_graph_measure(problem: Any, seed: int, cap_s: float, clock: str = "wall") -> dict[str, Any]:
     """The graph-path measure: the same seeded search with graph paths, until all pairs are joined."""
-    from ompl import base as ob
-
     planner, _pdef = _allocate_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, graph_paths=True)
     planner.set_param("stop_when_connected", True)
-    started = time.perf_counter()
-    planner.solve(ob.timedPlannerTerminationCondition(cap_s))
-    took = time.perf_counter() - started
+    now = _clock(clock)
+    started = now()
+    planner.solve(_termination(clock, cap_s))
+    took = now() - started
     result = planner.result()
     return {
         "time_s": took if result.all_connected else None,
@@ -237,11 +291,13 @@ def _run_graph_measure(problem: Any, seed: int, cap_s: float) -> dict[str, Any]:
     }
 
 
-def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dict[str, Any]:
+def task_multi(
+    world_name: str, seed: int, budget_s: float, cap_s: float, refine_rounds: int = 0, clock: str = "wall"
+) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
-    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s)
-    graph = _run_graph_measure(problem, seed, cap_s)
+    run = _run_ours(problem, problem.world.landmarks, "multi-trrt-star", seed, budget_s, cap_s, refine_rounds, clock)
+    graph = _run_graph_measure(problem, seed, cap_s, clock)
     t_connect, costs_connect, iterations_connect = run["connect"]
     return {
         "method": "multi_trrt_star",
@@ -254,6 +310,7 @@ def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dic
         "direct_pairs_at_end": run["direct_pairs"],
         "budget_pair_costs": run["budget"],
         "budget_pair_tree_costs": run["budget_tree"],
+        "budget_pair_costs_graph": run["budget_graph"],
         "anytime": [{"time_s": t, "mean_pair_cost": _mean(c), "pair_costs": c} for t, c in run["trajectory"]],
         "anytime_tree": [{"time_s": t, "pair_costs": c} for t, c in run["tree_trajectory"]],
         "checks_per_s": run["checks"] / run["time_s"] if run["time_s"] > 0 else None,
@@ -262,7 +319,9 @@ def task_multi(world_name: str, seed: int, budget_s: float, cap_s: float) -> dic
     }
 
 
-def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: float) -> dict[str, Any]:
+def task_per_pair_trrt(
+    world_name: str, seed: int, budget_s: float, pair_cap_s: float, refine_rounds: int = 0, clock: str = "wall"
+) -> dict[str, Any]:
     _quiet()
     problem = _problem(world_name, seed)
     marks = problem.world.landmarks
@@ -276,7 +335,7 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
     spent = 0.0
     nodes = 0
     for k, (i, j) in enumerate(pairs):
-        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s)
+        run = _run_ours(problem, marks[[i, j]], "trrt-star", seed * 100 + k, per_pair, pair_cap_s, refine_rounds, clock)
         t, costs, _ = run["connect"]
         times.append(t)
         connect_costs.append(costs[0])
@@ -299,7 +358,13 @@ def task_per_pair_trrt(world_name: str, seed: int, budget_s: float, pair_cap_s: 
 
 
 def task_per_pair_ompl(
-    world_name: str, seed: int, budget_s: float, pair_cap_s: float, planner_name: str
+    world_name: str,
+    seed: int,
+    budget_s: float,
+    pair_cap_s: float,
+    planner_name: str,
+    refine_rounds: int = 0,
+    clock: str = "wall",
 ) -> dict[str, Any]:
     """Per pair: time to a first exact solution (cost threshold inf), then a solve of B / P.
 
@@ -346,13 +411,14 @@ def task_per_pair_ompl(
             ss.setPlanner(planner)
             ss.setup()
             c0 = problem.checker.checks
-            started = time.perf_counter()
-            ss.solve(pair_cap_s if phase == "connect" else per_pair)
+            now = _clock(clock)
+            started = now()
+            ss.solve(_termination(clock, pair_cap_s if phase == "connect" else per_pair))
             raw = short = None
             if ss.haveExactSolutionPath():
                 states = path_to_array(ss.getSolutionPath(), problem.si)
-                raw, short = _post_process(problem, states, seed=31 * i + j)
-            took = time.perf_counter() - started  # the post-processing counts, as it does for ours
+                raw, short = _post_process(problem, states, 31 * i + j, refine_rounds)
+            took = now() - started  # the post-processing counts, as it does for ours
             checks += problem.checker.checks - c0
             spent += took
             if phase == "connect":
@@ -651,14 +717,27 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
     from robots.parallel import peak_memory
 
     kind = item["kind"]
+    clock = item.get("clock", "wall")
     with peak_memory() as memory:
         if kind == "multi_trrt_star":
-            out = task_multi(item["world"], item["seed"], item["budget"], item["cap"])
+            out = task_multi(
+                item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0), clock
+            )
         elif kind == "per_pair_trrt_star":
-            out = task_per_pair_trrt(item["world"], item["seed"], item["budget"], item["cap"])
+            out = task_per_pair_trrt(
+                item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0), clock
+            )
         elif kind.startswith("per_pair_ompl_"):
             planner = kind.removeprefix("per_pair_ompl_")
-            out = task_per_pair_ompl(item["world"], item["seed"], item["budget"], item["pair_cap"], planner)
+            out = task_per_pair_ompl(
+                item["world"],
+                item["seed"],
+                item["budget"],
+                item["pair_cap"],
+                planner,
+                item.get("refine_rounds", 0),
+                clock,
+            )
         elif kind == "arena":
             out = task_arena(item["world"], item["seed"], item["budget"], item["log_dir"], item["with_ompl"])
         elif kind == "reference":
@@ -688,7 +767,15 @@ def build_items(
     items: list[dict[str, Any]] = []
     for name in worlds:
         for seed in seeds:
-            base = {"world": name, "seed": seed, "budget": budget, "cap": cap, "pair_cap": pair_cap}
+            base = {
+                "world": name,
+                "seed": seed,
+                "budget": budget,
+                "cap": cap,
+                "pair_cap": pair_cap,
+                "refine_rounds": args.refine_rounds if args.post_processing == "refine" else 0,
+                "clock": args.clock,
+            }
             items.append({**base, "kind": "multi_trrt_star"})
             items.append({**base, "kind": "per_pair_trrt_star"})
             if not args.skip_ompl:
@@ -745,6 +832,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--reference-cells", type=int, default=REFERENCE_CELLS, help="grid reference: cells along the largest extent"
     )
+    parser.add_argument(
+        "--post-processing",
+        choices=sorted(POST_PROCESSING),
+        default="shortcut",
+        help="the same post-processing of every method's final paths: the thesis' shortcutting only "
+        "(default) or shortcutting plus --refine-rounds rounds of refine_path",
+    )
+    parser.add_argument(
+        "--refine-rounds",
+        type=int,
+        default=BENCH_REFINE_ROUNDS,
+        help="refine_path rounds with --post-processing refine",
+    )
+    parser.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="wall",
+        help="the clock of every budget, cap and measured time: wall (default, the thesis's) or each work "
+        "item's process CPU time (on a shared machine every method then gets the same computation)",
+    )
     parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
     parser.add_argument("--skip-reference", action="store_true", help="no grid reference optimum")
     parser.add_argument(
@@ -795,6 +902,9 @@ def main(argv: list[str] | None = None) -> int:
     cap = args.cap or (30.0 if args.quick else 60.0)
     pair_cap = args.pair_cap or (5.0 if args.quick else 10.0)
     t42_seeds = args.table42_seeds or (2 if args.quick else 10)
+    if args.refine_rounds < 1:
+        parser.error(f"--refine-rounds: expected an integer >= 1, got {args.refine_rounds}")
+    refine_rounds = args.refine_rounds if args.post_processing == "refine" else 0
     arena_db = None if args.skip_arena else (args.arena_db or args.json_out.with_suffix(".db"))
     arena_dir = None
     if arena_db is not None:
@@ -813,8 +923,10 @@ def main(argv: list[str] | None = None) -> int:
         "cap_s": cap,
         "pair_cap_s": pair_cap,
         "bench_initial_temperature": BENCH_TEMPERATURE,
-        "bench_refine_rounds": BENCH_REFINE_ROUNDS,
-        "post_processing": POST_PROCESSING,
+        "bench_refine_rounds": refine_rounds,
+        "post_processing_mode": args.post_processing,
+        "clock": args.clock,
+        "post_processing": POST_PROCESSING[args.post_processing].format(rounds=refine_rounds),
         "success_rule": "direct: every pair has its own direct tree-to-tree connection (graph_paths=False); "
         "the graph-path measure is reported as *_graph",
         "ompl_seeding": "per case: ompl_ext.benchmark.reseed_ompl before every pair's solve",
