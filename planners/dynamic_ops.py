@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from ompl_ext.spaces import space_bounds
 from planners.insertion import SearchContext, insert_state
 from planners.local_correction import PathCorrection, correct_path
+from planners.regrowth import disconnected_pairs, regrow
 from planners.repair import RepairReport, check_regions, repair_forest
 from planners.shortcut import ShortcutOptions, shortcut_path
 from robots.errors import InvalidInputError
@@ -100,6 +101,10 @@ def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
     invalid_pairs = tuple(sorted(self._world_changed()))
     if self.options.max_nodes:
         ctx.best_pair_cost = self._pair_tree_costs()
+    # re-growth: the pairs the rewire queue left without a path, within the options' budget
+    grown = regrow(self, boxes, disconnected_pairs(self))
+    if self.options.max_nodes and grown.iterations:
+        ctx.best_pair_cost = self._pair_tree_costs()
     report = RepairReport(
         invalidated_nodes=fixed.invalidated_nodes,
         invalidated_edges=fixed.invalidated_edges,
@@ -112,7 +117,12 @@ def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
         checked_edges=self.edge_checks - checks_before,
         rewired_nodes=fixed.rewired_nodes,
         blocked_trees=fixed.blocked_trees,
-        orphans_left=fixed.orphans_left,
+        bridged_orphans=fixed.bridged_orphans,
+        orphans_left=int(np.count_nonzero(ctx.forest.alive & ctx.forest.orphaned)),
+        regrowth_pairs=grown.target_pairs,
+        regrowth_reconnected=grown.reconnected_pairs,
+        regrowth_iterations=grown.iterations,
+        regrowth_time_s=grown.time_s,
         time_s=time.perf_counter() - started,
     )
     logger.debug("%s: repair %s", self.getName(), report)
@@ -156,7 +166,7 @@ def local_path_correction(
             return states
         return shortcut_path(states, self._cost.segments, self._edges_valid, ShortcutOptions()).states
 
-    return correct_path(ctx, i, j, q, old, boxes, post)
+    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng)
 
 
 def add_virtual_landmark(self: MultiTrrtStar, state: ArrayLike) -> int:

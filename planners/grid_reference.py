@@ -51,8 +51,10 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "GRID16_LENGTH_ERROR",
+    "GridConnectivity",
     "GridReference",
     "GridReferenceOptions",
+    "grid_connectivity",
     "grid_offsets",
     "grid_reference",
 ]
@@ -262,3 +264,68 @@ def grid_reference(
         edges=len(row),
         build_time_s=took,
     )
+
+
+@dataclass(frozen=True)
+class GridConnectivity:
+    """Which landmark pairs a dense grid joins through free space (an independent check)."""
+
+    joined: BoolArray
+    """(m, m) symmetric: True when a 4-connected chain of valid grid points joins i and j."""
+    spacing: float
+    """Grid spacing h (state units)."""
+    build_time_s: float
+
+
+def grid_connectivity(
+    landmarks: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    states_valid: StatesValid,
+    edges_valid: EdgesValid,
+    cells: int = 800,
+) -> GridConnectivity:
+    """Dense-grid breadth-first connectivity of the landmarks of a 2-D world (``cells`` along the
+    largest extent): the valid grid points, 4-connected (scipy's ``ndimage.label``), and each
+    landmark joined to the valid points within 1.5 h whose segment to it is collision-free.
+
+    Two valid grid neighbours h apart are taken as joined by a free segment: choose h well
+    below the robot's radius (the clearance shapes are then smooth at that scale).  A pair
+    joined here has a way through free space; a pair not joined has none at this resolution
+    (a passage narrower than about h may be missed).
+    """
+    from scipy import ndimage
+
+    if cells < 2:
+        raise InvalidInputError(f"grid_connectivity: expected cells >= 2, got {cells}")
+    marks = np.asarray(landmarks, dtype=np.float64)
+    lo = np.asarray(low, dtype=np.float64)
+    hi = np.asarray(high, dtype=np.float64)
+    if marks.ndim != 2 or marks.shape[1] != 2 or lo.shape != (2,) or hi.shape != (2,):
+        raise InvalidInputError(f"grid_connectivity: expected 2-D landmarks (m, 2), got {marks.shape}")
+    started = time.perf_counter()
+    h = float(np.max(hi - lo)) / cells
+    shape = (math.floor((hi[0] - lo[0]) / h + 1e-9) + 1, math.floor((hi[1] - lo[1]) / h + 1e-9) + 1)
+    ix, iy = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
+    points = np.column_stack([lo[0] + ix.ravel() * h, lo[1] + iy.ravel() * h])
+    valid = np.asarray(states_valid(points), dtype=bool).reshape(shape)
+    labels, _ = ndimage.label(valid)  # 4-connectivity (the default structure)
+    flat_labels = labels.ravel()
+    m = len(marks)
+    sets: list[set[int]] = []
+    for q in marks:
+        cx, cy = np.round((q - lo) / h).astype(int)
+        xs = np.arange(max(0, cx - 2), min(shape[0], cx + 3))
+        ys = np.arange(max(0, cy - 2), min(shape[1], cy + 3))
+        near = (xs[:, None] * shape[1] + ys[None, :]).ravel()
+        near = near[flat_labels[near] > 0]
+        near = near[np.linalg.norm(points[near] - q, axis=1) <= 1.5 * h + 1e-12]
+        if near.size:
+            ok = np.asarray(edges_valid(points[near], np.repeat(q[None], len(near), axis=0)), dtype=bool)
+            near = near[ok]
+        sets.append({int(v) for v in flat_labels[near].tolist()})
+    joined = np.eye(m, dtype=bool)
+    for i in range(m):
+        for j in range(i + 1, m):
+            joined[i, j] = joined[j, i] = bool(sets[i] & sets[j])
+    return GridConnectivity(joined, h, time.perf_counter() - started)

@@ -52,6 +52,10 @@ class SearchContext:
     """Trees whose root became invalid (a landmark covered by an obstacle): never expanded."""
     virtual: set[int] = field(default_factory=set)
     """Trees rooted at virtual landmarks (the robot's configuration, thesis 5.4.2)."""
+    regrowing: bool = False
+    """True during the re-growth after a repair (:mod:`planners.regrowth`): at the node cap,
+    pruning condition 3 then deletes the tree's least useful childless node even when it is
+    more useful than the new node (the re-growth must reach into the detour)."""
 
     def radius(self, tree: int) -> float:
         o = self.options
@@ -209,7 +213,11 @@ def insert_state(
                     owners.append(np.full(len(span), slot, dtype=np.intp))
                     nodes.append(cand[span])
                     edges.append(edge[span])
-        orphans = forest.orphans_near(t, q_new, ctx.radius(t)) if forest.orphans_of(t).size else None
+        orphans = (
+            forest.orphans_near(t, q_new, ctx.radius(t) * ctx.options.orphan_radius_factor)
+            if forest.orphans_of(t).size
+            else None
+        )
         if orphans is not None and orphans.size:
             # orphans left by a repair (cost inf) are re-adopted by the rewiring of a node nearby
             owners.append(np.full(len(orphans), slot, dtype=np.intp))

@@ -56,6 +56,11 @@ class PathCorrection:
     repair: ForestRepair | None = None
     """What the repair of the merged tree changed (None when no region was given)."""
     message: str = ""
+    grown_nodes: int = 0
+    """Nodes added by the short growth of the merged tree (0: the merge reached the robot;
+    see :mod:`planners.correction_growth`)."""
+    grow_iterations: int = 0
+    """Iterations of that growth (0: none was needed or allowed)."""
 
     @property
     def exceeds(self) -> float:
@@ -82,8 +87,15 @@ def merge_pair_trees(
     invalid_nodes: IntArray | None = None,
     invalid_edges: IntArray | None = None,
     extra_edges: tuple[IntArray, IntArray, FloatArray] | None = None,
+    root_slot: int | None = None,
+    via_trees: tuple[int, ...] = (),
 ) -> MergedTree:
     """Best-first merge of two trees into one rooted at ``goal_tree``'s root (see the module docstring).
+
+    ``root_slot`` (a slot of either tree): root the merge there instead (the local
+    correction's growth roots the robot's side of a cut at the node the robot attaches to).
+    ``via_trees``: more trees merged in (a pair's best path may chain several trees through
+    their connection nodes when the planner's ``graph_paths`` is on; the merge must hold them).
 
     The cost of every merged node is its shortest cost to the goal over both trees' valid
     edges (orphaned subtrees included: their edges are valid, only their own root is cut off)
@@ -94,7 +106,8 @@ def merge_pair_trees(
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    keep_node = forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree])
+    trees = sorted({start_tree, goal_tree, *via_trees})
+    keep_node = forest.alive & np.isin(forest.tree_ids, trees)
     if invalid_nodes is not None:
         keep_node[invalid_nodes] = False
     members = np.flatnonzero(keep_node)
@@ -110,7 +123,7 @@ def merge_pair_trees(
     cols = [local[child], local[forest.parents[child]]]
     weights = [weight, weight]
     a, b, ta, tb = connections.arrays()
-    pair = ((ta == start_tree) & (tb == goal_tree)) | ((ta == goal_tree) & (tb == start_tree))
+    pair = np.isin(ta, trees) & np.isin(tb, trees) & (ta != tb)
     link_a, link_b = local[a[pair]], local[b[pair]]
     ok = (link_a >= 0) & (link_b >= 0)
     link_a, link_b = link_a[ok], link_b[ok]
@@ -125,7 +138,7 @@ def merge_pair_trees(
         weights += [ew[fine], ew[fine]]
     k = len(members)
     graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(k, k))
-    root_local = int(local[forest.roots[goal_tree]])
+    root_local = int(local[forest.roots[goal_tree] if root_slot is None else root_slot])
     dist, pred = dijkstra(graph.tocsr(), directed=True, indices=root_local, return_predecessors=True)
     dist = np.asarray(dist, dtype=np.float64)
     pred = np.asarray(pred, dtype=np.intp)
@@ -162,7 +175,7 @@ def merge_pair_trees(
 
 
 def _local_repair(
-    ctx: SearchContext, start_tree: int, goal_tree: int, regions: FloatArray
+    ctx: SearchContext, trees: tuple[int, ...], regions: FloatArray
 ) -> tuple[IntArray, IntArray, tuple[IntArray, IntArray, FloatArray], ForestRepair]:
     """Algorithm 2 lines 5-7 for the merge, vectorised, without touching the planner's trees.
 
@@ -178,11 +191,11 @@ def _local_repair(
 
     forest = ctx.forest
     out = ForestRepair()
-    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, [start_tree, goal_tree]))
+    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, list(trees)))
     pos = forest.positions
     inside = members[points_in_boxes(pos[members], regions)]
     bad_nodes = inside[~ctx.states_valid(pos[inside])] if inside.size else inside
-    roots = np.array([forest.roots[start_tree], forest.roots[goal_tree]], dtype=np.intp)
+    roots = np.array([forest.roots[t] for t in trees], dtype=np.intp)
     bad_nodes = np.setdiff1d(bad_nodes, roots)
     is_bad = np.zeros(forest.used, dtype=bool)
     is_bad[bad_nodes] = True
@@ -191,7 +204,7 @@ def _local_repair(
     swept = child[segments_meet_boxes(pos[forest.parents[child]], pos[child], regions)]
     bad_edges = swept[~ctx.edges_valid(pos[forest.parents[swept]], pos[swept])] if swept.size else swept
     # bypass edges between valid neighbours around the regions
-    radius = max(ctx.radius(start_tree), ctx.radius(goal_tree))
+    radius = max(ctx.radius(t) for t in trees)
     grown = np.stack([regions[:, 0] - radius, regions[:, 1] + radius], axis=1)
     around = members[points_in_boxes(pos[members], grown) & ~is_bad[members]]
     empty = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
@@ -238,15 +251,31 @@ def correct_path(
     old_path: FloatArray | None,
     regions: FloatArray | None,
     post_process: object = None,
+    bounds: tuple[FloatArray, FloatArray] | None = None,
+    rng: np.random.Generator | None = None,
 ) -> PathCorrection:
-    """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring)."""
+    """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring).
+
+    ``bounds`` (low, high) and ``rng``: for the short growth of the merged tree when it does
+    not reach the robot (:mod:`planners.correction_growth`; without them, no growth).
+    """
     started = time.perf_counter()
+    # the trees merged: the pair's two, plus, when paths may chain trees (graph_paths), every
+    # other tree that can carry a path (not blocked, not virtual: thesis 4.4's joined trees)
+    via: tuple[int, ...] = ()
+    if ctx.options.graph_paths:
+        via = tuple(t for t in range(ctx.forest.tree_count) if t not in ctx.blocked and t not in ctx.virtual)
+    trees = tuple(sorted({start_tree, goal_tree, *via}))
     fixed = None
+    removed: tuple[IntArray | None, IntArray | None, tuple[IntArray, IntArray, FloatArray] | None] = (None, None, None)
     if regions is not None and len(regions):
-        bad_nodes, bad_edges, bypass, fixed = _local_repair(ctx, start_tree, goal_tree, regions)
-        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree, bad_nodes, bad_edges, bypass)
+        bad_nodes, bad_edges, bypass, fixed = _local_repair(ctx, trees, regions)
+        removed = (bad_nodes, bad_edges, bypass)
+        merged = merge_pair_trees(
+            ctx.forest, ctx.connections, start_tree, goal_tree, bad_nodes, bad_edges, bypass, via_trees=via
+        )
     else:
-        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree)
+        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree, via_trees=via)
     sub = SearchContext(
         forest=merged.forest,
         connections=ConnectionSet(),
@@ -260,7 +289,7 @@ def correct_path(
         volume=ctx.volume,
     )
     if fixed is not None:
-        members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, [start_tree, goal_tree])))
+        members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, list(trees))))
         fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)
     d = ctx.forest.dimension
     old_cost = float("inf")
@@ -287,7 +316,16 @@ def correct_path(
             order = wider[np.argsort(through)][:64]
             ok = ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
             hits = np.flatnonzero(ok)
-            if hits.size == 0:
+            parent = int(order[hits[0]]) if hits.size else -1
+        else:
+            parent = int(found.cand[at])
+        if parent >= 0:
+            chain = forest.path_to_root(parent)
+            states = np.vstack([robot_state[None], forest.positions[chain]])
+        else:
+            # the merge does not reach the robot: a short growth of the merged tree, in budget
+            message = "no collision-free edge from the robot's configuration to the merged tree"
+            if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0:
                 return PathCorrection(
                     "TIMEOUT",
                     none,
@@ -296,13 +334,41 @@ def correct_path(
                     time.perf_counter() - started,
                     forest.node_count,
                     fixed,
-                    "no collision-free edge from the robot's configuration to the merged tree",
+                    message,
                 )
-            parent = int(order[hits[0]])
-        else:
-            parent = int(found.cand[at])
-        chain = forest.path_to_root(parent)
-        states = np.vstack([robot_state[None], forest.positions[chain]])
+            from planners.correction_growth import grow_to_robot
+
+            grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng)
+            if grown.states is None:
+                return PathCorrection(
+                    "TIMEOUT",
+                    none,
+                    float("inf"),
+                    old_cost,
+                    time.perf_counter() - started,
+                    forest.node_count,
+                    fixed,
+                    f"{message}, nor after a short growth ({grown.iterations} iterations, "
+                    f"{grown.nodes_added} nodes, {grown.time_s:.3f} s): re-plan globally",
+                    grown.nodes_added,
+                    grown.iterations,
+                )
+            states = np.asarray(grown.states, dtype=np.float64)
+            if callable(post_process) and len(states) > 2:
+                states = post_process(states)
+            cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
+            return PathCorrection(
+                "EXACT_SOLUTION",
+                states,
+                cost,
+                old_cost,
+                time.perf_counter() - started,
+                forest.node_count,
+                fixed,
+                f"reached by a short growth of the merged tree ({grown.nodes_added} nodes)",
+                grown.nodes_added,
+                grown.iterations,
+            )
     states = np.asarray(states, dtype=np.float64)
     if callable(post_process) and len(states) > 2:
         states = post_process(states)

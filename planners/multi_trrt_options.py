@@ -75,6 +75,29 @@ class MultiTrrtOptions:
     lines 22-23)."""
     single_tree: bool = False
     """Expand only the first tree (T-RRT*): the others stay roots and are reached by connectTrees."""
+    orphan_radius_factor: float = 2.0
+    """Multiplier of the neighbour radius (Eq. 4.4) within which the repair's rewire queue
+    looks for a rooted node of the orphan's own tree to re-parent it to (>= 1; the edge is
+    collision-checked, so a wider ball only finds more candidates)."""
+    orphan_bridge_steps: float = 12.0
+    """After the rewire queue, the orphans nearest to their tree's rooted part may be re-parented
+    through one collision-free edge up to this many steering steps (``range``) long (0: off)."""
+    regrow_time_s: float = 0.5
+    """Wall-clock budget (seconds) of the re-growth after a repair: while a pair that the
+    repair left without a path has both trees unblocked, their trees keep expanding, sampling
+    biased to their orphans and the changed regions, until every such pair reconnects or the
+    budget is spent (0: no re-growth)."""
+    regrow_iterations: int = 20_000
+    """Iteration cap of the re-growth after a repair (0: no cap besides ``regrow_time_s``)."""
+    regrow_bias: float = 0.6
+    """Probability that a re-growth sample is near an orphan of the expanding tree or inside a
+    changed region grown by a few steps (half each); else the usual sample (Alg. 1 line 7)."""
+    correction_grow_time_s: float = 0.1
+    """Wall-clock budget (seconds) of the local correction's short growth of the merged tree
+    when the merge does not reach the robot's configuration (0: none, the correction then
+    returns ``TIMEOUT`` at once)."""
+    correction_grow_iterations: int = 600
+    """Iteration cap of that short growth."""
 
     def __post_init__(self) -> None:
         checks = [
@@ -91,6 +114,25 @@ class MultiTrrtOptions:
             ("prune_refresh", self.prune_refresh >= 1, "an integer >= 1"),
             ("cost_weight", self.cost_weight <= 1.0, "a weight <= 1 (< 0: the objective's)"),
             ("length_weight", self.length_weight <= 1.0, "a weight <= 1 (< 0: the objective's)"),
+            (
+                "orphan_radius_factor",
+                self.orphan_radius_factor >= 1.0 and math.isfinite(self.orphan_radius_factor),
+                "a finite number >= 1",
+            ),
+            (
+                "orphan_bridge_steps",
+                self.orphan_bridge_steps >= 0 and math.isfinite(self.orphan_bridge_steps),
+                "a finite number >= 0",
+            ),
+            ("regrow_time_s", self.regrow_time_s >= 0 and math.isfinite(self.regrow_time_s), "seconds >= 0"),
+            ("regrow_iterations", self.regrow_iterations >= 0, "an integer >= 0"),
+            ("regrow_bias", 0.0 <= self.regrow_bias <= 1.0, "a probability in [0, 1]"),
+            (
+                "correction_grow_time_s",
+                self.correction_grow_time_s >= 0 and math.isfinite(self.correction_grow_time_s),
+                "seconds >= 0",
+            ),
+            ("correction_grow_iterations", self.correction_grow_iterations >= 0, "an integer >= 0"),
         ]
         for name, ok, expected in checks:
             if not ok:

@@ -91,6 +91,13 @@ _PARAMS: list[tuple[str, type, str]] = [
     ("prune_refresh", int, "1:256:100000"),
     ("graph_paths", bool, "0,1"),
     ("single_tree", bool, "0,1"),
+    ("orphan_radius_factor", float, "1.:0.5:10."),
+    ("orphan_bridge_steps", float, "0.:1.:100."),
+    ("regrow_time_s", float, "0.:0.1:60."),
+    ("regrow_iterations", int, "0:1000:10000000"),
+    ("regrow_bias", float, "0.:0.1:1."),
+    ("correction_grow_time_s", float, "0.:0.05:10."),
+    ("correction_grow_iterations", int, "0:100:1000000"),
 ]
 
 
@@ -397,11 +404,22 @@ class MultiTrrtStar(TampPlanner):
             return np.array(forest.positions[forest.roots[other]])
         return low + rng.random(len(low)) * (high - low)
 
-    def _iterate(self, tree: int, rng: np.random.Generator, low: FloatArray, high: FloatArray) -> None:
+    def _iterate(
+        self,
+        tree: int,
+        rng: np.random.Generator,
+        low: FloatArray,
+        high: FloatArray,
+        sampler: Callable[[int], FloatArray | None] | None = None,
+    ) -> None:
+        """One iteration of Alg. 1 (lines 7-25) for ``tree``; ``sampler(tree)`` may replace
+        line 7's sample (None from it: the usual sample), as the re-growth after a repair does."""
         ctx = self.context
         assert ctx is not None
         forest, step = ctx.forest, ctx.step
-        q_rand = self._sample(tree, rng, low, high)
+        q_rand = sampler(tree) if sampler is not None else None
+        if q_rand is None:
+            q_rand = self._sample(tree, rng, low, high)
         near_slot, dist = forest.nearest(tree, q_rand)  # line 8
         if near_slot < 0 or dist <= 1e-12:
             return
@@ -409,8 +427,13 @@ class MultiTrrtStar(TampPlanner):
         q_new = q_near + (q_rand - q_near) * (step / dist) if dist > step else q_rand.copy()  # line 9
         c_new = float(ctx.cost.states(q_new[None])[0])
         moved = min(dist, step)
-        if not ctx.transition(tree, float(forest.state_costs[near_slot]), c_new, moved, float(rng.random())):
-            return  # line 10
+        # line 10; the re-growth after a repair skips it: a cut pair has no path at all, and the
+        # detour skirts the new obstacle, where the clearance cost rises (the test applies again
+        # once planning continues)
+        if not ctx.regrowing and not ctx.transition(
+            tree, float(forest.state_costs[near_slot]), c_new, moved, float(rng.random())
+        ):
+            return
         # connectTrees (lines 20-25): every other tree whose nearest node is within range
         targets, forced = [tree], [near_slot]
         for other in range(forest.tree_count):

@@ -127,7 +127,10 @@ def make_room(
         return None
     mu = usefulness(ctx, tree, forest.positions[slots], forest.costs[slots])
     k = int(np.argmax(mu))
-    if mu[k] > mu_new:
+    # during the re-growth after a repair the new node goes in regardless: a detour around a
+    # new obstacle is costly by nature (its mu is high) but the only way to reconnect a cut pair;
+    # a childless non-connection node carries no landmark path, so no best cost rises
+    if mu[k] > mu_new or ctx.regrowing:
         _delete(ctx, int(slots[k]), 3)
         return -1
     return None

@@ -14,7 +14,9 @@ and names the changed regions as axis-aligned boxes in state space.  For a fores
 3. **updateOrphans**: the cut-off subtrees are orphans: cost-to-root ``inf``, out of the
    spatial index (never chosen as a parent).
 4. **rewireTree** (RRTX's reduceInconsistency): a rewire queue, initially the rooted
-   neighbours of the orphans, ordered by cost-to-root, lowest first.  The front node is popped
+   neighbours of the orphans (within ``orphan_radius_factor`` times the neighbour radius:
+   any valid non-orphan node of the tree with a collision-free edge may adopt an orphan),
+   ordered by cost-to-root, lowest first.  The front node is popped
    and every orphan among its neighbours is re-parented to it (the wave of the lowest-cost
    entries is costed and checked in one batch); each reconnected node, with its subtree,
    joins the queue.  Rooted nodes are not rewired here (the thesis's queue exists to reconnect
@@ -67,7 +69,7 @@ class RepairReport:
     orphans: int
     """Nodes cut off from their root (every node of every orphaned subtree)."""
     reconnected_orphans: int
-    """Orphans re-parented by the rewire queue."""
+    """Orphans re-parented by the rewire queue and the frontier bridges (nodes, subtrees included)."""
     removed_nodes: int
     """Nodes removed in total: invalid ones plus the orphans that could not be reconnected."""
     dropped_connections: int
@@ -82,11 +84,20 @@ class RepairReport:
     """Rooted nodes whose parent the rewire queue improved."""
     blocked_trees: tuple[int, ...] = ()
     """Trees whose root (landmark) is now invalid."""
+    bridged_orphans: int = 0
+    """Frontier orphans re-parented through a bridge edge beyond the neighbour radius (step 5)."""
     orphans_left: int = 0
-    """Orphans the rewire queue could not reconnect: kept with cost ``inf`` (never a parent;
-    their valid edges and connections still serve paths through other trees, and the rewiring
-    of later insertions nearby re-adopts them)."""
+    """Orphans left after the rewire queue and the re-growth: kept with cost ``inf`` (never a
+    parent; their valid edges and connections still serve paths through other trees, and the
+    rewiring of later insertions nearby re-adopts them)."""
+    regrowth_pairs: tuple[tuple[int, int], ...] = ()
+    """Pairs the rewire queue left without a path (both trees unblocked): the re-growth's targets."""
+    regrowth_reconnected: tuple[tuple[int, int], ...] = ()
+    """Of those, the pairs the re-growth (:mod:`planners.regrowth`) reconnected within its budget."""
+    regrowth_iterations: int = 0
+    regrowth_time_s: float = 0.0
     time_s: float = 0.0
+    """Wall-clock seconds of the whole repair, re-growth included."""
 
 
 @dataclass
@@ -106,6 +117,8 @@ class ForestRepair:
     orphans_left: int = 0
     bypass_edges: int = 0
     """New valid edges between neighbours near the regions (the local correction's rewiring)."""
+    bridged_orphans: int = 0
+    """Frontier orphans re-parented through a bridge edge beyond the neighbour radius."""
 
 
 def check_regions(regions: object, low: FloatArray, high: FloatArray) -> FloatArray:
@@ -224,9 +237,32 @@ def repair_forest(ctx: SearchContext, regions: FloatArray, trees: list[int] | No
         reconnected, rewired, checked = _rewire_queue(ctx, orphan_slots)
         out.reconnected_orphans, out.rewired_nodes = reconnected, rewired
         out.checked_edges += checked
+        # 5. orphans beyond the queue's reach: bridge the frontier of each cut with one longer
+        # collision-free edge, then let the queue spread from it (a few rounds)
+        for _ in range(BRIDGE_ROUNDS):
+            left = np.flatnonzero(forest.alive & forest.orphaned & in_scope[np.maximum(forest.tree_ids, 0)])
+            if left.size == 0:
+                break
+            bridged, checked = _bridge_frontier(ctx, left)
+            out.checked_edges += checked
+            if bridged.size == 0:
+                break
+            out.bridged_orphans += len(bridged)
+            reconnected = int(np.count_nonzero(~forest.orphaned[left]))
+            rest = left[forest.alive[left] & forest.orphaned[left]]
+            if rest.size:
+                more, rewired, checked = _rewire_queue(ctx, rest)
+                out.rewired_nodes += rewired
+                out.checked_edges += checked
+                reconnected += more
+            out.reconnected_orphans += reconnected
     # orphans the queue could not reach stay (cost inf, never a parent): their edges are valid,
     # their connections still join other trees, and later insertions nearby re-adopt them
     out.orphans_left = int(np.count_nonzero(forest.alive & forest.orphaned))
+    # the removed nodes and orphans are clustered around the regions: compact the indices
+    # now, or every nearest query there (the re-growth samples there) steps over them
+    for t in chosen:
+        forest.index_of(t).compact(forest.positions)
     return out
 
 
@@ -253,6 +289,61 @@ def _refresh_costs(ctx: SearchContext, in_scope: NDArray[np.bool_]) -> int:
     return len(changed)
 
 
+BRIDGE_ROUNDS = 4
+"""Rounds of frontier bridging and rewire queue after the first queue (each round bridges every
+cut's frontier once)."""
+BRIDGE_FRONTIER = 16
+"""Orphans per tree (the nearest to its rooted part) offered a bridge edge per round."""
+BRIDGE_NEAREST = 8
+"""Rooted nodes tried per frontier orphan (nearest first, within ``orphan_bridge_steps``)."""
+
+
+def _bridge_frontier(ctx: SearchContext, orphan_slots: IntArray) -> tuple[IntArray, int]:
+    """Re-parent, per tree, the frontier orphans (those nearest to the rooted part) to a rooted
+    node farther than the neighbour radius but within ``orphan_bridge_steps`` steering steps,
+    through one collision-free edge each (one batch per tree), cheapest cost-to-root first.
+
+    The rewire queue reconnects an orphan only within the neighbour radius; when a subtree was
+    cut by an obstacle the rooted side often ends a few steps away (the cut edge's parent side
+    was pruned or removed), so a short bridge usually exists.  Returns (bridged slots, edges
+    checked).
+    """
+    forest = ctx.forest
+    pos = forest.positions
+    reach = ctx.options.orphan_bridge_steps * ctx.step
+    bridged: list[int] = []
+    checked = 0
+    tree_of = forest.tree_ids[orphan_slots]
+    for t in np.unique(tree_of).tolist():
+        orphans = orphan_slots[tree_of == t]
+        rooted = forest.tree_slots(t)
+        rooted = rooted[~forest.orphaned[rooted]]
+        if rooted.size == 0 or reach <= 0:
+            continue
+        kd = cKDTree(pos[rooted])
+        gap, _ = kd.query(pos[orphans])
+        front = orphans[np.argsort(gap)[:BRIDGE_FRONTIER]]
+        front = front[np.sort(gap)[: len(front)] <= reach]
+        if front.size == 0:
+            continue
+        k = min(BRIDGE_NEAREST, len(rooted))
+        dist, idx = kd.query(pos[front], k=k, distance_upper_bound=reach)
+        dist, idx = dist.reshape(len(front), k), idx.reshape(len(front), k)
+        row, col = np.nonzero(np.isfinite(dist))
+        u, v = front[row], rooted[idx[row, col]]
+        edge = ctx.cost.segments(pos[v], pos[u])
+        through = forest.costs[v] + edge
+        ok = ctx.edges_valid(pos[v], pos[u])
+        checked += len(u)
+        for j in np.flatnonzero(ok)[np.argsort(through[ok], kind="stable")].tolist():
+            a, b = int(u[j]), int(v[j])
+            if not forest.orphaned[a] or forest.orphaned[b] or not forest.alive[b]:
+                continue  # bridged already (through a cheaper edge) or its parent side moved
+            forest.set_parent(a, b, float(edge[j]))
+            bridged.append(a)
+    return np.array(bridged, dtype=np.intp), checked
+
+
 def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -> tuple[int, int, int]:
     """The rewire queue of thesis 5.4.1; returns (orphans reconnected, rooted nodes rewired, edges checked).
 
@@ -272,7 +363,7 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
     heap: list[tuple[float, int]] = []
     seeds: set[int] = set()
     for t, (_, members) in kd.items():
-        _, near = forest.near_many(t, pos[members], ctx.radius(t))
+        _, near = forest.near_many(t, pos[members], ctx.radius(t) * ctx.options.orphan_radius_factor)
         for v in np.unique(near).tolist():
             if v not in seeds:
                 seeds.add(v)
@@ -297,7 +388,7 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
         wave_tree = forest.tree_ids[wave_arr]
         for t in np.unique(wave_tree).tolist():
             group = wave_arr[wave_tree == t]
-            radius = ctx.radius(t)
+            radius = ctx.radius(t) * ctx.options.orphan_radius_factor
             rows, hit = forest.near_many(t, pos[group], radius)
             owners.append(group[rows])
             cands.append(hit)

@@ -101,6 +101,18 @@ class SpatialIndex:
         self._n_pending = 0
         self.rebuilds += 1
 
+    def compact(self, positions: FloatArray) -> bool:
+        """Rebuild now when any removed entry is left in the kd-tree; True when rebuilt.
+
+        A repair removes whole clustered subtrees (orphans leave the index): queries near such
+        a cluster would step over every dead entry (k-nearest queries of growing k) until the
+        lazy threshold of :meth:`_maybe_compact` is reached, so the repair compacts at once.
+        """
+        if len(self._kd_slots) == self._kd_live:
+            return False
+        self.rebuild(positions)
+        return True
+
     def _maybe_compact(self, positions: FloatArray) -> None:
         dead = len(self._kd_slots) - self._kd_live
         # removals (pruning, repair) leave dead entries that nearest() must step over: rebuild

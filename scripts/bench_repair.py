@@ -49,12 +49,19 @@ WORLDS = ("clutter25_100", "maze1_100", "clutter25_300", "maze1_300")
 QUICK_WORLDS = ("clutter25_100", "maze1_100")
 
 
-def _make_planner(problem: Any, seed: int, n_max: int) -> Any:
+BASELINE_REPAIR = {"orphan_radius_factor": 1.0, "regrow_time_s": 0.0, "correction_grow_time_s": 0.0}
+"""``--baseline-repair``: the repair before issue 12's quality work (rewire queue within the
+neighbour radius only, no re-growth, no growth in the local correction)."""
+
+
+def _make_planner(problem: Any, seed: int, n_max: int, overrides: dict[str, Any] | None = None) -> Any:
     from planners.multi_trrt_star import MultiTrrtStar
 
     planner = MultiTrrtStar(problem.si, seed=seed)
     planner.set_param("initial_temperature", TEMPERATURE)
     planner.set_param("max_nodes", n_max)
+    for name, value in (overrides or {}).items():
+        planner.set_param(name, value)
     planner.setProblemDefinition(problem.pdef)
     planner.setup()
     return planner
@@ -103,10 +110,12 @@ def _common_mean(a: Any, b: Any, pairs: list[tuple[int, int]]) -> tuple[float | 
     )
 
 
-def _fresh(problem: Any, seed: int, n_max: int, equal_s: float, target: Any, cap_s: float) -> dict[str, Any]:
+def _fresh(
+    problem: Any, seed: int, n_max: int, equal_s: float, target: Any, cap_s: float, item: dict[str, Any]
+) -> dict[str, Any]:
     from ompl import base as ob
 
-    planner = _make_planner(problem, seed, n_max)
+    planner = _make_planner(problem, seed, n_max, item.get("overrides"))
     planner.solve(ob.timedPlannerTerminationCondition(equal_s))
     at_equal = planner.result()
     pairs = [p for p in target.pairs if math.isfinite(target.cost_matrix[p])]
@@ -115,7 +124,8 @@ def _fresh(problem: Any, seed: int, n_max: int, equal_s: float, target: Any, cap
         "equal_time_s": planner.solve_time_s,
         "equal_time_pairs_connected": at_equal.pairs_connected,
         "equal_time_common_pairs": common,
-        "repaired_over_fresh_cost_at_equal_time": (repaired_mean / fresh_mean) if fresh_mean else 0.0,
+        # None: the fresh run connected none of the repaired pairs in that time (no ratio)
+        "repaired_over_fresh_cost_at_equal_time": (repaired_mean / fresh_mean) if fresh_mean else None,
     }
     goal = float(np.mean([target.cost_matrix[p] for p in pairs])) if pairs else math.inf
     reached = None
@@ -141,6 +151,8 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
 
     from ompl_ext.logs import set_ompl_log_level
     from ompl_ext.multigoal import make_disc_problem
+    from ompl_ext.validity import check_edges
+    from planners.grid_reference import grid_connectivity
     from robots.generators import thesis_world
     from tasks.world_events import count_invalid_paths, obstacle_region
 
@@ -149,7 +161,7 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
     world = thesis_world(item["world"], seed=0)
     problem = make_disc_problem(world)
     rng = np.random.default_rng(10_000 + item["seed"])
-    planner = _make_planner(problem, item["seed"], 0)
+    planner = _make_planner(problem, item["seed"], 0, item.get("overrides"))
     planner.set_param("stop_when_connected", True)
     started = time.perf_counter()
     planner.solve(ob.timedPlannerTerminationCondition(item["connect_cap_s"]))
@@ -197,9 +209,24 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
             "pair": [i, j],
             "blocked_pairs": len(blocked),
         }
+        # the independent answer to "does a way exist?": a dense-grid BFS on the changed world
+        # (the landmarks and the robot's configuration), same checker, h = extent / grid_cells
+        marks = world.landmarks if robot is None else np.vstack([world.landmarks, robot[None]])
+        grid = grid_connectivity(
+            marks,
+            world.low,
+            world.high,
+            problem.checker.is_valid_batch,
+            lambda a, b: check_edges(problem.checker, a, b, spacing),
+            item["grid_cells"],
+        )
+        record["grid_spacing"] = grid.spacing
+        record["grid_time_s"] = grid.build_time_s
         if robot is not None:
             correction = planner.local_path_correction(i, j, robot, regions=regions, old_path=old)
             record.update(
+                local_way_exists=bool(grid.joined[len(world.landmarks), j]),
+                local_grown_nodes=correction.grown_nodes,
                 local_correction_s=correction.time_s,
                 local_status=correction.status,
                 local_new_cost=correction.new_cost,
@@ -216,6 +243,18 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
         repaired = planner.result()
         global_s = time.perf_counter() - t0
         violations = planner.invariant_violations()
+        m = len(world.landmarks)
+        missing = [(a, b) for a in range(m) for b in range(a + 1, m) if not math.isfinite(repaired.cost_matrix[a, b])]
+        record.update(
+            disconnected_pairs=len(missing),
+            disconnected_no_way=sum(1 for a, b in missing if not grid.joined[a, b]),
+            disconnected_repair_failed=sum(1 for a, b in missing if grid.joined[a, b]),
+            regrowth_pairs=len(report.regrowth_pairs),
+            regrowth_reconnected=len(report.regrowth_reconnected),
+            regrowth_iterations=report.regrowth_iterations,
+            regrowth_s=report.regrowth_time_s,
+            orphans_left=report.orphans_left,
+        )
         record.update(
             global_repair_s=global_s,
             repair_only_s=report.time_s,
@@ -234,7 +273,9 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
             invariant_violations=violations,
             nodes=planner.forest.node_count,
         )
-        record.update(_fresh(problem, 7919 * (item["seed"] + 1) + k, n_max, global_s, repaired, item["fresh_cap_s"]))
+        record.update(
+            _fresh(problem, 7919 * (item["seed"] + 1) + k, n_max, global_s, repaired, item["fresh_cap_s"], item)
+        )
         out["events"].append(record)
         # planning continues between events (anytime), as in a run
         planner.solve(ob.timedPlannerTerminationCondition(item["between_s"]))
@@ -253,11 +294,21 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     repair_ratio = [
         e["global_repair_s"] / e["fresh_time_to_same_cost_s"] for e in events if e["fresh_time_to_same_cost_s"] > 0
     ]
-    cost_ratio = [e["repaired_over_fresh_cost_at_equal_time"] for e in events]
+    cost_ratio = [
+        e["repaired_over_fresh_cost_at_equal_time"]
+        for e in events
+        if e["repaired_over_fresh_cost_at_equal_time"] is not None
+    ]
+    with_robot = [e for e in events if "local_status" in e]
     return {
         "events": len(events),
         "local_correction_s": {"median": _pct(local, 50), "p95": _pct(local, 95), "n": len(local)},
-        "local_correction_found_path": sum(1 for e in events if e.get("local_status") == "EXACT_SOLUTION"),
+        "local_correction_found_path": sum(1 for e in with_robot if e["local_status"] == "EXACT_SOLUTION"),
+        "local_correction_no_way": sum(1 for e in with_robot if not e["local_way_exists"]),
+        "local_correction_failed_with_way": sum(
+            1 for e in with_robot if e["local_way_exists"] and e["local_status"] != "EXACT_SOLUTION"
+        ),
+        "local_correction_grown": sum(1 for e in with_robot if e["local_grown_nodes"] > 0),
         "global_repair_s": {"median": _pct(repair, 50), "p95": _pct(repair, 95)},
         "fresh_time_to_same_cost_s": {
             "median": _pct(fresh_t, 50),
@@ -266,19 +317,30 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "global_repair_over_fresh_time_to_same_cost": {"median": _pct(repair_ratio, 50)},
         "repaired_over_fresh_cost_at_equal_time": {
             "median": _pct(cost_ratio, 50),
+            "comparable_events": len(cost_ratio),
             "fresh_connected_none_events": sum(1 for e in events if e["equal_time_common_pairs"] == 0),
         },
         "invalid_paths": sum(e["invalid_paths"] + e.get("local_invalid", 0) for e in events),
         "invariant_violations": sum(len(e["invariant_violations"]) for e in events),
-        "pairs_disconnected_after_repair": sum(1 for e in events if e["pairs_connected"] < 10),
+        "pairs_disconnected_after_repair": sum(1 for e in events if e["disconnected_pairs"] > 0),
+        "disconnected_pairs": {
+            "total": sum(e["disconnected_pairs"] for e in events),
+            "no_way_exists": sum(e["disconnected_no_way"] for e in events),
+            "repair_failed": sum(e["disconnected_repair_failed"] for e in events),
+            "events_with_repair_failure": sum(1 for e in events if e["disconnected_repair_failed"] > 0),
+        },
+        "regrowth_s": {
+            "median": _pct([e["regrowth_s"] for e in events], 50),
+            "p95": _pct([e["regrowth_s"] for e in events], 95),
+        },
         "per_event": [{"world": r["world"], "seed": r["seed"], **e} for r in runs for e in r.get("events", [])],
         "items": [{k: v for k, v in r.items() if k != "events"} for r in runs],
     }
 
 
 def targets(s: dict[str, Any]) -> dict[str, Any]:
-    def le(value: float | None, bound: float) -> bool:
-        return value is not None and value <= bound
+    def le(value: float | None, bound: float) -> bool | None:
+        return None if value is None else value <= bound  # None: not measurable in this run
 
     return {
         "local_correction_median_le_50ms": le(s["local_correction_s"]["median"], 0.05),
@@ -289,6 +351,8 @@ def targets(s: dict[str, Any]) -> dict[str, Any]:
         "repaired_cost_le_1.03x_fresh_at_equal_time": le(s["repaired_over_fresh_cost_at_equal_time"]["median"], 1.03),
         "zero_invalid_paths": s["invalid_paths"] == 0,
         "zero_invariant_violations": s["invariant_violations"] == 0,
+        "no_repair_failure_where_a_way_exists": s["disconnected_pairs"]["repair_failed"] == 0,
+        "no_local_correction_failure_where_a_way_exists": s["local_correction_failed_with_way"] == 0,
     }
 
 
@@ -304,6 +368,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--connect-cap", type=float, default=120.0, help="seconds to connect every pair")
     parser.add_argument("--fresh-cap", type=float, default=60.0, help="seconds cap of a fresh run")
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--grid-cells", type=int, default=800, help="cells of the dense-grid way check")
+    parser.add_argument(
+        "--baseline-repair",
+        action="store_true",
+        help="the repair before issue 12's work: " + ", ".join(f"{k}={v}" for k, v in BASELINE_REPAIR.items()),
+    )
     parser.add_argument("--serial", action="store_true", help="run in this process")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -322,6 +392,8 @@ def main(argv: list[str] | None = None) -> int:
             "between_s": args.between,
             "connect_cap_s": args.connect_cap,
             "fresh_cap_s": args.fresh_cap if not args.quick else min(args.fresh_cap, 30.0),
+            "grid_cells": args.grid_cells,
+            "overrides": dict(BASELINE_REPAIR) if args.baseline_repair else {},
         }
         for s in range(seeds)
         for w in worlds
@@ -341,6 +413,7 @@ def main(argv: list[str] | None = None) -> int:
             items_planned=len(items),
             wall_s=time.perf_counter() - started,
             machine="2 cores shared with other processes",
+            baseline_repair=args.baseline_repair,
             errors=[r for r in runs if "error" in r],
         )
         report["targets"] = targets(report)

@@ -1,0 +1,198 @@
+"""Re-growth after a repair: the trees of the pairs a repair left without a path keep expanding.
+
+The rewire queue of :mod:`planners.repair` reconnects an orphan only through a rooted node of
+its own tree within reach.  An obstacle across a thin branch (a maze corridor, a gap between
+two clutter obstacles) leaves whole subtrees with no such node: they stay orphans and the pairs
+whose paths ran through them have none.  A way around may still exist; finding it needs new
+nodes.  So, within a budget (``regrow_time_s``, ``regrow_iterations`` of
+:class:`planners.multi_trrt_options.MultiTrrtOptions`), the planner continues Algorithm 1 on
+the trees of those pairs only, with the sample of line 7 biased (``regrow_bias``) half to the
+neighbourhood of an orphan of the expanding tree, one of the few nearest to the tree's rooted
+part (the frontier of the cut: a node placed there re-adopts the orphans around it through
+the insertion's rewiring, subtree and connections included) and half to the
+changed regions grown by a few steps (where the way around is), until every such pair has a
+path again or the budget is spent.  A pair whose every way is blocked keeps no path (``inf``):
+the budget bounds the time spent finding that out.
+
+This is the thesis's "planning continues on the repaired trees" (5.4.2, Algorithm 3) made
+part of the repair, with RRTX's choice of where to sample after a change (near the orphans).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from ompl_ext.spaces import space_bounds
+
+if TYPE_CHECKING:
+    from planners.multi_trrt_star import MultiTrrtStar
+
+FloatArray = NDArray[np.float64]
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["RegrowthReport", "disconnected_pairs", "regrow"]
+
+FRONTIER = 16
+"""Orphans nearest to their tree's rooted nodes that the orphan-biased samples are drawn near."""
+FRONTIER_SPREAD = 2.0
+"""Standard deviation of a frontier sample around its orphan, in steering steps."""
+CHECK_EVERY = 32
+"""Iterations between two checks of the targets (one Dijkstra over the forest per check)."""
+GROW_STEPS = 4.0
+"""The changed regions are grown by this many steering steps for the region-biased samples."""
+
+
+@dataclass(frozen=True)
+class RegrowthReport:
+    """What the re-growth after one repair did."""
+
+    target_pairs: tuple[tuple[int, int], ...]
+    """Pairs (i < j) without a path after the repair, both trees unblocked: the targets."""
+    reconnected_pairs: tuple[tuple[int, int], ...]
+    """Targets that have a path again when the re-growth ended."""
+    iterations: int
+    """Iterations of Alg. 1 run (samples drawn)."""
+    nodes_added: int
+    """Net change of the node count (pruning at N_max may hold it at the cap)."""
+    time_s: float
+    budget_spent: bool
+    """True when the re-growth stopped at its time or iteration budget (some target left)."""
+
+
+def disconnected_pairs(planner: MultiTrrtStar) -> list[tuple[int, int]]:
+    """Pairs (i < j) whose trees hold no path, neither tree blocked (a landmark in collision)."""
+    ctx = planner.context
+    assert ctx is not None
+    costs = planner._pair_tree_costs()
+    m = len(costs)
+    return [
+        (i, j)
+        for i in range(m)
+        for j in range(i + 1, m)
+        if not math.isfinite(costs[i, j]) and i not in ctx.blocked and j not in ctx.blocked
+    ]
+
+
+def regrow(planner: MultiTrrtStar, regions: FloatArray, pairs: list[tuple[int, int]]) -> RegrowthReport:
+    """Expand the trees of ``pairs`` (biased, see the module docstring) until they all have a
+    path again or the options' budget is spent."""
+    ctx = planner.context
+    assert ctx is not None
+    opts = planner.options
+    started = time.perf_counter()
+    nodes_before = ctx.forest.node_count
+    targets = [p for p in pairs if p[0] not in ctx.blocked and p[1] not in ctx.blocked]
+    if not targets or opts.regrow_time_s <= 0:
+        return RegrowthReport(tuple(targets), (), 0, 0, 0.0, bool(targets))
+    low, high = space_bounds(planner.getSpaceInformation())
+    rng = planner.rng
+    forest, step = ctx.forest, ctx.step
+    d = forest.dimension
+    grown = np.stack(
+        [np.maximum(regions[:, 0] - GROW_STEPS * step, low), np.minimum(regions[:, 1] + GROW_STEPS * step, high)],
+        axis=1,
+    )
+    bias = opts.regrow_bias
+
+    frontier: dict[int, tuple[int, FloatArray]] = {}
+
+    def frontier_of(tree: int) -> FloatArray:
+        # the orphans nearest to the tree's rooted nodes (refreshed as orphans are re-adopted):
+        # sampling near them grows the rooted part across the cut; a sample near a far orphan
+        # mostly pulls a rooted node against a wall
+        orphans = forest.orphans_of(tree)
+        cached = frontier.get(tree)
+        if cached is not None and cached[0] == len(orphans):
+            return cached[1]
+        points = np.zeros((0, d))
+        rooted = forest.tree_slots(tree)
+        rooted = rooted[~forest.orphaned[rooted]]
+        if orphans.size and rooted.size:
+            # the orphaned subtrees that hold a connection to another tree are the ones that
+            # reconnect pairs: their frontier first (all orphans when none holds one)
+            useful = [
+                sub
+                for sub in (forest.subtree(r) for r in orphans[forest.parents[orphans] < 0].tolist())
+                if np.any(ctx.connections.connection_mask(sub))
+            ]
+            pool = np.concatenate(useful) if useful else orphans
+            gap, _ = cKDTree(forest.positions[rooted]).query(forest.positions[pool])
+            points = forest.positions[pool[np.argsort(gap)[:FRONTIER]]]
+        frontier[tree] = (len(orphans), points)
+        return points
+
+    def sampler(tree: int) -> FloatArray | None:
+        u = float(rng.random())
+        if u >= bias:
+            return None  # the usual sample: uniform or another root (goal bias)
+        if u < 0.5 * bias:
+            points = frontier_of(tree)
+            if len(points):
+                q = points[int(rng.integers(len(points)))] + rng.normal(0.0, FRONTIER_SPREAD * step, d)
+                return np.asarray(np.clip(q, low, high), dtype=np.float64)
+        box = grown[int(rng.integers(len(grown)))]
+        return np.asarray(box[0] + rng.random(d) * (box[1] - box[0]), dtype=np.float64)
+
+    ctx.regrowing = True
+    try:
+        left, iterations, budget_spent = _grow(planner, sampler, targets, started)
+    finally:
+        ctx.regrowing = False
+    planner._pair_cache = None
+    planner._result_cache = None
+    reconnected = tuple(p for p in targets if p not in left)
+    report = RegrowthReport(
+        tuple(targets),
+        reconnected,
+        iterations,
+        ctx.forest.node_count - nodes_before,
+        time.perf_counter() - started,
+        budget_spent,
+    )
+    logger.debug("%s: re-growth %s", planner.getName(), report)
+    return report
+
+
+def _grow(
+    planner: MultiTrrtStar,
+    sampler: Callable[[int], FloatArray | None],
+    targets: list[tuple[int, int]],
+    started: float,
+) -> tuple[list[tuple[int, int]], int, bool]:
+    """The loop of :func:`regrow`; returns (targets left, iterations, budget spent)."""
+    opts = planner.options
+    low, high = space_bounds(planner.getSpaceInformation())
+    rng = planner.rng
+    trees = sorted({t for p in targets for t in p})
+    left = list(targets)
+    iterations = 0
+    budget_spent = False
+    while left:
+        if iterations % CHECK_EVERY == 0:
+            if iterations:
+                planner._pair_cache = None
+                costs = planner._pair_tree_costs()
+                left = [p for p in left if not math.isfinite(costs[p])]
+                if not left:
+                    break
+            if time.perf_counter() - started >= opts.regrow_time_s or (
+                opts.regrow_iterations and iterations >= opts.regrow_iterations
+            ):
+                budget_spent = True
+                break
+            trees = sorted({t for p in left for t in p})
+        tree = trees[iterations % len(trees)]
+        planner.iterations += 1
+        iterations += 1
+        planner._iterate(tree, rng, low, high, sampler)
+    return left, iterations, budget_spent
