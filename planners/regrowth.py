@@ -178,16 +178,16 @@ def _grow(
     iterations = 0
     budget_spent = False
     while left:
-        if iterations % CHECK_EVERY == 0:
-            if iterations:
-                planner._pair_cache = None
-                costs = planner._pair_tree_costs()
-                left = [p for p in left if not math.isfinite(costs[p])]
-                if not left:
-                    break
-            if time.perf_counter() - started >= opts.regrow_time_s or (
-                opts.regrow_iterations and iterations >= opts.regrow_iterations
-            ):
+        spent = time.perf_counter() - started >= opts.regrow_time_s or (
+            opts.regrow_iterations and iterations >= opts.regrow_iterations
+        )
+        if spent or (iterations and iterations % CHECK_EVERY == 0):
+            planner._pair_cache = None
+            costs = planner._pair_tree_costs()
+            left = [p for p in left if not math.isfinite(costs[p])]
+            if not left:
+                break
+            if spent:
                 budget_spent = True
                 break
             trees = sorted({t for p in left for t in p})
