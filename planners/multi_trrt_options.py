@@ -79,6 +79,9 @@ class MultiTrrtOptions:
     """Multiplier of the neighbour radius (Eq. 4.4) within which the repair's rewire queue
     looks for a rooted node of the orphan's own tree to re-parent it to (>= 1; the edge is
     collision-checked, so a wider ball only finds more candidates)."""
+    repair_rewire_rooted: bool = True
+    """The repair's rewire queue also re-parents rooted neighbours whose cost-to-root drops
+    through a popped node (RRTX's rewireNeighbors); False: it only reconnects orphans."""
     orphan_bridge_steps: float = 12.0
     """After the rewire queue, the orphans nearest to their tree's rooted part may be re-parented
     through one collision-free edge up to this many steering steps (``range``) long (0: off)."""

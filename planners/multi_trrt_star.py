@@ -92,6 +92,7 @@ _PARAMS: list[tuple[str, type, str]] = [
     ("graph_paths", bool, "0,1"),
     ("single_tree", bool, "0,1"),
     ("orphan_radius_factor", float, "1.:0.5:10."),
+    ("repair_rewire_rooted", bool, "0,1"),
     ("orphan_bridge_steps", float, "0.:1.:100."),
     ("regrow_time_s", float, "0.:0.1:60."),
     ("regrow_iterations", int, "0:1000:10000000"),

@@ -46,6 +46,12 @@ FRONTIER = 16
 """Orphans nearest to their tree's rooted nodes that the orphan-biased samples are drawn near."""
 FRONTIER_SPREAD = 2.0
 """Standard deviation of a frontier sample around its orphan, in steering steps."""
+BRIDGE_BATCH = 64
+"""Candidate node pairs checked per batch by :func:`bridge_trees`."""
+BRIDGE_TRIES = 256
+"""Candidate node pairs tried at most per two groups of trees."""
+BRIDGE_EVERY = 4
+"""Checks of the targets between two rounds of :func:`bridge_trees` during the re-growth."""
 CHECK_EVERY = 32
 """Iterations between two checks of the targets (one Dijkstra over the forest per check)."""
 GROW_STEPS = 4.0
@@ -163,6 +169,87 @@ def regrow(planner: MultiTrrtStar, regions: FloatArray, pairs: list[tuple[int, i
     return report
 
 
+def _components(costs: FloatArray, blocked: set[int]) -> list[list[int]]:
+    """Groups of landmarks joined by finite pair costs (blocked trees left out)."""
+    m = len(costs)
+    label = list(range(m))
+
+    def find(a: int) -> int:
+        while label[a] != a:
+            label[a] = label[label[a]]
+            a = label[a]
+        return a
+
+    for i in range(m):
+        for j in range(i + 1, m):
+            if math.isfinite(costs[i, j]):
+                label[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for t in range(m):
+        if t not in blocked:
+            groups.setdefault(find(t), []).append(t)
+    return list(groups.values())
+
+
+def bridge_trees(planner: MultiTrrtStar, targets: list[tuple[int, int]]) -> int:
+    """connectTrees (Alg. 1 lines 20-25) between the existing nodes of two groups of trees that
+    the repair split: for every two groups holding a target pair, the closest node pairs
+    (rooted nodes of a tree of each group within the neighbour radius), cheapest first, are
+    checked in batches; the first collision-free one is inserted into the first node's tree at
+    the second node's state (the usual parent search and rewiring; pruning at the cap) and
+    recorded as a connection.  The trees overlap where they grew side by side, so a cut pair
+    is often one edge away from being joined again.  Returns the connections added.
+    """
+    from planners.insertion import insert_state
+
+    ctx = planner.context
+    assert ctx is not None
+    forest = ctx.forest
+    pos = forest.positions
+    costs = planner._pair_tree_costs()
+    groups = _components(costs, ctx.blocked | ctx.virtual)
+    where = {t: g for g, members in enumerate(groups) for t in members}
+    wanted = {
+        (min(where[i], where[j]), max(where[i], where[j]))
+        for i, j in targets
+        if i in where and j in where and where[i] != where[j]
+    }
+    added = 0
+    rooted = forest.alive & ~forest.orphaned
+    for ga, gb in sorted(wanted):
+        a_slots = np.flatnonzero(rooted & np.isin(forest.tree_ids, groups[ga]))
+        b_slots = np.flatnonzero(rooted & np.isin(forest.tree_ids, groups[gb]))
+        if a_slots.size == 0 or b_slots.size == 0:
+            continue
+        radius = max(ctx.radius(t) for t in groups[ga] + groups[gb])
+        near = cKDTree(pos[a_slots]).sparse_distance_matrix(cKDTree(pos[b_slots]), radius, output_type="ndarray")
+        logger.debug("bridge groups %s / %s: %d node pairs within %.3g", groups[ga], groups[gb], len(near), radius)
+        if len(near) == 0:
+            continue
+        u, v, dist = a_slots[near["i"]], b_slots[near["j"]], near["v"]
+        keep = dist > 1e-12
+        u, v, dist = u[keep], v[keep], dist[keep]
+        order = np.argsort(forest.costs[u] + dist + forest.costs[v], kind="stable")
+        for start in range(0, min(len(order), BRIDGE_TRIES), BRIDGE_BATCH):
+            k = order[start : start + BRIDGE_BATCH]
+            ok = np.flatnonzero(ctx.edges_valid(pos[u[k]], pos[v[k]]))
+            if ok.size == 0:
+                continue
+            a, b = int(u[k[ok[0]]]), int(v[k[ok[0]]])
+            ta, tb = int(forest.tree_ids[a]), int(forest.tree_ids[b])
+            if ta == tb:
+                break
+            q = np.array(pos[b])
+            slot = insert_state(ctx, q, float(forest.state_costs[b]), [ta], [a]).get(ta)
+            if slot is not None and forest.alive[b]:
+                ctx.connections.add(ta, slot, tb, b)
+                added += 1
+            break
+    if added:
+        planner._pair_cache = None
+    return added
+
+
 def _grow(
     planner: MultiTrrtStar,
     sampler: Callable[[int], FloatArray | None],
@@ -176,13 +263,16 @@ def _grow(
     trees = sorted({t for p in targets for t in p})
     left = list(targets)
     iterations = 0
+    bridges = 0
     budget_spent = False
     while left:
         spent = time.perf_counter() - started >= opts.regrow_time_s or (
             opts.regrow_iterations and iterations >= opts.regrow_iterations
         )
-        if spent or (iterations and iterations % CHECK_EVERY == 0):
+        if spent or iterations % CHECK_EVERY == 0:
             planner._pair_cache = None
+            if iterations % (BRIDGE_EVERY * CHECK_EVERY) == 0 and bridge_trees(planner, left):
+                bridges += 1
             costs = planner._pair_tree_costs()
             left = [p for p in left if not math.isfinite(costs[p])]
             if not left:

@@ -407,8 +407,12 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
             continue
         edge = ctx.cost.segments(pos[owner], pos[cand])
         through = forest.costs[owner] + edge
-        # thesis 5.4.1: the queue reconnects orphans (rooted nodes improve by later rewiring)
-        better = forest.orphaned[cand] & np.isfinite(through)
+        # thesis 5.4.1: the queue reconnects orphans; with ``repair_rewire_rooted`` a rooted
+        # neighbour whose cost drops through the popped node is re-parented too (RRTX's
+        # rewireNeighbors inside reduceInconsistency)
+        drop = through < forest.costs[cand] - 1e-9 * (1.0 + through)
+        rooted_too = ctx.options.repair_rewire_rooted
+        better = np.isfinite(through) & (forest.orphaned[cand] | (drop if rooted_too else False))
         cand, owner, edge, through = cand[better], owner[better], edge[better], through[better]
         if cand.size == 0:
             continue
@@ -420,7 +424,16 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
             if not forest.alive[u] or forest.orphaned[v] or not forest.costs[v] + e < forest.costs[u]:
                 continue
             if not forest.orphaned[u]:
-                continue  # reconnected earlier in this wave through a cheaper node
+                # a rooted node (or an orphan reconnected earlier in this wave): rewire it when
+                # its cost still drops and v is not below it
+                if not rooted_too or not forest.costs[v] + e < forest.costs[u] - 1e-9 * (1.0 + forest.costs[u]):
+                    continue
+                if forest.is_ancestor(u, v):
+                    continue
+                forest.set_parent(u, v, e)
+                rewired += 1
+                heapq.heappush(heap, (float(forest.costs[u]), u))
+                continue
             forest.set_parent(u, v, e)
             sub = forest.subtree(u)
             reconnected += len(sub)
