@@ -85,7 +85,7 @@ class MultiTrrtOptions:
     orphan_bridge_steps: float = 12.0
     """After the rewire queue, the orphans nearest to their tree's rooted part may be re-parented
     through one collision-free edge up to this many steering steps (``range``) long (0: off)."""
-    regrow_time_s: float = 0.5
+    regrow_time_s: float = 1.5
     """Wall-clock budget (seconds) of the re-growth after a repair: while a pair that the
     repair left without a path has both trees unblocked, their trees keep expanding, sampling
     biased to their orphans and the changed regions, until every such pair reconnects or the

@@ -52,6 +52,8 @@ BRIDGE_TRIES = 256
 """Candidate node pairs tried at most per two groups of trees."""
 BRIDGE_EVERY = 4
 """Checks of the targets between two rounds of :func:`bridge_trees` during the re-growth."""
+CONNECT_STEPS = 10
+"""Extensions toward one sample at most (RRT-Connect's CONNECT), each an iteration of the budget."""
 CHECK_EVERY = 32
 """Iterations between two checks of the targets (one Dijkstra over the forest per check)."""
 GROW_STEPS = 4.0
@@ -250,6 +252,10 @@ def bridge_trees(planner: MultiTrrtStar, targets: list[tuple[int, int]]) -> int:
     return added
 
 
+def _constant(q: FloatArray) -> Callable[[int], FloatArray | None]:
+    return lambda _tree: q
+
+
 def _grow(
     planner: MultiTrrtStar,
     sampler: Callable[[int], FloatArray | None],
@@ -260,29 +266,51 @@ def _grow(
     opts = planner.options
     low, high = space_bounds(planner.getSpaceInformation())
     rng = planner.rng
+    assert planner.context is not None
+    forest = planner.context.forest
     trees = sorted({t for p in targets for t in p})
     left = list(targets)
     iterations = 0
-    bridges = 0
+    rounds = 0
+    checks = 0
+    next_check = 0
     budget_spent = False
-    while left:
-        spent = time.perf_counter() - started >= opts.regrow_time_s or (
+
+    def spent() -> bool:
+        return time.perf_counter() - started >= opts.regrow_time_s or bool(
             opts.regrow_iterations and iterations >= opts.regrow_iterations
         )
-        if spent or iterations % CHECK_EVERY == 0:
+
+    while left:
+        out_of_budget = spent()
+        if out_of_budget or iterations >= next_check:
+            next_check = iterations + CHECK_EVERY
             planner._pair_cache = None
-            if iterations % (BRIDGE_EVERY * CHECK_EVERY) == 0 and bridge_trees(planner, left):
-                bridges += 1
+            if checks % BRIDGE_EVERY == 0:
+                bridge_trees(planner, left)
+            checks += 1
             costs = planner._pair_tree_costs()
             left = [p for p in left if not math.isfinite(costs[p])]
             if not left:
                 break
-            if spent:
+            if out_of_budget:
                 budget_spent = True
                 break
             trees = sorted({t for p in left for t in p})
-        tree = trees[iterations % len(trees)]
-        planner.iterations += 1
-        iterations += 1
-        planner._iterate(tree, rng, low, high, sampler)
+        tree = trees[rounds % len(trees)]
+        rounds += 1
+        q = sampler(tree)
+        if q is None:
+            q = planner._sample(tree, rng, low, high)
+        # RRT-Connect's CONNECT: keep extending toward the same sample while it gets closer
+        # (one sample then crosses a corridor, not one step of it)
+        gap = math.inf
+        for _ in range(CONNECT_STEPS):
+            planner.iterations += 1
+            iterations += 1
+            planner._iterate(tree, rng, low, high, _constant(q))
+            _, now = forest.nearest(tree, q)
+            if now <= 1e-9 or now >= gap - 1e-9 or spent():
+                break
+            gap = now
     return left, iterations, budget_spent
