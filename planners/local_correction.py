@@ -176,19 +176,18 @@ def merge_pair_trees(
 
 def _local_repair(
     ctx: SearchContext, trees: tuple[int, ...], regions: FloatArray
-) -> tuple[IntArray, IntArray, tuple[IntArray, IntArray, FloatArray], ForestRepair]:
+) -> tuple[IntArray, IntArray, ForestRepair]:
     """Algorithm 2 lines 5-7 for the merge, vectorised, without touching the planner's trees.
 
     invalidateNodes: the pair's nodes inside a region are re-checked (one batch) and the edges
     whose swept segment meets a region (one batch).  updateOrphans / rewireTree: the nodes cut
     off are those the best-first merge no longer reaches; what reconnects them are the bypass
-    edges, every pair of valid neighbours (within the neighbour radius) near a region, costed
-    and checked in one batch.  The merge's best-first expansion (lowest cost to the goal
+    edges (:func:`_bypass_edges`, computed only when the merge without them does not reach the
+    robot: most changes leave a way around in the trees, and the bypass batch is the bulk of a
+    correction's collision checks).  The merge's best-first expansion (lowest cost to the goal
     first, relaxing every edge) then is the rewire queue ordered by cost-to-root of RRTX's
     reduceInconsistency, over the tree edges plus these new ones.
     """
-    from scipy.spatial import cKDTree
-
     forest = ctx.forest
     out = ForestRepair()
     members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, list(trees)))
@@ -203,12 +202,28 @@ def _local_repair(
     child = child[~is_bad[forest.parents[child]]]
     swept = child[segments_meet_boxes(pos[forest.parents[child]], pos[child], regions)]
     bad_edges = swept[~ctx.edges_valid(pos[forest.parents[swept]], pos[swept])] if swept.size else swept
-    # bypass edges between valid neighbours around the regions
+    out.invalidated_nodes = len(bad_nodes)
+    out.invalidated_edges = len(bad_edges)
+    out.checked_edges += len(swept)
+    return bad_nodes, bad_edges, out
+
+
+def _bypass_edges(
+    ctx: SearchContext, trees: tuple[int, ...], regions: FloatArray, bad_nodes: IntArray, out: ForestRepair
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """rewireTree's new edges: every pair of valid nodes of ``trees`` within the neighbour radius
+    around the regions, checked and costed in one batch (counted in ``out``)."""
+    from scipy.spatial import cKDTree
+
+    forest = ctx.forest
+    pos = forest.positions
+    members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, list(trees)))
+    is_bad = np.zeros(forest.used, dtype=bool)
+    is_bad[bad_nodes] = True
     radius = max(ctx.radius(t) for t in trees)
     grown = np.stack([regions[:, 0] - radius, regions[:, 1] + radius], axis=1)
     around = members[points_in_boxes(pos[members], grown) & ~is_bad[members]]
-    empty = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
-    bypass = empty
+    bypass = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
     if len(around) > 1:
         pairs = cKDTree(pos[around]).query_pairs(radius, output_type="ndarray")
         if len(pairs):
@@ -219,11 +234,57 @@ def _local_repair(
             out.checked_edges += len(a)
             a, b = a[ok], b[ok]
             bypass = (a, b, ctx.cost.segments(pos[a], pos[b]))
-    out.invalidated_nodes = len(bad_nodes)
-    out.invalidated_edges = len(bad_edges)
-    out.checked_edges += len(swept)
     out.bypass_edges = len(bypass[0])
-    return bad_nodes, bad_edges, bypass, out
+    return bypass
+
+
+def _merge(
+    ctx: SearchContext,
+    start_tree: int,
+    goal_tree: int,
+    via: tuple[int, ...],
+    removed: tuple[IntArray | None, IntArray | None, tuple[IntArray, IntArray, FloatArray] | None],
+) -> tuple[MergedTree, SearchContext]:
+    """The merged tree (left-out nodes and edges, bypass edges) and a search context over it."""
+    merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree, *removed, via_trees=via)
+    sub = SearchContext(
+        forest=merged.forest,
+        connections=ConnectionSet(),
+        transition=TransitionTest(1, ctx.transition.options),
+        cost=ctx.cost,
+        edges_valid=ctx.edges_valid,
+        states_valid=ctx.states_valid,
+        options=replace(ctx.options, max_nodes=0),
+        step=ctx.step,
+        eta=ctx.eta,
+        volume=ctx.volume,
+    )
+    return merged, sub
+
+
+def _attach(ctx: SearchContext, sub: SearchContext, robot_state: FloatArray) -> FloatArray | None:
+    """Line 8: the robot joins the merged tree through its cheapest collision-free neighbour (or,
+    failing that, the cheapest of a wider ball, bounded work); its path down to the goal, or None."""
+    forest = sub.forest
+    nearest, dist = forest.nearest(0, robot_state)
+    if nearest < 0:
+        return None
+    if dist <= 1e-12:
+        return np.asarray(forest.positions[forest.path_to_root(nearest)], dtype=np.float64)
+    found = parent_candidates(sub, robot_state, [0], [nearest], stop_early=False)
+    at = int(found.parent_at[0])
+    if at >= 0:
+        parent = int(found.cand[at])
+    else:
+        wider = forest.near(0, robot_state, max(2.0 * dist, 2.0 * sub.radius(0)))
+        through = forest.costs[wider] + np.linalg.norm(forest.positions[wider] - robot_state, axis=1)
+        order = wider[np.argsort(through)][:64]
+        ok = ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
+        hits = np.flatnonzero(ok)
+        if hits.size == 0:
+            return None
+        parent = int(order[hits[0]])
+    return np.vstack([robot_state[None], forest.positions[forest.path_to_root(parent)]])
 
 
 def remaining_path(path: FloatArray, robot_state: FloatArray) -> FloatArray:
@@ -269,25 +330,17 @@ def correct_path(
     fixed = None
     removed: tuple[IntArray | None, IntArray | None, tuple[IntArray, IntArray, FloatArray] | None] = (None, None, None)
     if regions is not None and len(regions):
-        bad_nodes, bad_edges, bypass, fixed = _local_repair(ctx, trees, regions)
-        removed = (bad_nodes, bad_edges, bypass)
-        merged = merge_pair_trees(
-            ctx.forest, ctx.connections, start_tree, goal_tree, bad_nodes, bad_edges, bypass, via_trees=via
-        )
-    else:
-        merged = merge_pair_trees(ctx.forest, ctx.connections, start_tree, goal_tree, via_trees=via)
-    sub = SearchContext(
-        forest=merged.forest,
-        connections=ConnectionSet(),
-        transition=TransitionTest(1, ctx.transition.options),
-        cost=ctx.cost,
-        edges_valid=ctx.edges_valid,
-        states_valid=ctx.states_valid,
-        options=replace(ctx.options, max_nodes=0),
-        step=ctx.step,
-        eta=ctx.eta,
-        volume=ctx.volume,
-    )
+        bad_nodes, bad_edges, fixed = _local_repair(ctx, trees, regions)
+        removed = (bad_nodes, bad_edges, None)
+    merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
+    states = _attach(ctx, sub, robot_state)
+    if states is None and fixed is not None:
+        # the trees alone do not reach the robot any more: add the bypass edges (rewireTree)
+        assert regions is not None and removed[0] is not None
+        bypass = _bypass_edges(ctx, trees, regions, removed[0], fixed)
+        removed = (removed[0], removed[1], bypass)
+        merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
+        states = _attach(ctx, sub, robot_state)
     if fixed is not None:
         members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, list(trees))))
         fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)
@@ -297,78 +350,58 @@ def correct_path(
         rest = remaining_path(old_path, robot_state)
         old_cost = float(np.sum(ctx.cost.segments(rest[:-1], rest[1:]))) if len(rest) > 1 else 0.0
     forest = merged.forest
-    nearest, dist = forest.nearest(0, robot_state)
     none = np.zeros((0, d))
-    if nearest < 0:
+    if forest.node_count == 0:
         return PathCorrection(
             "TIMEOUT", none, float("inf"), old_cost, time.perf_counter() - started, 0, fixed, "the merged tree is empty"
         )
-    if dist <= 1e-12:
-        chain = forest.path_to_root(nearest)
-        states = forest.positions[chain]
-    else:
-        found = parent_candidates(sub, robot_state, [0], [nearest], stop_early=False)
-        at = int(found.parent_at[0])
-        if at < 0:
-            # no valid edge in the neighbourhood: the cheapest few of a wider ball (bounded work)
-            wider = forest.near(0, robot_state, max(2.0 * dist, 2.0 * sub.radius(0)))
-            through = forest.costs[wider] + np.linalg.norm(forest.positions[wider] - robot_state, axis=1)
-            order = wider[np.argsort(through)][:64]
-            ok = ctx.edges_valid(np.repeat(robot_state[None], len(order), axis=0), forest.positions[order])
-            hits = np.flatnonzero(ok)
-            parent = int(order[hits[0]]) if hits.size else -1
-        else:
-            parent = int(found.cand[at])
-        if parent >= 0:
-            chain = forest.path_to_root(parent)
-            states = np.vstack([robot_state[None], forest.positions[chain]])
-        else:
-            # the merge does not reach the robot: a short growth of the merged tree, in budget
-            message = "no collision-free edge from the robot's configuration to the merged tree"
-            if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0:
-                return PathCorrection(
-                    "TIMEOUT",
-                    none,
-                    float("inf"),
-                    old_cost,
-                    time.perf_counter() - started,
-                    forest.node_count,
-                    fixed,
-                    message,
-                )
-            from planners.correction_growth import grow_to_robot
-
-            grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng)
-            if grown.states is None:
-                return PathCorrection(
-                    "TIMEOUT",
-                    none,
-                    float("inf"),
-                    old_cost,
-                    time.perf_counter() - started,
-                    forest.node_count,
-                    fixed,
-                    f"{message}, nor after a short growth ({grown.iterations} iterations, "
-                    f"{grown.nodes_added} nodes, {grown.time_s:.3f} s): re-plan globally",
-                    grown.nodes_added,
-                    grown.iterations,
-                )
-            states = np.asarray(grown.states, dtype=np.float64)
-            if callable(post_process) and len(states) > 2:
-                states = post_process(states)
-            cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
+    if states is None:
+        # the merge does not reach the robot: a short growth of the merged tree, in budget
+        message = "no collision-free edge from the robot's configuration to the merged tree"
+        if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0:
             return PathCorrection(
-                "EXACT_SOLUTION",
-                states,
-                cost,
+                "TIMEOUT",
+                none,
+                float("inf"),
                 old_cost,
                 time.perf_counter() - started,
                 forest.node_count,
                 fixed,
-                f"reached by a short growth of the merged tree ({grown.nodes_added} nodes)",
+                message,
+            )
+        from planners.correction_growth import grow_to_robot
+
+        grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng)
+        if grown.states is None:
+            return PathCorrection(
+                "TIMEOUT",
+                none,
+                float("inf"),
+                old_cost,
+                time.perf_counter() - started,
+                forest.node_count,
+                fixed,
+                f"{message}, nor after a short growth ({grown.iterations} iterations, "
+                f"{grown.nodes_added} nodes, {grown.time_s:.3f} s): re-plan globally",
                 grown.nodes_added,
                 grown.iterations,
             )
+        states = np.asarray(grown.states, dtype=np.float64)
+        if callable(post_process) and len(states) > 2:
+            states = post_process(states)
+        cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
+        return PathCorrection(
+            "EXACT_SOLUTION",
+            states,
+            cost,
+            old_cost,
+            time.perf_counter() - started,
+            forest.node_count,
+            fixed,
+            f"reached by a short growth of the merged tree ({grown.nodes_added} nodes)",
+            grown.nodes_added,
+            grown.iterations,
+        )
     states = np.asarray(states, dtype=np.float64)
     if callable(post_process) and len(states) > 2:
         states = post_process(states)
