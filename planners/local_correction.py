@@ -324,7 +324,7 @@ def correct_path(
     # the trees merged: the pair's two, plus, when paths may chain trees (graph_paths), every
     # other tree that can carry a path (not blocked, not virtual: thesis 4.4's joined trees)
     via: tuple[int, ...] = ()
-    if ctx.options.graph_paths:
+    if ctx.options.graph_paths and ctx.options.correction_merge_all_trees:
         via = tuple(t for t in range(ctx.forest.tree_count) if t not in ctx.blocked and t not in ctx.virtual)
     trees = tuple(sorted({start_tree, goal_tree, *via}))
     fixed = None

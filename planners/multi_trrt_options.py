@@ -101,6 +101,10 @@ class MultiTrrtOptions:
     returns ``TIMEOUT`` at once)."""
     correction_grow_iterations: int = 600
     """Iteration cap of that short growth."""
+    correction_merge_all_trees: bool = True
+    """With ``graph_paths``, the local correction merges every tree that can carry a path (a
+    pair's best path may chain several trees); False: only the pair's two trees (Algorithm 2
+    as written, for trees that connect pairs directly)."""
 
     def __post_init__(self) -> None:
         checks = [

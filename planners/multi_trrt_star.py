@@ -99,6 +99,7 @@ _PARAMS: list[tuple[str, type, str]] = [
     ("regrow_bias", float, "0.:0.1:1."),
     ("correction_grow_time_s", float, "0.:0.05:10."),
     ("correction_grow_iterations", int, "0:100:1000000"),
+    ("correction_merge_all_trees", bool, "0,1"),
 ]
 
 

@@ -13,11 +13,17 @@ the landmarks, one event after another (the world keeps every obstacle).  For ea
   result (the repaired cost matrix and shortcut paths): ``global_repair_s``;
 * side by side, on the same changed world and validity checker, a **fresh** Multi-T-RRT* run
   (same options, pruning included, a new seed): (a) given the same time as the repair, its mean
-  pair cost over the pairs both connect (``repaired_over_fresh_cost_at_equal_time``; a fresh run
-  that connects none of them counts as ratio 0: it returned no path); (b) continued until its
+  pair cost over the pairs both connect (``repaired_over_fresh_cost_at_equal_time``; an event
+  where the fresh run connects none of them has no ratio (null) and is counted in
+  ``fresh_connected_none_events``: the median is over the comparable events only); (b) continued until its
   mean pair cost over the repaired result's connected pairs is <= the repaired one
   (``fresh_time_to_same_cost_s``: its expansion time, not counting its result assembly, which
   favours the fresh run; capped by ``--fresh-cap``, a capped event is flagged);
+* whether a way exists at all, independently of the trees: a dense-grid BFS on the changed
+  world (``planners.grid_reference.grid_connectivity``, ``--grid-cells`` along the largest
+  extent, the landmarks and the robot's configuration), so a pair left without a path is either
+  ``no_way_exists`` (expected) or ``repair_failed``, and a failed local correction is either
+  without a way or ``local_correction_failed_with_way``;
 * every returned path (the repaired result's and the local correction's) is checked by an
   independent dense check against the changed world (analytic signed distance of every
   obstacle, samples at extent / 4000): ``invalid_paths``; and the tree invariant
@@ -27,8 +33,11 @@ Targets (issue 12): local correction median <= 50 ms and p95 <= 180 ms; global r
 <= 0.3 x the time a fresh run needs to reach the same mean pair cost; repaired mean pair cost
 <= 1.03 x a fresh run's at equal time (median); zero invalid paths; zero invariant violations.
 
-``--quick``: 20 events (2 worlds x 2 seeds x 5 events).  Items run in parallel processes
-through ``robots.parallel`` (Dask).
+``--baseline-repair``: the repair as it was before issue 12's quality work (rewire queue within
+the neighbour radius, no bridges, no rooted rewiring, no re-growth, no growth in the local
+correction, which merges only the pair's two trees), for a side-by-side run.  ``--quick``: 20
+events (2 worlds x 2 seeds x 5 events).  Items run in parallel processes through
+``robots.parallel`` (Dask).
 """
 
 from __future__ import annotations
@@ -49,9 +58,17 @@ WORLDS = ("clutter25_100", "maze1_100", "clutter25_300", "maze1_300")
 QUICK_WORLDS = ("clutter25_100", "maze1_100")
 
 
-BASELINE_REPAIR = {"orphan_radius_factor": 1.0, "regrow_time_s": 0.0, "correction_grow_time_s": 0.0}
+BASELINE_REPAIR = {
+    "orphan_radius_factor": 1.0,
+    "orphan_bridge_steps": 0.0,
+    "repair_rewire_rooted": False,
+    "regrow_time_s": 0.0,
+    "correction_grow_time_s": 0.0,
+    "correction_merge_all_trees": False,
+}
 """``--baseline-repair``: the repair before issue 12's quality work (rewire queue within the
-neighbour radius only, no re-growth, no growth in the local correction)."""
+neighbour radius only, no bridges or rooted rewiring, no re-growth; a local correction over the
+pair's two trees only, without growth)."""
 
 
 def _make_planner(problem: Any, seed: int, n_max: int, overrides: dict[str, Any] | None = None) -> Any:

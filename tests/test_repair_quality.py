@@ -182,3 +182,44 @@ def test_grid_connectivity_sees_a_gap_and_a_closed_wall() -> None:
     assert joined()
     problem.checker.add_obstacles(list(_world([{"type": "box", "center": [10, 10.5], "size": [1, 5.4]}], []).obstacles))
     assert not joined()
+
+
+def test_merge_over_every_tree_has_the_dijkstra_costs_of_all_trees_edges() -> None:
+    import heapq
+
+    from planners.local_correction import merge_pair_trees
+
+    marks = [[2, 2], [18, 18], [2, 18], [18, 2]]
+    planner, _ = _planner(_world(BLOCK, marks), 2, 1500)
+    forest, conns = planner.forest, planner.connections
+    assert forest is not None and conns is not None
+    trees = tuple(range(4))
+    merged = merge_pair_trees(forest, conns, 0, 1, via_trees=trees)
+    assert merged.forest.invariant_violations() == []
+    # reference: heapq Dijkstra from root 1 over every tree edge and every connection
+    adj: dict[int, list[tuple[int, float]]] = {}
+    for s in np.flatnonzero(forest.alive).tolist():
+        p = int(forest.parents[s])
+        if p >= 0:
+            adj.setdefault(s, []).append((p, float(forest.edge_costs[s])))
+            adj.setdefault(p, []).append((s, float(forest.edge_costs[s])))
+    a, b, _, _ = conns.arrays()
+    for x, y in zip(a.tolist(), b.tolist(), strict=True):
+        adj.setdefault(x, []).append((y, 0.0))
+        adj.setdefault(y, []).append((x, 0.0))
+    root = forest.roots[1]
+    dist = {root: 0.0}
+    heap = [(0.0, root)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist.get(u, math.inf):
+            continue
+        for v, w in adj.get(u, []):
+            if d + w < dist.get(v, math.inf):
+                dist[v] = d + w
+                heapq.heappush(heap, (d + w, v))
+    slots = merged.forest.tree_slots(0)
+    for s, src in zip(slots.tolist(), merged.source_slot[slots].tolist(), strict=True):
+        assert merged.forest.costs[s] == pytest.approx(dist[src], rel=1e-9, abs=1e-9)
+    two = merge_pair_trees(forest, conns, 0, 1)
+    assert merged.forest.node_count >= two.forest.node_count
