@@ -79,9 +79,11 @@ class MultiTrrtOptions:
     """Multiplier of the neighbour radius (Eq. 4.4) within which the repair's rewire queue
     looks for a rooted node of the orphan's own tree to re-parent it to (>= 1; the edge is
     collision-checked, so a wider ball only finds more candidates)."""
-    repair_rewire_rooted: bool = True
+    repair_rewire_rooted: bool = False
     """The repair's rewire queue also re-parents rooted neighbours whose cost-to-root drops
-    through a popped node (RRTX's rewireNeighbors); False: it only reconnects orphans."""
+    through a popped node (RRTX's rewireNeighbors).  Off by default: on trees of 7600 nodes with
+    3000-4000 orphans the cascade took up to 20 s (at load 18 on 2 cores) for no measurable
+    cost gain; False: the queue only reconnects orphans."""
     orphan_bridge_steps: float = 12.0
     """After the rewire queue, the orphans nearest to their tree's rooted part may be re-parented
     through one collision-free edge up to this many steering steps (``range``) long (0: off)."""

@@ -61,7 +61,6 @@ QUICK_WORLDS = ("clutter25_100", "maze1_100")
 BASELINE_REPAIR = {
     "orphan_radius_factor": 1.0,
     "orphan_bridge_steps": 0.0,
-    "repair_rewire_rooted": False,
     "regrow_time_s": 0.0,
     "correction_grow_time_s": 0.0,
     "correction_merge_all_trees": False,
