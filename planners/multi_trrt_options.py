@@ -82,8 +82,8 @@ class MultiTrrtOptions:
     repair_rewire_rooted: bool = False
     """The repair's rewire queue also re-parents rooted neighbours whose cost-to-root drops
     through a popped node (RRTX's rewireNeighbors).  Off by default: on trees of 7600 nodes with
-    3000-4000 orphans the cascade took up to 20 s (at load 18 on 2 cores) for no measurable
-    cost gain; False: the queue only reconnects orphans."""
+    3000-4000 orphans the cascade took up to 20 s (at load 18 on 2 cores) for a cost gain within
+    the benchmark's noise (docs/repair.md); False: the queue only reconnects orphans."""
     orphan_bridge_steps: float = 12.0
     """After the rewire queue, the orphans nearest to their tree's rooted part may be re-parented
     through one collision-free edge up to this many steering steps (``range``) long (0: off)."""
