@@ -14,6 +14,15 @@ changed regions grown by a few steps (where the way around is), until every such
 path again or the budget is spent.  A pair whose every way is blocked keeps no path (``inf``):
 the budget bounds the time spent finding that out.
 
+Three more things make the budget go further: every few checks :func:`bridge_trees` tries
+connectTrees between the existing nodes of two tree groups the change split (the trees overlap
+where they grew side by side); each sample is followed by RRT-Connect's CONNECT (up to
+``CONNECT_STEPS`` extensions toward it); and while re-growing, the transition test is skipped
+and pruning at the node cap replaces the tree's least useful childless node even when the new
+node is less useful (``SearchContext.regrowing``; a detour skirts the new obstacle, where the
+clearance cost and Eq. 5.3's usefulness are high by nature).  The cap still holds, and no best
+pair cost rises (a childless non-connection node carries no landmark path).
+
 This is the thesis's "planning continues on the repaired trees" (5.4.2, Algorithm 3) made
 part of the repair, with RRTX's choice of where to sample after a change (near the orphans).
 """
@@ -286,7 +295,7 @@ def _grow(
         if out_of_budget or iterations >= next_check:
             next_check = iterations + CHECK_EVERY
             planner._pair_cache = None
-            if checks % BRIDGE_EVERY == 0:
+            if checks % BRIDGE_EVERY == 0 and not out_of_budget:
                 bridge_trees(planner, left)
             checks += 1
             costs = planner._pair_tree_costs()
