@@ -77,3 +77,39 @@ def test_trigger_counts_newly_connected_pairs_and_checks_its_input() -> None:
     assert not replan_triggered(after, after, [0, 1], 1.0)
     with pytest.raises(InvalidInputError, match="eta_a"):
         AnytimeOptions(eta_a=1.5)
+
+
+class _LateLandmark(_ScriptedMotion):
+    """Landmark ``late`` has no paths until the ``connect_at``-th improve (a re-plan cut short)."""
+
+    def __init__(self, m: int, seed: int, late: int, connect_at: int) -> None:
+        super().__init__(m, seed)
+        self.late, self.connect_at, self.calls = late, connect_at, 0
+        self.true = self.costs.copy()
+        self.costs[late, :] = self.costs[:, late] = np.inf
+        self.costs[late, late] = 0.0
+
+    def result(self) -> MultiGoalResult:
+        out = super().result()
+        finite = {k: v for k, v in out.paths.items() if np.isfinite(self.costs[k])}
+        return MultiGoalResult(self.marks, self.costs.copy(), finite, "APPROXIMATE_SOLUTION")
+
+    def improve(self, seconds: float) -> MultiGoalResult:
+        self.calls += 1
+        if self.calls == self.connect_at:
+            self.costs[self.late, :] = self.true[self.late, :]
+            self.costs[:, self.late] = self.true[:, self.late]
+        return self.result()
+
+
+def test_a_landmark_connected_later_comes_back_into_the_plan_although_it_costs_more() -> None:
+    motion = _LateLandmark(7, 3, late=4, connect_at=3)
+    planner = AnytimeTaskPlanner(motion, AnytimeOptions(eta_a=0.95))  # type: ignore[arg-type]
+    planner.query()
+    assert planner.pending == [4] and 4 not in planner.plan.order
+    before = planner.plan.cost
+    for _ in range(5):
+        planner.improve(0.0)
+    assert planner.pending == [] and 4 in planner.plan.order
+    assert planner.plan.cost > before  # one more landmark to visit: covering it comes first
+    assert planner.plan.cost == pytest.approx(tour_cost(motion.costs, planner.plan.order))

@@ -185,3 +185,32 @@ def test_repairing_layer_completes_the_blocked_tour() -> None:
     assert result.status == "COMPLETED", result.events
     assert result.local_corrections >= 1 and result.global_replans >= 1
     assert sorted(result.executed_order[1:-1]) == [1, 2, 3] and result.collisions == 0
+
+
+@pytest.mark.skipif(not repair_available()[0], reason="needs the tree repair operations of the tree repair issue")
+def test_a_replan_cut_short_by_its_deadline_still_visits_every_landmark() -> None:
+    """wait_budget_s = 0: every global re-plan returns as soon as the robot can go somewhere; the
+    landmarks it had not connected yet are connected while driving and still visited."""
+    world = _ring_world(blocked=True)
+    layer = RepairingMotionLayer(world, 2, FAST)
+    result = run_tour(world, layer, TourOptions(anytime=False, speed=1.0, wait_budget_s=0.0))
+    assert result.status == "COMPLETED", result.events
+    assert sorted(result.executed_order[1:-1]) == [1, 2, 3] and result.unreachable == []
+    assert result.collisions == 0 and result.global_replans >= 1
+
+
+@pytest.mark.skipif(not repair_available()[0], reason="needs the tree repair operations of the tree repair issue")
+def test_replan_with_a_deadline_returns_a_start_that_can_go_somewhere() -> None:
+    world = _ring_world(blocked=True)
+    layer = RepairingMotionLayer(world, 4, FAST)
+    layer.plan()
+    blocker = [o for o in world.obstacles if o.hidden]
+    robot = np.array([3.0, 0.75])
+    start = layer.replan(robot, blocker, [1, 2, 3, 0], deadline_s=0.0)
+    costs = layer.result().cost_matrix
+    assert np.any(np.isfinite(costs[start, [1, 2, 3]]))  # a task to go to (not only the way home)
+    # no deadline: every needed pair (the robot's landmark included) is connected before it returns
+    layer.replan(robot + 0.1, [], [1, 2, 3, 0])
+    start = layer._virtual
+    needed = [start, 0, 1, 2, 3]
+    assert np.all(np.isfinite(layer.result().cost_matrix[np.ix_(needed, needed)]))

@@ -6,7 +6,9 @@ path cost fell below ``eta_a`` times its cost at the previous task query (Eq. 5.
 ``C_u = eta_a * c_p(sigma_ij)_prev``; a newly connected pair counts, its previous cost being
 inf).  The plan is replaced only when the new one is no worse than the current plan evaluated
 on the new costs, so the remaining plan's cost never increases (the costs of Multi-T-RRT*'s
-result only decrease, and a stochastic engine may return a worse order).
+result only decrease, and a stochastic engine may return a worse order) - unless the new plan
+covers tasks the current one had to leave out (not yet connected, e.g. after a global re-plan
+cut short so that the robot does not wait): covering more tasks comes first.
 """
 
 from __future__ import annotations
@@ -143,7 +145,8 @@ class AnytimeTaskPlanner:
             )
             self.task_time_total_s += candidate.time_s
             self._reference = np.array(costs, copy=True)
-            if candidate.solved and candidate.cost <= current * (1.0 + 1e-12):
+            covers_more = candidate.solved and len(candidate.unreachable) < len(self.plan.unreachable)
+            if candidate.solved and (covers_more or candidate.cost <= current * (1.0 + 1e-12)):
                 changed = tuple(candidate.order) != tuple(self.plan.order)
                 self.plan = candidate
             elif self.plan.solved:
@@ -154,6 +157,12 @@ class AnytimeTaskPlanner:
             self.plan = replace(self.plan, cost=current, paths={m: result.paths[m] for m in self.plan.moves()})
         self._record(result)
         return changed
+
+    @property
+    def pending(self) -> list[int]:
+        """Tasks still to do that the current plan leaves out (no known path to them yet)."""
+        order = set(self.plan.order) if self.plan.solved else set()
+        return [t for t in (self.tasks or []) if t not in order]
 
     def visited(self, landmark: int) -> None:
         """The robot reached ``landmark``: it is the new start and no longer a task."""

@@ -104,9 +104,20 @@ class MotionLayer(Protocol):
         ``path`` is the remaining current path (its cost is ``old_cost``)."""
         ...
 
-    def replan(self, robot_state: FloatArray, obstacles: Sequence[Obstacle], remaining: Sequence[int]) -> int:
+    def replan(
+        self,
+        robot_state: FloatArray,
+        obstacles: Sequence[Obstacle],
+        remaining: Sequence[int],
+        deadline_s: float | None = None,
+    ) -> int:
         """Algorithm 3: make ``obstacles`` permanent, repair or re-plan every path needed for the
-        ``remaining`` landmarks (tasks and base), add the robot as a virtual landmark; returns its index."""
+        ``remaining`` landmarks (tasks and base), add the robot as a virtual landmark; returns its index.
+
+        ``deadline_s``: wall-clock seconds the caller can wait; past it the layer may return as
+        soon as the robot's landmark has a path to at least one of ``remaining`` but the last (the
+        base, where the tour ends; the base itself when it is the only one); the others are
+        connected later by :meth:`improve`.  None: until every needed pair is connected (capped)."""
         ...
 
     def finish_visit(self, landmark: int) -> None:
@@ -233,7 +244,16 @@ class ScratchMotionLayer:
             return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
         return Correction("CORRECTED", states, float(problem.objective.path_cost(states)), old_cost, elapsed)
 
-    def replan(self, robot_state: FloatArray, obstacles: Sequence[Obstacle], remaining: Sequence[int]) -> int:
+    def replan(
+        self,
+        robot_state: FloatArray,
+        obstacles: Sequence[Obstacle],
+        remaining: Sequence[int],
+        deadline_s: float | None = None,
+    ) -> int:
+        # ``deadline_s`` is not used: re-planning from scratch (baseline (a) of the benchmark) is a
+        # new Multi-T-RRT* that has nothing to offer until it has connected its landmarks
+        del deadline_s
         self.sensed.extend(obstacles)
         m = len(self.world.landmarks)
         virtual = coinciding_landmark(self.world.landmarks, robot_state, remaining)

@@ -17,6 +17,7 @@ themselves are repaired (``repair``) before the next anytime expansion or global
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -157,7 +158,14 @@ class RepairingMotionLayer:
             return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
         return Correction("CORRECTED", states, float(fix.new_cost), old_cost, elapsed)
 
-    def replan(self, robot_state: FloatArray, obstacles: Sequence[Obstacle], remaining: Sequence[int]) -> int:
+    def replan(
+        self,
+        robot_state: FloatArray,
+        obstacles: Sequence[Obstacle],
+        remaining: Sequence[int],
+        deadline_s: float | None = None,
+    ) -> int:
+        started = time.perf_counter()
         self._add(obstacles)
         self._repair_pending()  # Algorithm 3 lines 1-5
         # the robot may stand on any landmark of the trees (visited ones too): then no virtual one
@@ -171,15 +179,30 @@ class RepairingMotionLayer:
             self._virtual = int(self._planner.add_virtual_landmark(np.asarray(robot_state, dtype=np.float64)))
         self.landmarks = np.asarray(self._planner.result().landmarks, dtype=np.float64)
         # connect the virtual landmark (and whatever the repair disconnected) to the landmarks the
-        # task query needs: expand in slices until every pair among them has a path (or the cap)
+        # task query needs: expand in slices until every pair among them has a path (or the cap);
+        # past the caller's deadline, as soon as the robot has somewhere to go (a path to one of
+        # them): the rest is connected by the anytime expansion while the robot drives
         start = standing if standing is not None else int(self._virtual)  # type: ignore[arg-type]
         needed = np.asarray(sorted({start, *remaining}), dtype=np.intp)
-        deadline = time.perf_counter() + self.options.connect_time_s
-        while time.perf_counter() < deadline:
+        # "somewhere to go": a remaining task (the last of ``remaining`` is the base, where the
+        # tour ends: going home first would only mean coming back), or the base when none is left
+        goals = [int(k) for k in (remaining[:-1] if len(remaining) > 1 else remaining) if k != start]
+        others = np.isin(needed, goals)
+        cap = time.perf_counter() + self.options.connect_time_s
+        soon = math.inf if deadline_s is None else started + max(0.0, deadline_s)
+        while (now := time.perf_counter()) < cap:
             costs = self._planner.result().cost_matrix[np.ix_(needed, needed)]
             if np.all(np.isfinite(costs)):
                 break
-            self._planner.solve(ob.timedPlannerTerminationCondition(min(0.25, deadline - time.perf_counter())))
+            row = costs[needed.searchsorted(start)]
+            if now >= soon and np.any(np.isfinite(row[others])):
+                logger.info(
+                    "replan: deadline reached with %d of %d needed pairs connected; the rest while driving",
+                    int(np.count_nonzero(np.isfinite(costs))),
+                    costs.size,
+                )
+                break
+            self._planner.solve(ob.timedPlannerTerminationCondition(min(0.25, cap - now, max(soon - now, 0.05))))
         return start
 
     def finish_visit(self, landmark: int) -> None:

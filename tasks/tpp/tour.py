@@ -13,7 +13,14 @@ not know meets the remaining current path (an *event*):
    the remaining tasks get a new task plan.  The virtual landmark is placed ahead of the robot on
    its corrected path (as far as it drives in the expected re-plan time: the mean of earlier
    global re-plans, else the initial planning time), so the robot keeps driving while the
-   planner works; it waits at the virtual landmark only if the planner is not done by then;
+   planner works.  The re-plan has a deadline: the time the robot needs to reach the virtual
+   landmark, or ``wait_budget_s`` when no correction was found and the robot stands still.  Past
+   it the planner returns as soon as the robot has a path to some remaining landmark; the
+   landmarks it could not connect yet stay tasks (``AnytimeTaskPlanner.pending``), the trees
+   keep growing for them at ``pending_share`` planner seconds per simulated second while the
+   robot drives, and the anytime task layer puts them back into the plan once connected (the
+   thesis's robot stands still for the whole re-plan; this one only waits when it has nowhere
+   to go, and at the end for landmarks still unconnected, each wait recorded in ``max_wait_s``);
 3. otherwise the robot follows the corrected path and the obstacle is forgotten (as in the
    thesis).
 
@@ -74,6 +81,12 @@ class TourOptions:
     anytime: bool = True
     anytime_share: float = 0.05
     """Planner seconds of tree expansion per simulated second of driving."""
+    wait_budget_s: float = 0.5
+    """Deadline (s) of a global re-plan when the robot stands still (no local correction found);
+    past it the re-plan returns once the robot can go somewhere (see the module doc)."""
+    pending_share: float = 1.0
+    """Planner seconds of tree expansion per simulated second while some remaining landmark has no
+    path yet (after a deadline-limited re-plan): the planner works while the robot drives."""
     policy: str = "da-tpp"
     max_events: int = 60
     seed: int = 0
@@ -95,6 +108,10 @@ class TourOptions:
             raise InvalidInputError(f"speed: expected a finite speed > 0, got {self.speed}")
         if self.sensor_range < 0 or self.step < 0 or self.anytime_share < 0:
             raise InvalidInputError("sensor_range, step and anytime_share: expected numbers >= 0")
+        if not (self.wait_budget_s >= 0 and math.isfinite(self.wait_budget_s)):
+            raise InvalidInputError(f"wait_budget_s: expected a finite time >= 0 s, got {self.wait_budget_s}")
+        if not (self.pending_share > 0 and math.isfinite(self.pending_share)):
+            raise InvalidInputError(f"pending_share: expected a finite number > 0, got {self.pending_share}")
 
 
 @dataclass(frozen=True)
@@ -102,7 +119,9 @@ class TourEvent:
     time_s: float
     """Simulated time of the event."""
     kind: str
-    """``local_correction``, ``global_replan``, ``anytime_replan`` or ``replan_from_scratch``."""
+    """``local_correction``, ``global_replan``, ``anytime_replan``, ``replan_from_scratch``,
+    ``pending_connected`` (landmarks left out by a deadline-limited re-plan back in the plan) or
+    ``final_connect`` (the robot at the end of its plan, waiting for landmarks still unconnected)."""
     duration_s: float
     """Planner CPU (wall-clock) time."""
     detail: str = ""
@@ -248,6 +267,18 @@ class _Run:
     def _collisions(self, path: FloatArray) -> int:
         return collisions_in(self.world, path, self.spacing)
 
+    def _final_connect(self, anytime: AnytimeTaskPlanner) -> None:
+        """At the end of the plan with tasks still unconnected: expand (the robot waits) until
+        they have paths or the motion layer's connect cap; the wait is recorded."""
+        cap = float(getattr(getattr(self.motion, "options", None), "connect_time_s", 30.0))
+        started = time.perf_counter()
+        pending = anytime.pending
+        while anytime.pending and time.perf_counter() - started < cap:
+            anytime.improve(min(0.25, cap - (time.perf_counter() - started)))
+        took = time.perf_counter() - started
+        self._wait(took)
+        self._event("final_connect", took, f"landmarks {pending}: {'connected' if not anytime.pending else 'none'}")
+
     def _expected_replan_s(self) -> float:
         durations = [e.duration_s for e in self.result.events if e.kind == "global_replan"]
         return float(np.mean(durations)) if durations else self.result.initial_planning_time_s
@@ -290,6 +321,9 @@ class _Run:
                 self.motion.finish_visit(goal)
                 if not virtual_goal:
                     res.executed_order.append(goal)
+                if anytime.pending and len(anytime.plan.order) <= 2:
+                    # only the way home left (or none) and tasks still unconnected: get them now
+                    self._final_connect(anytime)
                 rest = anytime.plan
                 if len(rest.order) < 2:
                     res.status = "COMPLETED" if goal == 0 else "INCOMPLETE"
@@ -322,13 +356,18 @@ class _Run:
             executed.extend(p.copy() for p in passed)
             dt = self.step / opts.speed
             self.sim_t += dt
-            if opts.anytime and opts.anytime_share > 0 and self.sim_t >= self.replan_done_at:
+            pending = anytime.pending
+            share = opts.pending_share if pending else (opts.anytime_share if opts.anytime else 0.0)
+            if share > 0 and self.sim_t >= self.replan_done_at:
                 before = anytime.replans
                 anytime_start = time.perf_counter()
-                anytime.improve(opts.anytime_share * dt)
+                anytime.improve(share * dt)
                 if anytime.replans > before:
                     res.anytime_replans += 1
                     self._event("anytime_replan", time.perf_counter() - anytime_start)
+                back = sorted(set(pending) - set(anytime.pending))
+                if back:
+                    self._event("pending_connected", time.perf_counter() - anytime_start, f"landmarks {back}")
         res.executed_path = np.asarray(executed)
         res.executed_length = path_length(res.executed_path)
         res.seen_obstacles = [self.truth[k].name for k in sorted(self.seen)]
@@ -340,7 +379,9 @@ class _Run:
         res.global_replans = len(glob)
         res.mean_local_correction_s = float(np.mean(local)) if local else None
         res.mean_global_replan_s = float(np.mean(glob)) if glob else None
-        res.unreachable = sorted(set(res.unreachable) | set(anytime.plan.unreachable))
+        # landmarks a deadline-limited re-plan left out and that were visited later are not unreachable
+        left_out = set(res.unreachable) | set(anytime.plan.unreachable) | set(anytime.pending)
+        res.unreachable = sorted(left_out - set(res.executed_order))
         self._snapshot_trees()
         self._frame(pos, route, anytime.plan, None)
         return res
@@ -371,12 +412,16 @@ class _Run:
         if corrected is not None:
             ahead = min(opts.speed * self._expected_replan_s(), 0.8 * path_length(corrected))
             virtual, drive = _point_at(corrected, ahead)
+            deadline = ahead / opts.speed  # the robot drives there meanwhile
         else:
             virtual, drive = pos.copy(), pos[None].copy()
+            deadline = opts.wait_budget_s  # the robot stands still meanwhile
         self.permanent.update(indices)
         tasks = [t for t in remaining if t != 0]
         started = time.perf_counter()
-        v = self.motion.replan(virtual, obstacles, [*tasks, 0])
+        v = self.motion.replan(
+            virtual, obstacles, [*tasks, 0], deadline_s=deadline if opts.policy == "da-tpp" else None
+        )
         anytime.start, anytime.tasks = v, [t for t in tasks if t != v]
         plan = anytime.query(self.motion.result())
         duration = time.perf_counter() - started
