@@ -99,6 +99,9 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
         "speed": 0.015 * extent,
         "seed": item["seed"],
         "anytime_share": item["anytime_share"],
+        # a global re-plan after a failed local correction stands the robot still for at most the
+        # local-correction budget, then returns once the robot can go on (tasks.tpp.tour)
+        "wait_budget_s": item["wait_budget_s"],
     }
     started = time.perf_counter()
     motion, layer = make_motion_layer(item["motion"], world, item["seed"], motion_options)
@@ -234,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                 "correction_s": 10.0,
                 "max_nodes": args.max_nodes,
                 "anytime_share": 0.05,
+                "wait_budget_s": args.correction_budget,
             }
         )
     runs: list[dict[str, Any]] = []
