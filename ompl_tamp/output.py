@@ -216,6 +216,7 @@ SCHEMAS = {
     "demo path.json": "demo_path.schema.json",
     "multigoal --json": "multigoal.schema.json",
     "rtsp --json": "rtsp.schema.json",
+    "rtsp --plan-json / RTSPPlan.save_json": "rtsp_plan.schema.json",
     "ik --json": "ik.schema.json",
     "world files": "world.schema.json",
     "tour --json": "tour.schema.json",

@@ -307,7 +307,7 @@ def test_rtsp_exit_codes_and_schema(tmp_path: Path, capsys: Any, monkeypatch: py
 
     # exit 1 (partial plan): every segment fails, as with a planner that always runs out of time
     # (injected: a real failure depends on the machine's speed)
-    from tasks.rtsp import motion, pipeline
+    from tasks.rtsp import motion
     from tasks.rtsp.result import SegmentResult
 
     real_plan = motion.SegmentPlanner.plan
@@ -315,9 +315,9 @@ def test_rtsp_exit_codes_and_schema(tmp_path: Path, capsys: Any, monkeypatch: py
     def failing_plan(self: Any, a: Any, b: Any) -> SegmentResult:
         return SegmentResult("failed", np.vstack([a, b]), float("nan"), 0.0, 0.0, False)
 
-    monkeypatch.setattr(pipeline.SegmentPlanner, "plan", failing_plan)
+    monkeypatch.setattr(motion.SegmentPlanner, "plan", failing_plan)
     code, _, err = _run(["rtsp", "A", "--points", "6", "--json", str(plan_file)], capsys)
-    monkeypatch.setattr(pipeline.SegmentPlanner, "plan", real_plan)
+    monkeypatch.setattr(motion.SegmentPlanner, "plan", real_plan)
     assert code == 1, err
     data = json.loads(plan_file.read_text())
     _validate(data, "rtsp.schema.json")

@@ -74,7 +74,7 @@ def test_alternating_from_both_starts_is_no_worse_than_the_clustered_sequence() 
 
 
 def test_blocked_move_penalty_is_calibrated_from_planned_detours() -> None:
-    from tasks.rtsp.sequencing import _calibrated_penalty
+    from tasks.rtsp.alternating import _calibrated_penalty
 
     points, ik_sets, home, vel, acc = _instance(3, n=20)
 

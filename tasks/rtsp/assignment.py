@@ -217,3 +217,27 @@ def assign_configurations(
     kept = kept[np.argsort(owner[kept])]
     log.debug("assignment: %d points, %d candidates, %d rounds", n, allq.shape[0], rounds)
     return AssignmentResult(allq[kept].copy(), local[kept].copy(), rounds, tuple(ks))
+
+
+def arm_joint_weights(model: Any, *, samples: int = 200, seed: int = 0, floor_ratio: float = 0.05) -> FloatArray:
+    """Eq. 6.1 weights: for each joint, the largest distance of any downstream joint origin or the
+    TCP from its axis (the largest displacement per radian of a robot point, [135]), maximised over
+    random configurations; raised to at least ``floor_ratio`` times the largest weight."""
+    if not hasattr(model, "joint_frames_batch"):
+        return joint_weights_from_model(model.fk_batch, model.lower, model.upper, samples=samples, seed=seed)
+    rng = np.random.default_rng(seed)
+    lo = np.maximum(model.lower, -math.pi)
+    hi = np.minimum(model.upper, math.pi)
+    q = rng.uniform(lo, hi, size=(samples, model.dof))
+    frames = np.asarray(model.joint_frames_batch(q))  # (N, dof+1, 4, 4), last = TCP
+    axes = np.einsum("nkij,kj->nki", frames[:, : model.dof, :3, :3], np.asarray(model.joint_axes))
+    origins = frames[:, :, :3, 3]
+    w = np.zeros(model.dof)
+    for j in range(model.dof):
+        lever = origins[:, j + 1 :] - origins[:, j : j + 1]
+        along = np.einsum("nki,ni->nk", lever, axes[:, j])
+        radial = np.linalg.norm(lever - along[..., None] * axes[:, j, None, :], axis=-1)
+        w[j] = float(radial.max())
+    top = float(w.max())
+    out: FloatArray = np.maximum(w, floor_ratio * top) if top > 0 else np.ones(model.dof)
+    return out

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from robots.errors import InvalidInputError
 from tasks.rtsp.tsp import check_distance_matrix, path_length, solve_path
 
-__all__ = ["ClusteredTour", "clustered_tour"]
+__all__ = ["ClusteredTour", "GlobalClusterTour", "cluster_path", "clustered_tour", "global_cluster_tour"]
 
 log = logging.getLogger(__name__)
 
@@ -62,22 +62,23 @@ def _closest_pair(dist: FloatArray, a: IntArray, b: IntArray) -> tuple[float, in
     return float(sub[i, j]), int(a[i]), int(b[j])
 
 
-def clustered_tour(
-    dist: FloatArray,
-    labels: NDArray[Any],
-    home: int,
-    *,
-    solver: str = "2opt",
-    seed: int = 0,
-    check: bool = True,
-) -> ClusteredTour:
-    """Solve the free CTSP on the symmetric matrix ``dist`` (N,N).
+@dataclass(frozen=True)
+class GlobalClusterTour:
+    """Steps 1-2 of the CTSP: ``visit`` the cluster labels in visiting order, ``members`` the nodes
+    of each (same order), ``entries``/``exits`` the entry and exit node of each visited cluster;
+    with one cluster the entry and exit are -1 (the closed tour through home decides them)."""
 
-    ``labels`` (N,) gives each node's cluster (any integers; the entry of ``home`` is ignored);
-    ``home`` is the node where the tour starts and ends.  ``solver`` is a :func:`solve_path`
-    solver name used for both levels; ``seed`` seeds LKH.
-    """
-    d = check_distance_matrix(dist) if check else np.asarray(dist, dtype=np.float64)
+    visit: IntArray
+    members: tuple[IntArray, ...]
+    entries: IntArray
+    exits: IntArray
+
+
+def global_cluster_tour(
+    dist: FloatArray, labels: NDArray[Any], home: int, *, solver: str = "2opt", seed: int = 0
+) -> GlobalClusterTour:
+    """Steps 1-2 of :func:`clustered_tour` on a checked matrix (the cluster order, entries, exits)."""
+    d = np.asarray(dist, dtype=np.float64)
     n = d.shape[0]
     lab = np.asarray(labels).reshape(-1)
     if lab.size != n:
@@ -86,17 +87,14 @@ def clustered_tour(
         raise InvalidInputError(f"home node {home} out of range [0, {n})")
     others = np.flatnonzero(np.arange(n) != home)
     if others.size == 0:
-        return ClusteredTour(
-            np.array([home, home]), np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.intp), 0.0
-        )
+        empty = np.zeros(0, np.intp)
+        return GlobalClusterTour(empty, (), empty, empty)
     names, inverse = np.unique(lab[others], return_inverse=True)
     members = [others[inverse == c] for c in range(names.size)]
     k = len(members)
-    if k == 1:  # plain TSP: a closed tour through home
-        order = solve_path(d, np.append(others, home), start=home, end=home, solver=solver, seed=seed, check=False)
-        return ClusteredTour(
-            order, names.astype(np.intp), np.array([order[1]]), np.array([order[-2]]), path_length(d, order)
-        )
+    if k == 1:
+        minus = np.array([-1], dtype=np.intp)
+        return GlobalClusterTour(names.astype(np.intp), (members[0],), minus, minus.copy())
     # 1. global TSP over [home-start, clusters..., home-end] with closest-pair distances
     home_arr = np.array([home], dtype=np.intp)
     groups = [home_arr, *members, home_arr]
@@ -122,21 +120,53 @@ def clustered_tour(
         entries.append(entry)
         exits.append(ex)
         entry = next_entry
-    # 3. open TSP inside each cluster between its entry and exit
-    seq: list[int] = [home]
-    for c, en, ex in zip(visit, entries, exits, strict=True):
-        nodes = groups[c]
-        if nodes.size == 1:
-            seq.append(en)
-            continue
-        part = solve_path(d, nodes, start=en, end=ex, solver=solver, seed=seed, check=False)
-        seq.extend(part.tolist())
-    seq.append(home)
-    order = np.asarray(seq, dtype=np.intp)
-    return ClusteredTour(
-        order,
+    return GlobalClusterTour(
         names[np.asarray(visit) - 1].astype(np.intp),
+        tuple(groups[c] for c in visit),
         np.asarray(entries, dtype=np.intp),
         np.asarray(exits, dtype=np.intp),
-        path_length(d, order),
     )
+
+
+def cluster_path(
+    dist: FloatArray, nodes: IntArray, entry: int, exit: int, *, solver: str = "2opt", seed: int = 0
+) -> IntArray:
+    """Step 3 of :func:`clustered_tour`: the open tour through ``nodes`` from ``entry`` to ``exit``."""
+    if nodes.size == 1:
+        return np.array([entry], dtype=np.intp)
+    return np.asarray(solve_path(dist, nodes, start=entry, end=exit, solver=solver, seed=seed, check=False), np.intp)
+
+
+def clustered_tour(
+    dist: FloatArray,
+    labels: NDArray[Any],
+    home: int,
+    *,
+    solver: str = "2opt",
+    seed: int = 0,
+    check: bool = True,
+) -> ClusteredTour:
+    """Solve the free CTSP on the symmetric matrix ``dist`` (N,N).
+
+    ``labels`` (N,) gives each node's cluster (any integers; the entry of ``home`` is ignored);
+    ``home`` is the node where the tour starts and ends.  ``solver`` is a :func:`solve_path`
+    solver name used for both levels; ``seed`` seeds LKH.  The steps one by one:
+    :func:`global_cluster_tour`, then :func:`cluster_path` per cluster.
+    """
+    d = check_distance_matrix(dist) if check else np.asarray(dist, dtype=np.float64)
+    glob = global_cluster_tour(d, labels, home, solver=solver, seed=seed)
+    if glob.visit.size == 0:
+        return ClusteredTour(
+            np.array([home, home]), np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.intp), 0.0
+        )
+    if glob.visit.size == 1:  # plain TSP: a closed tour through home
+        others = glob.members[0]
+        order = solve_path(d, np.append(others, home), start=home, end=home, solver=solver, seed=seed, check=False)
+        return ClusteredTour(order, glob.visit, np.array([order[1]]), np.array([order[-2]]), path_length(d, order))
+    # 3. open TSP inside each cluster between its entry and exit
+    seq: list[int] = [home]
+    for nodes, en, ex in zip(glob.members, glob.entries, glob.exits, strict=True):
+        seq.extend(cluster_path(d, nodes, int(en), int(ex), solver=solver, seed=seed).tolist())
+    seq.append(home)
+    order = np.asarray(seq, dtype=np.intp)
+    return ClusteredTour(order, glob.visit, glob.entries, glob.exits, path_length(d, order))

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import itertools
 from typing import Literal
 
 import numpy as np
@@ -20,7 +21,7 @@ from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError, UnknownNameError
 
-__all__ = ["METRICS", "MetricName", "configuration_distances"]
+__all__ = ["METRICS", "MetricName", "configuration_distances", "time_metric_cost"]
 
 FloatArray = NDArray[np.float64]
 MetricName = Literal["euclidean", "weighted", "max_time", "trapezoid"]
@@ -77,6 +78,28 @@ def configuration_distances(
         res = 0.5 * (res + res.T)
         np.fill_diagonal(res, 0.0)
     return res
+
+
+def time_metric_cost(
+    configurations: FloatArray,
+    home: FloatArray,
+    velocity_limits: FloatArray,
+    acceleration_limits: FloatArray | None = None,
+) -> float:
+    """Estimated execution time (s) along home -> configurations -> home with straight joint moves:
+    the sum of the rest-to-rest trapezoid durations (``"trapezoid"`` metric), or of
+    ``max_j |dq_j| / v_max_j`` when no acceleration limits are given."""
+    q = np.vstack([home[None, :], configurations, home[None, :]])
+    if acceleration_limits is None:
+        return float((np.abs(np.diff(q, axis=0)) / velocity_limits).max(axis=1).sum())
+    total = 0.0
+    for a, b in itertools.pairwise(q):
+        total += float(
+            configuration_distances(
+                a, b, metric="trapezoid", velocity_limits=velocity_limits, acceleration_limits=acceleration_limits
+            )[0, 0]
+        )
+    return total
 
 
 def _positive(values: FloatArray, d: int, what: str) -> FloatArray:
