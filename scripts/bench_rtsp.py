@@ -18,7 +18,10 @@ robots.parallel (one at a time by default: planning times are compared); the JSO
 after every case.
 
 Cells: the generated environments A-D (thesis Fig. 6.3) with the chosen robots, and the ERICA
-pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 1113 points).
+pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 1113 points, drawn
+evenly over the pipes by ``tasks.rtsp.points.even_subset``, no seed).  IK: the thesis's sampling
+(``--ik-sampling thesis``, the default: 8 branches per yaw sample) or ours (``extended``).  Every
+run records ``home_substituted`` (false unless --home-fallback replaced a colliding home).
 """
 
 from __future__ import annotations
@@ -75,10 +78,12 @@ def _cases(args: argparse.Namespace) -> list[tuple[str, str | None, int | None]]
     return cases
 
 
-def _load(cell: str, robot: str | None, n: int | None, seed: int) -> Any:
-    from robots.arm.cells import load_cell
+def _load(cell: str, robot: str | None, n: int | None, seed: int, home_fallback: bool = False) -> Any:
+    """The cell and its points: generated cells at size ``n``, a folder's even subset of ``n``
+    (``tasks.rtsp.points.even_subset``: the thesis's pipe-cell sets, no seed)."""
+    from tasks.rtsp.pipeline import load_task_cell
 
-    return load_cell(cell, robot=robot, points=n, seed=seed)
+    return load_task_cell(cell, robot=robot, n_points=n, seed=seed, home_fallback=home_fallback)
 
 
 def _lower_bound(cell: Any, sets: list[Any], args: argparse.Namespace) -> float | None:
@@ -121,9 +126,12 @@ def run_item(item: dict[str, Any]) -> list[dict[str, Any]]:
                 "cell": label,
                 "robot": item["robot"] or "",
                 "points": item["points"] or 0,
+                "points_requested": item["points"] or 0,
                 "method": method,
                 "status": "error",
                 "message": str(exc),
+                # unknown when the case failed before loading with a fallback asked for
+                "home_substituted": None if getattr(args, "home_fallback", False) else False,
             }
             for method in args.methods
         ]
@@ -131,16 +139,20 @@ def run_item(item: dict[str, Any]) -> list[dict[str, Any]]:
 
 def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Namespace) -> list[dict[str, Any]]:
     """All methods on one case; returns one row per method."""
-    from robots.arm.ik import solve_task_points
+    from robots.arm.ik import THESIS_IK, solve_task_points
 
-    cell = _load(cell_name, robot, n, args.seed)
-    pts = np.asarray(cell.points, dtype=np.float64)
-    nrm = np.asarray(cell.normals, dtype=np.float64)
-    if n is not None and pts.shape[0] > n:
-        keep = np.linspace(0, pts.shape[0] - 1, n).round().astype(np.intp)
-        pts, nrm = pts[keep], nrm[keep]
+    cell, pts, nrm = _load(cell_name, robot, n, args.seed, getattr(args, "home_fallback", False))
+    sampling = getattr(args, "ik_sampling", "thesis")
     t0 = time.perf_counter()
-    sets = solve_task_points(cell.arm, cell.checker, pts, nrm, yaw_step=cell.yaw_step, standoff=cell.standoff)
+    sets = solve_task_points(
+        cell.arm,
+        cell.checker,
+        pts,
+        nrm,
+        yaw_step=cell.yaw_step,
+        standoff=cell.standoff,
+        options=THESIS_IK if sampling == "thesis" else None,
+    )
     t_ik = time.perf_counter() - t0
     bound = _lower_bound(cell, sets, args)
 
@@ -159,7 +171,9 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
     for method in args.methods:
         settings: dict[str, Any] = {"solver": args.solver, "metric": args.metric, "population": args.population}
         settings.update(VARIANTS[method])
-        opts = ClusterRTSP(plan_motion=not args.no_motion, motion=motion, seed=args.seed, **settings)
+        opts = ClusterRTSP(
+            plan_motion=not args.no_motion, motion=motion, seed=args.seed, ik_sampling=sampling, **settings
+        )
         try:
             res: RTSPResult = plan_task(
                 cell.arm,
@@ -179,9 +193,12 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
                     "cell": label,
                     "robot": cell.arm.name,
                     "points": int(pts.shape[0]),
+                    "points_requested": int(pts.shape[0]),
                     "method": method,
                     "status": "error",
                     "message": str(exc),
+                    "home_substituted": bool(cell.home_substituted),
+                    "ik_sampling": sampling,
                 }
             )
             continue
@@ -197,8 +214,12 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "execution_time_s": None if math.isnan(res.execution_time_s) else res.execution_time_s,
             "planning_time_s": planning,
             "planning_time_excl_ik_s": res.planning_time_s,
+            "points_requested": res.points_requested,
             "points_reached": res.points_reached,
             "clusters": res.clusters,
+            "k": res.clusters,
+            "home_substituted": bool(cell.home_substituted),  # True only with --home-fallback
+            "ik_sampling": sampling,
             "estimated_time_s": res.estimated_cost,
             "breakdown_s": breakdown,
             "segments": res.extra.get("segments", {}),
@@ -312,6 +333,17 @@ def main(argv: list[str] | None = None) -> int:
         help="Ruckig shortcuts tried per planned segment (0: off, TOPP-RA along the planner's path)",
     )
     ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
+    ap.add_argument(
+        "--ik-sampling",
+        choices=("thesis", "extended"),
+        default="thesis",
+        help="IK solutions per pose: the thesis's 8 branches (reproduction, default) or ours with extra joint turns",
+    )
+    ap.add_argument(
+        "--home-fallback",
+        action="store_true",
+        help="a home in collision is replaced by the nearest free configuration (recorded: home_substituted)",
+    )
     ap.add_argument("--quick", action="store_true", help="cells A and C, kr6, 150 points; pipe 425")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)

@@ -184,7 +184,8 @@ def test_bench_rtsp_script_contract(tmp_path: Path) -> None:
     for r in data["runs"]:
         for key in ("cell", "robot", "points", "method", "execution_time_s", "planning_time_s", "points_reached"):
             assert key in r
-        assert "clusters" in r
+        assert "clusters" in r and r["k"] == r["clusters"]
+        assert r["points_requested"] == 8 and r["home_substituted"] is False and r["ik_sampling"] == "thesis"
         # the execution lower bound holds for every method's plan
         assert r["lower_bound_s"] <= r["execution_time_s"] + 1e-9
     spec2 = importlib.util.spec_from_file_location(

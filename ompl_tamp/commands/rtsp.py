@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("--scale", type=fraction, default=0.5, help="fraction of the velocity/acceleration limits")
     p.add_argument("--no-motion", action="store_true", help="sequence only (no motion planning)")
+    p.add_argument(
+        "--ik-sampling",
+        choices=("extended", "thesis"),
+        default="extended",
+        help="IK solutions per pose: the closed form's branches plus extra joint turns (ours) or the "
+        "thesis's 8 branches at their principal values",
+    )
+    p.add_argument(
+        "--home-fallback",
+        action="store_true",
+        help="when the home collides, start from the nearest free configuration (recorded as home_substituted)",
+    )
+    p.add_argument("--plan-json", type=Path, default=None, help="write every stage of the plan (RTSPPlan JSON)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
@@ -109,10 +123,9 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from ompl_tamp.output import IMAGE_SUFFIXES, atomic_path, check_distinct, check_output_file, write_json
     from ompl_tamp.status import rtsp_planner_status
-    from robots.arm.cells import load_cell
     from tasks.rtsp.motion import MotionOptions
-    from tasks.rtsp.pipeline import ClusterRTSP, plan
-    from tasks.rtsp.points import read_points_csv
+    from tasks.rtsp.pipeline import ClusterRTSP, load_task_cell, plan_stages
+    from tasks.rtsp.points import even_subset, read_points_csv
 
     # every check before any work: flags the run would ignore, output paths, then the inputs
     if args.k is not None and args.method != "fixed-k":
@@ -127,7 +140,16 @@ def _run(args: argparse.Namespace) -> int:
     png_path = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
     csv_path = check_output_file(args.csv, "--csv", suffixes=(".csv", ".txt"))
     html_path = check_output_file(args.html, "--html", suffixes=(".html", ".htm"))
-    check_distinct([("--json", json_path), ("--png", png_path), ("--csv", csv_path), ("--html", html_path)])
+    plan_json_path = check_output_file(args.plan_json, "--plan-json", suffixes=(".json",))
+    check_distinct(
+        [
+            ("--json", json_path),
+            ("--png", png_path),
+            ("--csv", csv_path),
+            ("--html", html_path),
+            ("--plan-json", plan_json_path),
+        ]
+    )
     period = 0.012 if args.period is None else args.period
 
     options = ClusterRTSP(
@@ -140,6 +162,7 @@ def _run(args: argparse.Namespace) -> int:
         k_min=min(3, args.k_max),
         k_max=args.k_max,
         plan_motion=not args.no_motion,
+        ik_sampling=args.ik_sampling,
         motion=MotionOptions(
             planner=args.planner if args.planner is not None else "RRTConnect",
             time_limit=args.time_limit if args.time_limit is not None else 5.0,
@@ -152,10 +175,16 @@ def _run(args: argparse.Namespace) -> int:
     if args.points_file is not None:
         points, normals = read_points_csv(args.points_file)
         if args.points is not None and args.points < points.shape[0]:
-            keep = np.linspace(0, points.shape[0] - 1, args.points).round().astype(np.intp)
+            keep = even_subset(points, args.points)
             points, normals = points[keep], normals[keep]
     try:
-        cell = load_cell(args.cell, robot=args.robot, points=args.points if points is None else None, seed=args.seed)
+        cell, cell_points, cell_normals = load_task_cell(
+            args.cell,
+            robot=args.robot,
+            n_points=args.points if points is None else None,
+            seed=args.seed,
+            home_fallback=args.home_fallback,
+        )
     except UnicodeDecodeError as exc:
         # a scenario file that is not text (cell.json, a CSV): name the file, not the codec
         raise ScenarioError(
@@ -175,18 +204,25 @@ def _run(args: argparse.Namespace) -> int:
         bar.n = done  # type: ignore[attr-defined]
         bar.refresh()  # type: ignore[attr-defined]
 
+    if points is None or normals is None:
+        points, normals = cell_points, cell_normals
+    t_start = time.perf_counter()
     try:
-        result = plan(
-            cell,
+        staged = plan_stages(
+            cell.arm,
+            cell.checker,
+            points,
+            normals,
             options,
-            n_points=args.points if points is None else None,
-            points=points,
-            normals=normals,
+            home=np.asarray(cell.home, dtype=np.float64),
+            yaw_step=float(cell.yaw_step),
+            standoff=float(cell.standoff),
             progress=progress,
         )
     finally:
         for bar in bars.values():
             bar.close()  # type: ignore[attr-defined]
+    result = staged.to_result(time.perf_counter() - t_start, {"home_substituted": bool(cell.home_substituted)})
     planner_status = rtsp_planner_status(result.status)
     print(
         f"{result.method} on {getattr(cell, 'name', args.cell)} ({cell.arm.name}): status {result.status} "
@@ -204,10 +240,15 @@ def _run(args: argparse.Namespace) -> int:
 
         data = result.to_dict()
         data["planner_status"] = planner_status
+        data["home_substituted"] = bool(cell.home_substituted)  # True only with --home-fallback
         data.update(cell=str(getattr(cell, "name", args.cell)), robot=str(cell.arm.name), seed=args.seed)
         data["cell_spec"] = cell_spec(args.cell, args.robot, args.points, args.seed, args.points_file)
         write_json(json_path, data)
         print(f"  plan written to {json_path}")
+    if plan_json_path is not None:
+        with atomic_path(plan_json_path) as tmp:
+            staged.save_json(tmp)
+        print(f"  every stage of the plan written to {plan_json_path}")
     if png_path is not None:
         from tasks.rtsp.plot import plot_tour
 

@@ -30,10 +30,12 @@ from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.stages import IK_CHUNK, ProgressCallback, new_plan, plan_motions, seed_ompl_once, sequence, solve_ik
 
 __all__ = [
+    "GENERATED_CELLS",
     "IK_CHUNK",
     "ClusterRTSP",
     "ProgressCallback",
     "joint_weights",
+    "load_task_cell",
     "plan",
     "plan_stages",
     "plan_task",
@@ -108,6 +110,41 @@ def plan_task(
     return staged.to_result(time.perf_counter() - t_start)
 
 
+GENERATED_CELLS: tuple[str, ...] = ("A", "B", "C", "D", "PIPE")
+"""Cell names whose task points are generated at the requested count (the others are read)."""
+
+
+def load_task_cell(
+    cell: Any,
+    *,
+    robot: str | None = None,
+    n_points: int | None = None,
+    seed: int = 0,
+    home_fallback: bool = False,
+) -> tuple[Any, FloatArray, FloatArray]:
+    """The cell and its task points for a plan of ``n_points``: a generated cell (A-D, pipe) is
+    generated at that size; a scenario folder (or a loaded ``Cell``) with more points gives the
+    subset of :func:`tasks.rtsp.points.even_subset` (spread evenly over the surfaces, no seed: the
+    thesis's pipe-cell sets of 425, 645, 948 points were "equally distributed across the outer
+    surfaces"); ``home_fallback`` as in ``load_cell`` (the cell records ``home_substituted``)."""
+    from robots.arm.cells import load_cell
+    from tasks.rtsp.points import even_subset
+
+    if n_points is not None and n_points < 1:
+        raise InvalidInputError(f"n_points must be >= 1, got {n_points}")
+    if isinstance(cell, str):
+        generated = cell.upper() in GENERATED_CELLS
+        c = load_cell(cell, robot=robot, points=n_points if generated else None, seed=seed, home_fallback=home_fallback)
+    else:
+        c = cell
+    pts = np.asarray(c.points, dtype=np.float64)
+    nrm = np.asarray(c.normals, dtype=np.float64)
+    if n_points is not None and pts.shape[0] > n_points:
+        keep = even_subset(pts, n_points)
+        pts, nrm = pts[keep], nrm[keep]
+    return c, pts, nrm
+
+
 def plan(
     cell: Any,
     options: ClusterRTSP | None = None,
@@ -117,23 +154,26 @@ def plan(
     points: FloatArray | None = None,
     normals: FloatArray | None = None,
     progress: ProgressCallback | None = None,
+    home_fallback: bool = False,
 ) -> RTSPResult:
     """Plan an RTSP on ``cell``: a generated cell name (``A``..``D``, ``pipe``), a scenario folder,
     or a loaded ``Cell``.  ``robot`` picks the arm of a generated cell; ``n_points`` asks a
-    generated cell for that many points (a scenario's points are subsampled evenly to it);
-    ``points``/``normals`` replace the cell's task points; ``progress`` as in :func:`plan_task`."""
-    from robots.arm.cells import load_cell
-
+    generated cell for that many points (a scenario's points: the even subset of
+    :func:`load_task_cell`); ``points``/``normals`` replace the cell's task points; ``progress``
+    as in :func:`plan_task`; ``home_fallback``: a home in collision is replaced by the nearest
+    free configuration instead of an error (recorded: ``extra["home_substituted"]``)."""
     opts = options if options is not None else ClusterRTSP()
-    if n_points is not None and n_points < 1:
-        raise InvalidInputError(f"n_points must be >= 1, got {n_points}")
-    c = load_cell(cell, robot=robot, points=n_points, seed=opts.seed) if isinstance(cell, str) else cell
-    pts = np.asarray(c.points if points is None else points, dtype=np.float64)
-    nrm = np.asarray(c.normals if normals is None else normals, dtype=np.float64)
-    if points is None and n_points is not None and pts.shape[0] > n_points:
-        keep = np.linspace(0, pts.shape[0] - 1, n_points).round().astype(np.intp)
-        pts, nrm = pts[keep], nrm[keep]
-    return plan_task(
+    c, pts, nrm = load_task_cell(
+        cell,
+        robot=robot,
+        n_points=None if points is not None else n_points,
+        seed=opts.seed,
+        home_fallback=home_fallback,
+    )
+    if points is not None:
+        pts = np.asarray(points, dtype=np.float64)
+        nrm = np.asarray(normals, dtype=np.float64)
+    result = plan_task(
         c.arm,
         c.checker,
         pts,
@@ -144,3 +184,5 @@ def plan(
         standoff=float(c.standoff),
         progress=progress,
     )
+    result.extra["home_substituted"] = bool(getattr(c, "home_substituted", False))
+    return result
