@@ -74,20 +74,56 @@ class ShortcutOptions:
             raise InvalidInputError(f"resolution must be > 0 rad, got {self.resolution}")
 
 
+_RUCKIG_FIELDS = (
+    "current_position",
+    "current_velocity",
+    "current_acceleration",
+    "target_position",
+    "target_velocity",
+    "target_acceleration",
+    "max_velocity",
+    "max_acceleration",
+    "max_jerk",
+)
+
+
 class _RuckigPiece:
-    """A Ruckig ``Trajectory`` behind the ``duration`` / ``sample(t)`` interface."""
+    """A Ruckig ``Trajectory`` behind the ``duration`` / ``sample(t)`` interface.
+
+    With the ``inputs`` it was calculated from (Ruckig's ``InputParameter`` fields, lists) it
+    pickles - Ruckig's own objects do not - and is calculated again on unpickling (Ruckig is
+    deterministic): trajectories planned in another process come back exact."""
 
     status = "ok"
 
-    def __init__(self, trajectory: Any) -> None:
+    def __init__(self, trajectory: Any, inputs: dict[str, list[float]] | None = None) -> None:
         self._trajectory = trajectory
+        self._inputs = inputs
         self.duration = float(trajectory.duration)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        if self._inputs is None:
+            raise TypeError("a Ruckig piece without its inputs cannot be pickled")
+        return (_rebuild_ruckig_piece, (self._inputs,))
 
     def sample(self, t: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
         ts = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, self.duration)
         states = [self._trajectory.at_time(float(x)) for x in ts]
         q, qd, qdd = (np.array([s[k] for s in states], dtype=np.float64) for k in range(3))
         return q, qd, qdd
+
+
+def _rebuild_ruckig_piece(inputs: dict[str, list[float]]) -> _RuckigPiece:
+    """Calculate the piece of ``inputs`` again (unpickling)."""
+    from ruckig import InputParameter, Ruckig, Trajectory
+
+    dof = len(inputs["current_position"])
+    inp = InputParameter(dof)
+    for name in _RUCKIG_FIELDS:
+        setattr(inp, name, list(inputs[name]))
+    trajectory = Trajectory(dof)
+    Ruckig(dof).calculate(inp, trajectory)
+    return _RuckigPiece(trajectory, inputs)
 
 
 def _states(source: Any, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -254,7 +290,7 @@ def shortcut_trajectory(
             continue
         if ruckig_traj.duration > (t2 - t1) - opts.min_gain_s:
             continue
-        piece = _RuckigPiece(ruckig_traj)
+        piece = _RuckigPiece(ruckig_traj, {name: list(getattr(inp, name)) for name in _RUCKIG_FIELDS})
         # most candidates collide: a coarse look first (profile: sampling Ruckig and checking
         # every sample took 90 % of the time, on candidates mostly rejected)
         coarse = piece.sample(np.linspace(0.0, piece.duration, _COARSE_SAMPLES))[0]

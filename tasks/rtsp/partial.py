@@ -1,0 +1,544 @@
+"""p-Cluster-RTSP (thesis 7.3.1): start executing before planning ends.
+
+Everything up to the global cluster tour runs as in Cluster-RTSP (IK, assignment, clustering,
+global tour with entry and exit points: :mod:`tasks.rtsp.stages`).  Then every cluster is a
+sub-task - its tour (entry -> exit, the thesis's step 3) and its motions (the entry move from the
+previous cluster's exit point, then one move per point; the last sub-task also the move home) -
+planned in worker processes (OMPL's ``solve`` holds the GIL) and handed to an
+:class:`ExecutionQueue` that releases a sub-task only once every one of its segments passed the
+independent check.  Since the global tour fixes each cluster's exit point, every sub-task's start
+configuration is known before any tour is solved: all sub-tasks are submitted at once in tour
+order, so the next sub-task (its entry move included) is planned while the current one executes
+- the idle time between sub-tasks the thesis names as a limitation (8.3).
+
+Execution runs in simulated time through :class:`robots.arm.executor.ExecutionSimulator` (every
+executed state re-checked for collision), anchored to the wall clock: the first motion command is
+given when the first sub-task is released (``pre_execution_time_s`` after planning started), a
+sub-task starts when the previous one ended or when it is released, whichever is later (the
+difference is ``idle_time_s``), and ``completion_time_s`` = pre-execution + execution + idle.
+
+The executed plan is Cluster-RTSP's for the same seed: the same stages up to the global tour, the
+same tour solver on the same distances inside each cluster (the sub-task gets its block of the
+node matrix), the same segment planner.  A segment's trajectory is exactly the one the serial
+pipeline plans when it is a straight move; an OMPL-planned segment is a random draw of OMPL's
+process-wide generator (seeded once per process), so it is the same draw only when the same
+process plans the same queries in the same order - with workers it is an equally valid other draw.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import math
+import multiprocessing
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robots.errors import InvalidInputError
+from tasks.rtsp.clustered_tsp import cluster_path
+from tasks.rtsp.options import ClusterRTSP
+from tasks.rtsp.plan import ClusterMotion, ClusterTour, RTSPPlan
+from tasks.rtsp.result import RTSPResult, SegmentResult
+from tasks.rtsp.stages import (
+    ProgressCallback,
+    _node_distances,
+    _reached_index,
+    assign,
+    cluster,
+    new_plan,
+    plan_global_tour,
+    solve_ik,
+)
+
+__all__ = [
+    "ExecutionQueue",
+    "PartialOptions",
+    "PartialResult",
+    "SubTask",
+    "SubTaskPool",
+    "SubTaskRecord",
+    "SubTaskResult",
+    "cell_world",
+    "plan_partial",
+]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+WorldFactory = Callable[[], tuple[Any, Any]]
+"""A picklable callable returning ``(arm model, collision checker)``: each worker builds its own
+(pinocchio's geometry data do not pickle)."""
+
+
+@dataclass(frozen=True)
+class PartialOptions:
+    """Options of :func:`plan_partial`.
+
+    ``workers``: planning processes; ``control_period_s``: execution simulator period (s; the
+    thesis's RSI runs at 12 ms, 4 ms is the simulator's default); ``retries``: new plans of a
+    sub-task whose motions failed the check before the task stops there; ``check_execution``:
+    collision-check every executed state (an independent check of what the arm did).
+    """
+
+    workers: int = 2
+    control_period_s: float = 0.004
+    retries: int = 1
+    check_execution: bool = True
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise InvalidInputError(f"workers must be >= 1, got {self.workers}")
+        if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
+            raise InvalidInputError(f"control_period_s must be > 0 s, got {self.control_period_s}")
+        if self.retries < 0:
+            raise InvalidInputError(f"retries must be >= 0, got {self.retries}")
+
+
+@dataclass(frozen=True)
+class SubTask:
+    """One cluster to plan in a worker: ``configurations`` (m, d) of its points (assigned, in the
+    cluster's member order), ``distances`` their block of the node matrix, ``entry`` / ``exit``
+    local indices (-1 / -1 with a single cluster: a closed tour through home, whose node is then
+    row m of ``distances``), ``start`` the configuration before it, ``home`` (d,) and
+    ``return_home`` (the last sub-task also plans the move home)."""
+
+    position: int
+    cluster: int
+    configurations: FloatArray
+    distances: FloatArray
+    entry: int
+    exit: int
+    start: FloatArray
+    home: FloatArray
+    return_home: bool
+    options: ClusterRTSP
+    attempt: int = 0
+
+
+@dataclass(frozen=True)
+class SubTaskResult:
+    """A planned sub-task: ``order`` local indices in visiting order, ``segments`` (entry move
+    first, the move home last when asked), ``planning_time_s`` the worker's wall time."""
+
+    position: int
+    cluster: int
+    order: IntArray
+    segments: tuple[SegmentResult, ...]
+    planning_time_s: float
+    attempt: int
+
+    @property
+    def verified(self) -> bool:
+        """Every segment planned and passed the independent check."""
+        return all(s.status != "failed" and s.verified for s in self.segments)
+
+
+@dataclass(frozen=True)
+class SubTaskRecord:
+    """The timeline of one sub-task (s from the start of planning): ``released_s`` when the queue
+    handed it out, ``start_s`` / ``end_s`` its execution, ``idle_before_s`` the wait for it."""
+
+    position: int
+    cluster: int
+    released_s: float
+    start_s: float
+    end_s: float
+    idle_before_s: float
+    planning_time_s: float
+    attempts: int
+    verified: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form."""
+        return dict(self.__dict__)
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(world: WorldFactory, seed: int, motion: Any) -> None:
+    """Worker start: its own arm, checker, segment planner and OMPL seed."""
+    import faulthandler
+
+    faulthandler.enable()
+    from ompl_ext.logs import set_ompl_log_level
+    from tasks.rtsp.motion import SegmentPlanner
+    from tasks.rtsp.stages import seed_ompl_once
+
+    set_ompl_log_level("warn")
+    model, checker = world()
+    seed_ompl_once(seed)
+    _WORKER.update(model=model, checker=checker, planner=SegmentPlanner(model, checker, motion), motion=motion)
+
+
+def _ping() -> bool:
+    return bool(_WORKER)
+
+
+def plan_subtask(task: SubTask, planner: Any = None) -> SubTaskResult:
+    """The tour and motions of one sub-task (in a worker, or here with a ``planner``)."""
+    import itertools
+
+    from tasks.rtsp.motion import SegmentPlanner
+
+    t0 = time.perf_counter()
+    if planner is None:
+        planner = _WORKER["planner"]
+        if task.options.motion != _WORKER["motion"]:
+            planner = SegmentPlanner(_WORKER["model"], _WORKER["checker"], task.options.motion)
+    opts = task.options
+    m = task.configurations.shape[0]
+    if task.entry < 0:  # one cluster: the closed tour through home (node m)
+        from tasks.rtsp.tsp import solve_path
+
+        nodes = np.arange(m + 1)
+        order = solve_path(task.distances, nodes, start=m, end=m, solver=opts.solver, seed=opts.seed, check=False)
+        local = np.asarray(order[1:-1], dtype=np.intp)
+    else:
+        local = cluster_path(task.distances, np.arange(m), task.entry, task.exit, solver=opts.solver, seed=opts.seed)
+    chain = np.vstack([task.start[None, :], task.configurations[local]])
+    if task.return_home:
+        chain = np.vstack([chain, task.home[None, :]])
+    segments = tuple(planner.plan(a, b) for a, b in itertools.pairwise(chain))
+    return SubTaskResult(task.position, task.cluster, local, segments, time.perf_counter() - t0, task.attempt)
+
+
+class SubTaskPool:
+    """Worker processes that plan sub-tasks (``spawn``ed: OMPL and pinocchio keep threads that a
+    fork would copy half-way).  Starting them (imports, the arm and checker of ``world``) is not
+    planning: :meth:`warm` waits for it, and a pool serves many plans (one per task, as a
+    planning service would)."""
+
+    def __init__(self, world: WorldFactory, options: ClusterRTSP, workers: int = 2) -> None:
+        self.workers = workers
+        self.options = options
+        self._pool = cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(world, options.seed, options.motion),
+        )
+        self.warm_up_s = math.nan
+
+    def warm(self) -> float:
+        """Start every worker and wait until each is ready; returns the seconds it took."""
+        t0 = time.perf_counter()
+        # more pings than workers: each worker runs its initializer before its first item
+        for f in [self._pool.submit(_ping) for _ in range(2 * self.workers)]:
+            if not f.result():
+                raise InvalidInputError("a sub-task worker failed to start")
+        self.warm_up_s = time.perf_counter() - t0
+        return self.warm_up_s
+
+    def submit(self, task: SubTask) -> cf.Future[SubTaskResult]:
+        """Plan ``task`` in a worker."""
+        return self._pool.submit(plan_subtask, task)
+
+    def close(self) -> None:
+        """Stop the workers."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> SubTaskPool:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+class ExecutionQueue:
+    """Planned sub-tasks waiting for execution, handed out in tour order, each only once every
+    segment passed the independent check; a sub-task that failed it is planned again (``retries``
+    times) and, failing still, ends the queue (the arm cannot go on past it)."""
+
+    def __init__(self, count: int, resubmit: Callable[[int, int], cf.Future[SubTaskResult]], retries: int) -> None:
+        self._count = count
+        self._futures: dict[int, cf.Future[SubTaskResult]] = {}
+        self._arrival: dict[int, float] = {}
+        self._attempts: dict[int, int] = {}
+        self._resubmit = resubmit
+        self._retries = retries
+        self._next = 0
+        self.failed: SubTaskResult | None = None
+
+    def add(self, position: int, future: cf.Future[SubTaskResult]) -> None:
+        """Track the future of the sub-task at ``position``; its arrival time is recorded."""
+        self._futures[position] = future
+        self._attempts[position] = self._attempts.get(position, 0) + 1
+
+        def arrived(_f: cf.Future[SubTaskResult], pos: int = position) -> None:
+            self._arrival[pos] = time.perf_counter()
+
+        future.add_done_callback(arrived)
+
+    def next(self) -> tuple[SubTaskResult, float] | None:
+        """The next sub-task in tour order and the time (``perf_counter``) it was verified;
+        waits for it.  None when every sub-task was handed out or one failed for good."""
+        if self._next >= self._count or self.failed is not None:
+            return None
+        position = self._next
+        while True:
+            result = self._futures[position].result()
+            if result.verified:
+                self._next += 1
+                return result, self._arrival[position]
+            if self._attempts[position] > self._retries:
+                log.warning(
+                    "sub-task %d (cluster %d) failed the check %d times",
+                    position,
+                    result.cluster,
+                    self._attempts[position],
+                )
+                self.failed = result
+                return None
+            self.add(position, self._resubmit(position, self._attempts[position]))
+
+    @property
+    def attempts(self) -> dict[int, int]:
+        """Plans made per sub-task position."""
+        return dict(self._attempts)
+
+
+@dataclass(frozen=True)
+class PartialResult:
+    """A p-Cluster-RTSP run: ``result`` the usual contract (its ``planning_time_s`` is the wall
+    time until the last sub-task was verified); ``plan`` every stage; the times (s, from the start
+    of planning); ``subtasks`` their timeline; ``executed_t`` / ``executed_q`` the executed states
+    (simulated time, every control period); ``collisions``: executed states in collision."""
+
+    result: RTSPResult
+    plan: RTSPPlan
+    pre_execution_time_s: float
+    idle_time_s: float
+    execution_time_s: float
+    completion_time_s: float
+    subtasks: tuple[SubTaskRecord, ...]
+    executed_t: FloatArray = field(repr=False)
+    executed_q: FloatArray = field(repr=False)
+    collisions: int
+    warm_up_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract JSON of ``result`` plus the partial-planning keys."""
+        out = self.result.to_dict()
+        out.update(
+            pre_execution_time_s=self.pre_execution_time_s,
+            idle_time_s=self.idle_time_s,
+            completion_time_s=self.completion_time_s,
+            subtasks=[s.to_dict() for s in self.subtasks],
+            collisions=self.collisions,
+            worker_warm_up_s=self.warm_up_s,
+        )
+        return out
+
+
+def _subtasks(plan: RTSPPlan) -> list[SubTask]:
+    """One sub-task per cluster along the global tour (their start configurations from the exit
+    points the global tour fixed)."""
+    assert plan.assignment is not None and plan.clusters is not None and plan.global_tour is not None
+    dist = _node_distances(plan)
+    index = _reached_index(plan)
+    order = plan.visit_order()
+    single = len(order) == 1
+    tasks: list[SubTask] = []
+    start = plan.home.copy()
+    for t, c in enumerate(order):
+        members = np.flatnonzero(plan.clusters.labels == c).astype(np.intp)  # positions in reached
+        configs = plan.assignment.configurations[members]
+        if single:
+            nodes = np.append(members + 1, 0)
+            entry = exit_ = -1
+        else:
+            nodes = members + 1
+            local = {int(k): j for j, k in enumerate(members)}
+            entry = local[index[int(plan.global_tour.entry_points[t])]]
+            exit_ = local[index[int(plan.global_tour.exit_points[t])]]
+        block = np.ascontiguousarray(dist[np.ix_(nodes, nodes)])
+        tasks.append(SubTask(t, c, configs, block, entry, exit_, start, plan.home, t == len(order) - 1, plan.options))
+        if not single:
+            start = configs[exit_].copy()
+    return tasks
+
+
+def plan_partial(
+    model: Any,
+    checker: Any,
+    points: FloatArray,
+    normals: FloatArray,
+    options: ClusterRTSP | None = None,
+    *,
+    pool: SubTaskPool,
+    partial: PartialOptions | None = None,
+    home: FloatArray | None = None,
+    yaw_step: float = math.pi / 6,
+    standoff: float = 1e-6,
+    ik: Callable[..., list[FloatArray]] | None = None,
+    progress: ProgressCallback | None = None,
+) -> PartialResult:
+    """p-Cluster-RTSP on the parts of a cell (as :func:`tasks.rtsp.pipeline.plan_task`), the
+    sub-tasks planned by ``pool`` (built for the same world and options) and executed in
+    simulated time as they are released.  Methods with clusters only (``cluster-rtsp``,
+    ``fixed-k``, ``tsp``); the whole-sequence options ``refine`` and ``edge_rounds`` are refused
+    (they re-plan across sub-tasks)."""
+    from robots.arm.executor import ExecutionSimulator
+
+    opts = options if options is not None else ClusterRTSP()
+    part = partial if partial is not None else PartialOptions()
+    if opts.method not in ("cluster-rtsp", "fixed-k", "tsp"):
+        raise InvalidInputError(f"partial planning needs a method with clusters, got '{opts.method}'")
+    if opts.refine or opts.edge_rounds > 0:
+        raise InvalidInputError("partial planning plans each cluster on its own: drop refine and edge_rounds")
+    if not opts.plan_motion:
+        raise InvalidInputError("partial planning executes motions: plan_motion must be True")
+    if pool.options.seed != opts.seed or pool.options.motion != opts.motion:
+        raise InvalidInputError("the sub-task pool was built for other options (seed, motion)")
+    t_start = time.perf_counter()
+    staged = new_plan(model, points, normals, opts, home=home)
+    solve_ik(staged, model, checker, yaw_step=yaw_step, standoff=standoff, ik=ik, progress=progress)
+    assign(staged)
+    cluster(staged)
+    plan_global_tour(staged)
+    tasks = _subtasks(staged)
+
+    def resubmit(position: int, attempt: int) -> cf.Future[SubTaskResult]:
+        task = tasks[position]
+        return pool.submit(SubTask(**{**task.__dict__, "attempt": attempt}))
+
+    queue = ExecutionQueue(len(tasks), resubmit, part.retries)
+    for task in tasks:
+        queue.add(task.position, pool.submit(task))
+    simulator = ExecutionSimulator(model, part.control_period_s, checker if part.check_execution else None)
+    records: list[SubTaskRecord] = []
+    executed_t: list[FloatArray] = []
+    executed_q: list[FloatArray] = []
+    collisions = 0
+    clock = math.nan  # simulated time (s from t_start) at which the arm finishes what it was given
+    idle = 0.0
+    reached_positions = {c: np.flatnonzero(staged.clusters.labels == c) for c in staged.visit_order()}  # type: ignore[union-attr]
+    done = 0
+    while (item := queue.next()) is not None:
+        sub, arrival = item
+        released = arrival - t_start
+        wait = 0.0 if math.isnan(clock) else max(0.0, released - clock)
+        begin = released if math.isnan(clock) else max(clock, released)
+        idle += wait
+        t = begin
+        for seg in sub.segments:
+            if seg.duration_s > 0 and seg.trajectory is not None:
+                run = simulator.run_trajectory(_executable(seg.trajectory), t_start=t)
+                executed_t.append(run.times)
+                executed_q.append(run.positions)
+                collisions += int(run.collision_time is not None)
+            t += seg.duration_s
+        clock = t
+        _store(staged, sub, reached_positions[sub.cluster], tasks[sub.position].start)
+        records.append(
+            SubTaskRecord(
+                sub.position,
+                sub.cluster,
+                released,
+                begin,
+                clock,
+                wait,
+                sub.planning_time_s,
+                queue.attempts[sub.position],
+                True,
+            )
+        )
+        done += 1
+        if progress is not None:
+            progress("subtasks", done, len(tasks))
+    # planning ends when the last sub-task is verified (the executor's own work is not planning)
+    planning_wall = max((r.released_s for r in records), default=time.perf_counter() - t_start)
+    if queue.failed is not None:
+        _store(staged, queue.failed, reached_positions[queue.failed.cluster], tasks[queue.failed.position].start)
+    segments = staged.segments()
+    staged.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments)
+    staged.breakdown_s["parameterisation"] = sum(s.parameterisation_time_s for s in segments)
+    result = staged.to_result(planning_wall, {"partial": True})
+    if queue.failed is not None:
+        result = _with_status(
+            result,
+            "partial",
+            f"sub-task {queue.failed.position} (cluster {queue.failed.cluster}) "
+            "failed the independent check; execution stopped before it",
+        )
+    pre = records[0].released_s if records else math.nan
+    execution = float(sum(r.end_s - r.start_s for r in records))
+    return PartialResult(
+        result=result,
+        plan=staged,
+        pre_execution_time_s=pre,
+        idle_time_s=idle,
+        execution_time_s=execution,
+        completion_time_s=(pre + execution + idle) if records else math.nan,
+        subtasks=tuple(records),
+        executed_t=np.concatenate(executed_t) if executed_t else np.zeros(0),
+        executed_q=np.vstack(executed_q) if executed_q else np.zeros((0, staged.dof)),
+        collisions=collisions,
+        warm_up_s=pool.warm_up_s,
+    )
+
+
+def _executable(trajectory: Any) -> Any:
+    """The executor's interface (``ok``, ``status``, ``duration``, ``sample``) for any segment
+    trajectory (TOPP-RA ``Trajectory``, spliced Ruckig shortcuts, a stationary one)."""
+    if hasattr(trajectory, "ok"):
+        return trajectory
+
+    class _Wrapped:
+        ok = True
+        status = "ok"
+        duration = float(trajectory.duration)
+
+        def sample(self, t: Any) -> Any:
+            out = trajectory.sample(t)
+            return out if isinstance(out, tuple) else (out, np.zeros_like(out), np.zeros_like(out))
+
+    return _Wrapped()
+
+
+def _store(plan: RTSPPlan, sub: SubTaskResult, members: IntArray, start: FloatArray) -> None:
+    """The sub-task's tour and motions into the plan (as the serial stages would have)."""
+    assert plan.assignment is not None
+    positions = members[sub.order]
+    plan.cluster_tours[sub.cluster] = ClusterTour(
+        sub.cluster,
+        plan.reached[positions].astype(np.intp),
+        plan.assignment.choice[positions],
+        plan.assignment.configurations[positions],
+    )
+    inner = sub.segments[: positions.size]
+    plan.motions[sub.cluster] = ClusterMotion(sub.cluster, start, tuple(inner), sub.planning_time_s)
+    if len(sub.segments) > positions.size:
+        plan.return_segment = sub.segments[-1]
+    if plan.global_tour is not None and plan.global_tour.cluster_order.size == 1 and positions.size:
+        from tasks.rtsp.plan import GlobalTour
+
+        plan.global_tour = GlobalTour(
+            plan.global_tour.cluster_order,
+            np.array([plan.reached[positions[0]]], np.intp),
+            np.array([plan.reached[positions[-1]]], np.intp),
+        )
+
+
+def _with_status(result: RTSPResult, status: str, message: str) -> RTSPResult:
+    from dataclasses import replace
+
+    return replace(result, status=status, message=message)
+
+
+def cell_world(
+    cell: str, robot: str | None = None, points: int | None = None, seed: int = 0, home_fallback: bool = False
+) -> tuple[Any, Any]:
+    """The arm and collision checker of a cell by name or folder (a :data:`WorldFactory` for
+    :class:`SubTaskPool` with ``functools.partial``)."""
+    from tasks.rtsp.pipeline import load_task_cell
+
+    c, _pts, _nrm = load_task_cell(cell, robot=robot, n_points=points, seed=seed, home_fallback=home_fallback)
+    return c.arm, c.checker
