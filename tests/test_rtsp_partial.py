@@ -39,13 +39,15 @@ def free_pool() -> Any:
         yield pool
 
 
-def test_partial_executes_exactly_the_cluster_rtsp_plan(free_pool: Any) -> None:
+@pytest.mark.parametrize("chunk", [None, 4])
+def test_partial_executes_exactly_the_cluster_rtsp_plan(free_pool: Any, chunk: int | None) -> None:
     pts, nrm = _points(90, 4)
     pts[11] = [3.0, 0.0, 0.0]  # unreachable
     arm, checker = fake_world((5.0, 5.0, 5.0), 0.1)
     opts = free_pool.options
     serial = plan_task(arm, checker, pts, nrm, opts, ik=fake_ik)
-    run = plan_partial(arm, checker, pts, nrm, opts, pool=free_pool, ik=fake_ik)
+    part = PartialOptions(segments_per_subtask=chunk)
+    run = plan_partial(arm, checker, pts, nrm, opts, pool=free_pool, ik=fake_ik, partial=part)
     res = run.result
     assert res.status == serial.status == "success"
     assert res.sequence.tolist() == serial.sequence.tolist()
@@ -59,7 +61,10 @@ def test_partial_executes_exactly_the_cluster_rtsp_plan(free_pool: Any) -> None:
         assert np.array_equal(a.trajectory.sample(t)[0], b.trajectory.sample(t)[0])
     assert res.execution_time_s == pytest.approx(serial.execution_time_s, rel=1e-12)
     # the timeline: sub-tasks in tour order, none before it was released, none overlapping
-    assert [s.cluster for s in run.subtasks] == run.plan.visit_order()
+    visited = [s.cluster for s in run.subtasks]
+    assert [c for k, c in enumerate(visited) if k == 0 or visited[k - 1] != c] == run.plan.visit_order()
+    if chunk is not None:
+        assert len(run.subtasks) > len(run.plan.visit_order())
     for prev, cur in zip(run.subtasks, run.subtasks[1:], strict=False):
         assert cur.start_s >= prev.end_s - 1e-12 and cur.start_s >= cur.released_s - 1e-12
         assert cur.idle_before_s == pytest.approx(max(0.0, cur.released_s - prev.end_s))
@@ -137,3 +142,25 @@ def test_partial_refuses_whole_sequence_options(free_pool: Any) -> None:
             plan_partial(arm, checker, pts, nrm, bad, pool=free_pool, ik=fake_ik)
     with pytest.raises(InvalidInputError, match="workers"):
         PartialOptions(workers=0)
+
+
+def test_cli_partial_writes_the_contract_and_the_partial_times(tmp_path: Any, capsys: Any) -> None:
+    import json
+
+    import jsonschema
+
+    from ompl_tamp.cli import main
+    from ompl_tamp.output import load_schema
+
+    out = tmp_path / "partial.json"
+    code = main(["rtsp", "A", "--points", "10", "--partial", "--workers", "1", "--json", str(out)])
+    assert code == 0, capsys.readouterr().err
+    data = json.loads(out.read_text())
+    jsonschema.validate(data, load_schema("rtsp.schema.json"))
+    assert data["status"] == "success" and data["home_substituted"] is False
+    assert 0 < data["pre_execution_time_s"] <= data["completion_time_s"]
+    assert data["completion_time_s"] == pytest.approx(
+        data["pre_execution_time_s"] + data["execution_time_s"] + data["idle_time_s"]
+    )
+    assert main(["rtsp", "A", "--points", "10", "--partial", "--method", "robotsp"]) == 2
+    assert main(["rtsp", "A", "--points", "10", "--workers", "2"]) == 2

@@ -24,6 +24,7 @@ import logging
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,6 +96,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="when the home collides, start from the nearest free configuration (recorded as home_substituted)",
     )
     p.add_argument("--plan-json", type=Path, default=None, help="write every stage of the plan (RTSPPlan JSON)")
+    p.add_argument(
+        "--partial",
+        action="store_true",
+        help="p-Cluster-RTSP (thesis 7.3.1): execute each cluster as soon as it is planned and verified "
+        "(simulated execution; the JSON adds pre_execution_time_s, idle_time_s, completion_time_s)",
+    )
+    p.add_argument("--workers", type=positive_int, default=None, help="planning processes of --partial (default 2)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
@@ -134,6 +142,18 @@ def _run(args: argparse.Namespace) -> int:
         for flag, value in (("--csv", args.csv), ("--planner", args.planner), ("--time-limit", args.time_limit)):
             if value is not None:
                 raise InvalidInputError(f"{flag}: needs motion planning, which --no-motion turns off")
+    for flag, value in (("--workers", args.workers), ("--subtask-segments", args.subtask_segments)):
+        if value is not None and not args.partial:
+            raise InvalidInputError(f"{flag}: only used with --partial")
+    if args.partial:
+        if args.no_motion:
+            raise InvalidInputError("--partial: executes motions, which --no-motion turns off")
+        if args.method not in ("cluster-rtsp", "fixed-k", "tsp"):
+            raise InvalidInputError(
+                f"--partial: needs a method with clusters (cluster-rtsp, fixed-k, tsp), got {args.method}"
+            )
+        if args.refine:
+            raise InvalidInputError("--partial: plans each cluster on its own; --refine re-plans across clusters")
     if args.period is not None and args.csv is None:
         raise InvalidInputError("--period: only used with --csv (the trajectory file)")
     json_path = check_output_file(args.json, "--json", suffixes=(".json",))
@@ -192,7 +212,11 @@ def _run(args: argparse.Namespace) -> int:
         ) from None
 
     bars: dict[str, object] = {}
-    labels = {"ik": ("IK", "point"), "motion_planning": ("motion planning", "segment")}
+    labels = {
+        "ik": ("IK", "point"),
+        "motion_planning": ("motion planning", "segment"),
+        "subtasks": ("clusters executed", "cluster"),
+    }
 
     def progress(stage: str, done: int, total: int) -> None:
         bar = bars.get(stage)
@@ -206,23 +230,28 @@ def _run(args: argparse.Namespace) -> int:
 
     if points is None or normals is None:
         points, normals = cell_points, cell_normals
+    partial_keys: dict[str, object] = {}
     t_start = time.perf_counter()
     try:
-        staged = plan_stages(
-            cell.arm,
-            cell.checker,
-            points,
-            normals,
-            options,
-            home=np.asarray(cell.home, dtype=np.float64),
-            yaw_step=float(cell.yaw_step),
-            standoff=float(cell.standoff),
-            progress=progress,
-        )
+        if args.partial:
+            staged, result, partial_keys = _run_partial(args, cell, points, normals, options, progress)
+        else:
+            staged = plan_stages(
+                cell.arm,
+                cell.checker,
+                points,
+                normals,
+                options,
+                home=np.asarray(cell.home, dtype=np.float64),
+                yaw_step=float(cell.yaw_step),
+                standoff=float(cell.standoff),
+                progress=progress,
+            )
+            result = staged.to_result(time.perf_counter() - t_start)
     finally:
         for bar in bars.values():
             bar.close()  # type: ignore[attr-defined]
-    result = staged.to_result(time.perf_counter() - t_start, {"home_substituted": bool(cell.home_substituted)})
+    result.extra["home_substituted"] = bool(cell.home_substituted)
     planner_status = rtsp_planner_status(result.status)
     print(
         f"{result.method} on {getattr(cell, 'name', args.cell)} ({cell.arm.name}): status {result.status} "
@@ -231,6 +260,11 @@ def _run(args: argparse.Namespace) -> int:
     if result.unreachable.size:
         print(f"  unreachable points: {result.unreachable.tolist()}")
     print(f"  execution time {result.execution_time_s:.2f} s, planning time {result.planning_time_s:.2f} s")
+    if partial_keys:
+        print(
+            f"  partial: first motion after {partial_keys['pre_execution_time_s']:.2f} s, idle "
+            f"{partial_keys['idle_time_s']:.2f} s, task done after {partial_keys['completion_time_s']:.2f} s"
+        )
     for stage, seconds in result.breakdown_s.items():
         print(f"    {stage:<17} {seconds:8.3f} s")
     if result.message:
@@ -241,6 +275,7 @@ def _run(args: argparse.Namespace) -> int:
         data = result.to_dict()
         data["planner_status"] = planner_status
         data["home_substituted"] = bool(cell.home_substituted)  # True only with --home-fallback
+        data.update(partial_keys)
         data.update(cell=str(getattr(cell, "name", args.cell)), robot=str(cell.arm.name), seed=args.seed)
         data["cell_spec"] = cell_spec(args.cell, args.robot, args.points, args.seed, args.points_file)
         write_json(json_path, data)
@@ -269,3 +304,40 @@ def _run(args: argparse.Namespace) -> int:
             write_html(scene_from_rtsp(result, cell, period=1.0 / args.fps), tmp, viewer_options(args))
         print(f"  viewer page written to {html_path}")
     return EXIT_OK if result.status in ("success", "sequenced") else EXIT_INCOMPLETE
+
+
+def _run_partial(
+    args: argparse.Namespace, cell: Any, points: Any, normals: Any, options: Any, progress: Any
+) -> tuple[Any, Any, dict[str, object]]:
+    """p-Cluster-RTSP through ``tasks.rtsp.partial`` (workers started before planning starts)."""
+    import functools
+
+    from tasks.rtsp.partial import PartialOptions, SubTaskPool, cell_world, plan_partial
+
+    workers = 2 if args.workers is None else args.workers
+    world = functools.partial(cell_world, args.cell, args.robot, args.points, args.seed, args.home_fallback)
+    with SubTaskPool(world, options, workers=workers) as pool:
+        warm = pool.warm()
+        log.info("%d planning workers ready in %.1f s", workers, warm)
+        run = plan_partial(
+            cell.arm,
+            cell.checker,
+            points,
+            normals,
+            options,
+            pool=pool,
+            partial=PartialOptions(workers=workers, segments_per_subtask=args.subtask_segments),
+            home=np.asarray(cell.home, dtype=np.float64),
+            yaw_step=float(cell.yaw_step),
+            standoff=float(cell.standoff),
+            progress=progress,
+        )
+    keys: dict[str, object] = {
+        "pre_execution_time_s": run.pre_execution_time_s,
+        "idle_time_s": run.idle_time_s,
+        "completion_time_s": run.completion_time_s,
+        "subtasks": [s.to_dict() for s in run.subtasks],
+        "collisions": run.collisions,
+        "worker_warm_up_s": warm,
+    }
+    return run.plan, run.result, keys

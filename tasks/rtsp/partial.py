@@ -30,7 +30,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import logging
 import math
-import multiprocessing
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -40,10 +39,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
-from tasks.rtsp.clustered_tsp import cluster_path
 from tasks.rtsp.options import ClusterRTSP
 from tasks.rtsp.plan import ClusterMotion, ClusterTour, RTSPPlan
-from tasks.rtsp.result import RTSPResult, SegmentResult
+from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.stages import (
     ProgressCallback,
     _node_distances,
@@ -51,9 +49,11 @@ from tasks.rtsp.stages import (
     assign,
     cluster,
     new_plan,
+    plan_cluster_tour,
     plan_global_tour,
     solve_ik,
 )
+from tasks.rtsp.subtasks import ExecutionQueue, SubTask, SubTaskPool, SubTaskResult
 
 __all__ = [
     "ExecutionQueue",
@@ -71,9 +71,6 @@ log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-WorldFactory = Callable[[], tuple[Any, Any]]
-"""A picklable callable returning ``(arm model, collision checker)``: each worker builds its own
-(pinocchio's geometry data do not pickle)."""
 
 
 @dataclass(frozen=True)
@@ -83,13 +80,18 @@ class PartialOptions:
     ``workers``: planning processes; ``control_period_s``: execution simulator period (s; the
     thesis's RSI runs at 12 ms, 4 ms is the simulator's default); ``retries``: new plans of a
     sub-task whose motions failed the check before the task stops there; ``check_execution``:
-    collision-check every executed state (an independent check of what the arm did).
+    collision-check every executed state (an independent check of what the arm did);
+    ``segments_per_subtask``: None - one sub-task per cluster, its tour solved in the worker (the
+    thesis); a number - every cluster's tour solved first (milliseconds, the same stage as
+    Cluster-RTSP's) and its moves planned in sub-tasks of at most that many segments, so the first
+    motion command waits for a few segments instead of a whole cluster (beyond the thesis).
     """
 
     workers: int = 2
     control_period_s: float = 0.004
     retries: int = 1
     check_execution: bool = True
+    segments_per_subtask: int | None = None
 
     def __post_init__(self) -> None:
         if self.workers < 1:
@@ -98,45 +100,8 @@ class PartialOptions:
             raise InvalidInputError(f"control_period_s must be > 0 s, got {self.control_period_s}")
         if self.retries < 0:
             raise InvalidInputError(f"retries must be >= 0, got {self.retries}")
-
-
-@dataclass(frozen=True)
-class SubTask:
-    """One cluster to plan in a worker: ``configurations`` (m, d) of its points (assigned, in the
-    cluster's member order), ``distances`` their block of the node matrix, ``entry`` / ``exit``
-    local indices (-1 / -1 with a single cluster: a closed tour through home, whose node is then
-    row m of ``distances``), ``start`` the configuration before it, ``home`` (d,) and
-    ``return_home`` (the last sub-task also plans the move home)."""
-
-    position: int
-    cluster: int
-    configurations: FloatArray
-    distances: FloatArray
-    entry: int
-    exit: int
-    start: FloatArray
-    home: FloatArray
-    return_home: bool
-    options: ClusterRTSP
-    attempt: int = 0
-
-
-@dataclass(frozen=True)
-class SubTaskResult:
-    """A planned sub-task: ``order`` local indices in visiting order, ``segments`` (entry move
-    first, the move home last when asked), ``planning_time_s`` the worker's wall time."""
-
-    position: int
-    cluster: int
-    order: IntArray
-    segments: tuple[SegmentResult, ...]
-    planning_time_s: float
-    attempt: int
-
-    @property
-    def verified(self) -> bool:
-        """Every segment planned and passed the independent check."""
-        return all(s.status != "failed" and s.verified for s in self.segments)
+        if self.segments_per_subtask is not None and self.segments_per_subtask < 1:
+            raise InvalidInputError(f"segments_per_subtask must be >= 1 or None, got {self.segments_per_subtask}")
 
 
 @dataclass(frozen=True)
@@ -157,151 +122,6 @@ class SubTaskRecord:
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form."""
         return dict(self.__dict__)
-
-
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(world: WorldFactory, seed: int, motion: Any) -> None:
-    """Worker start: its own arm, checker, segment planner and OMPL seed."""
-    import faulthandler
-
-    faulthandler.enable()
-    from ompl_ext.logs import set_ompl_log_level
-    from tasks.rtsp.motion import SegmentPlanner
-    from tasks.rtsp.stages import seed_ompl_once
-
-    set_ompl_log_level("warn")
-    model, checker = world()
-    seed_ompl_once(seed)
-    _WORKER.update(model=model, checker=checker, planner=SegmentPlanner(model, checker, motion), motion=motion)
-
-
-def _ping() -> bool:
-    return bool(_WORKER)
-
-
-def plan_subtask(task: SubTask, planner: Any = None) -> SubTaskResult:
-    """The tour and motions of one sub-task (in a worker, or here with a ``planner``)."""
-    import itertools
-
-    from tasks.rtsp.motion import SegmentPlanner
-
-    t0 = time.perf_counter()
-    if planner is None:
-        planner = _WORKER["planner"]
-        if task.options.motion != _WORKER["motion"]:
-            planner = SegmentPlanner(_WORKER["model"], _WORKER["checker"], task.options.motion)
-    opts = task.options
-    m = task.configurations.shape[0]
-    if task.entry < 0:  # one cluster: the closed tour through home (node m)
-        from tasks.rtsp.tsp import solve_path
-
-        nodes = np.arange(m + 1)
-        order = solve_path(task.distances, nodes, start=m, end=m, solver=opts.solver, seed=opts.seed, check=False)
-        local = np.asarray(order[1:-1], dtype=np.intp)
-    else:
-        local = cluster_path(task.distances, np.arange(m), task.entry, task.exit, solver=opts.solver, seed=opts.seed)
-    chain = np.vstack([task.start[None, :], task.configurations[local]])
-    if task.return_home:
-        chain = np.vstack([chain, task.home[None, :]])
-    segments = tuple(planner.plan(a, b) for a, b in itertools.pairwise(chain))
-    return SubTaskResult(task.position, task.cluster, local, segments, time.perf_counter() - t0, task.attempt)
-
-
-class SubTaskPool:
-    """Worker processes that plan sub-tasks (``spawn``ed: OMPL and pinocchio keep threads that a
-    fork would copy half-way).  Starting them (imports, the arm and checker of ``world``) is not
-    planning: :meth:`warm` waits for it, and a pool serves many plans (one per task, as a
-    planning service would)."""
-
-    def __init__(self, world: WorldFactory, options: ClusterRTSP, workers: int = 2) -> None:
-        self.workers = workers
-        self.options = options
-        self._pool = cf.ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(world, options.seed, options.motion),
-        )
-        self.warm_up_s = math.nan
-
-    def warm(self) -> float:
-        """Start every worker and wait until each is ready; returns the seconds it took."""
-        t0 = time.perf_counter()
-        # more pings than workers: each worker runs its initializer before its first item
-        for f in [self._pool.submit(_ping) for _ in range(2 * self.workers)]:
-            if not f.result():
-                raise InvalidInputError("a sub-task worker failed to start")
-        self.warm_up_s = time.perf_counter() - t0
-        return self.warm_up_s
-
-    def submit(self, task: SubTask) -> cf.Future[SubTaskResult]:
-        """Plan ``task`` in a worker."""
-        return self._pool.submit(plan_subtask, task)
-
-    def close(self) -> None:
-        """Stop the workers."""
-        self._pool.shutdown(wait=True, cancel_futures=True)
-
-    def __enter__(self) -> SubTaskPool:
-        return self
-
-    def __exit__(self, *_exc: object) -> None:
-        self.close()
-
-
-class ExecutionQueue:
-    """Planned sub-tasks waiting for execution, handed out in tour order, each only once every
-    segment passed the independent check; a sub-task that failed it is planned again (``retries``
-    times) and, failing still, ends the queue (the arm cannot go on past it)."""
-
-    def __init__(self, count: int, resubmit: Callable[[int, int], cf.Future[SubTaskResult]], retries: int) -> None:
-        self._count = count
-        self._futures: dict[int, cf.Future[SubTaskResult]] = {}
-        self._arrival: dict[int, float] = {}
-        self._attempts: dict[int, int] = {}
-        self._resubmit = resubmit
-        self._retries = retries
-        self._next = 0
-        self.failed: SubTaskResult | None = None
-
-    def add(self, position: int, future: cf.Future[SubTaskResult]) -> None:
-        """Track the future of the sub-task at ``position``; its arrival time is recorded."""
-        self._futures[position] = future
-        self._attempts[position] = self._attempts.get(position, 0) + 1
-
-        def arrived(_f: cf.Future[SubTaskResult], pos: int = position) -> None:
-            self._arrival[pos] = time.perf_counter()
-
-        future.add_done_callback(arrived)
-
-    def next(self) -> tuple[SubTaskResult, float] | None:
-        """The next sub-task in tour order and the time (``perf_counter``) it was verified;
-        waits for it.  None when every sub-task was handed out or one failed for good."""
-        if self._next >= self._count or self.failed is not None:
-            return None
-        position = self._next
-        while True:
-            result = self._futures[position].result()
-            if result.verified:
-                self._next += 1
-                return result, self._arrival[position]
-            if self._attempts[position] > self._retries:
-                log.warning(
-                    "sub-task %d (cluster %d) failed the check %d times",
-                    position,
-                    result.cluster,
-                    self._attempts[position],
-                )
-                self.failed = result
-                return None
-            self.add(position, self._resubmit(position, self._attempts[position]))
-
-    @property
-    def attempts(self) -> dict[int, int]:
-        """Plans made per sub-task position."""
-        return dict(self._attempts)
 
 
 @dataclass(frozen=True)
@@ -365,6 +185,30 @@ def _subtasks(plan: RTSPPlan) -> list[SubTask]:
     return tasks
 
 
+def _chunked_subtasks(plan: RTSPPlan, size: int) -> list[SubTask]:
+    """Every cluster's tour solved here (:func:`~tasks.rtsp.stages.plan_cluster_tour`), then its
+    moves in sub-tasks of at most ``size`` segments, in execution order."""
+    assert plan.assignment is not None and plan.clusters is not None
+    index = _reached_index(plan)
+    order = plan.visit_order()
+    tasks: list[SubTask] = []
+    start = plan.home.copy()
+    for t, c in enumerate(order):
+        tour = plan_cluster_tour(plan, c)
+        members = np.flatnonzero(plan.clusters.labels == c).astype(np.intp)
+        configs = plan.assignment.configurations[members]
+        local_of = {int(k): j for j, k in enumerate(members)}
+        local = np.array([local_of[index[int(p)]] for p in tour.points], dtype=np.intp)
+        pieces = [local[i : i + size] for i in range(0, local.size, size)]
+        for k, piece in enumerate(pieces):
+            last = t == len(order) - 1 and k == len(pieces) - 1
+            tasks.append(
+                SubTask(len(tasks), c, configs, None, -1, -1, start, plan.home, last, plan.options, order=piece)
+            )
+            start = configs[piece[-1]].copy()
+    return tasks
+
+
 def plan_partial(
     model: Any,
     checker: Any,
@@ -403,7 +247,10 @@ def plan_partial(
     assign(staged)
     cluster(staged)
     plan_global_tour(staged)
-    tasks = _subtasks(staged)
+    size = part.segments_per_subtask
+    tasks = _subtasks(staged) if size is None else _chunked_subtasks(staged, size)
+    chunks = {c: sum(task.cluster == c for task in tasks) for c in staged.visit_order()}
+    parts: dict[int, list[SubTaskResult]] = {}
 
     def resubmit(position: int, attempt: int) -> cf.Future[SubTaskResult]:
         task = tasks[position]
@@ -436,7 +283,11 @@ def plan_partial(
                 collisions += int(run.collision_time is not None)
             t += seg.duration_s
         clock = t
-        _store(staged, sub, reached_positions[sub.cluster], tasks[sub.position].start)
+        parts.setdefault(sub.cluster, []).append(sub)
+        if len(parts[sub.cluster]) == chunks[sub.cluster]:
+            _store(
+                staged, _joined(parts[sub.cluster]), reached_positions[sub.cluster], _first_start(tasks, sub.cluster)
+            )
         records.append(
             SubTaskRecord(
                 sub.position,
@@ -456,7 +307,8 @@ def plan_partial(
     # planning ends when the last sub-task is verified (the executor's own work is not planning)
     planning_wall = max((r.released_s for r in records), default=time.perf_counter() - t_start)
     if queue.failed is not None:
-        _store(staged, queue.failed, reached_positions[queue.failed.cluster], tasks[queue.failed.position].start)
+        c = queue.failed.cluster
+        _store(staged, _joined([*parts.get(c, []), queue.failed]), reached_positions[c], _first_start(tasks, c))
     segments = staged.segments()
     staged.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments)
     staged.breakdown_s["parameterisation"] = sum(s.parameterisation_time_s for s in segments)
@@ -483,6 +335,22 @@ def plan_partial(
         collisions=collisions,
         warm_up_s=pool.warm_up_s,
     )
+
+
+def _joined(results: list[SubTaskResult]) -> SubTaskResult:
+    """The chunks of one cluster as one result (in execution order)."""
+    if len(results) == 1:
+        return results[0]
+    order = np.concatenate([r.order for r in results]).astype(np.intp)
+    segments = tuple(seg for r in results for seg in r.segments)
+    first = results[0]
+    return SubTaskResult(
+        first.position, first.cluster, order, segments, sum(r.planning_time_s for r in results), first.attempt
+    )
+
+
+def _first_start(tasks: list[SubTask], cluster_id: int) -> FloatArray:
+    return next(t.start for t in tasks if t.cluster == cluster_id)
 
 
 def _executable(trajectory: Any) -> Any:
