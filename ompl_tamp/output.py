@@ -231,6 +231,7 @@ SCHEMAS = {
     "scripts/bench_ik.py --json": "bench_ik.schema.json",
     "scripts/bench_multigoal.py --json": "bench_multigoal.schema.json",
     "scripts/bench_rtsp.py --json": "bench_rtsp.schema.json",
+    "scripts/bench_partial_rtsp.py --json": "bench_partial_rtsp.schema.json",
     "scripts/bench_tsplib.py --json": "bench_tsplib.schema.json",
     "scripts/bench_validity.py --json": "bench_validity.schema.json",
     "scripts/summarise_rtsp.py --json": "summarise_rtsp.schema.json",

@@ -16,7 +16,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
 SCHEMAS = ROOT / "ompl_tamp" / "schemas"
-BENCH_SCRIPTS = ("bench_ik", "bench_multigoal", "bench_rtsp", "bench_tsplib", "bench_validity", "summarise_rtsp")
+BENCH_SCRIPTS = (
+    "bench_ik",
+    "bench_multigoal",
+    "bench_partial_rtsp",
+    "bench_rtsp",
+    "bench_tsplib",
+    "bench_validity",
+    "summarise_rtsp",
+)
 
 
 def _script(name: str) -> ModuleType:

@@ -164,3 +164,22 @@ def test_cli_partial_writes_the_contract_and_the_partial_times(tmp_path: Any, ca
     )
     assert main(["rtsp", "A", "--points", "10", "--partial", "--method", "robotsp"]) == 2
     assert main(["rtsp", "A", "--points", "10", "--workers", "2"]) == 2
+
+
+def test_bench_partial_rtsp_tiny_run_matches_its_schema(tmp_path: Any) -> None:
+    import json
+
+    from test_bench_scripts import _script, _validate
+
+    bench = _script("bench_partial_rtsp")
+    out = tmp_path / "partial.json"
+    argv = ["--cells", "A", "--points", "10", "--seeds", "1", "--planners", "1", "--quiet", "--json", str(out)]
+    assert bench.main(argv) == 0
+    data = json.loads(out.read_text())
+    _validate("bench_partial_rtsp", data)
+    methods = [r["method"] for r in data["runs"]]
+    assert methods == ["cluster-rtsp", "partial", "partial-chunks"]
+    for r in data["runs"][1:]:
+        assert r["same_sequence_as_cluster_rtsp"] and r["direct_segments_identical"] and r["collisions"] == 0
+        assert r["home_substituted"] is False and r["points_requested"] == 10
+    assert set(data["summary"]["medians"]) == {"partial:A", "partial-chunks:A"}

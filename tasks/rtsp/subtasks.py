@@ -25,7 +25,15 @@ from tasks.rtsp.clustered_tsp import cluster_path
 from tasks.rtsp.options import ClusterRTSP
 from tasks.rtsp.result import SegmentResult
 
-__all__ = ["ExecutionQueue", "SubTask", "SubTaskPool", "SubTaskResult", "WorldFactory", "plan_subtask"]
+__all__ = [
+    "ExecutionQueue",
+    "SubTask",
+    "SubTaskPool",
+    "SubTaskResult",
+    "WorldFactory",
+    "plan_subtask",
+    "warm_up_planner",
+]
 
 log = logging.getLogger(__name__)
 
@@ -93,7 +101,19 @@ def _init_worker(world: WorldFactory, seed: int, motion: Any) -> None:
     set_ompl_log_level("warn")
     model, checker = world()
     seed_ompl_once(seed)
-    _WORKER.update(model=model, checker=checker, planner=SegmentPlanner(model, checker, motion), motion=motion)
+    planner = SegmentPlanner(model, checker, motion)
+    warm_up_planner(planner, model, checker)
+    _WORKER.update(model=model, checker=checker, planner=planner, motion=motion)
+
+
+def warm_up_planner(planner: Any, model: Any, checker: Any) -> None:
+    """One small straight move near home through ``planner``: the first time parameterisation and
+    independent check of a process pay their set-up (25 ms on the KR6 cell C), charged to neither
+    side of a comparison; no OMPL query, so OMPL's random stream is untouched."""
+    home = np.asarray(model.home, dtype=np.float64)
+    step = np.clip(home + 0.01, np.asarray(model.lower), np.asarray(model.upper))
+    if checker.is_valid(home) and checker.is_valid(step):
+        planner.plan(home, step)
 
 
 def _ping() -> bool:
