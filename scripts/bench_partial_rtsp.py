@@ -84,8 +84,10 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
     # both sides warmed up alike: this process's first time parameterisation and check (the
     # workers run the same move when they start)
     from tasks.rtsp.motion import SegmentPlanner
+    from tasks.rtsp.stages import seed_ompl_once
     from tasks.rtsp.subtasks import warm_up_planner
 
+    seed_ompl_once(seed)  # before any OMPL object: a path simplifier starts OMPL's generator
     warm_up_planner(SegmentPlanner(cell.arm, cell.checker, motion), cell.arm, cell.checker)
     t0 = time.perf_counter()
     serial = plan_task(cell.arm, cell.checker, pts, nrm, opts, **parts)
