@@ -125,9 +125,13 @@ def test_queue_never_hands_out_an_unverified_subtask() -> None:
     never = ExecutionQueue(2, lambda p, a: _done(bad), retries=2)
     never.add(0, _done(bad))
     assert never.next() is None and never.failed is bad and never.attempts == {0: 3}
-    # a sub-task after a failed one is never handed out either
+    # a sub-task after a failed one is never handed out either, and one still queued is cancelled
     never.add(1, _done(good))
     assert never.next() is None
+    waiting: cf.Future[SubTaskResult] = cf.Future()
+    never.add(1, waiting)
+    never.cancel()
+    assert waiting.cancelled()
 
 
 def test_partial_refuses_whole_sequence_options(free_pool: Any) -> None:

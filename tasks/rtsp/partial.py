@@ -268,42 +268,48 @@ def plan_partial(
     idle = 0.0
     reached_positions = {c: np.flatnonzero(staged.clusters.labels == c) for c in staged.visit_order()}  # type: ignore[union-attr]
     done = 0
-    while (item := queue.next()) is not None:
-        sub, arrival = item
-        released = arrival - t_start
-        wait = 0.0 if math.isnan(clock) else max(0.0, released - clock)
-        begin = released if math.isnan(clock) else max(clock, released)
-        idle += wait
-        t = begin
-        for seg in sub.segments:
-            if seg.duration_s > 0 and seg.trajectory is not None:
-                run = simulator.run_trajectory(_executable(seg.trajectory), t_start=t)
-                executed_t.append(run.times)
-                executed_q.append(run.positions)
-                collisions += int(run.collision_time is not None)
-            t += seg.duration_s
-        clock = t
-        parts.setdefault(sub.cluster, []).append(sub)
-        if len(parts[sub.cluster]) == chunks[sub.cluster]:
-            _store(
-                staged, _joined(parts[sub.cluster]), reached_positions[sub.cluster], _first_start(tasks, sub.cluster)
+    try:
+        while (item := queue.next()) is not None:
+            sub, arrival = item
+            released = arrival - t_start
+            wait = 0.0 if math.isnan(clock) else max(0.0, released - clock)
+            begin = released if math.isnan(clock) else max(clock, released)
+            idle += wait
+            t = begin
+            for seg in sub.segments:
+                if seg.duration_s > 0 and seg.trajectory is not None:
+                    run = simulator.run_trajectory(_executable(seg.trajectory), t_start=t)
+                    executed_t.append(run.times)
+                    executed_q.append(run.positions)
+                    collisions += int(run.collision_time is not None)
+                t += seg.duration_s
+            clock = t
+            parts.setdefault(sub.cluster, []).append(sub)
+            if len(parts[sub.cluster]) == chunks[sub.cluster]:
+                _store(
+                    staged,
+                    _joined(parts[sub.cluster]),
+                    reached_positions[sub.cluster],
+                    _first_start(tasks, sub.cluster),
+                )
+            records.append(
+                SubTaskRecord(
+                    sub.position,
+                    sub.cluster,
+                    released,
+                    begin,
+                    clock,
+                    wait,
+                    sub.planning_time_s,
+                    queue.attempts[sub.position],
+                    True,
+                )
             )
-        records.append(
-            SubTaskRecord(
-                sub.position,
-                sub.cluster,
-                released,
-                begin,
-                clock,
-                wait,
-                sub.planning_time_s,
-                queue.attempts[sub.position],
-                True,
-            )
-        )
-        done += 1
-        if progress is not None:
-            progress("subtasks", done, len(tasks))
+            done += 1
+            if progress is not None:
+                progress("subtasks", done, len(tasks))
+    finally:
+        queue.cancel()  # after a failure or an error nothing is left queued for the next task
     # planning ends when the last sub-task is verified (the executor's own work is not planning)
     planning_wall = max((r.released_s for r in records), default=time.perf_counter() - t_start)
     if queue.failed is not None:

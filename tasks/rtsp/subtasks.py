@@ -229,7 +229,8 @@ class ExecutionQueue:
             result = self._futures[position].result()
             if result.verified:
                 self._next += 1
-                return result, self._arrival[position]
+                # the done-callback may run just after result() returned: then it arrived now
+                return result, self._arrival.get(position, time.perf_counter())
             if self._attempts[position] > self._retries:
                 log.warning(
                     "sub-task %d (cluster %d) failed the check %d times",
@@ -240,6 +241,11 @@ class ExecutionQueue:
                 self.failed = result
                 return None
             self.add(position, self._resubmit(position, self._attempts[position]))
+
+    def cancel(self) -> None:
+        """Cancel every sub-task not started yet (after a failure, or when the caller stops)."""
+        for future in self._futures.values():
+            future.cancel()
 
     @property
     def attempts(self) -> dict[int, int]:
