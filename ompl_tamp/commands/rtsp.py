@@ -103,6 +103,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "(simulated execution; the JSON adds pre_execution_time_s, idle_time_s, completion_time_s)",
     )
     p.add_argument("--workers", type=positive_int, default=None, help="planning processes of --partial (default 2)")
+    p.add_argument(
+        "--subtask-segments",
+        type=positive_int,
+        default=None,
+        help="--partial: sub-tasks of at most this many moves (default: one per cluster, as the thesis)",
+    )
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
