@@ -7,7 +7,9 @@ Eq. 6.6-6.9), :mod:`~tasks.rtsp.assignment` (Algorithm 5), :mod:`~tasks.rtsp.clu
 :mod:`~tasks.rtsp.alternating` (the project's method), :mod:`~tasks.rtsp.robotsp` (the RoboTSP
 baseline), :mod:`~tasks.rtsp.sequencing` (options, dispatch), :mod:`~tasks.rtsp.motion` (OMPL +
 TOPP-RA per segment), :mod:`~tasks.rtsp.plan` (:class:`RTSPPlan`: every stage, JSON),
-:mod:`~tasks.rtsp.stages` (the stage functions, per cluster), :mod:`~tasks.rtsp.pipeline`
+:mod:`~tasks.rtsp.stages` (the stage functions, per cluster; the motion ones in
+:mod:`~tasks.rtsp.motion_stages`), :mod:`~tasks.rtsp.partial` (p-Cluster-RTSP, its workers and
+queue in :mod:`~tasks.rtsp.subtasks`), :mod:`~tasks.rtsp.pipeline`
 (:class:`ClusterRTSP`, :func:`plan`, :func:`plan_stages`), :mod:`~tasks.rtsp.result`.
 """
 
