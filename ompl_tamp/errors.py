@@ -7,6 +7,7 @@ it without importing upwards; ``from ompl_tamp.errors import OmplTampError`` kee
 from __future__ import annotations
 
 from robots.errors import (
+    DynamicScenarioError,
     HomeInCollisionError,
     InvalidInputError,
     OmplBindingError,
@@ -19,6 +20,7 @@ from robots.errors import (
 )
 
 __all__ = [
+    "DynamicScenarioError",
     "HomeInCollisionError",
     "InvalidInputError",
     "OmplBindingError",

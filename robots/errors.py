@@ -9,6 +9,7 @@ an unreachable task point) is never an exception: it is a status or a field of a
 from __future__ import annotations
 
 __all__ = [
+    "DynamicScenarioError",
     "HomeInCollisionError",
     "InvalidInputError",
     "OmplBindingError",
@@ -52,6 +53,11 @@ class WorldFileError(OmplTampError):
                 shown = shown[:77] + "..."
             detail += f", found {shown}"
         super().__init__(detail)
+
+
+class DynamicScenarioError(WorldFileError):
+    """A dynamic-scenario file (the moving obstacle and sensing of d-Cluster-RTSP) is malformed
+    or does not fit the cell; the message names the file, the field and what was expected."""
 
 
 class ScenarioError(OmplTampError):
