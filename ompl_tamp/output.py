@@ -216,6 +216,8 @@ SCHEMAS = {
     "demo path.json": "demo_path.schema.json",
     "multigoal --json": "multigoal.schema.json",
     "rtsp --json": "rtsp.schema.json",
+    "rtsp --dynamic --json": "rtsp_dynamic.schema.json",
+    "scripts/bench_dynamic_rtsp.py --json": "bench_dynamic_rtsp.schema.json",
     "ik --json": "ik.schema.json",
     "world files": "world.schema.json",
     "tour --json": "tour.schema.json",

@@ -82,6 +82,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--scale", type=fraction, default=0.5, help="fraction of the velocity/acceleration limits")
     p.add_argument("--no-motion", action="store_true", help="sequence only (no motion planning)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
+    p.add_argument(
+        "--dynamic",
+        type=Path,
+        default=None,
+        metavar="SCENARIO.yaml",
+        help="d-Cluster-RTSP: execute while the scenario's obstacle flies through the cell (thesis 7.3.2)",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
     p.add_argument("--csv", type=Path, default=None, help="write the joint trajectory sampled every --period")
@@ -121,6 +128,10 @@ def _run(args: argparse.Namespace) -> int:
         for flag, value in (("--csv", args.csv), ("--planner", args.planner), ("--time-limit", args.time_limit)):
             if value is not None:
                 raise InvalidInputError(f"{flag}: needs motion planning, which --no-motion turns off")
+    if args.dynamic is not None:
+        from ompl_tamp.commands.rtsp_dynamic import check_dynamic_flags
+
+        check_dynamic_flags(args)
     if args.period is not None and args.csv is None:
         raise InvalidInputError("--period: only used with --csv (the trajectory file)")
     json_path = check_output_file(args.json, "--json", suffixes=(".json",))
@@ -162,6 +173,10 @@ def _run(args: argparse.Namespace) -> int:
             f"{args.cell}: expected UTF-8 text files, found bytes that are not ({exc.reason})"
         ) from None
 
+    if args.dynamic is not None:
+        from ompl_tamp.commands.rtsp_dynamic import run_dynamic
+
+        return run_dynamic(args, cell, options, json_path, points, normals)
     bars: dict[str, object] = {}
     labels = {"ik": ("IK", "point"), "motion_planning": ("motion planning", "segment")}
 

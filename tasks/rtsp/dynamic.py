@@ -91,8 +91,8 @@ class DynamicOptions:
     ``control_period_s``: execution step (s); ``safety_margin_m``: clearance (m) kept beyond the
     obstacle's reachable set; ``planning_margin_m``: growth (m) of the sensed obstacle in the
     planner's checks (None: ``speed * (sensing period + 0.2 s) + safety_margin_m``);
-    ``escape_candidates``: random configurations tried per escape search; ``escape_hold_s``: an
-    escape's end must stay safe this long (s); ``hold_lead_s``: a still arm escapes when the
+    ``escape_candidates``: random configurations tried per escape search; ``escape_hold_s``: the
+    horizon (s from now) over which escape moves and holding still are compared; ``hold_lead_s``: a still arm escapes when the
     obstacle could reach it within a sensing period plus this lead (s); ``final_retry_s``: how
     long (simulated s) the unreachable list is retried at the end of the task;
     ``retry_period_s``: wait between two final retries (s); ``max_segment_attempts``: tries per
@@ -112,7 +112,7 @@ class DynamicOptions:
     safety_margin_m: float = 0.03
     planning_margin_m: float | None = None
     escape_candidates: int = 36
-    escape_hold_s: float = 0.5
+    escape_hold_s: float = 1.5
     hold_lead_s: float = 0.3
     final_retry_s: float = 30.0
     retry_period_s: float = 0.5
@@ -222,10 +222,11 @@ class DynamicRTSP:
         self.t = 0.0
         self._next_sense = 0.0
         self._override: FloatArray | None = None
+        self._traj_arrays: tuple[FloatArray, FloatArray] | None = None
         self._sensed = self._true_pose(0.0)
         self._sensed_t = 0.0
         self._collisions: list[float] = []
-        self._trace: list[tuple[float, FloatArray, FloatArray]] = []
+        self._trace: list[tuple[float, FloatArray, FloatArray, FloatArray]] = []
         self._next_trace = 0.0
         self._idle = 0.0
         self._history: list[FloatArray] = []
@@ -273,6 +274,10 @@ class DynamicRTSP:
     def set_obstacle_pose(self, pose: FloatArray | None) -> None:
         """Place the obstacle at ``pose`` (4, 4) from now on (None: back to its scripted motion)."""
         self._override = None if pose is None else np.asarray(pose, dtype=np.float64).copy()
+
+    def replan_subtask(self) -> None:
+        """Ask for Algorithm 7's re-sequencing of the current sub-task at its next point."""
+        self._resequence = True
 
     def add_points(self, points: FloatArray, normals: FloatArray) -> NDArray[np.intp]:
         """Add task points during execution (IK solved now); each joins the cluster of the nearest
@@ -322,6 +327,7 @@ class DynamicRTSP:
         trace_t = np.array([s[0] for s in self._trace]) if self._trace else np.zeros(0)
         trace_q = np.array([s[1] for s in self._trace]) if self._trace else np.zeros((0, self.q.size))
         obstacle = np.array([s[2] for s in self._trace]) if self._trace else np.zeros((0, 3))
+        trace_qd = np.array([s[3] for s in self._trace]) if self._trace else np.zeros((0, self.q.size))
         replan = sum(e.duration_s for e in self.events if e.kind not in ("points_added", "points_removed"))
         status = "complete" if self._done and alive.size == 0 else ("incomplete" if self._done else "running")
         return DynamicResult(
@@ -343,6 +349,7 @@ class DynamicRTSP:
             replanning_time_s=float(replan),
             trace_t=trace_t,
             trace_q=trace_q,
+            trace_qd=trace_qd,
             obstacle_xyz=obstacle,
             labels=self.labels.copy(),
             home=np.asarray(self.plan.home, dtype=np.float64).copy(),
@@ -362,7 +369,20 @@ class DynamicRTSP:
     def _true_pose(self, t: float) -> FloatArray:
         if self._override is not None:
             return self._override
-        return self.scenario.obstacle.pose_at(t)
+        ob = self.scenario.obstacle
+        if ob.trajectory is None:
+            return np.array(ob.pose, dtype=np.float64)
+        if self._traj_arrays is None:  # Trajectory.offset_at rebuilds its arrays on every call
+            raw = np.asarray(ob.trajectory.offsets, dtype=np.float64)
+            offsets = np.zeros((raw.shape[0], 3))
+            offsets[:, : raw.shape[1]] = raw
+            self._traj_arrays = (np.asarray(ob.trajectory.times, dtype=np.float64), offsets)
+        times, offsets = self._traj_arrays
+        if ob.trajectory.loop and times[-1] > 0:
+            t = math.fmod(t, float(times[-1]))
+        pose = np.array(ob.pose, dtype=np.float64)
+        pose[:3, 3] += [np.interp(t, times, offsets[:, k]) for k in range(3)]
+        return pose
 
     def _far(self) -> bool:
         """True when the sensed obstacle (grown by the planning margin) cannot touch the arm."""
@@ -394,7 +414,7 @@ class DynamicRTSP:
             self._collisions.append(self.t)
             log.warning("collision at t = %.3f s", self.t)
         if self.t >= self._next_trace:
-            self._trace.append((self.t, self.q.copy(), pose[:3, 3].copy()))
+            self._trace.append((self.t, self.q.copy(), pose[:3, 3].copy(), self.qd.copy()))
             self._next_trace = self.t + self.options.trace_period_s
             if not self._history or len(self._trace) % 10 == 0:
                 self._history = [*self._history[-5:], self.q.copy()]
@@ -431,11 +451,9 @@ class DynamicRTSP:
 
     def _escape(self, depth: int = 0) -> Steps:
         res = self.guard.plan(self.q, self.qd, self.plan.home, self._history)
-        offsets = np.linspace(0.0, self.scenario.sensing_period_s + self.options.escape_hold_s, 4)
-        standing = float(self.guard.predicted_slack(np.tile(self.q, (4, 1)), offsets).min())
         if not res.safe:
             self._event("escape_failed", res.time_s, (), f"best slack {res.slack:.3f} m of {res.candidates}")
-        if res.motion is None or (not res.safe and res.slack <= standing):
+        if res.motion is None:
             if float(np.max(np.abs(self.qd))) > 1e-9:  # at least stop
                 yield from self._play(BrakedMotion(_Frozen(self.q, self.qd), 0.0, brake_time(self.qd, self.amax)))
             return

@@ -273,10 +273,11 @@ class EscapePlanner:
 
     def plan(self, q: FloatArray, qd: FloatArray, home: FloatArray, history: list[FloatArray]) -> EscapeResult:
         """An escape from the state (q, qd): the candidate farthest from the obstacle whose
-        Ruckig move passes the reachable-set test on its samples (30 ms apart, offset by one
-        sensing period) and the static check (10 ms apart), and whose end stays safe ``hold_s``
-        s longer, all by :meth:`predicted_slack`.  When none passes, the statically valid move of
-        largest slack (``safe`` False)."""
+        Ruckig move keeps a positive :meth:`predicted_slack` on its samples (50 ms apart, offset
+        by one sensing period) and at its end until ``hold_s`` s from now (every candidate over
+        the same horizon), and passes the static check (10 ms apart).  When none passes, the
+        statically valid move of largest slack (``safe`` False), or None when holding still
+        scores better."""
         import time
 
         t0 = time.perf_counter()
@@ -299,7 +300,9 @@ class EscapePlanner:
                 continue
             tried += 1
             coarse = np.linspace(0.0, motion.duration, max(2, math.ceil(motion.duration / 0.05) + 1))
-            hold = motion.duration + self.period + np.linspace(0.0, self.hold_s, 3)
+            # every candidate judged over the same horizon: its move, then holding at its end
+            end = motion.duration + self.period
+            hold = np.linspace(end, max(end, self.hold_s), 3)
             total = min(
                 float(self.predicted_slack(motion.positions(coarse), coarse + self.period).min()),
                 float(self.predicted_slack(np.tile(cand[k], (3, 1)), hold).min()),
@@ -310,6 +313,9 @@ class EscapePlanner:
             if not bool(np.all(self.static.is_valid_batch(motion.positions(fine)))):
                 continue
             best, best_slack = motion, total
+        stay = float(self.predicted_slack(np.tile(q, (4, 1)), np.linspace(0.0, self.hold_s, 4)).min())
         if best is not None and best_slack > 0:
             return EscapeResult(best, best_slack, time.perf_counter() - t0, tried, True)
+        if best is not None and stay >= best_slack and not np.any(np.abs(qd) > 1e-9):
+            best, best_slack = None, stay  # holding still is the best there is
         return EscapeResult(best, best_slack, time.perf_counter() - t0, tried, False)

@@ -70,8 +70,8 @@ class DynamicResult:
     wall time from the start of planning to the first motion command; ``execution_time_s``:
     simulated time from the first motion to the end (back home); ``idle_time_s``: simulated time
     the arm held still waiting for a plan; ``completion_time_s``: pre-execution + execution;
-    ``replanning_time_s``: wall time of every re-planning routine; ``trace_t`` / ``trace_q``:
-    the executed states (every ``trace_period_s``); ``obstacle_t`` / ``obstacle_xyz`` its true
+    ``replanning_time_s``: wall time of every re-planning routine; ``trace_t`` / ``trace_q`` /
+    ``trace_qd``: the executed states (every ``trace_period_s``); ``obstacle_t`` / ``obstacle_xyz`` its true
     positions then; ``labels``: final cluster of every task point (-1: none)."""
 
     status: str
@@ -90,6 +90,7 @@ class DynamicResult:
     replanning_time_s: float
     trace_t: FloatArray = field(repr=False)
     trace_q: FloatArray = field(repr=False)
+    trace_qd: FloatArray = field(repr=False)
     obstacle_xyz: FloatArray = field(repr=False)
     labels: NDArray[np.intp] = field(repr=False)
     home: FloatArray = field(repr=False)

@@ -1,0 +1,123 @@
+"""d-Cluster-RTSP executions (seeded, behavioural): every executed state checked against the
+obstacle's true pose; a parked obstacle; sub-task re-planning; points added and removed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robots.world import Obstacle, Sphere, Trajectory, pose_from_xyz_rpy
+from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP, replanning_motion_options
+from tasks.rtsp.dynamic_scenario import DynamicScenario
+from tasks.rtsp.pipeline import ClusterRTSP
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+@pytest.fixture(scope="module")
+def cell():  # type: ignore[no-untyped-def]
+    from robots.arm.cells import load_cell
+
+    return load_cell("A", points=10, seed=2)
+
+
+def _options(**kw: object) -> DynamicOptions:
+    base: dict[str, object] = {
+        "cluster": ClusterRTSP(population="exact", seed=2, k_min=2),
+        "motion": replanning_motion_options(),
+        "planning_delay": "none",
+        "final_retry_s": 20.0,
+        "max_time_s": 200.0,
+        "seed": 2,
+    }
+    base.update(kw)
+    return DynamicOptions(**base)  # type: ignore[arg-type]
+
+
+def _scenario(obstacle: Obstacle, speed: float) -> DynamicScenario:
+    return DynamicScenario(obstacle, speed, 0.05, "scripted", None)
+
+
+def _far_away() -> Obstacle:
+    return Obstacle("drone", Sphere(0.05), pose_from_xyz_rpy((3.0, 3.0, 3.0)), hidden=True)
+
+
+def _assert_sound(result, run) -> None:  # type: ignore[no-untyped-def]
+    assert result.collisions == 0
+    visited = result.visited.tolist()
+    assert len(visited) == len(set(visited))  # every point at most once
+    # every visit at a stored IK solution of that point, the arm at rest there
+    for p, q in zip(visited, result.visit_configurations, strict=True):
+        assert np.min(np.abs(run.plan.ik_sets[p] - q).max(axis=1)) < 1e-6
+    assert np.allclose(result.trace_q[-1], run.plan.home, atol=1e-6)  # back home
+
+
+def test_parked_obstacle_puts_its_point_on_the_unreachable_list_until_it_leaves(cell) -> None:  # type: ignore[no-untyped-def]
+    from tasks.rtsp.dynamic_plan import initial_plan
+
+    plan = initial_plan(cell, ClusterRTSP(population="exact", seed=2, k_min=2))
+    from robots.arm.obstacle_distance import ObstacleDistance
+
+    # the point farthest from the arm at home whose parked obstacle leaves the arm at home free
+    tcp = np.asarray(cell.arm.fk(cell.home))[:3, 3]
+    probe = ObstacleDistance(cell.arm, Obstacle("probe", Sphere(0.05)))
+    target, above = -1, np.zeros(3)
+    for p in np.argsort(-np.linalg.norm(cell.points - tcp, axis=1)).tolist():
+        above = cell.points[p] + 0.07 * cell.normals[p]
+        probe.set_pose(pose_from_xyz_rpy(above))
+        if plan.ik_sets[p].shape[0] and probe.distance(cell.home) > 0.3:
+            target = p
+            break
+    assert target >= 0
+    leave = 6.0
+    park = Trajectory((0.0, leave, leave + 2.0), ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.2, 0.0, 1.0)))
+    drone = Obstacle("drone", Sphere(0.05), pose_from_xyz_rpy(above), hidden=True, trajectory=park)
+    run = DynamicRTSP(cell, _scenario(drone, 0.8), _options(trace_period_s=0.008), plan=plan)
+    result = run.run()
+    _assert_sound(result, run)
+    blocked = [e for e in result.events if e.kind == "unreachable" and target in e.points]
+    assert blocked and blocked[0].time_s < leave
+    assert target in result.visited.tolist()
+    assert result.visit_times_s[result.visited.tolist().index(target)] > leave
+    assert result.unreachable_at_end.size == 0 and result.status == "complete"
+    # continuous velocity through every halt, escape and start (no jump between control steps)
+    dv = np.abs(np.diff(result.trace_qd, axis=0)).max(axis=0) / 0.008
+    assert np.all(dv <= cell.arm.acceleration_limits * 0.5 * 2.5)
+
+
+def test_subtask_replanning_visits_every_remaining_point_once(cell) -> None:  # type: ignore[no-untyped-def]
+    run = DynamicRTSP(cell, _scenario(_far_away(), 0.3), _options())
+    first = run.plan.tour[0]
+    cluster_points = set(run.plan.order_of(first).tolist())
+    run.step(1.0)
+    run.replan_subtask()
+    result = run.run()
+    _assert_sound(result, run)
+    replans = result.events_of("subtask_replan")
+    assert replans and set(replans[0].points) <= cluster_points
+    remaining = set(replans[0].points)
+    visited = result.visited.tolist()
+    assert remaining <= set(visited)
+    # the re-sequenced points were visited right after the replan, each once, before other clusters
+    after = [p for p, t in zip(visited, result.visit_times_s, strict=True) if t >= replans[0].time_s]
+    assert set(after[: len(remaining)]) == remaining
+    assert sorted(visited) == sorted(np.flatnonzero(run.plan.has_ik).tolist())
+
+
+def test_points_added_and_removed_during_execution(cell) -> None:  # type: ignore[no-untyped-def]
+    run = DynamicRTSP(cell, _scenario(_far_away(), 0.3), _options())
+    run.step(1.5)
+    pending = [p for p in run.plan.sequence.tolist() if p not in {v[0] for v in run.visits}]
+    removed = pending[-2:]
+    run.remove_points(removed)
+    source = run.plan.sequence[:2]
+    tangent = np.cross(cell.normals[source], np.array([0.0, 0.0, 1.0]) + 1e-3)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    added = run.add_points(cell.points[source] + 0.02 * tangent, cell.normals[source])
+    result = run.run()
+    _assert_sound(result, run)
+    visited = set(result.visited.tolist())
+    assert not visited & set(removed) and set(result.removed.tolist()) == set(removed)
+    reachable_added = [p for p in added.tolist() if run.plan.ik_sets[p].shape[0] > 0]
+    assert reachable_added and set(reachable_added) <= visited
+    assert {e.kind for e in result.events} >= {"points_added", "points_removed"}
