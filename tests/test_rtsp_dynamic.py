@@ -49,7 +49,7 @@ def _assert_sound(result, run) -> None:  # type: ignore[no-untyped-def]
     # every visit at a stored IK solution of that point, the arm at rest there
     for p, q in zip(visited, result.visit_configurations, strict=True):
         assert np.min(np.abs(run.plan.ik_sets[p] - q).max(axis=1)) < 1e-6
-    assert np.allclose(result.trace_q[-1], run.plan.home, atol=1e-6)  # back home
+    assert np.allclose(run.q, run.plan.home, atol=1e-6)  # back home
 
 
 def test_parked_obstacle_puts_its_point_on_the_unreachable_list_until_it_leaves(cell) -> None:  # type: ignore[no-untyped-def]
@@ -99,7 +99,7 @@ def test_subtask_replanning_visits_every_remaining_point_once(cell) -> None:  # 
     visited = result.visited.tolist()
     assert remaining <= set(visited)
     # the re-sequenced points were visited right after the replan, each once, before other clusters
-    after = [p for p, t in zip(visited, result.visit_times_s, strict=True) if t >= replans[0].time_s]
+    after = [p for p, t in zip(visited, result.visit_times_s, strict=True) if t > replans[0].time_s]
     assert set(after[: len(remaining)]) == remaining
     assert sorted(visited) == sorted(np.flatnonzero(run.plan.has_ik).tolist())
 

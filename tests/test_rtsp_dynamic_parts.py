@@ -66,7 +66,9 @@ def test_reassignment_picks_the_most_similar_free_solution_by_brute_force(cell_a
 
 
 def test_reassignment_of_no_point_and_of_empty_sets(cell_a) -> None:  # type: ignore[no-untyped-def]
-    res = reassign_configurations([np.zeros((0, 6))], cell_a.checker, cell_a.home[None], np.ones(1), cell_a.home, np.ones(6))
+    res = reassign_configurations(
+        [np.zeros((0, 6))], cell_a.checker, cell_a.home[None], np.ones(1), cell_a.home, np.ones(6)
+    )
     assert res.choice.tolist() == [-1] and res.unreachable.tolist() == [0]
     empty = reassign_configurations([], cell_a.checker, cell_a.home[None], np.ones(1), cell_a.home, np.ones(6))
     assert empty.choice.size == 0
@@ -114,7 +116,10 @@ def test_scenario_scripted_from_a_yaml_file(tmp_path: Path) -> None:
         ({"sensing_period_s": 0.0}, "sensing_period_s"),
         ({"sensing_period_s": -1}, "sensing_period_s"),
         ({"obstacle": {**_GOOD["obstacle"], "shape": {"type": "box", "size": [2.0, 0.3, 0.1]}}}, "obstacle.shape"),
-        ({"obstacle": {**_GOOD["obstacle"], "shape": {"type": "box", "size": [0.3, -1, 0.1]}}}, "obstacle.shape.size[1]"),
+        (
+            {"obstacle": {**_GOOD["obstacle"], "shape": {"type": "box", "size": [0.3, -1, 0.1]}}},
+            "obstacle.shape.size[1]",
+        ),
         ({"obstacle": {**_GOOD["obstacle"], "model": "teleport"}}, "obstacle.model"),
         ({"obstacle": {**_GOOD["obstacle"], "waypoints": [[0, 0, 0]]}}, "obstacle.waypoints"),
         ({"obstacle": {**_GOOD["obstacle"], "speed": 0}}, "obstacle.speed"),

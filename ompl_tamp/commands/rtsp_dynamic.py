@@ -35,7 +35,9 @@ def check_dynamic_flags(args: argparse.Namespace) -> None:
             raise InvalidInputError(f"{flag}: not available with --dynamic (d-Cluster-RTSP executes Cluster-RTSP)")
 
 
-def run_dynamic(args: argparse.Namespace, cell: Any, options: Any, json_path: Path | None, points: Any, normals: Any) -> int:
+def run_dynamic(
+    args: argparse.Namespace, cell: Any, options: Any, json_path: Path | None, points: Any, normals: Any
+) -> int:
     """Execute d-Cluster-RTSP on ``cell`` with the scenario ``args.dynamic``; print and write the result."""
     import faulthandler
 
@@ -97,7 +99,9 @@ def run_dynamic(args: argparse.Namespace, cell: Any, options: Any, json_path: Pa
 
 def _cell_box(cell: Any) -> tuple[Any, Any]:
     """The cell's box (m): the task points and the arm's base grown by the arm's reach."""
-    q = np.random.default_rng(0).uniform(np.maximum(cell.arm.lower, -np.pi), np.minimum(cell.arm.upper, np.pi), (200, cell.arm.dof))
+    q = np.random.default_rng(0).uniform(
+        np.maximum(cell.arm.lower, -np.pi), np.minimum(cell.arm.upper, np.pi), (200, cell.arm.dof)
+    )
     tips = np.asarray(cell.arm.fk_batch(q))[:, :3, 3]
     pts = np.vstack([tips, np.asarray(cell.points)])
     return pts.min(0), pts.max(0)

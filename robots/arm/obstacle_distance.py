@@ -14,7 +14,6 @@ and the obstacle's coal shape (one pair per moving link); the obstacle is moved 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray

@@ -89,23 +89,23 @@ class DynamicOptions:
     """Options of :class:`DynamicRTSP`.
 
     ``control_period_s``: execution step (s); ``safety_margin_m``: clearance (m) kept beyond the
-    obstacle's reachable set; ``planning_margin_m``: growth (m) of the sensed obstacle in the
-    planner's checks (None: ``speed * (sensing period + 0.2 s) + safety_margin_m``);
-    ``escape_candidates``: random configurations tried per escape search; ``escape_hold_s``: the
-    horizon (s from now) over which escape moves and holding still are compared; ``hold_lead_s``: a still arm escapes when the
-    obstacle could reach it within a sensing period plus this lead (s); ``final_retry_s``: how
-    long (simulated s) the unreachable list is retried at the end of the task;
-    ``retry_period_s``: wait between two final retries (s); ``max_segment_attempts``: tries per
-    point before it goes to the unreachable list; ``recluster_share``: re-cluster the remaining
-    points when this share of them changed assignment since the last clustering (None: never);
+    obstacle's predicted position; ``planning_margin_m``: growth (m) of the sensed obstacle in
+    the planner's checks (None: ``speed * (sensing period + 0.2 s) + safety_margin_m``);
+    ``escape_candidates``: random configurations tried per escape search; ``escape_hold_s``:
+    the horizon (s from now) over which escape moves and holding still are compared;
+    ``hold_lead_s``: a still arm escapes when the obstacle could reach it within a sensing
+    period plus this lead (s); ``final_retry_s``: how long (simulated s) the unreachable list is
+    retried at the end of the task; ``retry_period_s``: wait between two final retries (s);
+    ``max_segment_attempts``: tries per point before it goes to the unreachable list;
+    ``recluster_share``: reserved for periodic re-clustering (must be None: not implemented);
     ``planning_delay``: ``"measured"`` (the arm holds for the wall time of each re-plan) or
     ``"none"``; ``max_time_s``: simulated time limit of the execution (s); ``trace_period_s``:
     spacing of the recorded states (s); ``prediction_uncertainty``: how far (a fraction of the
     obstacle's travel at its speed bound) it may stray from the straight line of its estimated
-    velocity in the guard's predictions (1: its whole reachable set); ``cluster``: the Cluster-RTSP options of the initial plan
-    (``plan_motion`` is ignored); ``motion``: options of the sub-task's motions (None: the
-    cluster options'); ``replan_motion``: options of re-plans; ``reassignment``: Eq. 6.2 biases;
-    ``seed``.
+    velocity in the guard's predictions (1: its whole reachable set); ``cluster``: the
+    Cluster-RTSP options of the initial plan (``plan_motion`` is ignored); ``motion``: options of
+    the sub-task's motions (None: the cluster options'); ``replan_motion``: options of re-plans;
+    ``reassignment``: Eq. 6.2 biases; ``seed``.
     """
 
     control_period_s: float = 0.008
@@ -141,15 +141,15 @@ class DynamicOptions:
             raise InvalidInputError(f"planning_margin_m must be >= 0 m or None, got {self.planning_margin_m}")
         if self.escape_candidates < 3 or self.max_segment_attempts < 1:
             raise InvalidInputError("escape_candidates must be >= 3 and max_segment_attempts >= 1")
-        if self.recluster_share is not None and not 0 < self.recluster_share <= 1:
-            raise InvalidInputError(f"recluster_share must lie in (0, 1] or be None, got {self.recluster_share}")
+        if self.recluster_share is not None:
+            raise InvalidInputError("recluster_share: periodic re-clustering is not implemented; leave it None")
         if not 0 <= self.prediction_uncertainty <= 1:
             raise InvalidInputError(f"prediction_uncertainty must lie in [0, 1], got {self.prediction_uncertainty}")
         if self.planning_delay not in ("measured", "none"):
             raise InvalidInputError(f"planning_delay must be 'measured' or 'none', got {self.planning_delay!r}")
 
 
-class _Halted(Exception):
+class _HaltedError(Exception):
     """Internal: the current motion stopped before its end (blocked or escaped)."""
 
 
@@ -172,7 +172,9 @@ class DynamicRTSP:
         ob = scenario.obstacle
         speed, period = scenario.speed, scenario.sensing_period_s
         self.margin = (
-            opts.planning_margin_m if opts.planning_margin_m is not None else speed * (period + 0.2) + opts.safety_margin_m
+            opts.planning_margin_m
+            if opts.planning_margin_m is not None
+            else speed * (period + 0.2) + opts.safety_margin_m
         )
         static = tuple(cell.obstacles)
         self.static_checker = cell.checker
@@ -334,9 +336,7 @@ class DynamicRTSP:
             status=status,
             visited=visited,
             visit_times_s=np.array([v[1] for v in self.visits], dtype=np.float64),
-            visit_configurations=(
-                np.array([v[2] for v in self.visits]) if self.visits else np.zeros((0, self.q.size))
-            ),
+            visit_configurations=(np.array([v[2] for v in self.visits]) if self.visits else np.zeros((0, self.q.size))),
             unreachable_at_end=alive.astype(np.intp),
             reachable_at_end=reachable.astype(np.intp),
             removed=np.flatnonzero(self.status == REMOVED).astype(np.intp),
@@ -489,7 +489,7 @@ class DynamicRTSP:
         """(continue one more period is safe, stopping now is safe) by the predicted-slack test."""
         period = self.scenario.sensing_period_s
         ahead = min(tau + period, motion.duration)
-        q_ahead, qd_ahead = motion.sample(ahead)
+        _q_ahead, qd_ahead = motion.sample(ahead)
         t_stop = brake_time(qd_ahead, self.amax)
         end = min(ahead + t_stop / 2, motion.duration)
         times = np.linspace(tau, end, max(2, math.ceil((end - tau) / 0.02) + 1))
@@ -503,7 +503,7 @@ class DynamicRTSP:
         return False, stop
 
     def _follow(self, motion: TimedMotion, target: FloatArray) -> Steps:
-        """Execute a planned segment, re-validating it every sensing; raises :class:`_Halted`
+        """Execute a planned segment, re-validating it every sensing; raises :class:`_HaltedError`
         (after stopping or escaping) when it stops before its end."""
         tau = 0.0
         while tau < motion.duration - 1e-12:
@@ -529,7 +529,7 @@ class DynamicRTSP:
                 yield from self._play(BrakedMotion(motion, tau, brake_time(self.qd, self.amax)))
             else:
                 yield from self._escape()
-            raise _Halted
+            raise _HaltedError
         self.qd = np.zeros_like(self.q)
 
     # ------------------------------------------------------------------ planning routines
@@ -691,7 +691,7 @@ class DynamicRTSP:
                 continue
             try:
                 yield from self._follow(motion, target)
-            except _Halted:
+            except _HaltedError:
                 self.segments.pop(p, None)
                 continue
             return True

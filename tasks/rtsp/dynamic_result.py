@@ -123,5 +123,9 @@ class DynamicResult:
             "removed": self.removed.tolist(),
         }
         if include_trace:
-            out["executed"] = {"t": self.trace_t.tolist(), "q": self.trace_q.tolist(), "obstacle": self.obstacle_xyz.tolist()}
+            out["executed"] = {
+                "t": self.trace_t.tolist(),
+                "q": self.trace_q.tolist(),
+                "obstacle": self.obstacle_xyz.tolist(),
+            }
         return out

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from robots.arm.moving_obstacle import random_walk_obstacle, scripted_obstacle
 from robots.errors import DynamicScenarioError, InvalidInputError, WorldFileError
-from robots.world import Box, Cylinder, Mesh, Obstacle, Polygon, Shape, Sphere, world_from_dict
+from robots.world import Box, Cylinder, Obstacle, Polygon, Shape, Sphere, world_from_dict
 
 __all__ = [
     "DynamicScenario",
@@ -189,7 +189,9 @@ def scenario_from_dict(data: object, source: str = "<scenario>", base_dir: Path 
         raise _fail(source, "obstacle", "a mapping (model, shape, speed, ...)", spec)
     for key in spec:
         if key not in _OBSTACLE_KEYS:
-            raise _fail(source, f"obstacle.{key}", f"one of the known fields ({', '.join(sorted(_OBSTACLE_KEYS))})", key)
+            raise _fail(
+                source, f"obstacle.{key}", f"one of the known fields ({', '.join(sorted(_OBSTACLE_KEYS))})", key
+            )
     for key in ("model", "shape", "speed"):
         if key not in spec:
             raise _fail(source, f"obstacle.{key}", "a value (missing)")
@@ -211,7 +213,10 @@ def scenario_from_dict(data: object, source: str = "<scenario>", base_dir: Path 
         reg = spec["region"]
         if not isinstance(reg, Mapping) or set(reg) != {"low", "high"}:
             raise _fail(source, "obstacle.region", "a mapping with exactly 'low' and 'high'", reg)
-        low, high = _point(source, reg["low"], "obstacle.region.low"), _point(source, reg["high"], "obstacle.region.high")
+        low, high = (
+            _point(source, reg["low"], "obstacle.region.low"),
+            _point(source, reg["high"], "obstacle.region.high"),
+        )
         if np.any(high <= low):
             raise _fail(source, "obstacle.region.high", "every component greater than region.low", high.tolist())
         region = np.vstack([low, high])

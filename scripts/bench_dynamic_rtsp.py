@@ -1,0 +1,266 @@
+"""Benchmark d-Cluster-RTSP (thesis 7.4.2): execution while an unknown obstacle flies through the cell.
+
+Scenarios: ``drone`` (the thesis' setup, Fig. 7.7: the KR6 of cell A visiting task points on
+planes at 50 % of its rated limits, a quadrotor-sized box, 0.3 x 0.3 x 0.1 m at 0.25 m/s, on a
+seeded random walk in front of it) and ``erica`` (the ERICA pipe cell, shared data: a ball
+flying in from the side, across the pipes and out; skipped with a note when the data is absent).
+
+Per run (seed): every event's kind and wall duration; points visited of the points reachable at
+the end; collisions of the executed states with the obstacle's TRUE pose; simulated execution
+time; total re-planning time; pre-execution time over Cluster-RTSP's full planning time (the same
+points and seed, obstacle unknown); and the thesis's comparison: at 20 / 50 / 80 % of the visited
+points, the remaining points planned from scratch by Cluster-RTSP (from the arm's configuration
+then, the obstacle frozen at its pose then, motions planned and timed) against the simulated
+time d-Cluster-RTSP took for the same points (return home excluded on both sides).
+
+    python scripts/bench_dynamic_rtsp.py --quick --json /tmp/dyn.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import faulthandler
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_output_path, write_json_atomic
+
+PROGRESS_POINTS = (0.2, 0.5, 0.8)
+
+
+def _drone_scenario(seed: int) -> Any:
+    from tasks.rtsp.dynamic_scenario import scenario_from_dict
+
+    return scenario_from_dict(
+        {
+            "obstacle": {
+                "model": "random_walk",
+                "shape": {"type": "box", "size": [0.3, 0.3, 0.1]},
+                "speed": 0.25,
+                "region": {"low": [0.5, -0.6, 0.05], "high": [1.0, 0.6, 0.9]},
+                "seed": seed,
+                "duration_s": 900.0,
+            },
+            "sensing_period_s": 0.05,
+        },
+        "drone",
+    )
+
+
+def _entering_scenario(cell: Any, seed: int) -> Any:
+    """A ball crossing in front of the task points: in from one side, out at the other."""
+    from tasks.rtsp.dynamic_scenario import scenario_from_dict
+
+    rng = np.random.default_rng(seed)
+    center = cell.points.mean(0)
+    normal = cell.normals.mean(0)
+    normal = normal / max(float(np.linalg.norm(normal)), 1e-9)
+    side = np.cross(normal, [0.0, 0.0, 1.0])
+    side = side / max(float(np.linalg.norm(side)), 1e-9)
+    mid = center + normal * (0.15 + 0.1 * rng.random()) + np.array([0.0, 0.0, 0.1 * rng.normal()])
+    waypoints = [(mid - 1.5 * side).tolist(), mid.tolist(), (mid + 1.5 * side).tolist()]
+    return scenario_from_dict(
+        {
+            "obstacle": {
+                "model": "scripted",
+                "shape": {"type": "sphere", "radius": 0.1},
+                "speed": 0.15,
+                "waypoints": waypoints,
+            },
+            "sensing_period_s": 0.05,
+        },
+        "erica-entering",
+    )
+
+
+def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options: Any) -> dict[str, Any] | None:
+    """Cluster-RTSP from the arm's configuration at the k-th visit for the points visited after it,
+    the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took."""
+    from robots.arm.collision import ArmCollisionChecker
+    from robots.errors import OmplTampError
+    from tasks.rtsp.pipeline import plan_task
+
+    visited = result.visited.tolist()
+    remaining = visited[k:]
+    if len(remaining) < 2:
+        return None
+    t_k = float(result.visit_times_s[k - 1])
+    q_k = result.visit_configurations[k - 1]
+    executed = float(result.visit_times_s[-1]) - t_k
+    frozen = run.scenario.obstacle
+    from dataclasses import replace
+
+    still = replace(frozen, trajectory=None, hidden=False, pose=run._true_pose(t_k))
+    checker = ArmCollisionChecker(cell.arm, (*cell.obstacles, still))
+    sets = [run.plan.ik_sets[p] for p in remaining]
+
+    def ik(model: Any, chk: Any, points: Any, normals: Any, **_kw: Any) -> list[Any]:
+        return [s[np.asarray(chk.is_valid_batch(s), dtype=bool)] if s.shape[0] else s for s in sets]
+
+    try:
+        plan = plan_task(
+            cell.arm, checker, run.plan.points[remaining], run.plan.normals[remaining], cluster_options, home=q_k, ik=ik
+        )
+    except OmplTampError as exc:
+        return {"progress_visits": k, "error": str(exc)}
+    segs = [s for s in plan.segments if s.status != "failed"]
+    scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
+    return {
+        "progress_visits": k,
+        "remaining_points": len(remaining),
+        "scratch_points": int(plan.points_reached),
+        "scratch_execution_s": scratch,
+        "dynamic_execution_s": executed,
+        "ratio": executed / scratch if scratch > 0 and plan.points_reached == len(remaining) else None,
+        "scratch_failed_segments": len(plan.segments) - len(segs),
+    }
+
+
+def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
+    from robots.arm.cells import load_cell
+    from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP
+    from tasks.rtsp.pipeline import ClusterRTSP, plan_task
+
+    cluster = ClusterRTSP(seed=seed)
+    if name == "drone":
+        cell = load_cell("A", points=points, seed=seed)
+        scenario = _drone_scenario(seed)
+    else:
+        cell = load_cell("erica", points=points, seed=seed)
+        scenario = _entering_scenario(cell, seed)
+    t0 = time.perf_counter()
+    full = plan_task(
+        cell.arm,
+        cell.checker,
+        cell.points,
+        cell.normals,
+        cluster,
+        home=cell.home,
+        yaw_step=cell.yaw_step,
+        standoff=cell.standoff,
+    )
+    full_planning = time.perf_counter() - t0
+    wall = time.perf_counter()
+    run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed))
+    result = run.run()
+    wall = time.perf_counter() - wall
+    events: dict[str, list[float]] = {}
+    for e in result.events:
+        events.setdefault(e.kind, []).append(e.duration_s)
+    comparisons = []
+    n_visited = result.visited.size
+    for frac in PROGRESS_POINTS:
+        k = max(1, math.ceil(frac * n_visited))
+        if k < n_visited:
+            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster) or {})})
+    return {
+        "scenario": name,
+        "seed": seed,
+        "points": int(cell.points.shape[0]),
+        "visited": int(n_visited),
+        "reachable": int(result.reachable_at_end.size),
+        "unreachable_at_end": result.unreachable_at_end.tolist(),
+        "collisions": int(result.collisions),
+        "execution_time_s": result.execution_time_s,
+        "pre_execution_time_s": result.pre_execution_time_s,
+        "full_planning_time_s": full_planning,
+        "full_execution_time_s": full.execution_time_s,
+        "idle_time_s": result.idle_time_s,
+        "replanning_time_s": result.replanning_time_s,
+        "completion_time_s": result.completion_time_s,
+        "wall_time_s": wall,
+        "events": {k: {"count": len(v), "durations_s": v} for k, v in events.items()},
+        "remaining_vs_scratch": comparisons,
+    }
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The medians of the issue's keys over every run (and the worst ratio)."""
+
+    def durations(kind: str) -> list[float]:
+        return [d for r in runs for d in r["events"].get(kind, {}).get("durations_s", [])]
+
+    ratios = [c["ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio") is not None]
+    replans = durations("subtask_replan")
+    return {
+        "pre_execution_over_planning": _median([r["pre_execution_time_s"] / r["full_planning_time_s"] for r in runs]),
+        "idle_time_s": _median([r["idle_time_s"] for r in runs]),
+        "reassignment_s": _median(durations("reassignment")),
+        "subtask_replan_s": _median(replans),
+        "subtask_replan_p95_s": float(np.percentile(replans, 95)) if replans else None,
+        "subtask_plan_s": _median(durations("subtask_plan")),
+        "trajectory_replan_s": _median(durations("trajectory_replan")),
+        "escape_s": _median(durations("escape") + durations("escape_failed")),
+        "remaining_over_scratch": _median(ratios),
+        "remaining_over_scratch_worst": max(ratios) if ratios else None,
+        "collisions": int(sum(r["collisions"] for r in runs)),
+        "runs_with_collisions": int(sum(r["collisions"] > 0 for r in runs)),
+        "visited_over_reachable": _median([r["visited"] / max(r["reachable"], 1) for r in runs]),
+        "runs_all_reachable_visited": int(sum(r["visited"] >= r["reachable"] for r in runs)),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="3 runs per scenario")
+    parser.add_argument("--runs", type=int, default=20, help="seeded runs per scenario (default 20)")
+    parser.add_argument("--points", type=int, default=30, help="task points per run (default 30)")
+    parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica"])
+    parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    check_output_path(args.json)
+    faulthandler.enable()
+    logging.getLogger("tasks.rtsp.dynamic").setLevel(logging.ERROR)
+    from ompl_ext.logs import set_ompl_log_level
+    from robots.shared_data import locate_dataset
+
+    set_ompl_log_level("none")
+    runs_per = 3 if args.quick else args.runs
+    scenarios = list(args.scenarios)
+    notes = []
+    if "erica" in scenarios and locate_dataset("erica_pipe_cell") is None:
+        scenarios.remove("erica")
+        notes.append("erica skipped: the shared erica_pipe_cell data is absent")
+    items = [(name, seed) for name in scenarios for seed in range(runs_per)]
+    from tqdm import tqdm
+
+    bar = tqdm(items, desc="dynamic runs", unit="run", disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
+    runs: list[dict[str, Any]] = []
+    report: dict[str, Any] = {}
+    for name, seed in bar:
+        runs.append(_one_run(name, seed, args.points))
+        report = {
+            "runs": runs,
+            "medians": summarise(runs),
+            "per_scenario": {
+                s: summarise([r for r in runs if r["scenario"] == s])
+                for s in scenarios
+                if any(r["scenario"] == s for r in runs)
+            },
+            "settings": {"runs_per_scenario": runs_per, "points": args.points, "scenarios": scenarios},
+            "notes": notes,
+        }
+        if args.json is not None:
+            write_json_atomic(args.json, report)
+    med = report.get("medians", {})
+    for key, value in med.items():
+        print(f"{key:32} {value}")
+    for note in notes:
+        print(note)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
