@@ -121,3 +121,29 @@ def test_points_added_and_removed_during_execution(cell) -> None:  # type: ignor
     reachable_added = [p for p in added.tolist() if run.plan.ik_sets[p].shape[0] > 0]
     assert reachable_added and set(reachable_added) <= visited
     assert {e.kind for e in result.events} >= {"points_added", "points_removed"}
+
+
+def test_cli_dynamic_writes_the_contract_and_refuses_bad_input(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    import jsonschema
+
+    from ompl_tamp.cli import main
+    from ompl_tamp.output import load_schema
+
+    scenario = tmp_path / "drone.yaml"
+    scenario.write_text(
+        "obstacle:\n  model: scripted\n  shape: {type: sphere, radius: 0.05}\n  speed: 0.3\n"
+        "  waypoints: [[1.0, -0.9, 0.4], [1.0, 0.9, 0.4]]\nsensing_period_s: 0.05\n"
+    )
+    out = tmp_path / "run.json"
+    code = main(["rtsp", "A", "--points", "5", "--population", "exact", "--dynamic", str(scenario), "--json", str(out)])
+    data = json.loads(out.read_text())
+    jsonschema.validate(data, load_schema("rtsp_dynamic.schema.json"))
+    assert code == (0 if data["status"] == "success" else 1)
+    assert data["collisions"] == 0 and data["sequence"] == data["visited"]
+    assert data["completion_time_s"] >= data["pre_execution_time_s"]
+    assert main(["rtsp", "A", "--points", "5", "--dynamic", str(scenario), "--png", str(tmp_path / "a.png")]) == 2
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("obstacle: {model: scripted}\nsensing_period_s: 0\n")
+    assert main(["rtsp", "A", "--points", "5", "--dynamic", str(bad)]) == 2

@@ -470,8 +470,11 @@ class DynamicRTSP:
                 self._sense(self.t)
                 rest = np.linspace(tau, motion.duration, max(2, math.ceil((motion.duration - tau) / 0.02) + 1))
                 offsets = rest - tau + self.scenario.sensing_period_s
-                if depth < 5 and self.guard.motion_slack(motion, rest, offsets, predicted=True) <= 0:
-                    yield from self._escape(depth + 1)
+                if self.guard.motion_slack(motion, rest, offsets, predicted=True) <= 0:
+                    if depth < 20:  # the obstacle turned: search again from the state now
+                        yield from self._escape(depth + 1)
+                    else:  # never run on blindly: stop along the escape's path
+                        yield from self._play(BrakedMotion(motion, tau, brake_time(self.qd, self.amax)))
                     return
         self.qd = np.zeros_like(self.q)
 
