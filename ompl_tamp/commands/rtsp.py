@@ -22,7 +22,9 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,6 +83,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("--scale", type=fraction, default=0.5, help="fraction of the velocity/acceleration limits")
     p.add_argument("--no-motion", action="store_true", help="sequence only (no motion planning)")
+    p.add_argument(
+        "--ik-sampling",
+        choices=("extended", "thesis"),
+        default="extended",
+        help="IK solutions per pose: the closed form's branches plus extra joint turns (ours) or the "
+        "thesis's 8 branches at their principal values",
+    )
+    p.add_argument(
+        "--home-fallback",
+        action="store_true",
+        help="when the home collides, start from the nearest free configuration (recorded as home_substituted)",
+    )
+    p.add_argument("--plan-json", type=Path, default=None, help="write every stage of the plan (RTSPPlan JSON)")
+    p.add_argument(
+        "--partial",
+        action="store_true",
+        help="p-Cluster-RTSP (thesis 7.3.1): execute each cluster as soon as it is planned and verified "
+        "(simulated execution; the JSON adds pre_execution_time_s, idle_time_s, completion_time_s)",
+    )
+    p.add_argument("--workers", type=positive_int, default=None, help="planning processes of --partial (default 2)")
+    p.add_argument(
+        "--subtask-segments",
+        type=positive_int,
+        default=None,
+        help="--partial: sub-tasks of at most this many moves (default: one per cluster, as the thesis)",
+    )
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
     p.add_argument(
         "--dynamic",
@@ -116,10 +144,9 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from ompl_tamp.output import IMAGE_SUFFIXES, atomic_path, check_distinct, check_output_file, write_json
     from ompl_tamp.status import rtsp_planner_status
-    from robots.arm.cells import load_cell
     from tasks.rtsp.motion import MotionOptions
-    from tasks.rtsp.pipeline import ClusterRTSP, plan
-    from tasks.rtsp.points import read_points_csv
+    from tasks.rtsp.pipeline import ClusterRTSP, load_task_cell, plan_stages
+    from tasks.rtsp.points import even_subset, read_points_csv
 
     # every check before any work: flags the run would ignore, output paths, then the inputs
     if args.k is not None and args.method != "fixed-k":
@@ -132,13 +159,34 @@ def _run(args: argparse.Namespace) -> int:
         from ompl_tamp.commands.rtsp_dynamic import check_dynamic_flags
 
         check_dynamic_flags(args)
+    for flag, value in (("--workers", args.workers), ("--subtask-segments", args.subtask_segments)):
+        if value is not None and not args.partial:
+            raise InvalidInputError(f"{flag}: only used with --partial")
+    if args.partial:
+        if args.no_motion:
+            raise InvalidInputError("--partial: executes motions, which --no-motion turns off")
+        if args.method not in ("cluster-rtsp", "fixed-k", "tsp"):
+            raise InvalidInputError(
+                f"--partial: needs a method with clusters (cluster-rtsp, fixed-k, tsp), got {args.method}"
+            )
+        if args.refine:
+            raise InvalidInputError("--partial: plans each cluster on its own; --refine re-plans across clusters")
     if args.period is not None and args.csv is None:
         raise InvalidInputError("--period: only used with --csv (the trajectory file)")
     json_path = check_output_file(args.json, "--json", suffixes=(".json",))
     png_path = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
     csv_path = check_output_file(args.csv, "--csv", suffixes=(".csv", ".txt"))
     html_path = check_output_file(args.html, "--html", suffixes=(".html", ".htm"))
-    check_distinct([("--json", json_path), ("--png", png_path), ("--csv", csv_path), ("--html", html_path)])
+    plan_json_path = check_output_file(args.plan_json, "--plan-json", suffixes=(".json",))
+    check_distinct(
+        [
+            ("--json", json_path),
+            ("--png", png_path),
+            ("--csv", csv_path),
+            ("--html", html_path),
+            ("--plan-json", plan_json_path),
+        ]
+    )
     period = 0.012 if args.period is None else args.period
 
     options = ClusterRTSP(
@@ -151,6 +199,7 @@ def _run(args: argparse.Namespace) -> int:
         k_min=min(3, args.k_max),
         k_max=args.k_max,
         plan_motion=not args.no_motion,
+        ik_sampling=args.ik_sampling,
         motion=MotionOptions(
             planner=args.planner if args.planner is not None else "RRTConnect",
             time_limit=args.time_limit if args.time_limit is not None else 5.0,
@@ -163,10 +212,16 @@ def _run(args: argparse.Namespace) -> int:
     if args.points_file is not None:
         points, normals = read_points_csv(args.points_file)
         if args.points is not None and args.points < points.shape[0]:
-            keep = np.linspace(0, points.shape[0] - 1, args.points).round().astype(np.intp)
+            keep = even_subset(points, args.points)
             points, normals = points[keep], normals[keep]
     try:
-        cell = load_cell(args.cell, robot=args.robot, points=args.points if points is None else None, seed=args.seed)
+        cell, cell_points, cell_normals = load_task_cell(
+            args.cell,
+            robot=args.robot,
+            n_points=args.points if points is None else None,
+            seed=args.seed,
+            home_fallback=args.home_fallback,
+        )
     except UnicodeDecodeError as exc:
         # a scenario file that is not text (cell.json, a CSV): name the file, not the codec
         raise ScenarioError(
@@ -176,9 +231,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.dynamic is not None:
         from ompl_tamp.commands.rtsp_dynamic import run_dynamic
 
+        if points is None or normals is None:
+            points, normals = cell_points, cell_normals
         return run_dynamic(args, cell, options, json_path, points, normals)
     bars: dict[str, object] = {}
-    labels = {"ik": ("IK", "point"), "motion_planning": ("motion planning", "segment")}
+    labels = {
+        "ik": ("IK", "point"),
+        "motion_planning": ("motion planning", "segment"),
+        "subtasks": ("clusters executed", "cluster"),
+    }
 
     def progress(stage: str, done: int, total: int) -> None:
         bar = bars.get(stage)
@@ -190,18 +251,30 @@ def _run(args: argparse.Namespace) -> int:
         bar.n = done  # type: ignore[attr-defined]
         bar.refresh()  # type: ignore[attr-defined]
 
+    if points is None or normals is None:
+        points, normals = cell_points, cell_normals
+    partial_keys: dict[str, object] = {}
+    t_start = time.perf_counter()
     try:
-        result = plan(
-            cell,
-            options,
-            n_points=args.points if points is None else None,
-            points=points,
-            normals=normals,
-            progress=progress,
-        )
+        if args.partial:
+            staged, result, partial_keys = _run_partial(args, cell, points, normals, options, progress)
+        else:
+            staged = plan_stages(
+                cell.arm,
+                cell.checker,
+                points,
+                normals,
+                options,
+                home=np.asarray(cell.home, dtype=np.float64),
+                yaw_step=float(cell.yaw_step),
+                standoff=float(cell.standoff),
+                progress=progress,
+            )
+            result = staged.to_result(time.perf_counter() - t_start)
     finally:
         for bar in bars.values():
             bar.close()  # type: ignore[attr-defined]
+    result.extra["home_substituted"] = bool(cell.home_substituted)
     planner_status = rtsp_planner_status(result.status)
     print(
         f"{result.method} on {getattr(cell, 'name', args.cell)} ({cell.arm.name}): status {result.status} "
@@ -210,6 +283,11 @@ def _run(args: argparse.Namespace) -> int:
     if result.unreachable.size:
         print(f"  unreachable points: {result.unreachable.tolist()}")
     print(f"  execution time {result.execution_time_s:.2f} s, planning time {result.planning_time_s:.2f} s")
+    if partial_keys:
+        print(
+            f"  partial: first motion after {partial_keys['pre_execution_time_s']:.2f} s, idle "
+            f"{partial_keys['idle_time_s']:.2f} s, task done after {partial_keys['completion_time_s']:.2f} s"
+        )
     for stage, seconds in result.breakdown_s.items():
         print(f"    {stage:<17} {seconds:8.3f} s")
     if result.message:
@@ -219,10 +297,16 @@ def _run(args: argparse.Namespace) -> int:
 
         data = result.to_dict()
         data["planner_status"] = planner_status
+        data["home_substituted"] = bool(cell.home_substituted)  # True only with --home-fallback
+        data.update(partial_keys)
         data.update(cell=str(getattr(cell, "name", args.cell)), robot=str(cell.arm.name), seed=args.seed)
         data["cell_spec"] = cell_spec(args.cell, args.robot, args.points, args.seed, args.points_file)
         write_json(json_path, data)
         print(f"  plan written to {json_path}")
+    if plan_json_path is not None:
+        with atomic_path(plan_json_path) as tmp:
+            staged.save_json(tmp)
+        print(f"  every stage of the plan written to {plan_json_path}")
     if png_path is not None:
         from tasks.rtsp.plot import plot_tour
 
@@ -243,3 +327,40 @@ def _run(args: argparse.Namespace) -> int:
             write_html(scene_from_rtsp(result, cell, period=1.0 / args.fps), tmp, viewer_options(args))
         print(f"  viewer page written to {html_path}")
     return EXIT_OK if result.status in ("success", "sequenced") else EXIT_INCOMPLETE
+
+
+def _run_partial(
+    args: argparse.Namespace, cell: Any, points: Any, normals: Any, options: Any, progress: Any
+) -> tuple[Any, Any, dict[str, object]]:
+    """p-Cluster-RTSP through ``tasks.rtsp.partial`` (workers started before planning starts)."""
+    import functools
+
+    from tasks.rtsp.partial import PartialOptions, SubTaskPool, cell_world, plan_partial
+
+    workers = 2 if args.workers is None else args.workers
+    world = functools.partial(cell_world, args.cell, args.robot, args.points, args.seed, args.home_fallback)
+    with SubTaskPool(world, options, workers=workers) as pool:
+        warm = pool.warm()
+        log.info("%d planning workers ready in %.1f s", workers, warm)
+        run = plan_partial(
+            cell.arm,
+            cell.checker,
+            points,
+            normals,
+            options,
+            pool=pool,
+            partial=PartialOptions(workers=workers, segments_per_subtask=args.subtask_segments),
+            home=np.asarray(cell.home, dtype=np.float64),
+            yaw_step=float(cell.yaw_step),
+            standoff=float(cell.standoff),
+            progress=progress,
+        )
+    keys: dict[str, object] = {
+        "pre_execution_time_s": run.pre_execution_time_s,
+        "idle_time_s": run.idle_time_s,
+        "completion_time_s": run.completion_time_s,
+        "subtasks": [s.to_dict() for s in run.subtasks],
+        "collisions": run.collisions,
+        "worker_warm_up_s": warm,
+    }
+    return run.plan, run.result, keys

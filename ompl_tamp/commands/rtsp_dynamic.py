@@ -29,6 +29,8 @@ def check_dynamic_flags(args: argparse.Namespace) -> None:
         ("--csv", args.csv),
         ("--html", args.html),
         ("--png", args.png),
+        ("--partial", getattr(args, "partial", False) or None),
+        ("--plan-json", getattr(args, "plan_json", None)),
         ("--method", None if args.method == "cluster-rtsp" else args.method),
     ):
         if value is not None:
