@@ -136,6 +136,7 @@ def test_scenario_obstacle_larger_than_the_cell(cell_a) -> None:  # type: ignore
     big = {**_GOOD, "obstacle": {**_GOOD["obstacle"], "model": "scripted", "waypoints": [[0.5, 0, 0.5]]}}
     big["obstacle"].pop("region")
     big["obstacle"].pop("seed")
+    big["obstacle"].pop("duration_s")
     big["obstacle"]["shape"] = {"type": "sphere", "radius": 2.0}
     sc = scenario_from_dict(big)
     with pytest.raises(DynamicScenarioError, match="smaller than the cell"):
