@@ -216,6 +216,8 @@ SCHEMAS = {
     "demo path.json": "demo_path.schema.json",
     "multigoal --json": "multigoal.schema.json",
     "rtsp --json": "rtsp.schema.json",
+    "rtsp --dynamic --json": "rtsp_dynamic.schema.json",
+    "scripts/bench_dynamic_rtsp.py --json": "bench_dynamic_rtsp.schema.json",
     "rtsp --plan-json / RTSPPlan.save_json": "rtsp_plan.schema.json",
     "ik --json": "ik.schema.json",
     "world files": "world.schema.json",

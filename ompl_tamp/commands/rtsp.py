@@ -110,6 +110,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="--partial: sub-tasks of at most this many moves (default: one per cluster, as the thesis)",
     )
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (>= 0)")
+    p.add_argument(
+        "--dynamic",
+        type=Path,
+        default=None,
+        metavar="SCENARIO.yaml",
+        help="d-Cluster-RTSP: execute while the scenario's obstacle flies through the cell (thesis 7.3.2)",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
     p.add_argument("--csv", type=Path, default=None, help="write the joint trajectory sampled every --period")
@@ -148,6 +155,10 @@ def _run(args: argparse.Namespace) -> int:
         for flag, value in (("--csv", args.csv), ("--planner", args.planner), ("--time-limit", args.time_limit)):
             if value is not None:
                 raise InvalidInputError(f"{flag}: needs motion planning, which --no-motion turns off")
+    if args.dynamic is not None:
+        from ompl_tamp.commands.rtsp_dynamic import check_dynamic_flags
+
+        check_dynamic_flags(args)
     for flag, value in (("--workers", args.workers), ("--subtask-segments", args.subtask_segments)):
         if value is not None and not args.partial:
             raise InvalidInputError(f"{flag}: only used with --partial")
@@ -217,6 +228,12 @@ def _run(args: argparse.Namespace) -> int:
             f"{args.cell}: expected UTF-8 text files, found bytes that are not ({exc.reason})"
         ) from None
 
+    if args.dynamic is not None:
+        from ompl_tamp.commands.rtsp_dynamic import run_dynamic
+
+        if points is None or normals is None:
+            points, normals = cell_points, cell_normals
+        return run_dynamic(args, cell, options, json_path, points, normals)
     bars: dict[str, object] = {}
     labels = {
         "ik": ("IK", "point"),
