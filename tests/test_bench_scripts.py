@@ -19,6 +19,7 @@ SCHEMAS = ROOT / "ompl_tamp" / "schemas"
 BENCH_SCRIPTS = (
     "bench_ik",
     "bench_multigoal",
+    "bench_optimality_budget",
     "bench_partial_rtsp",
     "bench_rtsp",
     "bench_tsplib",
@@ -255,3 +256,18 @@ def test_bench_multigoal_post_processing_never_raises_a_cost() -> None:
     raw, short = bench._post_process(problem, states, 3)
     raw2, refined = bench._post_process(problem, states, 3, refine_rounds=20)
     assert raw == raw2 and short <= raw and refined <= short + 1e-9
+
+
+def test_bench_optimality_budget_quick_matches_its_schema(tmp_path: Path) -> None:
+    bench = _script("bench_optimality_budget")
+    out = tmp_path / "opt.json"
+    argv = ["--quick", "--budgets", "0.3", "0.6", "--reference-cells", "100", "--serial", "--quiet"]
+    assert bench.main([*argv, "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    _validate("bench_optimality_budget", report)
+    (run,) = report["runs"]
+    first, second = run["checkpoints"]
+    # one planner continued: iterations grow and a pair's cost never rises from one checkpoint to the next
+    assert second["iterations"] >= first["iterations"]
+    for a, b in zip(first["ratios"], second["ratios"], strict=True):
+        assert a is None or (b is not None and b <= a + 1e-9)
