@@ -31,11 +31,12 @@ from ompl_ext.arm import make_arm_space_information
 from ompl_ext.switchable import SwitchableChecker
 from planners.drm import DRM, DrmOptions
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
+from robots.arm.moving_obstacle import predicted_box
 from robots.arm.online import OnlineTrajectoryGenerator
 from robots.arm.pick_place import PickPlaceScene
 from robots.arm.roadmap_store import Roadmap
 from robots.errors import InvalidInputError
-from robots.world import Obstacle
+from robots.world import Box, Obstacle
 
 FloatArray = NDArray[np.float64]
 
@@ -62,9 +63,32 @@ class PickPlaceOptions:
     """Joint-space spacing (rad) of the blocking check of the remaining path."""
     max_time: float = 40.0
     """Simulated time limit (s)."""
+    horizon: float = 0.5
+    """Prediction horizon (s) of a resting arm: an arm inside the volume the sensed box sweeps
+    at its measured velocity over this time moves away (it covers a camera cycle, a re-plan and
+    the start of the escape)."""
+    check_horizon: float = 0.5
+    """How far ahead (s) a path is checked against the box's predicted motion (beyond, the
+    prediction is worth little; the path is re-checked every camera cycle)."""
+    time_margin: float = 0.02
+    """Growth (m) of the box in the predicted-motion checks (sensing error, the generator's
+    blending off the polyline)."""
+    turn_allowance: float = 0.25
+    """Growth of the predicted volume on every side, as a fraction of the box's travel up to the
+    checked time: room for the box to turn."""
+    escape_candidates: int = 40
+    """Escape moves tried per camera cycle (home, free roadmap nodes, local moves; nearest first)."""
+    rollout_period: float = 0.016
+    """Step (s) of the predicted motion in the checks against the box's motion (coarser than the
+    control period: the check runs every camera cycle)."""
+    seed: int = 0
+    """Seed of the local escape moves."""
+    reaction_allowance: float = 0.05
+    """Time (s) before an escape move starts (computation, switching), during which the box
+    keeps moving: added to each escape check's time."""
 
     def __post_init__(self) -> None:
-        for name in ("control_period", "camera_period", "switch_distance", "check_step", "max_time"):
+        for name in ("control_period", "camera_period", "rollout_period", "switch_distance", "check_step", "max_time"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InvalidInputError(f"{name} must be > 0, got {value}")
@@ -72,6 +96,12 @@ class PickPlaceOptions:
             raise InvalidInputError(f"speed_scale must be in (0, 1], got {self.speed_scale}")
         if not self.inflate >= 0:
             raise InvalidInputError(f"inflate must be >= 0 m, got {self.inflate}")
+        for name in ("horizon", "check_horizon", "time_margin", "turn_allowance", "reaction_allowance"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"{name} must be >= 0, got {value}")
+        if self.escape_candidates < 0:
+            raise InvalidInputError(f"escape_candidates must be >= 0, got {self.escape_candidates}")
 
 
 @dataclass
@@ -91,10 +121,13 @@ class PickPlaceResult:
     collisions_while_stopped: int = 0
     """Of these, states while the arm stopped for want of a path (the box ran into it)."""
     fallbacks: int = 0
-    retreats: int = 0
-    """Times the arm retreated home because the goal was unreachable."""
+    escapes: int = 0
+    """Times the arm moved out of the box's predicted volume instead of waiting (thesis 3.4.2.2
+    lets the robot idle; an idle arm next to a moving box is hit)."""
+    unescaped: int = 0
+    """Camera cycles in which the box threatened the arm and no escape was found."""
     waits: int = 0
-    """Camera cycles spent waiting because no path existed."""
+    """Camera cycles spent waiting (at rest, clear of the box's predicted volume) for a path."""
     positions: FloatArray | None = None
     times: FloatArray | None = None
     box_centres: FloatArray | None = None
@@ -110,7 +143,8 @@ class PickPlaceResult:
             "collisions_while_stopped": self.collisions_while_stopped,
             "fallbacks": self.fallbacks,
             "waits": self.waits,
-            "retreats": self.retreats,
+            "escapes": self.escapes,
+            "unescaped": self.unescaped,
         }
 
 
@@ -141,6 +175,35 @@ def _polyline_blocked(checker: ArmCollisionChecker, q: FloatArray, waypoints: Fl
     return False
 
 
+class _BoxCheckers:
+    """Collision checkers against one box of varying size, cached by size rounded up to 5 mm
+    (a checker and its broadphase pool cost ~1.2 ms to build; moving one costs ~50 us)."""
+
+    def __init__(self, arm: Any, static: tuple[Obstacle, ...], name: str, limit: int = 512) -> None:
+        self.arm, self.static, self.name, self.limit = arm, static, name, limit
+        self._cache: dict[tuple[bool, tuple[int, int, int]], ArmCollisionChecker] = {}
+
+    def get(self, half: FloatArray, pose: FloatArray, full: bool) -> tuple[ArmCollisionChecker, FloatArray]:
+        """A checker (``full``: with the static cell and self-collision) holding the box of at
+        least ``half`` extents at ``pose``, and the half extents (m) of the box it holds."""
+        key_half = tuple(math.ceil(h / 0.005 - 1e-9) for h in half)
+        key = (full, (key_half[0], key_half[1], key_half[2]))
+        shape = Box(tuple(0.005 * k for k in key[1]))  # type: ignore[arg-type]
+        checker = self._cache.get(key)
+        if checker is None:
+            if len(self._cache) >= self.limit:
+                self._cache.clear()
+            box = Obstacle(self.name, shape, pose)
+            checker = (
+                ArmCollisionChecker(self.arm, (*self.static, box))
+                if full
+                else ArmCollisionChecker(self.arm, (box,), CollisionOptions(self_collision=False))
+            )
+            self._cache[key] = checker
+        checker.set_obstacle_pose(self.name, pose)
+        return checker, 0.005 * np.asarray(key[1], dtype=np.float64)
+
+
 def run_pick_place(
     scene: PickPlaceScene, roadmap: Roadmap, options: PickPlaceOptions | None = None, keep_states: bool = False
 ) -> PickPlaceResult:
@@ -149,26 +212,86 @@ def run_pick_place(
     arm = scene.cell.arm
     drm, switch, _si = make_drm(scene, roadmap, opts.speed_scale)
     box = scene.box
-    # the planner sees the sensed box grown by ``inflate`` everywhere (voxels, checks)
-    grown = Obstacle(box.name, _grown(box, opts.inflate), box.pose)
+    if not isinstance(box.shape, Box):
+        raise InvalidInputError("the pick-and-place obstacle must be a box")
+    half = np.asarray(box.shape.half_extents, dtype=np.float64)
+    # the roadmap sees the sensed box grown by ``inflate`` (voxels, checks): the static view
+    grown = Obstacle(box.name, Box(tuple(float(h + opts.inflate) for h in half)), box.pose)  # type: ignore[arg-type]
     sensed_full = ArmCollisionChecker(arm, (*scene.cell.obstacles, grown))
     sensed_dynamic = ArmCollisionChecker(arm, (grown,), CollisionOptions(self_collision=False))
-    truth = ArmCollisionChecker(arm, (*scene.cell.obstacles, box))
     switch.switch(sensed_full)
-
-    def sense(t: float) -> Any:
-        pose = box.pose_at(t)
-        for checker in (sensed_full, sensed_dynamic):
-            checker.set_obstacle_pose(box.name, pose)
-        return pose
-
-    def replan(q: FloatArray, goal: FloatArray, pose: Any) -> Any:
-        placed = Obstacle(box.name, grown.shape, pose)
-        drm.set_obstacles([placed], dynamic_checker=sensed_dynamic)
-        return drm.query(q, goal)
+    checkers = _BoxCheckers(arm, tuple(scene.cell.obstacles), box.name)
+    truth = ArmCollisionChecker(arm, (*scene.cell.obstacles, box))
+    nodes = np.asarray(roadmap.nodes, dtype=np.float64)
+    rng = np.random.default_rng(opts.seed)
 
     gen = OnlineTrajectoryGenerator(arm, opts.control_period, opts.speed_scale)
     gen.reset(scene.pick)
+
+    def pose_at_centre(centre: FloatArray) -> FloatArray:
+        pose = np.array(box.pose, dtype=np.float64)
+        pose[:3, 3] = centre
+        return pose
+
+    def swept_checker(centre: FloatArray, velocity: FloatArray, t0: float, t1: float) -> ArmCollisionChecker:
+        """A checker (cell, self-collision) against the volume the box sweeps from t0 to t1 (s from
+        now) at its measured velocity, grown by ``time_margin`` and ``turn_allowance`` x its travel."""
+        speed = float(np.linalg.norm(velocity))
+        margin = opts.time_margin + opts.turn_allowance * speed * t1
+        swept = predicted_box(box.name, half, centre + velocity * t0, velocity, t1 - t0, margin)
+        assert isinstance(swept.shape, Box)
+        return checkers.get(np.asarray(swept.shape.half_extents), swept.pose, full=True)[0]
+
+    def timed_clear(points: FloatArray, centre: FloatArray, velocity: FloatArray) -> bool:
+        """True when following ``points`` (the current configuration first) from the current
+        state stays clear of the box along its predicted motion for ``check_horizon`` s: the
+        executor's own generator is rolled out (:meth:`OnlineTrajectoryGenerator.rollout`) and
+        each predicted state checked against the box where it will be then (the time before the
+        new path starts added), grown by ``time_margin`` and ``turn_allowance`` x its travel."""
+        targets = points[1:] if len(points) > 1 else points
+        ts, qs = gen.rollout(targets, opts.switch_distance, opts.check_horizon, opts.rollout_period)
+        speed = float(np.linalg.norm(velocity))
+        checker, reach = checkers.get(half + opts.time_margin, box.pose, full=True)
+        for tau, q in zip(ts[1:], qs[1:], strict=True):  # the current state is what it is
+            growth = opts.time_margin + opts.turn_allowance * speed * (tau + opts.reaction_allowance)
+            if np.any(half + growth > reach + 1e-9):
+                checker, reach = checkers.get(half + growth, box.pose, full=True)
+            checker.set_obstacle_pose(box.name, pose_at_centre(centre + velocity * (tau + opts.reaction_allowance)))
+            if not checker.is_valid(q):
+                return False
+        return True
+
+    def escape(q: FloatArray, centre: FloatArray, velocity: FloatArray) -> FloatArray | None:
+        """A configuration clear of the volume the box sweeps over ``horizon`` s, reachable by a
+        straight move that stays clear of the box along its predicted motion: home first, then
+        the nearest roadmap nodes the sensed box leaves valid."""
+        rest = swept_checker(centre, velocity, 0.0, opts.horizon)
+        speed = float(np.linalg.norm(velocity))
+        margin = opts.time_margin + opts.turn_allowance * speed * opts.horizon
+        swept = predicted_box(box.name, half, centre, velocity, opts.horizon, margin)
+        off = np.zeros(len(nodes), dtype=bool)
+        off[roadmap.blocked([swept])[0]] = True  # nodes the swept volume's voxels touch
+        ids = np.flatnonzero(~off)
+        near = ids[np.argsort(np.linalg.norm(nodes[ids] - q, axis=1))][: 4 * opts.escape_candidates]
+        # candidates: home, the nearest free roadmap nodes and seeded local moves (a lift off
+        # the table is seldom a roadmap node); kept where the tool gets farther from the box,
+        # nearest first
+        local = np.clip(q + rng.uniform(-1.0, 1.0, (4 * opts.escape_candidates, q.size)), arm.lower, arm.upper)
+        pool = np.vstack([scene.cell.home[None], nodes[near], local])
+        pool = pool[rest.is_valid_batch(pool)]
+        if pool.shape[0] == 0:
+            _log.debug("no escape at %s: every candidate is in the swept volume", q.tolist())
+            return None
+        tool_now = float(np.linalg.norm(arm.fk(q)[:3, 3] - centre))
+        away = np.linalg.norm(arm.fk_batch(pool)[:, :3, 3] - centre, axis=1) > tool_now + 0.02
+        pool = pool[away] if np.any(away) else pool
+        pool = pool[np.argsort(np.linalg.norm(pool - q, axis=1))][: opts.escape_candidates]
+        for target in pool:
+            if timed_clear(np.vstack([q, target]), centre, velocity):
+                return np.asarray(target, dtype=np.float64)
+        _log.debug("no escape at %s: %d moves tried, all blocked", q.tolist(), len(pool))
+        return None
+
     goals = [scene.place, scene.pick]
     goal_index = 0
     t = 0.0
@@ -178,52 +301,71 @@ def run_pick_place(
     waypoints = np.asarray([scene.pick])
     index = 0
     waiting = True
-    initial = True
-    retreating = False
+    leg_start = True  # the first plan of a leg (pick -> place, place -> pick) is no re-plan
+    escaping = False
     next_camera = 0.0
-    pending: tuple[int, FloatArray] | None = None  # (step at which the new path is commanded, path)
+    previous: tuple[float, FloatArray] | None = None  # last sensing: time, box centre
+    pending: tuple[int, FloatArray, bool] | None = None  # (step of the first command, path, escape)
     step = 0
     steps = math.ceil(opts.max_time / opts.control_period)
     positions, times, centres = [gen.state.position], [0.0], [box.pose_at(0.0)[:3, 3]]
     while step < steps:
         if pending is not None and step >= pending[0]:
-            waypoints, index, pending = pending[1], 0, None
+            waypoints, index, escaping, pending = pending[1], 0, pending[2], None
             gen.set_target(waypoints[0])
             waiting = False
         if t >= next_camera - 1e-12:
             next_camera += opts.camera_period
             q = gen.state.position
             t0 = time.perf_counter()
-            pose = sense(t)
-            remaining = waypoints[index:]
-            blocked = waiting or _polyline_blocked(sensed_dynamic, q, remaining, opts.check_step)
+            centre = box.pose_at(t)[:3, 3].copy()  # the camera: the box at its true position
+            velocity = np.zeros(3) if previous is None else (centre - previous[1]) / max(t - previous[0], 1e-9)
+            previous = (t, centre)
+            for checker in (sensed_full, sensed_dynamic):
+                checker.set_obstacle_pose(box.name, pose_at_centre(centre))
+            in_danger = not swept_checker(centre, velocity, 0.0, opts.horizon).is_valid(q)
+            remaining = np.vstack([q, waypoints[index:]])
+            blocked = (
+                waiting
+                or in_danger
+                or _polyline_blocked(sensed_dynamic, q, waypoints[index:], opts.check_step)
+                or not timed_clear(remaining, centre, velocity)
+            )
             if blocked and pending is None:
-                new = replan(q, goals[goal_index], pose)
-                wall = time.perf_counter() - t0
-                if new.ok:
-                    delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
+                sensed = Obstacle(box.name, grown.shape, pose_at_centre(centre))
+                drm.set_obstacles([sensed], dynamic_checker=sensed_dynamic)
+                path: FloatArray | None = None
+                is_escape = False
+                new = drm.query(q, goals[goal_index])
+                if new.ok and timed_clear(new.path, centre, velocity):
                     out.fallbacks += int(new.fallback)
-                    if not initial:
+                    path = new.path[1:] if len(new.path) > 1 else new.path
+                elif in_danger or not waiting:
+                    # the goal is out of reach now and the box is coming (or the arm is moving
+                    # and would have to stop in its way): escape, do not wait
+                    target = escape(q, centre, velocity)
+                    if target is not None:
+                        path, is_escape = target[None], True
+                        out.escapes += 1
+                    elif in_danger:
+                        out.unescaped += 1
+                wall = time.perf_counter() - t0
+                if path is not None:
+                    delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
+                    if not leg_start or is_escape:
                         out.replans += 1
                         out.compute_ms.append(1000.0 * wall)
                         out.reaction_ms.append(1000.0 * delay * opts.control_period)
-                    initial = False
-                    path = new.path[1:] if len(new.path) > 1 else new.path
-                    pending = (step + delay, path)
+                    leg_start = leg_start and is_escape
+                    pending = (step + delay, path, is_escape)
+                elif not waiting:
+                    # nothing clear to go to and not threatened here: stop and try again next frame
+                    out.waits += 1
+                    waiting = True
+                    waypoints, index = np.asarray([q]), 0
+                    gen.set_target(q)
                 else:
-                    # no path to the goal now: retreat to the home above the table (a box on the
-                    # table would run into an arm that waits next to it), or stop where we are,
-                    # and try again next cycle (thesis 3.4.2.2: the robot idles)
-                    back = replan(q, scene.cell.home, pose)
-                    if back.ok:
-                        retreating = True
-                        out.retreats += 1
-                        waypoints, index, waiting = back.path[1:] if len(back.path) > 1 else back.path, 0, False
-                        gen.set_target(waypoints[0])
-                    else:
-                        out.waits += 1
-                        waiting = True
-                        gen.set_target(q)
+                    out.waits += 1
         state = gen.step()
         step += 1
         t = step * opts.control_period
@@ -238,25 +380,16 @@ def run_pick_place(
         if waiting or pending is not None:
             continue
         last = index == len(waypoints) - 1
-        if last and gen.finished and retreating:
-            retreating, waiting = False, True  # at home: plan to the goal at the next frame
+        if last and gen.finished and escaping:
+            escaping, waiting = False, True  # out of the way: plan to the goal at the next frame
             continue
         if last and gen.finished:
             goal_index += 1
             if goal_index == len(goals):
                 out.status = "done"
                 break
-            pose = sense(t)
-            t0 = time.perf_counter()
-            new = replan(state.position, goals[goal_index], pose)
-            if not new.ok:
-                waiting = True
-                out.waits += 1
-                waypoints, index = np.asarray([state.position]), 0
-                continue
-            out.fallbacks += int(new.fallback)
-            waypoints, index = new.path[1:], 0
-            gen.set_target(waypoints[0])
+            waiting = leg_start = True  # plan the next leg at the next camera frame (a fresh sensing)
+            waypoints, index = np.asarray([state.position]), 0
         elif not last and np.max(np.abs(state.position - waypoints[index])) < opts.switch_distance:
             index += 1
             gen.set_target(waypoints[index])
@@ -264,12 +397,3 @@ def run_pick_place(
     if keep_states:
         out.positions, out.times, out.box_centres = np.asarray(positions), np.asarray(times), np.asarray(centres)
     return out
-
-
-def _grown(box: Obstacle, inflate: float) -> Any:
-    from robots.world import Box
-
-    shape = box.shape
-    if not isinstance(shape, Box):
-        raise InvalidInputError("the pick-and-place obstacle must be a box")
-    return Box(tuple(h + inflate for h in shape.half_extents))  # type: ignore[arg-type]

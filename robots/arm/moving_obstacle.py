@@ -8,7 +8,9 @@ obstacle is placed at any time with ``obstacle.pose_at(t)`` and an
 - :func:`scripted_obstacle` flies through given waypoints at a constant speed (optionally
   looping back to the start);
 - :func:`random_walk_obstacle` flies a seeded random walk inside a box: every ``dt`` seconds
-  the heading turns by a random angle (normal, ``turn_sigma`` rad) and reflects at the box.
+  the heading turns by a random angle (normal, ``turn_sigma`` rad) and reflects at the box;
+- :func:`predicted_box` bounds where a sensed box goes over a short horizon (the volume a
+  re-planner keeps the arm out of).
 """
 
 from __future__ import annotations
@@ -19,11 +21,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
-from robots.world import Obstacle, Shape, Trajectory, pose_from_xyz_rpy
+from robots.world import Box, Obstacle, Shape, Trajectory, pose_from_xyz_rpy
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["random_walk_obstacle", "scripted_obstacle"]
+__all__ = ["predicted_box", "random_walk_obstacle", "scripted_obstacle"]
 
 
 def scripted_obstacle(name: str, shape: Shape, waypoints: object, speed: float, loop: bool = False) -> Obstacle:
@@ -82,3 +84,31 @@ def random_walk_obstacle(
     times = tuple(float(k * dt) for k in range(W.shape[0]))
     offsets = tuple(tuple(float(v) for v in o) for o in W - W[0])
     return Obstacle(name, shape, pose_from_xyz_rpy(W[0]), trajectory=Trajectory(times, offsets, loop=False))
+
+
+def predicted_box(
+    name: str,
+    half_extents: object,
+    centre: object,
+    velocity: object,
+    horizon: float,
+    margin: float = 0.0,
+) -> Obstacle:
+    """The axis-aligned box covering a sensed box (``half_extents``, m, at ``centre``) over the
+    next ``horizon`` s at constant ``velocity`` (m/s), grown by ``margin`` (m) on every side.
+
+    The swept volume of a translating box is the box stretched along its motion (a Minkowski
+    sum with the segment ``[0, horizon * velocity]``); its axis-aligned bound is this box:
+    centre shifted by half the travel, half extents grown by half the travel per axis."""
+    half = np.asarray(half_extents, dtype=np.float64).reshape(3)
+    c = np.asarray(centre, dtype=np.float64).reshape(3)
+    v = np.asarray(velocity, dtype=np.float64).reshape(3)
+    if not (math.isfinite(horizon) and horizon >= 0):
+        raise InvalidInputError(f"horizon must be >= 0 s, got {horizon}")
+    if not (math.isfinite(margin) and margin >= 0):
+        raise InvalidInputError(f"margin must be >= 0 m, got {margin}")
+    if np.any(half <= 0) or not np.all(np.isfinite(np.concatenate([half, c, v]))):
+        raise InvalidInputError(f"need finite positive half extents and finite centre/velocity, got {half}, {c}, {v}")
+    travel = v * horizon
+    grown = half + 0.5 * np.abs(travel) + margin
+    return Obstacle(name, Box((float(grown[0]), float(grown[1]), float(grown[2]))), pose_from_xyz_rpy(c + 0.5 * travel))

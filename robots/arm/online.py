@@ -48,6 +48,7 @@ class OnlineTrajectoryGenerator:
             raise InvalidInputError(f"scale must be in (0, 1], got {scale}")
         self.model = model
         self.control_period = float(control_period)
+        self.scale = float(scale)
         self._otg = Ruckig(model.dof, self.control_period)
         self._inp = InputParameter(model.dof)
         self._out = OutputParameter(model.dof)
@@ -94,6 +95,39 @@ class OnlineTrajectoryGenerator:
     def finished(self) -> bool:
         """True once the current target is reached."""
         return self._finished
+
+    def rollout(
+        self, waypoints: object, switch_distance: float, duration: float, period: float | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Predict the motion from the current state through ``waypoints`` (K, dof) for up to
+        ``duration`` s, with the switching rule of the executors (next waypoint once the current
+        one is within ``switch_distance`` rad, max-norm): (times (T,) s from now, positions (T, dof)),
+        the current state first.  ``period`` (default: the control period) trades accuracy for
+        speed; the generator itself is not advanced."""
+        W = np.atleast_2d(np.asarray(waypoints, dtype=np.float64))
+        if W.shape[0] == 0 or W.shape[1] != self.model.dof:
+            raise InvalidInputError(f"waypoints must have shape (K, {self.model.dof}), got {W.shape}")
+        gen = OnlineTrajectoryGenerator(self.model, period or self.control_period, self.scale)
+        now = self.state
+        # round-off residues of a finished motion (1e-16 rad/s) make Ruckig fail its own check
+        velocity = np.where(np.abs(now.velocity) < 1e-9, 0.0, now.velocity)
+        acceleration = np.where(np.abs(now.acceleration) < 1e-7, 0.0, now.acceleration)
+        gen.reset(now.position, velocity, acceleration)
+        gen.set_target(W[0])
+        times, positions = [0.0], [now.position]
+        index, t = 0, 0.0
+        while t < duration - 1e-12:
+            q = gen.step().position
+            t += gen.control_period
+            times.append(t)
+            positions.append(q)
+            last = index == W.shape[0] - 1
+            if last and gen.finished:
+                break
+            if not last and np.max(np.abs(q - W[index])) < switch_distance:
+                index += 1
+                gen.set_target(W[index])
+        return np.asarray(times), np.asarray(positions)
 
     def step(self) -> MotionState:
         """Advance one control period and return the new state."""
