@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from robots.arm.pick_place import load_pick_place_scene
     from robots.arm.roadmap import RoadmapOptions, build_roadmap
     from robots.parallel import EngineOptions
-    from tasks.drm_pick_place import PickPlaceOptions, run_pick_place
+
 
     scene = load_pick_place_scene(args.robot, seed=0)
     cell, arm = scene.cell, scene.cell.arm
@@ -142,6 +142,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     build_wall = time.perf_counter() - t0
     stats = roadmap.metadata["stats"]
     logging.info("roadmap: %s", {k: v for k, v in stats.items() if k != "mapping_measured"})
+
+    if args.pick_place_only:
+        head: dict[str, Any] = {
+            "robot": args.robot,
+            "nodes": len(roadmap.nodes),
+            "edges": len(roadmap.edges),
+            "voxel_m": float(roadmap.grid.size),
+            "build_time_s": float(stats["build_time_s"]),
+            "roadmap_bytes": int(stats["roadmap_bytes"]),
+            "queries": 0,
+            "methods": None,
+            "note": "--pick-place-only: no query comparison in this run",
+            "machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(), "shared": True},
+        }
+        return {**head, "pick_place": _pick_place_runs(args, roadmap, head)}
 
     queries = _make_queries(scene, args.queries, args.seed + 1)
     switch = SwitchableChecker(cell.checker)
@@ -221,7 +236,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         ),
     }
 
-    head: dict[str, Any] = {
+    med = {k: float(np.median(v) * 1000.0) for k, v in breakdown.items()}
+    p95 = {k: float(np.percentile(v, 95) * 1000.0) for k, v in breakdown.items()}
+    profile_note = (
+        f"median query: {max(med, key=med.__getitem__)} dominates ({max(med.values()):.1f} ms); "
+        f"p95: {max(p95, key=p95.__getitem__)} ({max(p95.values()):.1f} ms); "
+        f"{fallbacks}/{len(queries)} queries fell back to RRT-Connect (the valid roadmap had no path: "
+        "its search time is the fallback's)"
+    )
+    head = {
         "robot": args.robot,
         "nodes": len(roadmap.nodes),
         "edges": len(roadmap.edges),
@@ -240,17 +263,24 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "prm_milestones": prm_milestones,
         "methods": methods,
         "comparison": comparison,
-        "breakdown_ms": {k: float(np.median(v) * 1000.0) for k, v in breakdown.items()},
-        "breakdown_p95_ms": {k: float(np.percentile(v, 95) * 1000.0) for k, v in breakdown.items()},
+        "breakdown_ms": med,
+        "breakdown_p95_ms": p95,
+        "profile_note": profile_note,
         "machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(), "shared": True},
     }
     _partial(args, {**head, "pick_place": {"runs": 0, "partial": True}})
+    return {**head, "pick_place": _pick_place_runs(args, roadmap, head)}
 
-    # pick-and-place runs
+
+def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any]) -> dict[str, Any]:
+    """The seeded pick-and-place runs (seeds 0..runs-1), partial results every 10 runs."""
+    from robots.arm.pick_place import load_pick_place_scene
+    from tasks.drm_pick_place import PickPlaceOptions, run_pick_place
+
     reactions: list[float] = []
     compute: list[float] = []
     completions: list[float] = []
-    collisions = runs_with_collisions = stopped_collisions = replans = 0
+    collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = 0
     statuses: dict[str, int] = {}
     pp_options = PickPlaceOptions(camera_period=args.camera)
 
@@ -265,6 +295,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "camera_cycle_ms": 1000.0 * args.camera,
             "collisions": collisions,
             "collisions_while_stopped": stopped_collisions,
+            "escapes": escapes,
+            "unescaped_cycles": unescaped,
             "runs_with_collisions": runs_with_collisions,
             "median_completion_s": float(np.median(completions)) if completions else None,
             "box_speed_m_s": args.box_speed,
@@ -280,6 +312,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         stopped_collisions += out.collisions_while_stopped
         runs_with_collisions += int(out.collisions > 0)
         replans += out.replans
+        escapes += out.escapes
+        unescaped += out.unescaped
         statuses[out.status] = statuses.get(out.status, 0) + 1
         if out.status == "done":
             completions.append(out.completion_time_s)
@@ -287,8 +321,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if (seed + 1) % 10 == 0:
             _partial(args, {**head, "pick_place": _pp(seed + 1)})
     bar.close()
-
-    return {**head, "pick_place": _pp(args.runs)}
+    return _pp(args.runs)
 
 
 def main() -> int:
@@ -307,6 +340,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--roadmap", type=Path, default=None, help="reuse this roadmap file, or save the one built there")
     ap.add_argument("--quick", action="store_true", help="tiny roadmap, 10 queries, 3 runs")
+    ap.add_argument("--pick-place-only", action="store_true", help="skip the query comparison")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args()

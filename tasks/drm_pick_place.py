@@ -3,16 +3,32 @@
 The arm moves pick -> place -> pick through the Ruckig online generator at a fixed control
 period (:class:`robots.arm.online.OnlineTrajectoryGenerator`, the thesis' RSI target switching:
 a new target overrides the old one mid-motion without a velocity jump).  Every camera cycle
-the box is sensed at its true position (grown by ``inflate``); when the remaining path is blocked
-the DRM updates its roadmap and re-plans from the current configuration.  The computation
-takes real (wall-clock) time; the arm keeps following the old path for the control periods
-it lasts, then the generator switches to the new path.
+the box is sensed at its true position; its velocity is the difference of two sensings.  The
+computation takes real time (CPU time by default, :attr:`PickPlaceOptions.clock`); the arm keeps
+following the old path for the control periods it lasts, then the generator switches.
+
+Each camera cycle (the thesis plans around the box where it is; a box that keeps moving hits an
+arm that waits next to it, so here the prediction is added):
+
+- the remaining path is *blocked* when it meets the sensed box grown by ``inflate`` (the
+  roadmap's static view), or when the executor's own generator, rolled out along it
+  (:meth:`OnlineTrajectoryGenerator.rollout`), meets the box where it will be at that time
+  (constant velocity, grown by ``time_margin`` plus ``turn_allowance`` x its travel) within
+  ``check_horizon``;
+- a resting arm is *in danger* when the volume the box sweeps over ``horizon``
+  (:func:`robots.arm.moving_obstacle.predicted_box`) meets it;
+- then the DRM plans to the goal around the grown box (roadmap only when in danger: no time for
+  the RRT-Connect fallback); a path that passes the timed check is taken; otherwise the arm
+  **escapes**: a straight move (home, the nearest roadmap nodes outside the swept volume, seeded
+  local moves; ranked by room from the box's predicted position) whose rollout stays clear of
+  the predicted box, and at rest there, for ``check_horizon``; failing that, the move hit last,
+  when later than staying put.  Only an arm out of the box's predicted way waits.
 
 Reaction time = from the sensing of the blocking obstacle to the first command of the new
-path: the wall time of the blocking check, roadmap update and query, rounded up to the next
-control period.  The camera cycle (the obstacle's motion until it is sensed, up to one cycle)
-is excluded and reported separately.  Every executed state is checked against the box at its
-true position (and the table): ``collisions`` counts the states in collision.
+path: the time of the blocking check, roadmap update, query (and escape search), rounded up to
+the next control period.  The camera cycle (the obstacle's motion until it is sensed, up to one
+cycle) is excluded and reported separately.  Every executed state is checked against the box at
+its true position (and the table): ``collisions`` counts the states in collision.
 """
 
 from __future__ import annotations
@@ -21,7 +37,7 @@ import itertools
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -63,7 +79,10 @@ class PickPlaceOptions:
     """Joint-space spacing (rad) of the blocking check of the remaining path."""
     max_time: float = 40.0
     """Simulated time limit (s)."""
-    horizon: float = 0.5
+    clock: str = "cpu"
+    """What a re-plan's computation costs in simulated time: ``cpu``, the process's CPU time (a
+    machine shared with other jobs stretches wall time, not CPU time), or ``wall``."""
+    horizon: float = 0.8
     """Prediction horizon (s) of a resting arm: an arm inside the volume the sensed box sweeps
     at its measured velocity over this time moves away (it covers a camera cycle, a re-plan and
     the start of the escape)."""
@@ -76,14 +95,17 @@ class PickPlaceOptions:
     turn_allowance: float = 0.25
     """Growth of the predicted volume on every side, as a fraction of the box's travel up to the
     checked time: room for the box to turn."""
-    escape_candidates: int = 40
+    escape_candidates: int = 16
     """Escape moves tried per camera cycle (home, free roadmap nodes, local moves; nearest first)."""
-    rollout_period: float = 0.016
+    rollout_period: float = 0.024
     """Step (s) of the predicted motion in the checks against the box's motion (coarser than the
     control period: the check runs every camera cycle)."""
+    escape_move_cost: float = 0.1
+    """Ranking of escape moves: metres of room from the box's predicted position worth one
+    radian of joint motion."""
     seed: int = 0
     """Seed of the local escape moves."""
-    reaction_allowance: float = 0.05
+    reaction_allowance: float = 0.1
     """Time (s) before an escape move starts (computation, switching), during which the box
     keeps moving: added to each escape check's time."""
 
@@ -100,6 +122,8 @@ class PickPlaceOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
+        if self.clock not in ("cpu", "wall"):
+            raise InvalidInputError(f"clock must be 'cpu' or 'wall', got {self.clock!r}")
         if self.escape_candidates < 0:
             raise InvalidInputError(f"escape_candidates must be >= 0, got {self.escape_candidates}")
 
@@ -211,6 +235,8 @@ def run_pick_place(
     opts = options or PickPlaceOptions()
     arm = scene.cell.arm
     drm, switch, _si = make_drm(scene, roadmap, opts.speed_scale)
+    roadmap_only = drm.options
+    clock = time.process_time if opts.clock == "cpu" else time.perf_counter
     box = scene.box
     if not isinstance(box.shape, Box):
         raise InvalidInputError("the pick-and-place obstacle must be a box")
@@ -242,30 +268,41 @@ def run_pick_place(
         assert isinstance(swept.shape, Box)
         return checkers.get(np.asarray(swept.shape.half_extents), swept.pose, full=True)[0]
 
-    def timed_clear(points: FloatArray, centre: FloatArray, velocity: FloatArray) -> bool:
-        """True when following ``points`` (the current configuration first) from the current
-        state stays clear of the box along its predicted motion for ``check_horizon`` s: the
-        executor's own generator is rolled out (:meth:`OnlineTrajectoryGenerator.rollout`) and
-        each predicted state checked against the box where it will be then (the time before the
-        new path starts added), grown by ``time_margin`` and ``turn_allowance`` x its travel."""
-        targets = points[1:] if len(points) > 1 else points
-        ts, qs = gen.rollout(targets, opts.switch_distance, opts.check_horizon, opts.rollout_period)
+    def first_hit(points: FloatArray, centre: FloatArray, velocity: FloatArray) -> float:
+        """When (s from now) following ``points`` (the current configuration first) from the
+        current state first touches the box along its predicted motion; inf when it stays clear
+        for ``check_horizon`` s.  The executor's own generator is rolled out
+        (:meth:`OnlineTrajectoryGenerator.rollout`; a single point: the arm stays there) and each
+        predicted state checked against the box where it will be then (the time before a new
+        path starts added), grown by ``time_margin`` and ``turn_allowance`` x its travel."""
+        if len(points) > 1:
+            ts, qs = gen.rollout(points[1:], opts.switch_distance, opts.check_horizon, opts.rollout_period)
+            ts, qs = ts[1:], qs[1:]  # the current state is what it is
+            if ts.size and ts[-1] < opts.check_horizon:  # at rest at the end for the rest of the horizon
+                tail = np.arange(ts[-1] + opts.rollout_period, opts.check_horizon + 1e-9, opts.rollout_period)
+                ts, qs = np.concatenate([ts, tail]), np.vstack([qs, np.repeat(qs[-1:], tail.size, axis=0)])
+        else:
+            ts = np.arange(1, math.ceil(opts.check_horizon / opts.rollout_period) + 1) * opts.rollout_period
+            qs = np.repeat(points[:1], ts.size, axis=0)
         speed = float(np.linalg.norm(velocity))
         checker, reach = checkers.get(half + opts.time_margin, box.pose, full=True)
-        for tau, q in zip(ts[1:], qs[1:], strict=True):  # the current state is what it is
+        for tau, q in zip(ts, qs, strict=True):
             growth = opts.time_margin + opts.turn_allowance * speed * (tau + opts.reaction_allowance)
             if np.any(half + growth > reach + 1e-9):
                 checker, reach = checkers.get(half + growth, box.pose, full=True)
             checker.set_obstacle_pose(box.name, pose_at_centre(centre + velocity * (tau + opts.reaction_allowance)))
             if not checker.is_valid(q):
-                return False
-        return True
+                return float(tau)
+        return math.inf
+
+    def timed_clear(points: FloatArray, centre: FloatArray, velocity: FloatArray) -> bool:
+        return math.isinf(first_hit(points, centre, velocity))
 
     def escape(q: FloatArray, centre: FloatArray, velocity: FloatArray) -> FloatArray | None:
-        """A configuration clear of the volume the box sweeps over ``horizon`` s, reachable by a
-        straight move that stays clear of the box along its predicted motion: home first, then
-        the nearest roadmap nodes the sensed box leaves valid."""
-        rest = swept_checker(centre, velocity, 0.0, opts.horizon)
+        """A configuration reached by a straight move that stays clear of the box along its
+        predicted motion, and stays clear at rest there, for ``check_horizon`` s; candidates:
+        home, the nearest roadmap nodes outside the volume the box sweeps over ``horizon`` s and
+        seeded local moves.  None when no move is hit later than staying put."""
         speed = float(np.linalg.norm(velocity))
         margin = opts.time_margin + opts.turn_allowance * speed * opts.horizon
         swept = predicted_box(box.name, half, centre, velocity, opts.horizon, margin)
@@ -278,19 +315,24 @@ def run_pick_place(
         # nearest first
         local = np.clip(q + rng.uniform(-1.0, 1.0, (4 * opts.escape_candidates, q.size)), arm.lower, arm.upper)
         pool = np.vstack([scene.cell.home[None], nodes[near], local])
-        pool = pool[rest.is_valid_batch(pool)]
-        if pool.shape[0] == 0:
-            _log.debug("no escape at %s: every candidate is in the swept volume", q.tolist())
-            return None
-        tool_now = float(np.linalg.norm(arm.fk(q)[:3, 3] - centre))
-        away = np.linalg.norm(arm.fk_batch(pool)[:, :3, 3] - centre, axis=1) > tool_now + 0.02
-        pool = pool[away] if np.any(away) else pool
-        pool = pool[np.argsort(np.linalg.norm(pool - q, axis=1))][: opts.escape_candidates]
+        pool = pool[sensed_full.is_valid_batch(pool)]  # clear of the box (grown) where it is now
+        # most promising first: the joint chain far from where the box will be, a short move
+        ahead = centre + velocity * opts.check_horizon
+        chain = arm.joint_frames_batch(pool)[:, :, :3, 3]  # (C, joints + tool, 3)
+        room = np.min(np.linalg.norm(chain - ahead, axis=2), axis=1)
+        score = room - opts.escape_move_cost * np.max(np.abs(pool - q), axis=1)
+        pool = pool[np.argsort(-score)][: opts.escape_candidates]
+        # a move clear over the check horizon; else the one that is hit last, when that is later
+        # than the box reaches the arm where it stands (the next camera cycle tries again)
+        best, best_hit = None, first_hit(q[None], centre, velocity)
         for target in pool:
-            if timed_clear(np.vstack([q, target]), centre, velocity):
+            hit = first_hit(np.vstack([q, target]), centre, velocity)
+            if math.isinf(hit):
                 return np.asarray(target, dtype=np.float64)
-        _log.debug("no escape at %s: %d moves tried, all blocked", q.tolist(), len(pool))
-        return None
+            if hit > best_hit + 1e-9:
+                best, best_hit = target, hit
+        _log.debug("no clear escape at %s (%d moves tried); the latest hit %.3f s", q.tolist(), len(pool), best_hit)
+        return None if best is None else np.asarray(best, dtype=np.float64)
 
     goals = [scene.place, scene.pick]
     goal_index = 0
@@ -317,7 +359,7 @@ def run_pick_place(
         if t >= next_camera - 1e-12:
             next_camera += opts.camera_period
             q = gen.state.position
-            t0 = time.perf_counter()
+            t0 = clock()
             centre = box.pose_at(t)[:3, 3].copy()  # the camera: the box at its true position
             velocity = np.zeros(3) if previous is None else (centre - previous[1]) / max(t - previous[0], 1e-9)
             previous = (t, centre)
@@ -336,7 +378,10 @@ def run_pick_place(
                 drm.set_obstacles([sensed], dynamic_checker=sensed_dynamic)
                 path: FloatArray | None = None
                 is_escape = False
+                if in_danger:  # no time for the fallback planner: the roadmap, else escape
+                    drm.options = replace(roadmap_only, fallback=False)
                 new = drm.query(q, goals[goal_index])
+                drm.options = roadmap_only
                 if new.ok and timed_clear(new.path, centre, velocity):
                     out.fallbacks += int(new.fallback)
                     path = new.path[1:] if len(new.path) > 1 else new.path
@@ -349,7 +394,7 @@ def run_pick_place(
                         out.escapes += 1
                     elif in_danger:
                         out.unescaped += 1
-                wall = time.perf_counter() - t0
+                wall = clock() - t0
                 if path is not None:
                     delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
                     if not leg_start or is_escape:
@@ -371,6 +416,7 @@ def run_pick_place(
         t = step * opts.control_period
         truth.set_obstacle_pose(box.name, box.pose_at(t))
         if not truth.is_valid(state.position):
+            _log.debug("collision at t=%.3f (waiting %s, escaping %s)", t, waiting, escaping)
             out.collisions += 1
             out.collisions_while_stopped += int(waiting)
         if keep_states:

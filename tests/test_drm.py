@@ -260,3 +260,25 @@ def test_point_clouds_and_spheres_occupy_their_voxels(cell, roadmap) -> None:  #
     drm, _, _ = _planner(cell, roadmap)
     nodes, _ = drm.set_obstacles(points=points)
     assert nodes > 0 and not drm.valid_nodes[3]
+
+
+def test_drm_is_named_in_the_registry(cell, roadmap) -> None:  # type: ignore[no-untyped-def]
+    from ompl import geometric as og
+
+    from ompl_ext.spaces import array_to_state
+    from planners.drm import DRM
+    from planners.registry import allocate_planner, planner_names
+    from robots.errors import InvalidInputError
+
+    _drm, _, si = _planner(cell, roadmap)
+    assert "drm" in planner_names()
+    with pytest.raises(InvalidInputError, match="mapper"):
+        allocate_planner("drm", si)
+    with pytest.raises(InvalidInputError, match="takes no roadmap"):
+        allocate_planner("rrtconnect", si, mapper=roadmap)
+    planner = allocate_planner("drm", si, seed=1, mapper=roadmap)
+    assert isinstance(planner, DRM) and planner.getName() == "drm"
+    ss = og.SimpleSetup(si)
+    ss.setPlanner(planner)
+    ss.setStartAndGoalStates(array_to_state(si, roadmap.nodes[5]), array_to_state(si, roadmap.nodes[40]))
+    assert bool(ss.solve(1.0)) and ss.haveExactSolutionPath()

@@ -63,3 +63,31 @@ def test_kr6_scene_loads() -> None:
     assert scene.cell.checker.is_valid(scene.pick) and scene.cell.checker.is_valid(scene.place)
     tcp = scene.cell.arm.fk(scene.pick)[:3, 3]
     assert np.all(tcp >= np.asarray(scene.workspace_low) - 1e-9) and np.all(tcp <= np.asarray(scene.workspace_high))
+
+
+def test_box_driven_at_a_waiting_arm_is_escaped(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # the box starts on the place pose (the goal is blocked: the arm waits at the pick) and then
+    # drives straight at the tool at the pick: the arm must move out of its way, not wait;
+    # every executed state is checked against the box at its true position
+    from dataclasses import replace
+
+    from robots.arm.moving_obstacle import scripted_obstacle
+    from robots.world import Box
+
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    assert isinstance(scene.box.shape, Box)
+    half = scene.box.shape.half_extents
+    z = scene.workspace_low[2] - 0.05 + half[2]
+    arm = scene.cell.arm
+    place, pick = arm.fk(scene.place)[:3, 3], arm.fk(scene.pick)[:3, 3]
+    path = [[place[0], place[1], z], [place[0], place[1], z], [pick[0], pick[1], z]]
+    box = scripted_obstacle("box", Box(half), [path[0], *path], speed=0.3)
+    scene = replace(scene, box=box)
+    result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(max_time=8.0), keep_states=True)
+    assert result.collisions == 0
+    assert result.escapes >= 1
+    assert result.positions is not None and result.times is not None
+    # it left the pick while the box came (the box reaches the pick at ~|place - pick| / 0.3 s)
+    arrival = float(np.linalg.norm(place[:2] - pick[:2]) / 0.3)
+    at = int(np.searchsorted(result.times, arrival))
+    assert np.max(np.abs(result.positions[at] - scene.pick)) > 0.05

@@ -6,7 +6,7 @@ Examples::
     ompl-tamp drm query ur5_table.npz --start=0.6,-0.7,2.1,-3.0,-1.57,-2.2 \\
         --goal=-0.6,-0.64,1.79,-2.72,-1.57,-0.96 \\
         --obstacle box:0.45,0.0,-0.15,0.12,0.06,0.21 --json q.json
-    ompl-tamp drm pick-place --robot ur5 --seed 3 --json run.json
+    ompl-tamp drm pick-place --robot ur5 --seed 3 --json run.json --gif run.gif --html run.html
 
 ``CELL`` is ``table`` (the pick-and-place table of :mod:`robots.arm.pick_place`) or a cell of
 :func:`robots.arm.cells.load_cell` (A, B, C, D, pipe, erica, a scenario folder).  An obstacle
@@ -83,6 +83,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     pp.add_argument("--camera", type=float, default=0.045, help="camera cycle (s, default 0.045)")
     pp.add_argument("--box-speed", type=float, default=0.3, help="speed of the box (m/s)")
     pp.add_argument("--json", type=Path, default=None, help="output file (default: stdout)")
+    pp.add_argument("--gif", type=Path, default=None, help="write an animation of the run (matplotlib, GIF)")
+    pp.add_argument("--gif-frames", type=int, default=150, help="upper bound of the GIF's frames (default 150)")
+    pp.add_argument("--html", type=Path, default=None, help="write a 3-D viewer page of the run (meshcat, offline)")
+    from ompl_tamp.commands.view import add_viewer_arguments
+
+    add_viewer_arguments(pp)
+    pp.add_argument("--quiet", action="store_true", help="no progress bar while rendering")
     pp.set_defaults(func=_run_pick_place)
 
 
@@ -224,12 +231,20 @@ def _run_query(args: argparse.Namespace) -> int:
 
 
 def _run_pick_place(args: argparse.Namespace) -> int:
+    from ompl_tamp.output import check_distinct, check_output_file
     from robots.arm.pick_place import load_pick_place_scene
     from robots.arm.roadmap import RoadmapOptions, build_roadmap
     from robots.arm.roadmap_store import load_roadmap
     from tasks.drm_pick_place import PickPlaceOptions, run_pick_place
 
     _check_json(args)
+    gif_path = check_output_file(args.gif, "--gif", suffixes=(".gif",))
+    html_path = check_output_file(args.html, "--html", suffixes=(".html", ".htm"))
+    check_distinct([("--json", args.json), ("--gif", gif_path), ("--html", html_path)])
+    if gif_path is not None:
+        from tasks.drm_animation import GifOptions
+
+        gif_options = GifOptions(max_frames=args.gif_frames)
     scene = load_pick_place_scene(args.robot, seed=args.seed, static=args.static, box_speed=args.box_speed)
     if args.roadmap is not None:
         roadmap = load_roadmap(args.roadmap, scene.cell.arm, scene.cell.obstacles, scene.cell.name)
@@ -243,7 +258,12 @@ def _run_pick_place(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         roadmap = build_roadmap(scene.cell, options, robot=args.robot)
         log.info("roadmap built in %.1f s", time.perf_counter() - t0)
-    result = run_pick_place(scene, roadmap, PickPlaceOptions(camera_period=args.camera))
+    keep = gif_path is not None or html_path is not None
+    result = run_pick_place(scene, roadmap, PickPlaceOptions(camera_period=args.camera), keep_states=keep)
+    if gif_path is not None:
+        _write_gif(scene, result, gif_path, gif_options, args.quiet)
+    if html_path is not None:
+        _write_html(scene, result, html_path, args)
     data = {
         "robot": args.robot,
         "seed": args.seed,
@@ -253,3 +273,54 @@ def _run_pick_place(args: argparse.Namespace) -> int:
     }
     _write(data, args.json)
     return 0 if result.status == "done" else 1
+
+
+def _write_gif(scene: Any, result: Any, path: Path, options: Any, quiet: bool) -> None:
+    from tqdm import tqdm
+
+    from ompl_tamp.output import atomic_path
+    from tasks.drm_animation import frame_indices, save_pick_place_gif
+
+    total = len(frame_indices(result.times, options))
+    with (
+        tqdm(total=total, desc="GIF frames", disable=quiet or not sys.stderr.isatty(), file=sys.stderr) as bar,
+        atomic_path(path) as tmp,
+    ):
+        save_pick_place_gif(scene, result, tmp, options, progress=bar.update)
+    log.info("animation written to %s", path)
+
+
+def pick_place_scene_3d(scene: Any, result: Any, fps: float) -> Any:
+    """The viewer's :class:`~ompl_tamp.viewer.ArmScene` of a pick-and-place run (states kept):
+    the arm, the table and the box moving along its trajectory in sync."""
+    from ompl_tamp.viewer import ArmScene
+
+    times = np.asarray(result.times)
+    steps = max(1, int(np.ceil(times[-1] * fps)))
+    t = np.linspace(0.0, float(times[-1]), steps + 1)
+    q = np.stack([np.interp(t, times, result.positions[:, j]) for j in range(result.positions.shape[1])], axis=1)
+    points = np.stack([scene.cell.arm.fk(c)[:3, 3] for c in (scene.pick, scene.place)])
+    return ArmScene(
+        arm=scene.cell.arm,
+        obstacles=(*scene.cell.obstacles, scene.box),
+        times=t,
+        configurations=q,
+        points=points,
+        point_clusters=np.array([0, 1]),
+        visit_order=np.array([0, 1]),
+        title=f"DRM pick-and-place, {scene.cell.arm.name}",
+        notes=(
+            f"status {result.status}: {result.replans} re-plans, {result.escapes} escapes, "
+            f"{result.collisions} states in collision (checked against the box at its true position)",
+        ),
+    )
+
+
+def _write_html(scene: Any, result: Any, path: Path, args: argparse.Namespace) -> None:
+    from ompl_tamp.commands.view import viewer_options
+    from ompl_tamp.output import atomic_path
+    from ompl_tamp.viewer import write_html
+
+    with atomic_path(path) as tmp:
+        write_html(pick_place_scene_3d(scene, result, args.fps), tmp, viewer_options(args))
+    log.info("viewer page written to %s", path)
