@@ -116,7 +116,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from robots.arm.roadmap import RoadmapOptions, build_roadmap
     from robots.parallel import EngineOptions
 
-
     scene = load_pick_place_scene(args.robot, seed=0)
     cell, arm = scene.cell, scene.cell.arm
     options = RoadmapOptions(

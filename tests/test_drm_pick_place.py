@@ -80,8 +80,7 @@ def test_box_driven_at_a_waiting_arm_is_escaped(ur5_roadmap) -> None:  # type: i
     z = scene.workspace_low[2] - 0.05 + half[2]
     arm = scene.cell.arm
     place, pick = arm.fk(scene.place)[:3, 3], arm.fk(scene.pick)[:3, 3]
-    path = [[place[0], place[1], z], [place[0], place[1], z], [pick[0], pick[1], z]]
-    box = scripted_obstacle("box", Box(half), [path[0], *path], speed=0.3)
+    box = scripted_obstacle("box", Box(half), [[place[0], place[1], z], [pick[0], pick[1], z]], speed=0.3)
     scene = replace(scene, box=box)
     result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(max_time=8.0), keep_states=True)
     assert result.collisions == 0

@@ -1,7 +1,7 @@
 """The 3-D viewer's pages in a real browser (headless Chromium with software WebGL).
 
-Each kind of page (``rtsp --html``, ``view --html``, ``view --serve``) is opened, the scene is
-waited for, and screenshots are checked: not blank, the robot's colour inside the robot's
+Each kind of page (``rtsp --html``, ``view --html``, ``view --serve``, ``drm pick-place --html``)
+is opened, the scene is waited for, and screenshots are checked: not blank, the robot's colour inside the robot's
 projected bounding box (computed in the page from the three.js scene), and the robot moved
 after the time slider was dragged.  The HTML pages load with the network disabled and every
 request must stay on ``file://`` (``data:`` URLs are in-page).  Screenshots are kept under the
@@ -152,8 +152,32 @@ def browser(tmp_path_factory: pytest.TempPathFactory) -> Any:
         context.close()
 
 
-@pytest.mark.parametrize("kind", ["rtsp", "view"])
-def test_html_page_offline(kind: str, plan_files: dict[str, Path], browser: Any) -> None:
+@pytest.fixture(scope="module")
+def pick_place_html(plan_files: dict[str, Path]) -> Path:
+    """``ompl-tamp drm pick-place --html`` on a small roadmap (the box standing still: the arm
+    goes pick -> place -> pick without re-planning)."""
+    from robots.arm.pick_place import load_pick_place_scene
+    from robots.arm.roadmap import RoadmapOptions, build_roadmap
+    from robots.arm.roadmap_store import save_roadmap
+    from robots.parallel import EngineOptions
+
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    options = RoadmapOptions(
+        nodes=80, voxel_size=0.12, neighbours=8, workspace_low=scene.workspace_low, workspace_high=scene.workspace_high
+    )
+    roadmap_file = plan_files["json"].parent / "roadmap.npz"
+    save_roadmap(build_roadmap(scene.cell, options, EngineOptions(serial=True), robot="ur5"), roadmap_file)
+    page = plan_files["json"].parent / "pick_place.html"
+    args = ["drm", "pick-place", "--robot", "ur5", "--static", "--roadmap", str(roadmap_file), "--quiet"]
+    run_json = plan_files["json"].parent / "pick_place.json"
+    assert main([*args, "--json", str(run_json), "--html", str(page), "--geometry", "collision", "--fps", "10"]) == 0
+    return page
+
+
+@pytest.mark.parametrize("kind", ["rtsp", "view", "pick_place"])
+def test_html_page_offline(kind: str, plan_files: dict[str, Path], browser: Any, request: Any) -> None:
+    if kind == "pick_place":
+        plan_files = {**plan_files, "pick_place": request.getfixturevalue("pick_place_html")}
     browser.set_offline(True)
     page = browser.new_page()
     try:
