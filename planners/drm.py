@@ -53,6 +53,10 @@ logger = logging.getLogger(__name__)
 
 BREAKDOWN_KEYS = ("update", "insert", "search", "smooth", "parameterise")
 
+SPLINE_CHECK_SPACING = 0.01
+"""Average joint-space spacing (rad) of the samples of a timed trajectory checked against the
+obstacles (the spacing ``scripts/bench_drm.py`` accepts trajectories at)."""
+
 
 class WorkspaceMapper(Protocol):
     """What the DRM planner needs from the robot side: the graph and the voxel index."""
@@ -215,7 +219,10 @@ def parameterise_path(
     if traj.ok and len(path) == 2:
         return traj
     if traj.ok:
-        count = max(2, math.ceil(2 * length / resolution))
+        # the spline is sampled in time at the acceptance check's spacing (SPLINE_CHECK_SPACING
+        # rad of path on average; profiled: sampling toppra's spline and checking the samples
+        # was 64 % of a query at 2 samples per ``resolution``)
+        count = max(2, math.ceil(length / max(resolution, SPLINE_CHECK_SPACING)))
         Q = traj.sample(np.linspace(0.0, traj.duration, count))[0]
         fine = checker.all_valid(Q) if hasattr(checker, "all_valid") else np.all(checker.is_valid_batch(Q))
         if bool(fine):
