@@ -90,3 +90,27 @@ def test_box_driven_at_a_waiting_arm_is_escaped(ur5_roadmap) -> None:  # type: i
     arrival = float(np.linalg.norm(place[:2] - pick[:2]) / 0.3)
     at = int(np.searchsorted(result.times, arrival))
     assert np.max(np.abs(result.positions[at] - scene.pick)) > 0.05
+
+
+def test_pick_place_gif_is_bounded(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from PIL import Image
+
+    from tasks.drm_animation import GifOptions, frame_indices, save_pick_place_gif
+    from tasks.drm_pick_place import PickPlaceResult
+
+    scene = load_pick_place_scene("ur5", seed=0)
+    times = np.arange(0.0, 30.0, 0.004)  # a 30 s run at the control period
+    s = (times / times[-1])[:, None]
+    result = PickPlaceResult("done", float(times[-1]), 0)
+    result.times, result.positions = times, (1 - s) * scene.pick + s * scene.place
+    result.box_centres = np.stack([scene.box.pose_at(float(t))[:3, 3] for t in times])
+    options = GifOptions(fps=5.0, max_frames=12, size_in=3.0, dpi=50)
+    picks = frame_indices(times, options)
+    assert 2 <= len(picks) <= 12 and picks[0] == 0 and picks[-1] == len(times) - 1
+    drawn: list[int] = []
+    out = save_pick_place_gif(scene, result, tmp_path / "run.gif", options, progress=drawn.append)
+    with Image.open(out) as gif:
+        assert gif.n_frames == len(picks) and gif.size == (150, 150)
+    assert len(drawn) >= len(picks)
+    with pytest.raises(Exception, match="max_frames"):
+        GifOptions(max_frames=1)
