@@ -505,7 +505,11 @@ def lookup_csr(indptr: IntArray, indices: NDArray[np.int32], voxels: Sequence[in
     if total == 0:
         return np.zeros(0, dtype=np.int32)
     offsets = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(total)
-    return np.unique(indices[offsets])
+    owners = indices[offsets]
+    # a bitmap instead of np.unique's sort: profiled, the sort was most of a roadmap update
+    marks = np.zeros(int(owners.max()) + 1, dtype=bool)
+    marks[owners] = True
+    return np.flatnonzero(marks).astype(np.int32)
 
 
 __all__ += ["csr_from_pairs", "lookup_csr"]
