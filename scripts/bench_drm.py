@@ -327,7 +327,7 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         if out.status == "done":
             completions.append(out.completion_time_s)
         bar.update(1)
-        if (seed + 1) % 10 == 0:
+        if (seed + 1) % max(1, args.partial_every) == 0:
             _partial(args, {**head, "pick_place": _pp(seed + 1)})
     bar.close()
     return _pp(args.runs)
@@ -350,6 +350,7 @@ def main() -> int:
     ap.add_argument("--roadmap", type=Path, default=None, help="reuse this roadmap file, or save the one built there")
     ap.add_argument("--quick", action="store_true", help="tiny roadmap, 10 queries, 3 runs")
     ap.add_argument("--pick-place-only", action="store_true", help="skip the query comparison")
+    ap.add_argument("--partial-every", type=int, default=10, help="write the JSON so far every N pick-place runs")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args()
