@@ -111,4 +111,5 @@ def predicted_box(
         raise InvalidInputError(f"need finite positive half extents and finite centre/velocity, got {half}, {c}, {v}")
     travel = v * horizon
     grown = half + 0.5 * np.abs(travel) + margin
-    return Obstacle(name, Box((float(grown[0]), float(grown[1]), float(grown[2]))), pose_from_xyz_rpy(c + 0.5 * travel))
+    middle = c + 0.5 * travel
+    return Obstacle(name, Box((float(grown[0]), float(grown[1]), float(grown[2]))), pose_from_xyz_rpy(tuple(middle)))
