@@ -39,10 +39,13 @@ faulthandler.enable()
 PROFILE_LESSON = (
     "cProfile of 12 UR5 queries (1000-node roadmap, loaded machine): 64 % of the query time went to "
     "sampling TOPP-RA's spline and checking the samples (2 samples per 0.005 rad of path); sampled at the "
-    "acceptance check's 0.01 rad the same queries took 1.14 s instead of 3.06 s. What remains: the voxel "
-    "update (CSR lookup with np.unique, ~15 ms), start/goal connection checks, shortcutting at 0.005 rad, "
-    "and the queries whose valid roadmap has no path (25-36 % here: RRT-Connect's time; a denser roadmap "
-    "is the cure, its build takes ~10 min per 1000 nodes on this machine)"
+    "acceptance check's 0.01 rad the same queries took 1.14 s instead of 3.06 s; the voxel update's CSR "
+    "lookup (np.unique) went from ~15 ms to 0.5 ms CPU with a bitmap. Why queries fall back (3 of 12 here): "
+    "with 1-2 boxes 8-30 % of the 5373 edges go off and the valid graph falls apart into 53-169 components; "
+    "start and goal connect to different ones (once the goal had no free connection among its 8 nearest "
+    "valid nodes). Only 13-24 % of the voxel-invalidated edges are free by an exact check, so lazy "
+    "re-validation (tried: Lazy PRM over them) rescued none; the cure is a denser roadmap (more nodes and "
+    "neighbours), whose build takes ~10 min per 1000 nodes on this machine"
 )
 
 
