@@ -32,7 +32,7 @@ __all__ = ["GifOptions", "frame_indices", "save_pick_place_gif"]
 class GifOptions:
     """Options of :func:`save_pick_place_gif`."""
 
-    fps: float = 10.0
+    fps: int = 10
     """Frames per second of the GIF (and of simulated time sampled, up to ``max_frames``)."""
     max_frames: int = 150
     """Upper bound of the frame count (the file size grows with it)."""
@@ -42,7 +42,7 @@ class GifOptions:
     """Pixels per inch."""
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.fps) and self.fps > 0):
+        if self.fps < 1:
             raise InvalidInputError(f"fps must be > 0, got {self.fps}")
         if self.max_frames < 2:
             raise InvalidInputError(f"max_frames must be >= 2, got {self.max_frames}")

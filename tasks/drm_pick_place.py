@@ -282,7 +282,8 @@ def run_pick_place(
                 tail = np.arange(ts[-1] + opts.rollout_period, opts.check_horizon + 1e-9, opts.rollout_period)
                 ts, qs = np.concatenate([ts, tail]), np.vstack([qs, np.repeat(qs[-1:], tail.size, axis=0)])
         else:
-            ts = np.arange(1, math.ceil(opts.check_horizon / opts.rollout_period) + 1) * opts.rollout_period
+            steps = math.ceil(opts.check_horizon / opts.rollout_period)
+            ts = np.arange(1, steps + 1, dtype=np.float64) * opts.rollout_period
             qs = np.repeat(points[:1], ts.size, axis=0)
         speed = float(np.linalg.norm(velocity))
         checker, reach = checkers.get(half + opts.time_margin, box.pose, full=True)

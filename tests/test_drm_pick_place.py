@@ -104,7 +104,7 @@ def test_pick_place_gif_is_bounded(tmp_path) -> None:  # type: ignore[no-untyped
     result = PickPlaceResult("done", float(times[-1]), 0)
     result.times, result.positions = times, (1 - s) * scene.pick + s * scene.place
     result.box_centres = np.stack([scene.box.pose_at(float(t))[:3, 3] for t in times])
-    options = GifOptions(fps=5.0, max_frames=12, size_in=3.0, dpi=50)
+    options = GifOptions(fps=5, max_frames=12, size_in=3.0, dpi=50)
     picks = frame_indices(times, options)
     assert 2 <= len(picks) <= 12 and picks[0] == 0 and picks[-1] == len(times) - 1
     drawn: list[int] = []
