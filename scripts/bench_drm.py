@@ -100,12 +100,15 @@ def _ompl_query(planner: Any, si: Any, start: np.ndarray, goal: np.ndarray, budg
     return solve_simplified(planner, si, start, goal, budget)
 
 
-def _stats(times: list[float], ok: list[bool], exec_times: list[float | None]) -> dict[str, Any]:
+def _stats(times: list[float], ok: list[bool], exec_times: list[float | None], cpu: list[float]) -> dict[str, Any]:
     t = np.asarray(times) * 1000.0
+    c = np.asarray(cpu) * 1000.0
     ex = [e for e, good in zip(exec_times, ok, strict=True) if good and e is not None]
     return {
         "median_ms": float(np.median(t)) if t.size else None,
         "p95_ms": float(np.percentile(t, 95)) if t.size else None,
+        "median_cpu_ms": float(np.median(c)) if c.size else None,
+        "p95_cpu_ms": float(np.percentile(c, 95)) if c.size else None,
         "success_rate": float(np.mean(ok)) if ok else None,
         "median_execution_time_s": float(np.median(ex)) if ex else None,
         "solved": int(np.sum(ok)),
@@ -189,7 +192,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     prm.growRoadmap(args.prm_grow)
     prm_milestones = int(prm.milestoneCount())
 
-    records: dict[str, dict[str, list[Any]]] = {m: {"t": [], "ok": [], "ex": []} for m in ("drm", "rrtconnect", "prm")}
+    records: dict[str, dict[str, list[Any]]] = {
+        m: {"t": [], "ok": [], "ex": [], "cpu": []} for m in ("drm", "rrtconnect", "prm")
+    }
     breakdown: dict[str, list[float]] = {k: [] for k in (*BREAKDOWN_KEYS, "check")}
     fallbacks = 0
     bar = _progress(len(queries), "queries", args.quiet)
@@ -200,8 +205,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             checker.is_valid_batch(np.repeat(q["start"][None], 2, axis=0))
         switch.switch(full)
         # DRM
+        c0 = time.process_time()
         drm.set_obstacles(q["boxes"], dynamic_checker=dyn)
         result = drm.query(q["start"], q["goal"])
+        records["drm"]["cpu"].append(time.process_time() - c0)
         ok = result.ok and _independent_ok(cell, q["boxes"], result.path, result.trajectory)
         records["drm"]["t"].append(result.query_time_s)
         records["drm"]["ok"].append(ok)
@@ -214,12 +221,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             planner = og.RRTConnect(si) if name == "rrtconnect" else prm
             if name == "rrtconnect":
                 planner.setup()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             path = _ompl_query(planner, si, q["start"], q["goal"], args.budget)
             traj = None
             if path is not None:
                 traj = parameterise_path(path, full, res, vel, acc)
             elapsed = time.perf_counter() - t0
+            records[name]["cpu"].append(time.process_time() - c0)
             if name == "prm":
                 prm.clearQuery()
             good = path is not None and _independent_ok(cell, q["boxes"], path, traj)
@@ -229,7 +237,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         bar.update(1)
     bar.close()
 
-    methods = {name: _stats(r["t"], r["ok"], r["ex"]) for name, r in records.items()}
+    methods = {name: _stats(r["t"], r["ok"], r["ex"], r["cpu"]) for name, r in records.items()}
     rrt_ok = np.asarray(records["rrtconnect"]["ok"])
     drm_ok = np.asarray(records["drm"]["ok"])
     both = rrt_ok & drm_ok
@@ -244,6 +252,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "median_execution_ratio_drm_over_rrtconnect": float(np.median(ratios)) if ratios else None,
         "median_query_time_ratio_rrtconnect_over_drm": (
             methods["rrtconnect"]["median_ms"] / methods["drm"]["median_ms"] if methods["drm"]["median_ms"] else None
+        ),
+        "median_cpu_time_ratio_rrtconnect_over_drm": (
+            methods["rrtconnect"]["median_cpu_ms"] / methods["drm"]["median_cpu_ms"]
+            if methods["drm"]["median_cpu_ms"]
+            else None
         ),
     }
 
