@@ -15,8 +15,11 @@ All methods share the collision checker (coal through pinocchio, 0.02 rad edge r
 budget and the success rule: an exact path whose polyline passes an independent 0.01 rad check
 against the cell and the obstacles, and whose timed trajectory passes it too.  Then the
 pick-and-place runs (``--runs`` seeds): reaction times (camera cycle excluded and reported
-separately), collisions, completion times.  Time is wall-clock on this machine: quote ratios
-from one run.
+separately), collisions, completion times.  Query times are wall-clock (``*_ms``) and the
+process's CPU time (``*_cpu_ms``: on a machine shared with other jobs the wall time stretches, the
+CPU time much less; every method's budget is still wall time, as OMPL's termination conditions
+are); the pick-and-place charges its computations in CPU time (``PickPlaceOptions.clock``).
+Quote ratios from one run.
 """
 
 from __future__ import annotations
