@@ -95,6 +95,10 @@ class PickPlaceOptions:
     turn_allowance: float = 0.25
     """Growth of the predicted volume on every side, as a fraction of the box's travel up to the
     checked time: room for the box to turn."""
+    danger_allowance: float = 1.0
+    """Growth of the swept volume that puts a resting arm in danger, as a fraction of the box's
+    travel over ``horizon``: 1 covers any turn (the walk reverses at its walls; measured, a
+    quarter let a box that turned back catch 5 of 24 UR5 runs' resting arms)."""
     escape_candidates: int = 16
     """Escape moves tried per camera cycle (home, free roadmap nodes, local moves; nearest first)."""
     rollout_period: float = 0.024
@@ -118,7 +122,14 @@ class PickPlaceOptions:
             raise InvalidInputError(f"speed_scale must be in (0, 1], got {self.speed_scale}")
         if not self.inflate >= 0:
             raise InvalidInputError(f"inflate must be >= 0 m, got {self.inflate}")
-        for name in ("horizon", "check_horizon", "time_margin", "turn_allowance", "reaction_allowance"):
+        for name in (
+            "horizon",
+            "check_horizon",
+            "time_margin",
+            "turn_allowance",
+            "danger_allowance",
+            "reaction_allowance",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
@@ -261,9 +272,9 @@ def run_pick_place(
 
     def swept_checker(centre: FloatArray, velocity: FloatArray, t0: float, t1: float) -> ArmCollisionChecker:
         """A checker (cell, self-collision) against the volume the box sweeps from t0 to t1 (s from
-        now) at its measured velocity, grown by ``time_margin`` and ``turn_allowance`` x its travel."""
+        now) at its measured velocity, grown by ``time_margin`` and ``danger_allowance`` x its travel."""
         speed = float(np.linalg.norm(velocity))
-        margin = opts.time_margin + opts.turn_allowance * speed * t1
+        margin = opts.time_margin + opts.danger_allowance * speed * t1
         swept = predicted_box(box.name, half, centre + velocity * t0, velocity, t1 - t0, margin)
         assert isinstance(swept.shape, Box)
         return checkers.get(np.asarray(swept.shape.half_extents), swept.pose, full=True)[0]
