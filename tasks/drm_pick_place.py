@@ -150,11 +150,11 @@ class PickPlaceResult:
     reaction_ms: list[float] = field(default_factory=list)
     """Per re-plan: sensing to first command of the new path (tick-aligned)."""
     compute_ms: list[float] = field(default_factory=list)
-    """Per re-plan: wall time of blocking check, update and query."""
+    """Per re-plan: time (``PickPlaceOptions.clock``) of the blocking check, update, query and escape search."""
     collisions: int = 0
     """Executed states in collision with the box at its true position or the table."""
     collisions_while_stopped: int = 0
-    """Of these, states while the arm stopped for want of a path (the box ran into it)."""
+    """Of these, states while the arm rested (waiting for a path, or no escape found)."""
     fallbacks: int = 0
     escapes: int = 0
     """Times the arm moved out of the box's predicted volume instead of waiting (thesis 3.4.2.2
