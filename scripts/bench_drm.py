@@ -15,8 +15,11 @@ All methods share the collision checker (coal through pinocchio, 0.02 rad edge r
 budget and the success rule: an exact path whose polyline passes an independent 0.01 rad check
 against the cell and the obstacles, and whose timed trajectory passes it too.  Then the
 pick-and-place runs (``--runs`` seeds): reaction times (camera cycle excluded and reported
-separately), collisions, completion times.  Time is wall-clock on this machine: quote ratios
-from one run.
+separately), collisions, completion times.  Query times are wall-clock (``*_ms``) and the
+process's CPU time (``*_cpu_ms``: on a machine shared with other jobs the wall time stretches, the
+CPU time much less; every method's budget is still wall time, as OMPL's termination conditions
+are); the pick-and-place charges its computations in CPU time (``PickPlaceOptions.clock``).
+Quote ratios from one run.
 """
 
 from __future__ import annotations
@@ -35,6 +38,18 @@ from typing import Any
 import numpy as np
 
 faulthandler.enable()
+
+PROFILE_LESSON = (
+    "cProfile of 12 UR5 queries (1000-node roadmap, loaded machine): 64 % of the query time went to "
+    "sampling TOPP-RA's spline and checking the samples (2 samples per 0.005 rad of path); sampled at the "
+    "acceptance check's 0.01 rad the same queries took 1.14 s instead of 3.06 s; the voxel update's CSR "
+    "lookup (np.unique) went from ~15 ms to 0.5 ms CPU with a bitmap. Why queries fall back (3 of 12 here): "
+    "with 1-2 boxes 8-30 % of the 5373 edges go off and the valid graph falls apart into 53-169 components; "
+    "start and goal connect to different ones (once the goal had no free connection among its 8 nearest "
+    "valid nodes). Only 13-24 % of the voxel-invalidated edges are free by an exact check, so lazy "
+    "re-validation (tried: Lazy PRM over them) rescued none; the cure is a denser roadmap (more nodes and "
+    "neighbours), whose build takes ~10 min per 1000 nodes on this machine"
+)
 
 
 def _progress(total: int, desc: str, quiet: bool) -> Any:
@@ -88,12 +103,15 @@ def _ompl_query(planner: Any, si: Any, start: np.ndarray, goal: np.ndarray, budg
     return solve_simplified(planner, si, start, goal, budget)
 
 
-def _stats(times: list[float], ok: list[bool], exec_times: list[float | None]) -> dict[str, Any]:
+def _stats(times: list[float], ok: list[bool], exec_times: list[float | None], cpu: list[float]) -> dict[str, Any]:
     t = np.asarray(times) * 1000.0
+    c = np.asarray(cpu) * 1000.0
     ex = [e for e, good in zip(exec_times, ok, strict=True) if good and e is not None]
     return {
         "median_ms": float(np.median(t)) if t.size else None,
         "p95_ms": float(np.percentile(t, 95)) if t.size else None,
+        "median_cpu_ms": float(np.median(c)) if c.size else None,
+        "p95_cpu_ms": float(np.percentile(c, 95)) if c.size else None,
         "success_rate": float(np.mean(ok)) if ok else None,
         "median_execution_time_s": float(np.median(ex)) if ex else None,
         "solved": int(np.sum(ok)),
@@ -115,7 +133,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from robots.arm.pick_place import load_pick_place_scene
     from robots.arm.roadmap import RoadmapOptions, build_roadmap
     from robots.parallel import EngineOptions
-    from tasks.drm_pick_place import PickPlaceOptions, run_pick_place
 
     scene = load_pick_place_scene(args.robot, seed=0)
     cell, arm = scene.cell, scene.cell.arm
@@ -143,6 +160,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     stats = roadmap.metadata["stats"]
     logging.info("roadmap: %s", {k: v for k, v in stats.items() if k != "mapping_measured"})
 
+    if args.pick_place_only:
+        head: dict[str, Any] = {
+            "robot": args.robot,
+            "nodes": len(roadmap.nodes),
+            "edges": len(roadmap.edges),
+            "voxel_m": float(roadmap.grid.size),
+            "build_time_s": float(stats["build_time_s"]),
+            "roadmap_bytes": int(stats["roadmap_bytes"]),
+            "queries": 0,
+            "methods": None,
+            "note": "--pick-place-only: no query comparison in this run",
+            "machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(), "shared": True},
+        }
+        return {**head, "pick_place": _pick_place_runs(args, roadmap, head)}
+
     queries = _make_queries(scene, args.queries, args.seed + 1)
     switch = SwitchableChecker(cell.checker)
     si = make_arm_space_information(arm, switch)
@@ -163,7 +195,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     prm.growRoadmap(args.prm_grow)
     prm_milestones = int(prm.milestoneCount())
 
-    records: dict[str, dict[str, list[Any]]] = {m: {"t": [], "ok": [], "ex": []} for m in ("drm", "rrtconnect", "prm")}
+    records: dict[str, dict[str, list[Any]]] = {
+        m: {"t": [], "ok": [], "ex": [], "cpu": []} for m in ("drm", "rrtconnect", "prm")
+    }
     breakdown: dict[str, list[float]] = {k: [] for k in (*BREAKDOWN_KEYS, "check")}
     fallbacks = 0
     bar = _progress(len(queries), "queries", args.quiet)
@@ -174,8 +208,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             checker.is_valid_batch(np.repeat(q["start"][None], 2, axis=0))
         switch.switch(full)
         # DRM
+        c0 = time.process_time()
         drm.set_obstacles(q["boxes"], dynamic_checker=dyn)
         result = drm.query(q["start"], q["goal"])
+        records["drm"]["cpu"].append(time.process_time() - c0)
         ok = result.ok and _independent_ok(cell, q["boxes"], result.path, result.trajectory)
         records["drm"]["t"].append(result.query_time_s)
         records["drm"]["ok"].append(ok)
@@ -188,12 +224,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             planner = og.RRTConnect(si) if name == "rrtconnect" else prm
             if name == "rrtconnect":
                 planner.setup()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             path = _ompl_query(planner, si, q["start"], q["goal"], args.budget)
             traj = None
             if path is not None:
                 traj = parameterise_path(path, full, res, vel, acc)
             elapsed = time.perf_counter() - t0
+            records[name]["cpu"].append(time.process_time() - c0)
             if name == "prm":
                 prm.clearQuery()
             good = path is not None and _independent_ok(cell, q["boxes"], path, traj)
@@ -203,7 +240,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         bar.update(1)
     bar.close()
 
-    methods = {name: _stats(r["t"], r["ok"], r["ex"]) for name, r in records.items()}
+    methods = {name: _stats(r["t"], r["ok"], r["ex"], r["cpu"]) for name, r in records.items()}
     rrt_ok = np.asarray(records["rrtconnect"]["ok"])
     drm_ok = np.asarray(records["drm"]["ok"])
     both = rrt_ok & drm_ok
@@ -219,9 +256,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "median_query_time_ratio_rrtconnect_over_drm": (
             methods["rrtconnect"]["median_ms"] / methods["drm"]["median_ms"] if methods["drm"]["median_ms"] else None
         ),
+        "median_cpu_time_ratio_rrtconnect_over_drm": (
+            methods["rrtconnect"]["median_cpu_ms"] / methods["drm"]["median_cpu_ms"]
+            if methods["drm"]["median_cpu_ms"]
+            else None
+        ),
     }
 
-    head: dict[str, Any] = {
+    med = {k: float(np.median(v) * 1000.0) for k, v in breakdown.items()}
+    p95 = {k: float(np.percentile(v, 95) * 1000.0) for k, v in breakdown.items()}
+    profile_note = (
+        f"median query: {max(med, key=med.__getitem__)} dominates ({max(med.values()):.1f} ms); "
+        f"p95: {max(p95, key=p95.__getitem__)} ({max(p95.values()):.1f} ms); "
+        f"{fallbacks}/{len(queries)} queries fell back to RRT-Connect (the valid roadmap had no path: "
+        "its search time is the fallback's)"
+    )
+    head = {
         "robot": args.robot,
         "nodes": len(roadmap.nodes),
         "edges": len(roadmap.edges),
@@ -240,17 +290,25 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "prm_milestones": prm_milestones,
         "methods": methods,
         "comparison": comparison,
-        "breakdown_ms": {k: float(np.median(v) * 1000.0) for k, v in breakdown.items()},
-        "breakdown_p95_ms": {k: float(np.percentile(v, 95) * 1000.0) for k, v in breakdown.items()},
+        "breakdown_ms": med,
+        "breakdown_p95_ms": p95,
+        "profile_note": profile_note,
+        "profile_lesson": PROFILE_LESSON,
         "machine": {"python": platform.python_version(), "cores": __import__("os").cpu_count(), "shared": True},
     }
     _partial(args, {**head, "pick_place": {"runs": 0, "partial": True}})
+    return {**head, "pick_place": _pick_place_runs(args, roadmap, head)}
 
-    # pick-and-place runs
+
+def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any]) -> dict[str, Any]:
+    """The seeded pick-and-place runs (seeds 0..runs-1), partial results every 10 runs."""
+    from robots.arm.pick_place import load_pick_place_scene
+    from tasks.drm_pick_place import PickPlaceOptions, run_pick_place
+
     reactions: list[float] = []
     compute: list[float] = []
     completions: list[float] = []
-    collisions = runs_with_collisions = stopped_collisions = replans = 0
+    collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = 0
     statuses: dict[str, int] = {}
     pp_options = PickPlaceOptions(camera_period=args.camera)
 
@@ -265,6 +323,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "camera_cycle_ms": 1000.0 * args.camera,
             "collisions": collisions,
             "collisions_while_stopped": stopped_collisions,
+            "escapes": escapes,
+            "unescaped_cycles": unescaped,
             "runs_with_collisions": runs_with_collisions,
             "median_completion_s": float(np.median(completions)) if completions else None,
             "box_speed_m_s": args.box_speed,
@@ -280,15 +340,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         stopped_collisions += out.collisions_while_stopped
         runs_with_collisions += int(out.collisions > 0)
         replans += out.replans
+        escapes += out.escapes
+        unescaped += out.unescaped
         statuses[out.status] = statuses.get(out.status, 0) + 1
         if out.status == "done":
             completions.append(out.completion_time_s)
         bar.update(1)
-        if (seed + 1) % 10 == 0:
+        if (seed + 1) % max(1, args.partial_every) == 0:
             _partial(args, {**head, "pick_place": _pp(seed + 1)})
     bar.close()
-
-    return {**head, "pick_place": _pp(args.runs)}
+    return _pp(args.runs)
 
 
 def main() -> int:
@@ -307,6 +368,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--roadmap", type=Path, default=None, help="reuse this roadmap file, or save the one built there")
     ap.add_argument("--quick", action="store_true", help="tiny roadmap, 10 queries, 3 runs")
+    ap.add_argument("--pick-place-only", action="store_true", help="skip the query comparison")
+    ap.add_argument("--partial-every", type=int, default=10, help="write the JSON so far every N pick-place runs")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args()

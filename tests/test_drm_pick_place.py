@@ -63,3 +63,54 @@ def test_kr6_scene_loads() -> None:
     assert scene.cell.checker.is_valid(scene.pick) and scene.cell.checker.is_valid(scene.place)
     tcp = scene.cell.arm.fk(scene.pick)[:3, 3]
     assert np.all(tcp >= np.asarray(scene.workspace_low) - 1e-9) and np.all(tcp <= np.asarray(scene.workspace_high))
+
+
+def test_box_driven_at_a_waiting_arm_is_escaped(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # the box starts on the place pose (the goal is blocked: the arm waits at the pick) and then
+    # drives straight at the tool at the pick: the arm must move out of its way, not wait;
+    # every executed state is checked against the box at its true position
+    from dataclasses import replace
+
+    from robots.arm.moving_obstacle import scripted_obstacle
+    from robots.world import Box
+
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    assert isinstance(scene.box.shape, Box)
+    half = scene.box.shape.half_extents
+    z = scene.workspace_low[2] - 0.05 + half[2]
+    arm = scene.cell.arm
+    place, pick = arm.fk(scene.place)[:3, 3], arm.fk(scene.pick)[:3, 3]
+    box = scripted_obstacle("box", Box(half), [[place[0], place[1], z], [pick[0], pick[1], z]], speed=0.3)
+    scene = replace(scene, box=box)
+    result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(max_time=8.0), keep_states=True)
+    assert result.collisions == 0
+    assert result.escapes >= 1
+    assert result.positions is not None and result.times is not None
+    # it left the pick while the box came (the box reaches the pick at ~|place - pick| / 0.3 s)
+    arrival = float(np.linalg.norm(place[:2] - pick[:2]) / 0.3)
+    at = int(np.searchsorted(result.times, arrival))
+    assert np.max(np.abs(result.positions[at] - scene.pick)) > 0.05
+
+
+def test_pick_place_gif_is_bounded(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from PIL import Image
+
+    from tasks.drm_animation import GifOptions, frame_indices, save_pick_place_gif
+    from tasks.drm_pick_place import PickPlaceResult
+
+    scene = load_pick_place_scene("ur5", seed=0)
+    times = np.arange(0.0, 30.0, 0.004)  # a 30 s run at the control period
+    s = (times / times[-1])[:, None]
+    result = PickPlaceResult("done", float(times[-1]), 0)
+    result.times, result.positions = times, (1 - s) * scene.pick + s * scene.place
+    result.box_centres = np.stack([scene.box.pose_at(float(t))[:3, 3] for t in times])
+    options = GifOptions(fps=5, max_frames=12, size_in=3.0, dpi=50)
+    picks = frame_indices(times, options)
+    assert 2 <= len(picks) <= 12 and picks[0] == 0 and picks[-1] == len(times) - 1
+    drawn: list[int] = []
+    out = save_pick_place_gif(scene, result, tmp_path / "run.gif", options, progress=drawn.append)
+    with Image.open(out) as gif:
+        assert gif.n_frames == len(picks) and gif.size == (150, 150)
+    assert len(drawn) >= len(picks)
+    with pytest.raises(Exception, match="max_frames"):
+        GifOptions(max_frames=1)
