@@ -124,23 +124,38 @@ def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
 
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
-"""Animation formats: GIF (Pillow, always available) and MP4 (needs ``ffmpeg`` on the PATH)."""
+"""Animation formats: GIF (Pillow) and MP4 (ffmpeg: the one on the PATH, else the static binary
+the ``imageio-ffmpeg`` dependency ships)."""
+
+
+def ffmpeg_available() -> bool:
+    """Whether matplotlib's ``FFMpegWriter`` can run; points it at imageio-ffmpeg's bundled
+    binary when no ffmpeg is on the PATH (the same encoder, so the same MP4)."""
+    import matplotlib
+    from matplotlib.animation import FFMpegWriter
+
+    if FFMpegWriter.isAvailable():
+        return True
+    try:
+        import imageio_ffmpeg
+
+        matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError):  # not installed, or no binary for this platform
+        return False
+    return bool(FFMpegWriter.isAvailable())
 
 
 def check_animation_path(path: Path, flag: str) -> None:
     """Reject an animation format this machine cannot write, before any work: ``.mp4`` needs
-    ffmpeg (matplotlib's ``FFMpegWriter``); ``.gif`` is written by Pillow."""
+    ffmpeg (:func:`ffmpeg_available`); ``.gif`` is written by Pillow."""
     suffix = path.suffix.lower()
     if suffix not in ANIMATION_SUFFIXES:
         raise InvalidInputError(f"{flag}: expected a file name ending in .gif or .mp4, got '{path}'")
-    if suffix == ".mp4":
-        from matplotlib.animation import FFMpegWriter
-
-        if not FFMpegWriter.isAvailable():
-            raise InvalidInputError(
-                f"{flag}: writing '{path}' (MP4) needs ffmpeg on the PATH, which is not installed here; "
-                "install ffmpeg or name a .gif file"
-            )
+    if suffix == ".mp4" and not ffmpeg_available():
+        raise InvalidInputError(
+            f"{flag}: writing '{path}' (MP4) needs ffmpeg, found neither on the PATH nor from imageio-ffmpeg; "
+            "install ffmpeg or name a .gif file"
+        )
 
 
 def write_animation(
@@ -171,6 +186,8 @@ def write_animation(
     kind = (suffix or out.suffix).lower()
     if kind not in ANIMATION_SUFFIXES:
         raise InvalidInputError(f"animation: expected a .gif or .mp4 file, got '{out}'")
+    if kind == ".mp4" and not ffmpeg_available():
+        raise InvalidInputError(f"animation: writing '{out}' (MP4) needs ffmpeg, which is not available here")
     writer = FFMpegWriter(fps=fps) if kind == ".mp4" else PillowWriter(fps=fps)
 
     def update(k: int) -> list[Any]:

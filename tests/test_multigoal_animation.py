@@ -112,11 +112,12 @@ def test_animation_flags_are_checked_before_planning(tmp_path: Path, capsys, ext
     assert flag in err and "Traceback" not in err
 
 
-def test_mp4_needs_ffmpeg(tmp_path: Path, capsys) -> None:
-    from matplotlib.animation import FFMpegWriter
-
-    if FFMpegWriter.isAvailable():
-        pytest.skip("ffmpeg is installed here: .mp4 is written, not rejected")
-    code = main(["multigoal", str(_world_file(tmp_path)), "--iterations", "10", "--gif", str(tmp_path / "a.mp4")])
-    assert code == 2
-    assert "ffmpeg" in capsys.readouterr().err
+def test_mp4_is_written_with_the_bundled_ffmpeg(tmp_path: Path) -> None:
+    """ffmpeg on the PATH or imageio-ffmpeg's static binary (a dependency): an MP4 container."""
+    out = tmp_path / "a.mp4"
+    code = main(
+        ["multigoal", str(_world_file(tmp_path)), "--iterations", "200", "--gif", str(out), "--frames", "3", "-q"]
+    )
+    assert code in (0, 1)  # 1: not every pair connected in 200 iterations (the animation is still written)
+    head = out.read_bytes()[:12]
+    assert head[4:8] == b"ftyp", head  # an ISO base media (MP4) file starts with its ftyp box
