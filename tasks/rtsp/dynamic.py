@@ -93,7 +93,10 @@ class DynamicOptions:
     the planner's checks (None: ``speed * (sensing period + 0.2 s) + safety_margin_m``);
     ``escape_candidates``: random configurations tried per escape search; ``escape_hold_s``:
     the horizon (s from now) over which escape moves and holding still are compared;
-    ``hold_lead_s``: a still arm escapes when the obstacle could reach it within a sensing
+    ``escape_limit_scale``: the fraction of the robot's hard velocity and acceleration limits an
+    escape move uses (the planned motions use the motion options' smaller scales);
+    ``escape_switch_m``: by how much (m) a new escape must beat the running one's score when
+    that one fails its re-test; ``hold_lead_s``: a still arm escapes when the obstacle could reach it within a sensing
     period plus this lead (s); ``final_retry_s``: how long (simulated s) the unreachable list is
     retried at the end of the task; ``retry_period_s``: wait between two final retries (s);
     ``max_segment_attempts``: tries per point before it goes to the unreachable list;
@@ -113,6 +116,8 @@ class DynamicOptions:
     planning_margin_m: float | None = None
     escape_candidates: int = 36
     escape_hold_s: float = 1.5
+    escape_limit_scale: float = 1.0
+    escape_switch_m: float = 0.01
     hold_lead_s: float = 0.3
     final_retry_s: float = 30.0
     retry_period_s: float = 0.5
@@ -139,6 +144,10 @@ class DynamicOptions:
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
         if self.planning_margin_m is not None and not self.planning_margin_m >= 0:
             raise InvalidInputError(f"planning_margin_m must be >= 0 m or None, got {self.planning_margin_m}")
+        if not 0 < self.escape_limit_scale <= 1:
+            raise InvalidInputError(f"escape_limit_scale must lie in (0, 1], got {self.escape_limit_scale}")
+        if not (math.isfinite(self.escape_switch_m) and self.escape_switch_m >= 0):
+            raise InvalidInputError(f"escape_switch_m must be >= 0 m, got {self.escape_switch_m}")
         if self.escape_candidates < 3 or self.max_segment_attempts < 1:
             raise InvalidInputError("escape_candidates must be >= 3 and max_segment_attempts >= 1")
         if self.recluster_share is not None:
@@ -198,8 +207,8 @@ class DynamicRTSP:
             speed,
             period,
             opts.safety_margin_m,
-            self.vel_scale,
-            self.acc_scale,
+            opts.escape_limit_scale,
+            opts.escape_limit_scale,
             opts.escape_candidates,
             opts.escape_hold_s,
             opts.seed,
@@ -209,6 +218,8 @@ class DynamicRTSP:
         self.plan = plan if plan is not None else initial_plan(cell, opts.cluster, seed=opts.seed)
         self._plan_wall = time.perf_counter() - t0 if plan is None else plan.planning_time_s
         n = self.plan.points.shape[0]
+        sets = [s for s in self.plan.ik_sets if s.shape[0]]
+        self._stored = np.vstack(sets) if sets else np.zeros((0, self.model.dof))
         self.status = np.where(self.plan.has_ik, PENDING, UNREACHABLE).astype(np.intp)
         self._initially_unreachable = set(np.flatnonzero(~self.plan.has_ik).tolist())
         self.assigned = self.plan.configurations.copy()
@@ -449,8 +460,12 @@ class DynamicRTSP:
         if self.options.planning_delay == "measured" and seconds > 0:
             yield from self._hold(seconds)
 
-    def _escape(self, depth: int = 0) -> Steps:
-        res = self.guard.plan(self.q, self.qd, self.plan.home, self._history)
+    def _escape(self) -> Steps:
+        """Move away from the obstacle (:meth:`EscapePlanner.plan`).  At every sensing on the way
+        the rest of the move is re-tested; when it fails, a new search from the state now replaces
+        it only when it scores better (hysteresis: switching targets every period leaves the arm
+        jittering in place), at most 20 times, then the arm stops along the move's path."""
+        res = self.guard.plan(self.q, self.qd, self.plan.home, self._history, self._stored)
         if not res.safe:
             self._event("escape_failed", res.time_s, (), f"best slack {res.slack:.3f} m of {res.candidates}")
         if res.motion is None:
@@ -461,21 +476,30 @@ class DynamicRTSP:
             self._event("escape", res.time_s, (), f"slack {res.slack:.3f} m, {res.candidates} tried")
         motion = res.motion
         tau = 0.0
+        searches = 0
         while tau < motion.duration - 1e-12:
             tau = min(tau + self.options.control_period_s, motion.duration)
             q, qd = motion.sample(tau)
             self._advance(q, qd)
             yield
-            if self._due():
-                self._sense(self.t)
-                rest = np.linspace(tau, motion.duration, max(2, math.ceil((motion.duration - tau) / 0.02) + 1))
-                offsets = rest - tau + self.scenario.sensing_period_s
-                if self.guard.motion_slack(motion, rest, offsets, predicted=True) <= 0:
-                    if depth < 20:  # the obstacle turned: search again from the state now
-                        yield from self._escape(depth + 1)
-                    else:  # never run on blindly: stop along the escape's path
-                        yield from self._play(BrakedMotion(motion, tau, brake_time(self.qd, self.amax)))
-                    return
+            if not self._due():
+                continue
+            self._sense(self.t)
+            current = self.guard.score(motion, tau)
+            if current[0] == math.inf:
+                continue
+            if searches >= 20:  # never run on blindly: stop along the escape's path
+                yield from self._play(BrakedMotion(motion, tau, brake_time(self.qd, self.amax)))
+                return
+            searches += 1  # the obstacle turned: search again from the state now
+            res = self.guard.plan(self.q, self.qd, self.plan.home, self._history, self._stored)
+            new = (res.clear_for_s, res.slack)
+            keep = new[0] < current[0] + 0.02 or (new[0] <= current[0] + 0.02 and new[1] <= current[1])
+            if res.motion is None or (not res.safe and keep and new[1] <= current[1] + self.options.escape_switch_m):
+                self._event("escape_failed", res.time_s, (), f"kept the move: clear {current[0]:.2f} s")
+                continue
+            self._event("escape" if res.safe else "escape_failed", res.time_s, (), f"new move: slack {res.slack:.3f} m")
+            motion, tau = res.motion, 0.0
         self.qd = np.zeros_like(self.q)
 
     def _play(self, motion: Motion) -> Steps:

@@ -156,13 +156,15 @@ class BrakedMotion:
 class EscapeResult:
     """An escape move (``safe``: it passed the test; else the best statically valid one, None
     when there is none), its ``slack`` (m; negative: by how much it missed), the wall time of the
-    search and the candidates tried."""
+    search, the candidates tried and ``clear_for_s`` (s from now until the predicted slack is
+    first <= 0; inf for a safe move)."""
 
     motion: RuckigMotion | None
     slack: float
     time_s: float
     candidates: int
     safe: bool
+    clear_for_s: float = math.inf
 
 
 class EscapePlanner:
@@ -197,6 +199,8 @@ class EscapePlanner:
         self.hold_s = float(hold_s)
         self.rng = np.random.default_rng(seed)
         self.uncertainty = float(uncertainty)
+        self.examined = max(16, self.count // 2)
+        self.near_s = 0.6
         self._pose = np.eye(4)
         self._velocity = np.zeros(3)
 
@@ -234,10 +238,16 @@ class EscapePlanner:
         q = motion.positions(times) if hasattr(motion, "positions") else np.array([motion.sample(t)[0] for t in times])
         return float((self.predicted_slack(q, offsets) if predicted else self.slack(q, offsets)).min())
 
-    def _candidates(self, q: FloatArray, home: FloatArray, history: list[FloatArray]) -> FloatArray:
+    def _candidates(
+        self, q: FloatArray, home: FloatArray, history: list[FloatArray], stored: FloatArray | None = None
+    ) -> FloatArray:
         lo, hi = self.model.lower, self.model.upper
         rows = [home[None, :]]
-        rows.extend(h[None, :] for h in history)
+        rows.extend(h[None, :] for h in history)  # retreat along the executed path
+        if stored is not None and stored.shape[0]:
+            # stored IK solutions of the task points nearest in joint space: known-good poses
+            near = np.argsort(np.linalg.norm(stored - q, axis=1))[: self.count // 2]
+            rows.append(stored[near])
         span = np.minimum(hi - lo, 2 * math.pi)
         for sigma in (0.15, 0.35, 0.7):
             rows.append(q + self.rng.normal(0.0, sigma, size=(max(1, self.count // 3), q.size)) * span / (2 * math.pi))
@@ -271,51 +281,82 @@ class EscapePlanner:
         cand = np.clip(np.vstack(rows), lo, hi)
         return cand
 
-    def plan(self, q: FloatArray, qd: FloatArray, home: FloatArray, history: list[FloatArray]) -> EscapeResult:
+    def score(self, motion: RuckigMotion, start: float = 0.0) -> tuple[float, float]:
+        """The escape score of ``motion`` from its time ``start`` (s) on, the obstacle sensed now:
+        (the time (s from now) of the first sample whose :meth:`predicted_slack` is <= 0, inf when
+        none is, and the smallest slack (m)), over its samples 50 ms apart (offset by one sensing
+        period) and at its end until ``hold_s`` s from now.  :meth:`plan` maximises it
+        lexicographically: a safe move by its clearance, an unsafe one by how long it stays clear
+        first (the nearer future is the better-predicted one), then by its clearance."""
+        rest = max(motion.duration - start, 0.0)
+        coarse = np.linspace(start, motion.duration, max(2, math.ceil(rest / 0.05) + 1))
+        end = rest + self.period
+        hold = np.linspace(end, max(end, self.hold_s), 4)
+        offsets = np.concatenate([coarse - start + self.period, hold])
+        qs = np.vstack([motion.positions(coarse), np.tile(motion.target, (hold.size, 1))])
+        slack = self.predicted_slack(qs, offsets)
+        bad = np.flatnonzero(slack <= 0)
+        if bad.size == 0:
+            return math.inf, float(slack.min())
+        # unsafe: the clearance to the obstacle on its predicted line (no spread) over the near
+        # future, where the prediction is good; a spread growing with time would rank moves by
+        # the far end of the horizon instead of by the coming contact
+        near = offsets <= self.near_s
+        spread = self.uncertainty * self.speed * offsets
+        return float(offsets[bad].min()), float((slack + spread)[near].min())
+
+    def plan(
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        home: FloatArray,
+        history: list[FloatArray],
+        stored: FloatArray | None = None,
+    ) -> EscapeResult:
         """An escape from the state (q, qd): the candidate farthest from the obstacle whose
         Ruckig move keeps a positive :meth:`predicted_slack` on its samples (50 ms apart, offset
         by one sensing period) and at its end until ``hold_s`` s from now (every candidate over
         the same horizon), and passes the static check (10 ms apart).  When none passes, the
         statically valid move of largest slack (``safe`` False), or None when holding still
-        scores better."""
+        scores better.  ``stored``: (M, dof) stored IK configurations (of the task points) added
+        to the candidates (home, the executed path, random samples, Cartesian retreats, turns)."""
         import time
 
         t0 = time.perf_counter()
         q = np.asarray(q, dtype=np.float64)
-        cand = self._candidates(q, np.asarray(home, dtype=np.float64), history)
+        cand = self._candidates(q, np.asarray(home, dtype=np.float64), history, stored)
         cand = cand[np.asarray(self.static.is_valid_batch(cand), dtype=bool)]
         best: RuckigMotion | None = None
         best_slack = -math.inf
+        best_key = (-math.inf, -math.inf)
         if cand.shape[0] == 0:
-            return EscapeResult(None, best_slack, time.perf_counter() - t0, 0, False)
+            return EscapeResult(None, best_slack, time.perf_counter() - t0, 0, False, 0.0)
         # rank by the slack at the end (0.3 s ahead), then test the best moves sample by sample
         end_slack = self.predicted_slack(cand, np.full(cand.shape[0], 0.3))
         order = np.argsort(-end_slack)
         tried = 0
-        for k in order[:16]:
-            if best is not None and end_slack[k] <= best_slack:
-                break  # no later candidate can beat the best move found
+        for k in order[: self.examined]:
+            if best is not None and best_key[0] == math.inf and end_slack[k] <= best_slack:
+                break  # no later candidate can beat the safe move found
             motion = RuckigMotion(q, qd, cand[k], self.vmax, self.amax, self.jmax)
             if not motion.ok:
                 continue
             tried += 1
-            coarse = np.linspace(0.0, motion.duration, max(2, math.ceil(motion.duration / 0.05) + 1))
             # every candidate judged over the same horizon: its move, then holding at its end
-            end = motion.duration + self.period
-            hold = np.linspace(end, max(end, self.hold_s), 3)
-            total = min(
-                float(self.predicted_slack(motion.positions(coarse), coarse + self.period).min()),
-                float(self.predicted_slack(np.tile(cand[k], (3, 1)), hold).min()),
-            )
-            if best is not None and total <= best_slack:
+            key = self.score(motion)
+            if best is not None and key <= best_key:
                 continue
             fine = np.linspace(0.0, motion.duration, max(2, math.ceil(motion.duration / 0.01) + 1))
             if not bool(np.all(self.static.is_valid_batch(motion.positions(fine)))):
                 continue
-            best, best_slack = motion, total
-        stay = float(self.predicted_slack(np.tile(q, (4, 1)), np.linspace(0.0, self.hold_s, 4)).min())
-        if best is not None and best_slack > 0:
-            return EscapeResult(best, best_slack, time.perf_counter() - t0, tried, True)
-        if best is not None and stay >= best_slack and not np.any(np.abs(qd) > 1e-9):
-            best, best_slack = None, stay  # holding still is the best there is
-        return EscapeResult(best, best_slack, time.perf_counter() - t0, tried, False)
+            best, best_key = motion, key
+            best_slack = key[1]
+        offsets = np.linspace(0.0, self.hold_s, 7)
+        stay_slack = self.predicted_slack(np.tile(q, (offsets.size, 1)), offsets)
+        stay_bad = np.flatnonzero(stay_slack <= 0)
+        stay = (math.inf if stay_bad.size == 0 else float(offsets[stay_bad].min()), float(stay_slack.min()))
+        if best is not None and best_key[0] == math.inf:
+            return EscapeResult(best, best_slack, time.perf_counter() - t0, tried, True, math.inf)
+        if best is not None and stay >= best_key and not np.any(np.abs(qd) > 1e-9):
+            best, best_key = None, stay  # holding still is the best there is
+        return EscapeResult(best, best_key[1], time.perf_counter() - t0, tried, False, best_key[0])
