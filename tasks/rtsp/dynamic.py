@@ -95,10 +95,12 @@ class DynamicOptions:
     the horizon (s from now) over which escape moves and holding still are compared;
     ``escape_limit_scale``: the fraction of the robot's hard velocity and acceleration limits an
     escape move uses (the planned motions use the motion options' smaller scales);
-    ``escape_switch_m``: by how much (m) a new escape must beat the running one's score when
-    that one fails its re-test; ``hold_lead_s``: a still arm escapes when the obstacle could reach it within a sensing
-    period plus this lead (s); ``final_retry_s``: how long (simulated s) the unreachable list is
-    retried at the end of the task; ``retry_period_s``: wait between two final retries (s);
+    ``lookahead``: plan the next sub-task's motions while the current one executes (False: when
+    it starts, the arm idling meanwhile); ``escape_switch_m``: by how much (m) a new escape must
+    beat the running one's score when that one fails its re-test; ``hold_lead_s``: a still arm
+    escapes when the obstacle could reach it within a sensing period plus this lead (s);
+    ``final_retry_s``: how long (simulated s) the unreachable list is retried at the end of the
+    task; ``retry_period_s``: wait between two final retries (s);
     ``max_segment_attempts``: tries per point before it goes to the unreachable list;
     ``recluster_share``: reserved for periodic re-clustering (must be None: not implemented);
     ``planning_delay``: ``"measured"`` (the arm holds for the wall time of each re-plan) or
@@ -118,6 +120,7 @@ class DynamicOptions:
     escape_hold_s: float = 1.5
     escape_limit_scale: float = 1.0
     escape_switch_m: float = 0.01
+    lookahead: bool = True
     hold_lead_s: float = 0.3
     final_retry_s: float = 30.0
     retry_period_s: float = 0.5
@@ -230,6 +233,10 @@ class DynamicRTSP:
         self.segments: dict[int, tuple[FloatArray, Motion]] = {}
         self.events: list[DynamicEvent] = []
         self.visits: list[tuple[int, float, FloatArray]] = []
+        self._visit_idle: list[float] = []
+        # the next sub-task's motions, planned while the current one executes:
+        # (cluster, simulated time the planning started, its wall time)
+        self._lookahead: tuple[int, float, float] | None = None
         self.q = np.asarray(self.plan.home, dtype=np.float64).copy()
         self.qd = np.zeros_like(self.q)
         self.t = 0.0
@@ -364,6 +371,7 @@ class DynamicRTSP:
             obstacle_xyz=obstacle,
             labels=self.labels.copy(),
             home=np.asarray(self.plan.home, dtype=np.float64).copy(),
+            visit_idle_s=np.array(self._visit_idle, dtype=np.float64),
         )
 
     # ------------------------------------------------------------------ world and sensing
@@ -636,39 +644,72 @@ class DynamicRTSP:
         self.segments.pop(p, None)
         self._event("unreachable", 0.0, [p], why)
 
-    def _plan_chain(self, cluster: int, kind: str) -> Steps:
-        """Sequence the remaining points of ``cluster`` from the arm's configuration (an open
-        path, joint-space distance) and plan their motions against the sensed obstacle."""
+    def _chain_motions(self, cluster: int, start: FloatArray, resequence: bool) -> tuple[list[int], float]:
+        """Plan the motions of ``cluster``'s remaining points from ``start`` (re-sequenced first
+        as an open path in joint space when ``resequence``); (its queue, the wall time)."""
         t0 = time.perf_counter()
         queue = [p for p in self.pending[cluster] if self.status[p] == PENDING]
-        if kind == "subtask_replan" and len(queue) > 1:
-            nodes = np.vstack([self.q[None, :], self.assigned[queue]])
+        if resequence and len(queue) > 1:
+            nodes = np.vstack([start[None, :], self.assigned[queue]])
             dist = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=2)
             order = solve_path(dist, start=0, end=None, check=False)
             queue = [queue[i - 1] for i in order[1:]]
         self.pending[cluster] = queue
-        start = self.q.copy()
+        here = start.copy()
         for p in queue:
-            seg = self.planner.plan(start, self.assigned[p])
+            seg = self.planner.plan(here, self.assigned[p])
             if seg.status == "failed" or not seg.verified:
                 break  # the rest is planned when reached
-            self.segments[p] = (start.copy(), TimedMotion(seg.trajectory))
-            start = self.assigned[p]
-        wall = time.perf_counter() - t0
-        self._event(kind, wall, queue)
-        if kind == "subtask_plan" and not self._first_subtask_planned:
-            self._first_subtask_planned = True
-            self._pre_execution += wall  # before the first motion command
+            self.segments[p] = (here.copy(), TimedMotion(seg.trajectory))
+            here = self.assigned[p]
+        return queue, time.perf_counter() - t0
+
+    def _plan_chain(self, cluster: int, kind: str) -> Steps:
+        """Sequence the remaining points of ``cluster`` from the arm's configuration (an open
+        path, joint-space distance) and plan their motions against the sensed obstacle.
+
+        ``subtask_plan``: the sub-task's motions were planned while the previous one executed
+        (:meth:`_plan_ahead`); the arm idles only for the part of that planning's wall time the
+        previous execution did not cover.  Then the next sub-task's motions are planned,
+        starting from this one's last target (its entry move included)."""
+        ahead = self._lookahead
+        if kind == "subtask_plan" and ahead is not None and ahead[0] == cluster:
+            self._lookahead = None
+            overrun = max(0.0, ahead[2] - (self.t - ahead[1]))
+            self._event(kind, ahead[2], self.pending[cluster], f"planned ahead; idle {overrun:.3f} s")
+            yield from self._wait_for(overrun)
         else:
-            yield from self._wait_for(wall)
+            queue, wall = self._chain_motions(cluster, self.q, kind == "subtask_replan")
+            self._event(kind, wall, queue)
+            if kind == "subtask_plan" and not self._first_subtask_planned:
+                self._first_subtask_planned = True
+                self._pre_execution += wall  # before the first motion command
+            else:
+                yield from self._wait_for(wall)
+        if kind == "subtask_plan":
+            self._plan_ahead(cluster)
+
+    def _plan_ahead(self, cluster: int) -> None:
+        """Plan the sub-task after ``cluster`` from the last target of ``cluster``'s queue; in
+        simulated time it runs from now, in parallel with the execution of ``cluster``."""
+        k = self.tour.index(cluster)
+        if k + 1 >= len(self.tour) or not self.options.lookahead:
+            return
+        queue = [p for p in self.pending[cluster] if self.status[p] == PENDING]
+        start = self.assigned[queue[-1]] if queue else self.q
+        nxt = self.tour[k + 1]
+        _queue, wall = self._chain_motions(nxt, np.asarray(start, dtype=np.float64), False)
+        self._lookahead = (nxt, self.t, wall)
 
     def _segment_to(self, p: int, target: FloatArray) -> Steps:
         """The motion from the arm's configuration to ``target``: the planned one when it starts
         here and is still free, else a re-plan (``trajectory_replan``); None when none is found."""
         stored = self.segments.get(p)
         if stored is not None and np.allclose(stored[0], self.q, atol=1e-6):
-            motion = stored[1]
-            if isinstance(motion, TimedMotion):
+            motion: Motion | None = stored[1]
+            if motion is not None and not np.allclose(motion.sample(motion.duration)[0], target, atol=1e-4):
+                motion = None  # planned to a configuration the point no longer has (reassigned)
+            if motion is not None and isinstance(motion, TimedMotion):
                 times = np.arange(0.0, motion.duration, 0.02)
                 if bool(np.all(self.plan_checker.is_valid_batch(motion.positions(np.append(times, motion.duration))))):
                     return motion
@@ -734,6 +775,7 @@ class DynamicRTSP:
         if p in self.unreachable_now:
             self.unreachable_now.remove(p)
         self.visits.append((p, self.t, self.q.copy()))
+        self._visit_idle.append(self._idle)
 
     def _retry(self, points: list[int]) -> Steps:
         """One retry of unreachable points: those with a free stored configuration now are visited."""

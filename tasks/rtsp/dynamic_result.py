@@ -72,7 +72,9 @@ class DynamicResult:
     the arm held still waiting for a plan; ``completion_time_s``: pre-execution + execution;
     ``replanning_time_s``: wall time of every re-planning routine; ``trace_t`` / ``trace_q`` /
     ``trace_qd``: the executed states (every ``trace_period_s``); ``obstacle_t`` / ``obstacle_xyz`` its true
-    positions then; ``labels``: final cluster of every task point (-1: none)."""
+    positions then; ``labels``: final cluster of every task point (-1: none); ``visit_idle_s``:
+    the idle time (s) accumulated up to each visit (so a window's execution-only time is its
+    span minus its idle time)."""
 
     status: str
     visited: NDArray[np.intp]
@@ -94,6 +96,7 @@ class DynamicResult:
     obstacle_xyz: FloatArray = field(repr=False)
     labels: NDArray[np.intp] = field(repr=False)
     home: FloatArray = field(repr=False)
+    visit_idle_s: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def completion_time_s(self) -> float:
@@ -118,6 +121,7 @@ class DynamicResult:
             "collision_times_s": list(self.collision_times_s),
             "visited": self.visited.tolist(),
             "visit_times_s": self.visit_times_s.tolist(),
+            "visit_idle_s": self.visit_idle_s.tolist(),
             "unreachable_at_end": self.unreachable_at_end.tolist(),
             "reachable_at_end": int(self.reachable_at_end.size),
             "removed": self.removed.tolist(),
