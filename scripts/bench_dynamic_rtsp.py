@@ -11,7 +11,11 @@ time; total re-planning time; pre-execution time over Cluster-RTSP's full planni
 points and seed, obstacle unknown); and the thesis's comparison: at 20 / 50 / 80 % of the visited
 points, the remaining points planned from scratch by Cluster-RTSP (from the arm's configuration
 then, the obstacle frozen at its pose then, motions planned and timed) against the simulated
-time d-Cluster-RTSP took for the same points (return home excluded on both sides).
+time d-Cluster-RTSP took for the same points (return home excluded on both sides), by two
+definitions: ``ratio`` execution only (d-Cluster-RTSP's span minus the time the arm idled waiting
+for a plan, against the scratch plan's trajectory durations) and ``ratio_with_idle`` (the whole
+span, against the scratch plan's wall planning time plus its trajectory durations).  Escapes,
+halts and waits for a blocked point count as execution on the dynamic side.
 
     python scripts/bench_dynamic_rtsp.py --quick --json /tmp/dyn.json
 """
@@ -93,7 +97,9 @@ def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options
         return None
     t_k = float(result.visit_times_s[k - 1])
     q_k = result.visit_configurations[k - 1]
-    executed = float(result.visit_times_s[-1]) - t_k
+    span = float(result.visit_times_s[-1]) - t_k
+    idle = float(result.visit_idle_s[-1] - result.visit_idle_s[k - 1]) if result.visit_idle_s.size else 0.0
+    executed = span - idle
     frozen = run.scenario.obstacle
     from dataclasses import replace
 
@@ -104,21 +110,31 @@ def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options
     def ik(model: Any, chk: Any, points: Any, normals: Any, **_kw: Any) -> list[Any]:
         return [s[np.asarray(chk.is_valid_batch(s), dtype=bool)] if s.shape[0] else s for s in sets]
 
+    t0 = time.perf_counter()
     try:
         plan = plan_task(
             cell.arm, checker, run.plan.points[remaining], run.plan.normals[remaining], cluster_options, home=q_k, ik=ik
         )
     except OmplTampError as exc:
         return {"progress_visits": k, "error": str(exc)}
+    scratch_planning = time.perf_counter() - t0
     segs = [s for s in plan.segments if s.status != "failed"]
     scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
+    complete = scratch > 0 and plan.points_reached == len(remaining)
     return {
         "progress_visits": k,
         "remaining_points": len(remaining),
         "scratch_points": int(plan.points_reached),
         "scratch_execution_s": scratch,
         "dynamic_execution_s": executed,
-        "ratio": executed / scratch if scratch > 0 and plan.points_reached == len(remaining) else None,
+        "dynamic_idle_s": idle,
+        "scratch_planning_s": scratch_planning,
+        # execution only: simulated time minus the time the arm idled waiting for a plan,
+        # against the scratch plan's trajectory durations
+        "ratio": executed / scratch if complete else None,
+        # execution + idle: the whole span, against the scratch plan's wall planning time (the
+        # arm idles while it is computed) plus its trajectory durations
+        "ratio_with_idle": span / (scratch + scratch_planning) if complete else None,
         "scratch_failed_segments": len(plan.segments) - len(segs),
     }
 
@@ -192,6 +208,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         return [d for r in runs for d in r["events"].get(kind, {}).get("durations_s", [])]
 
     ratios = [c["ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio") is not None]
+    with_idle = [
+        c["ratio_with_idle"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio_with_idle") is not None
+    ]
     replans = durations("subtask_replan")
     return {
         "pre_execution_over_planning": _median([r["pre_execution_time_s"] / r["full_planning_time_s"] for r in runs]),
@@ -204,6 +223,8 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "escape_s": _median(durations("escape") + durations("escape_failed")),
         "remaining_over_scratch": _median(ratios),
         "remaining_over_scratch_worst": max(ratios) if ratios else None,
+        "remaining_over_scratch_with_idle": _median(with_idle),
+        "remaining_over_scratch_with_idle_worst": max(with_idle) if with_idle else None,
         "collisions": int(sum(r["collisions"] for r in runs)),
         "runs_with_collisions": int(sum(r["collisions"] > 0 for r in runs)),
         "visited_over_reachable": _median([r["visited"] / max(r["reachable"], 1) for r in runs]),
