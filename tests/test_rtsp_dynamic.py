@@ -147,3 +147,60 @@ def test_cli_dynamic_writes_the_contract_and_refuses_bad_input(tmp_path) -> None
     bad = tmp_path / "bad.yaml"
     bad.write_text("obstacle: {model: scripted}\nsensing_period_s: 0\n")
     assert main(["rtsp", "A", "--points", "5", "--dynamic", str(bad)]) == 2
+
+
+def test_escape_from_a_box_spawned_next_to_the_arm_touches_nothing() -> None:
+    """The drone benchmark's seed 2: the box starts 6.6 cm from the arm at home and flies at it
+    at 0.25 m/s; the escape (hard limits, near-future ranking, hysteresis) must keep every
+    executed state free of the box at its true pose (it hit the arm before)."""
+    from robots.arm.cells import load_cell
+    from tasks.rtsp.dynamic_scenario import scenario_from_dict
+
+    scenario = scenario_from_dict(
+        {
+            "obstacle": {
+                "model": "random_walk",
+                "shape": {"type": "box", "size": [0.3, 0.3, 0.1]},
+                "speed": 0.25,
+                "region": {"low": [0.5, -0.6, 0.05], "high": [1.0, 0.6, 0.9]},
+                "seed": 2,
+                "duration_s": 60.0,
+            },
+            "sensing_period_s": 0.05,
+        },
+        "drone",
+    )
+    cell_a = load_cell("A", points=20, seed=2)
+    run = DynamicRTSP(cell_a, scenario, _options(cluster=ClusterRTSP(seed=2), planning_delay="none"))
+    run.distance.set_pose(run._true_pose(0.0))
+    assert run.distance.distance(run.plan.home) < 0.1  # the case: the box starts at the arm
+    run.step(3.0)
+    result = run.result()
+    assert result.collisions == 0
+    assert result.events_of("escape")  # it did move away
+
+
+def test_next_subtask_is_planned_while_the_current_one_executes(cell) -> None:  # type: ignore[no-untyped-def]
+    run = DynamicRTSP(cell, _scenario(_far_away(), 0.3), _options(planning_delay="measured"))
+    result = run.run()
+    _assert_sound(result, run)
+    plans = result.events_of("subtask_plan")
+    assert len(plans) == len(run.plan.tour)
+    assert all("planned ahead" in e.detail for e in plans[1:])  # every sub-task after the first
+    # the arm idles at most for the planning it waited on (the first plan precedes execution)
+    waited = sum(
+        e.duration_s for e in result.events if e.kind in ("subtask_plan", "subtask_replan", "trajectory_replan")
+    )
+    assert result.idle_time_s <= waited - plans[0].duration_s + 0.01
+    assert result.visit_idle_s.size == result.visited.size
+    assert np.all(np.diff(result.visit_idle_s) >= 0)
+
+
+@pytest.mark.parametrize(
+    "field,value", [("escape_limit_scale", 0.0), ("escape_limit_scale", 1.5), ("escape_switch_m", -1.0)]
+)
+def test_escape_options_are_checked(field: str, value: float) -> None:
+    from robots.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=field):
+        DynamicOptions(**{field: value})  # type: ignore[arg-type]
