@@ -181,9 +181,12 @@ class SubtaskRoutines:
             order = solve_path(dist, start=0, end=None, check=False)
             queue = [queue[i - 1] for i in order[1:]]
         self.pending[cluster] = queue
+        # a re-plan keeps the arm waiting: the re-planner's short budgets; a sub-task's plan
+        # (ahead of its execution, or the first one) the motion options'
+        planner = self.replanner if resequence else self.planner
         here = start.copy()
         for p in queue:
-            seg = self.planner.plan(here, self.assigned[p])
+            seg = planner.plan(here, self.assigned[p])
             if seg.status == "failed" or not seg.verified:
                 break  # the rest is planned when reached
             self.segments[p] = (here.copy(), TimedMotion(seg.trajectory))
