@@ -16,14 +16,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.arm.collision import ArmCollisionChecker
 from tasks.rtsp.dynamic_execute import HaltedError
-from tasks.rtsp.dynamic_guard import EscapePlanner, Motion, TimedMotion
-from tasks.rtsp.dynamic_options import DynamicOptions
-from tasks.rtsp.dynamic_plan import TaskPlan
-from tasks.rtsp.dynamic_result import DynamicEvent
-from tasks.rtsp.dynamic_scenario import DynamicScenario
-from tasks.rtsp.motion import SegmentPlanner
+from tasks.rtsp.dynamic_guard import Motion, TimedMotion
+from tasks.rtsp.dynamic_state import ExecutorState
 from tasks.rtsp.reassignment import population_centroids, reassign_configurations
 from tasks.rtsp.tsp import solve_path
 
@@ -35,55 +30,10 @@ Steps = Generator[None, None, Any]
 PENDING, VISITED, UNREACHABLE, REMOVED = 0, 1, 2, 3
 
 
-class SubtaskRoutines:
+class SubtaskRoutines(ExecutorState):
     """Algorithm 6/7 bookkeeping and the planning routines of the executor."""
 
-    if TYPE_CHECKING:  # the state the executor owns (tasks.rtsp.dynamic.DynamicRTSP.__init__)
-        options: DynamicOptions
-        scenario: DynamicScenario
-        model: Any
-        plan: TaskPlan
-        guard: EscapePlanner
-        plan_checker: ArmCollisionChecker
-        truth_checker: ArmCollisionChecker
-        static_checker: Any
-        planner: SegmentPlanner
-        replanner: SegmentPlanner
-        margin: float
-        amax: FloatArray
-        q: FloatArray
-        qd: FloatArray
-        t: float
-        events: list[DynamicEvent]
-        status: NDArray[np.intp]
-        assigned: FloatArray
-        labels: NDArray[np.intp]
-        tour: list[int]
-        pending: dict[int, list[int]]
-        unreachable_now: list[int]
-        segments: dict[int, tuple[FloatArray, Motion]]
-        visits: list[tuple[int, float, FloatArray]]
-        _visit_idle: list[float]
-        _lookahead: tuple[int, float, float] | None
-        _stored: FloatArray
-        _history: list[FloatArray]
-        _override: FloatArray | None
-        _traj_arrays: tuple[FloatArray, FloatArray] | None
-        _sensed: FloatArray
-        _sensed_t: float
-        _next_sense: float
-        _next_trace: float
-        _collisions: list[float]
-        _trace: list[tuple[float, FloatArray, FloatArray, FloatArray]]
-        _idle: float
-        _obstacle_radius: float
-        _arm_radius: float
-        _current_cluster: int | None
-        _resequence: bool
-        _changed_since_cluster: int
-        _pre_execution: float
-        _first_subtask_planned: bool
-        _final_phase: bool
+    if TYPE_CHECKING:  # methods of the other mixin (tasks.rtsp.dynamic.DynamicRTSP)
 
         def _far(self) -> bool: ...
         def _event(
