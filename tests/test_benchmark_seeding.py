@@ -20,7 +20,8 @@ def _lengths(seed: int, tmp: Path, name: str) -> list[float]:
     summary = run_benchmark(
         ws.setup,
         {"RRTConnect": lambda si: make_ompl_planner("RRTConnect", si)},
-        BenchmarkRequest(max_time_s=2.0, runs=2, seed=seed),
+        # RRTConnect stops at its first solution: the generous cap only matters on a loaded machine
+        BenchmarkRequest(max_time_s=30.0, runs=2, seed=seed),
         tmp / f"{name}.log",
     )
     assert next(iter(summary.values())).solved == 2

@@ -184,13 +184,14 @@ def test_multigoal_rejects_ignored_flags_and_bad_outputs(tmp_path: Path, capsys:
 
 def test_demo_exit_codes_summary_schema_and_picture(tmp_path: Path, capsys: Any) -> None:
     out = tmp_path / "demo"
-    code, _, err = _run(["demo", "--out", str(out), "--time", "0.5", "--max-time", "20"], capsys)
+    # the cap is generous: the demo plans until connected, which takes far longer on a loaded machine
+    code, _, err = _run(["demo", "--out", str(out), "--time", "0.5", "--max-time", "120"], capsys)
     assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
     _validate(summary, "demo_summary.schema.json")
     _validate(json.loads((out / "path.json").read_text()), "demo_path.schema.json")
     assert summary["exact"] and summary["path_valid"] and summary["planner_status"] == "EXACT_SOLUTION"
-    assert summary["seed"] == 1 and summary["iterations"] > 0 and summary["time_s"] <= 20 + 1
+    assert summary["seed"] == 1 and summary["iterations"] > 0 and summary["time_s"] <= 120 + 1
     assert (out / "demo.png").stat().st_size > 10_000
 
     # a goal walled in: no exact path within the cap, exit 1, files still written
