@@ -48,6 +48,7 @@ __all__ = [
     "make_multigoal_problem",
 ]
 
+
 class MultiGoalProblemDefinition(ob.ProblemDefinition):
     """An ``ob.ProblemDefinition`` that remembers the landmarks it was declared with.
 

@@ -43,9 +43,7 @@ def make_ompl_planner(name: str, si: ob.SpaceInformation) -> ob.Planner:
     return OMPL_GEOMETRIC_PLANNERS[key](si)
 
 
-def solve_simplified(
-    planner: ob.Planner, si: ob.SpaceInformation, start: Any, goal: Any, budget: float
-) -> Any:
+def solve_simplified(planner: ob.Planner, si: ob.SpaceInformation, start: Any, goal: Any, budget: float) -> Any:
     """One start-goal query of ``planner`` (allocated on ``si``; a PRM keeps its roadmap) within
     ``budget`` seconds, the time left simplified by OMPL's ``PathSimplifier``; the path as an
     (N, d) float64 array whose ends are exactly ``start`` and ``goal``, or None when no exact
