@@ -34,14 +34,27 @@ def test_bad_options_are_rejected() -> None:
 
 
 def test_peak_memory_is_per_item() -> None:
-    from robots.parallel import peak_memory
+    """In a fresh process: what earlier tests allocated (and the allocator kept) must not hide the
+    block's pages, so the measurement does not depend on the suite's order."""
+    import json
+    import subprocess
+    import sys
 
-    with peak_memory() as big:
-        block = np.ones(40_000_000)  # 320 MB
-        del block
-    with peak_memory() as small:
-        small_block = np.ones(1000)
-    assert small_block.sum() == 1000
+    code = """
+import json
+import numpy as np
+from robots.parallel import peak_memory
+with peak_memory() as big:
+    block = np.ones(40_000_000)  # 320 MB
+    del block
+with peak_memory() as small:
+    small_block = np.ones(1000)
+assert small_block.sum() == 1000
+print(json.dumps({"big": big, "small": small}))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    big, small = out["big"], out["small"]
     assert big["delta_mb"] > 250
     if small["method"] == "VmHWM after clear_refs":
         assert small["delta_mb"] < 50  # the earlier, larger peak is not counted again
