@@ -33,6 +33,19 @@ def check_output_path(path: Path | None, flag: str = "--json") -> None:
         raise SystemExit(2)
 
 
+def check_json_file(path: Path | None) -> None:
+    """Exit with code 2 and one line before any work when ``--json`` is not a writable ``.json``
+    path (:func:`ompl_tamp.output.check_output_file`; the scripts then write it atomically)."""
+    from ompl_tamp.errors import InvalidInputError
+    from ompl_tamp.output import check_output_file
+
+    try:
+        check_output_file(path, "--json", suffixes=(".json",))
+    except InvalidInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def write_json_atomic(path: Path, data: Any) -> None:
     """Write ``data`` as JSON to ``path`` atomically (temporary file, then rename)."""
     text = json.dumps(data, indent=1, allow_nan=False) + "\n"

@@ -25,6 +25,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_json_file
+
 from ompl_tamp.output import write_json
 from robots.arm.cells import load_cell
 from robots.arm.ik import THESIS_IK, solve_task_points
@@ -52,19 +55,6 @@ class _WithReading(ClusterRTSP):
         return replace(base, clustering=clustering, assignment=assignment)
 
 
-def _check_json(path: Path | None) -> None:
-    """Exit 2 with one line before any work when ``--json`` cannot be written (schema:
-    ``ompl_tamp/schemas/compare_bic.schema.json``; the file is written atomically)."""
-    from ompl_tamp.errors import InvalidInputError
-    from ompl_tamp.output import check_output_file
-
-    try:
-        check_output_file(path, "--json", suffixes=(".json",))
-    except InvalidInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cells", nargs="+", default=["C", "D"])
@@ -75,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    _check_json(args.json)
+    check_json_file(args.json)
     faulthandler.enable()
     logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
     cells, points, seeds = (["C"], 100, [0]) if args.quick else (args.cells, args.points, args.seeds)

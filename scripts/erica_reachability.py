@@ -35,6 +35,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_json_file
+
 from ompl_tamp.output import write_json
 from robots.arm.cells import load_cell
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
@@ -136,19 +139,6 @@ def explain(cell: Any, standoff: float, yaw: float, ik: IKOptions) -> dict[str, 
     }
 
 
-def _check_json(path: Path | None) -> None:
-    """Exit 2 with one line before any work when ``--json`` cannot be written (schema:
-    ``ompl_tamp/schemas/erica_reachability.schema.json``; the file is written atomically)."""
-    from ompl_tamp.errors import InvalidInputError
-    from ompl_tamp.output import check_output_file
-
-    try:
-        check_output_file(path, "--json", suffixes=(".json",))
-    except InvalidInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="every 4th task point")
@@ -156,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path)
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    _check_json(args.json)
+    check_json_file(args.json)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr)
     cell = load_cell("erica")
     every = args.every or (4 if args.quick else 1)

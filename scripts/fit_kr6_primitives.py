@@ -29,6 +29,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_json_file
+
 from ompl_tamp.output import write_json
 
 REPO = Path(__file__).resolve().parents[1]
@@ -187,19 +190,6 @@ def compare(erica: Path, points: int, samples: int, seed: int) -> dict[str, Any]
     return out
 
 
-def _check_json(path: Path | None) -> None:
-    """Exit 2 with one line before any work when ``--json`` cannot be written (schema:
-    ``ompl_tamp/schemas/fit_kr6_primitives.schema.json``; the file is written atomically)."""
-    from ompl_tamp.errors import InvalidInputError
-    from ompl_tamp.output import check_output_file
-
-    try:
-        check_output_file(path, "--json", suffixes=(".json",))
-    except InvalidInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--erica", type=Path, required=True, help="the ERICA pipe-cell folder (read in place)")
@@ -213,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="--compare with 40 points and 1000 samples")
     ap.add_argument("--json", type=Path, default=None, help="write primitive counts (and --compare) as JSON")
     args = ap.parse_args(argv)
-    _check_json(args.json)
+    check_json_file(args.json)
     if args.quick:
         args.points, args.samples = 40, 1000
     if not (args.erica / "meshes" / "robot" / "link_2.stl").is_file():

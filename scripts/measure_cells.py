@@ -37,6 +37,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench_common import check_json_file
+
 from ompl_tamp.output import write_json
 from robots.arm.cells import elbow_up, load_cell
 from robots.arm.collision import ArmCollisionChecker
@@ -194,19 +197,6 @@ def _markdown(rows: list[dict[str, Any]], readings: list[str]) -> str:
     return "\n".join(lines)
 
 
-def _check_json(path: Path | None) -> None:
-    """Exit 2 with one line before any work when ``--json`` cannot be written (schema:
-    ``ompl_tamp/schemas/measure_cells.schema.json``; the file is written atomically)."""
-    from ompl_tamp.errors import InvalidInputError
-    from ompl_tamp.output import check_output_file
-
-    try:
-        check_output_file(path, "--json", suffixes=(".json",))
-    except InvalidInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cells", nargs="+", default=["A", "B", "C", "D"], choices=["A", "B", "C", "D"])
@@ -225,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="write the rows as JSON here")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    _check_json(args.json)
+    check_json_file(args.json)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, stream=sys.stderr)
     cells = list(args.cells)
     if "A" not in cells:
