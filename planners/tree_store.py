@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ompl_ext.planner_base import TreeArrays
+from planners import search_kernels as kernels
 from planners.spatial_index import SpatialIndex
 from robots.errors import InvalidInputError
 
@@ -388,9 +389,8 @@ class Forest:
         delta = self._cost[parent] + edge_cost - self._cost[slot]
         if delta == 0.0:
             return 0
-        sub = self.subtree(slot)
-        self._cost[sub] += delta
-        return len(sub)
+        # the subtree walk of every RRT* rewire: compiled (planners.search_kernels)
+        return int(kernels.subtree_shift(self._first_child, self._next_sib, self._cost, int(slot), float(delta)))
 
     def _recompute_top_down(self, preorder: IntArray) -> None:
         """``cost = parent cost + edge cost`` over slots given parents first (a pre-order)."""
