@@ -93,26 +93,17 @@ class DistanceGrid:
 
     def nearest_node(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Signed distance at each point's nearest node, and the point-to-node distance."""
-        ny, nx = self.values.shape
-        idx = np.rint((points - self.low) / self.spacing)
-        ix = np.clip(idx[:, 0], 0, nx - 1).astype(np.intp)
-        iy = np.clip(idx[:, 1], 0, ny - 1).astype(np.intp)
-        node = self.low + np.stack([ix, iy], axis=1) * self.spacing
-        gap = np.linalg.norm(points - node, axis=1)
-        return self.values[iy, ix], gap
+        from robots.grid_kernels import grid_nearest_node
+
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        return grid_nearest_node(pts, self.values, self.low, float(self.spacing))  # type: ignore[no-any-return]
 
     def interpolate(self, points: FloatArray) -> FloatArray:
         """Bilinear interpolation of the signed distance (continuous, piecewise bilinear)."""
-        ny, nx = self.values.shape
-        rel = (points - self.low) / self.spacing
-        rel = np.clip(rel, 0.0, np.array([nx - 1, ny - 1], dtype=np.float64))
-        i0 = np.minimum(np.floor(rel), np.array([nx - 2, ny - 2])).astype(np.intp)
-        frac = rel - i0
-        v = self.values
-        x0, y0 = i0[:, 0], i0[:, 1]
-        top = v[y0, x0] * (1 - frac[:, 0]) + v[y0, x0 + 1] * frac[:, 0]
-        bottom = v[y0 + 1, x0] * (1 - frac[:, 0]) + v[y0 + 1, x0 + 1] * frac[:, 0]
-        return np.asarray(top * (1 - frac[:, 1]) + bottom * frac[:, 1], dtype=np.float64)
+        from robots.grid_kernels import grid_interpolate
+
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        return grid_interpolate(pts, self.values, self.low, float(self.spacing))  # type: ignore[no-any-return]
 
 
 class DiscRobotChecker:
