@@ -22,6 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 from ompl import base as ob
 
 from ompl_ext.costmaps import StateCostMap
+from ompl_ext.sample_kernels import COMPILED_MAX_DIM as _COMPILED_MAX_DIM
+from ompl_ext.sample_kernels import segment_samples
 from ompl_ext.spaces import state_to_array
 from robots.errors import InvalidInputError
 
@@ -56,12 +58,19 @@ def segment_costs(
         raise InvalidInputError(f"resolution: expected a number > 0, got {resolution}")
     if len(a) == 0:
         return np.zeros(0)
-    lengths = np.linalg.norm(b - a, axis=1)
-    counts = np.maximum(1, np.ceil(lengths / resolution)).astype(np.intp)
-    offsets = np.cumsum(counts) - counts
-    edge_of = np.repeat(np.arange(len(a)), counts)
-    frac = (np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 0.5) / np.repeat(counts, counts)
-    points = a[edge_of] + frac[:, None] * (b[edge_of] - a[edge_of])
+    if a.shape[1] < _COMPILED_MAX_DIM:
+        # compiled: the same points as below, without a dozen numpy calls per (small) batch
+        points, counts, lengths = segment_samples(
+            np.ascontiguousarray(a), np.ascontiguousarray(b), float(resolution), 0.5
+        )
+        offsets = np.cumsum(counts) - counts
+    else:
+        lengths = np.linalg.norm(b - a, axis=1)
+        counts = np.maximum(1, np.ceil(lengths / resolution)).astype(np.intp)
+        offsets = np.cumsum(counts) - counts
+        edge_of = np.repeat(np.arange(len(a)), counts)
+        frac = (np.arange(int(counts.sum())) - np.repeat(offsets, counts) + 0.5) / np.repeat(counts, counts)
+        points = a[edge_of] + frac[:, None] * (b[edge_of] - a[edge_of])
     costs = cost_map.cost_batch(points)
     mean_cost = np.add.reduceat(costs, offsets) / counts
     return np.asarray(lengths * (cost_weight * mean_cost + length_weight), dtype=np.float64)

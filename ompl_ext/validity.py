@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from ompl import base as ob
 
+from ompl_ext.sample_kernels import COMPILED_MAX_DIM, segment_samples
 from ompl_ext.spaces import ensure_setup, state_to_array
 from robots.errors import InvalidInputError
 from robots.protocols import BatchCollisionChecker
@@ -51,6 +52,10 @@ def edge_sample_points(starts: FloatArray, ends: FloatArray, resolution: float) 
         raise InvalidInputError(f"edges: expected starts and ends of one shape (E, d), got {a.shape} and {b.shape}")
     if not resolution > 0:
         raise InvalidInputError(f"resolution: expected a number > 0, got {resolution}")
+    if a.shape[1] < COMPILED_MAX_DIM:
+        # compiled: the same points as below, without a dozen numpy calls per (small) batch
+        points, counts, _ = segment_samples(np.ascontiguousarray(a), np.ascontiguousarray(b), float(resolution), 1.0)
+        return points, counts
     lengths = np.linalg.norm(b - a, axis=1)
     counts = np.maximum(1, np.ceil(lengths / resolution)).astype(np.intp)
     edge_of = np.repeat(np.arange(len(a)), counts)
