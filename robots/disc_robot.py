@@ -316,23 +316,31 @@ class DiscRobotChecker:
         """Validity of each row of ``qs`` (N, 2): grid-decided where certain, coal elsewhere."""
         points = _as_points(qs, "states")
         self.checks += len(points)
-        valid = self._in_bounds(points)
-        if not self.obstacles or not np.any(valid):
-            return valid
-        inside = np.flatnonzero(valid)
-        node_sd, gap = self.grid.nearest_node(points[inside])
-        node_sd = np.minimum(node_sd, self.exact_band)  # beyond the band only a lower bound is exact
+        if not self.obstacles:
+            return self._in_bounds(points)
+        from robots.grid_kernels import grid_validity
+
+        grid = self.grid
         # guard band: a few ulps of the world's scale against rounding in the grid values
         eps = 1e-9 * (1.0 + float(np.max(np.abs(self.high))))
-        certainly_free = node_sd - gap > self.radius + eps
-        certainly_hit = node_sd + gap < self.radius - eps
-        undecided = ~(certainly_free | certainly_hit)
-        result = certainly_free.copy()
-        if np.any(undecided):
-            for k in np.flatnonzero(undecided):
-                result[k] = not self._coal_collides(points[inside[k]])
-            self.exact_checks += int(np.count_nonzero(undecided))
-        valid[inside] = result
+        # one compiled pass: bounds, nearest grid node, certainly free / hit / undecided
+        verdict = grid_validity(
+            np.ascontiguousarray(points, dtype=np.float64),
+            grid.values,
+            grid.low,
+            float(grid.spacing),
+            self.low,
+            self.high,
+            float(self.exact_band),  # beyond the band only a lower bound is exact
+            float(self.radius),
+            eps,
+        )
+        valid = verdict == 1
+        undecided = np.flatnonzero(verdict == 2)
+        if undecided.size:
+            for k in undecided.tolist():
+                valid[k] = not self._coal_collides(points[k])
+            self.exact_checks += int(undecided.size)
         return valid
 
     def clearance_batch(self, qs: FloatArray) -> FloatArray:

@@ -51,3 +51,32 @@ def grid_nearest_node(points, values, low, spacing):  # type: ignore[no-untyped-
         value[k] = values[iy, ix]
         gap[k] = np.sqrt(dx * dx + dy * dy)
     return value, gap
+
+
+@njit(cache=True)
+def grid_validity(points, values, low, spacing, bound_low, bound_high, exact_band, radius, eps):  # type: ignore[no-untyped-def]
+    """The grid's verdict on each point (n, 2): 0 invalid (out of bounds, not finite, or
+    certainly in collision), 1 certainly free, 2 undecided (the caller asks the exact checker).
+
+    Certain means: the signed distance at the nearest grid node (capped at ``exact_band``, beyond
+    which only a lower bound is exact) differs from ``radius`` by more than the node's distance
+    plus ``eps`` (:meth:`robots.disc_robot.DiscRobotChecker.is_valid_batch`).
+    """
+    ny, nx = values.shape
+    verdict = np.zeros(points.shape[0], dtype=np.int8)
+    for k in range(points.shape[0]):
+        x, y = points[k, 0], points[k, 1]
+        inside = x >= bound_low[0] and x <= bound_high[0] and y >= bound_low[1] and y <= bound_high[1]
+        if not (inside and np.isfinite(x) and np.isfinite(y)):
+            continue
+        ix = int(min(max(np.rint((x - low[0]) / spacing), 0.0), nx - 1))
+        iy = int(min(max(np.rint((y - low[1]) / spacing), 0.0), ny - 1))
+        dx = x - (low[0] + ix * spacing)
+        dy = y - (low[1] + iy * spacing)
+        gap = np.sqrt(dx * dx + dy * dy)
+        node_sd = min(values[iy, ix], exact_band)
+        if node_sd - gap > radius + eps:
+            verdict[k] = 1
+        elif not (node_sd + gap < radius - eps):
+            verdict[k] = 2
+    return verdict
