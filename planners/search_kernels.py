@@ -29,6 +29,34 @@ depth + 1 entries, and a median split halves the range (depth <= log2(n))."""
 
 
 @njit(cache=True)
+def _select(perm, points, k, a, b, kth):  # type: ignore[no-untyped-def]
+    """Reorder ``perm[a:b]`` so that ``perm[kth]`` holds the point of rank ``kth - a`` along
+    coordinate ``k``, none before it larger and none after it smaller (Hoare's quickselect with
+    a median-of-three pivot: O(b - a) on average, where a full sort per node was O(n log n))."""
+    lo, hi = a, b - 1
+    while hi > lo:
+        m = (lo + hi) // 2
+        x, y, z = points[perm[lo], k], points[perm[m], k], points[perm[hi], k]
+        pivot = max(min(x, y), min(max(x, y), z))
+        i, j = lo, hi
+        while i <= j:
+            while points[perm[i], k] < pivot:
+                i += 1
+            while points[perm[j], k] > pivot:
+                j -= 1
+            if i <= j:
+                perm[i], perm[j] = perm[j], perm[i]
+                i += 1
+                j -= 1
+        if kth <= j:
+            hi = j
+        elif kth >= i:
+            lo = i
+        else:
+            break
+
+
+@njit(cache=True)
 def kd_build(points, leaf_size):  # type: ignore[no-untyped-def]
     """Build a kd-tree over the rows of ``points`` (n, d).
 
@@ -69,16 +97,10 @@ def kd_build(points, leaf_size):  # type: ignore[no-untyped-def]
                 best_spread, best_dim = vmax - vmin, k
         if best_dim < 0:  # all points equal: a leaf, whatever its size
             continue
-        seg = perm[a:b].copy()
-        values = np.empty(b - a, dtype=np.float64)
-        for r in range(b - a):
-            values[r] = points[seg[r], best_dim]
-        order = np.argsort(values)
-        for r in range(b - a):
-            perm[a + r] = seg[order[r]]
         mid = (a + b) // 2
+        _select(perm, points, best_dim, a, b, mid)
         dim[node] = best_dim
-        split[node] = values[order[mid - a]]
+        split[node] = points[perm[mid], best_dim]
         lo[count], hi[count] = a, mid
         lo[count + 1], hi[count + 1] = mid, b
         left[node], right[node] = count, count + 1

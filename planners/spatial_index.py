@@ -103,7 +103,8 @@ class SpatialIndex:
 
     def slots(self) -> IntArray:
         """Every indexed slot (kd live ones in build order, then pending)."""
-        order = np.argsort(self._kd_order)
+        order = np.empty_like(self._kd_order)
+        order[self._kd_order] = np.arange(len(self._kd_order))  # kd row of each build row
         live = self._kd_slots[order][~self._kd_dead[order]]
         return np.concatenate([live, self._pending[: self._n_pending]])
 
