@@ -80,7 +80,8 @@ class ClearanceCostMap:
 
     def cost_batch(self, states: FloatArray) -> FloatArray:
         clearance = self.source.interpolated_clearance(_states(states))
-        return 1.0 / np.clip(clearance, self.min_clearance, self.max_clearance)
+        # np.minimum(np.maximum(...)): np.clip's values, without its Python wrapper (a hot path)
+        return 1.0 / np.minimum(np.maximum(clearance, self.min_clearance), self.max_clearance)
 
 
 @dataclass(frozen=True)

@@ -121,7 +121,7 @@ def parent_candidates(
     labels: list[IntArray] = []
     for k, (t, must) in enumerate(zip(targets, forced, strict=True)):
         nbrs = forest.near(t, q_new, ctx.radius(t))  # line 11
-        if not np.any(nbrs == must):
+        if not (nbrs == must).any():
             nbrs = np.append(nbrs, must)
         groups.append(nbrs)
         labels.append(np.full(len(nbrs), k, dtype=np.intp))
