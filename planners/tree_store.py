@@ -13,8 +13,9 @@ Every node of every tree lives in one set of contiguous arrays (no Python object
   is O(subtree);
 * capacity doubling and a free-slot stack, so removed nodes (pruning, thesis 5.4.3; nodes
   invalidated by a sensed obstacle, 5.4.1) are reused without compaction;
-* one :class:`planners.spatial_index.SpatialIndex` per tree: a scipy ``cKDTree`` rebuilt geometrically plus a
-  brute-force buffer of the nodes added since the last rebuild, with removals masked out.
+* one :class:`planners.spatial_index.SpatialIndex` per tree: a compiled kd-tree
+  (:mod:`planners.search_kernels`) rebuilt geometrically plus a brute-force buffer of the nodes
+  added since the last rebuild, with removals masked out.
 
 Tree repair (5.4.1) builds on: orphaning the subtrees of removed nodes
 (:meth:`Forest.remove_nodes`), re-parenting with cost propagation (:meth:`Forest.set_parent`:
