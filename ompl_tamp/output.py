@@ -239,6 +239,7 @@ SCHEMAS = {
     "scripts/summarise_rtsp.py --json": "summarise_rtsp.schema.json",
     "scripts/bench_anytime.py --json": "bench_anytime.schema.json",
     "scripts/bench_optimality_budget.py --json": "bench_optimality_budget.schema.json",
+    "scripts/bench_iteration_rate.py --json": "bench_iteration_rate.schema.json",
     "scripts/measure_cells.py --json": "measure_cells.schema.json",
     "scripts/erica_reachability.py --json": "erica_reachability.schema.json",
     "scripts/compare_bic.py --json": "compare_bic.schema.json",

@@ -271,3 +271,18 @@ def test_bench_optimality_budget_quick_matches_its_schema(tmp_path: Path) -> Non
     assert second["iterations"] >= first["iterations"]
     for a, b in zip(first["ratios"], second["ratios"], strict=True):
         assert a is None or (b is not None and b <= a + 1e-9)
+
+
+def test_bench_iteration_rate_against_itself_gives_the_same_forest(tmp_path: Path) -> None:
+    # this tree as its own baseline: the same seed and iteration count must give the same
+    # forest, bit for bit, and the report must match its schema
+    bench = _script("bench_iteration_rate")
+    out = tmp_path / "rate.json"
+    argv = ["--baseline", str(ROOT), "--worlds", "clutter25_50", "--seeds", "0", "--budget", "0.3", "--quiet"]
+    assert bench.main([*argv, "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    _validate("bench_iteration_rate", report)
+    (run,) = report["runs"]
+    same = run["equal_iterations"]
+    assert same["same_states_and_costs"] and same["same_pair_tree_costs"] and same["parents_differing"] == 0
+    assert run["this"]["iterations"] > 0 and run["baseline"]["iterations"] > 0
