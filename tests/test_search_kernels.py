@@ -122,3 +122,23 @@ def test_subtree_shift_moves_exactly_the_subtree() -> None:
     changed = np.flatnonzero(forest.costs != before)
     assert np.array_equal(np.sort(members), changed)
     assert np.array_equal(forest.costs[members], before[members] + 0.5)
+
+
+def test_grid_validity_verdict_matches_the_numpy_rule() -> None:
+    from robots.grid_kernels import grid_validity
+
+    rng = np.random.default_rng(8)
+    grid = DistanceGrid(values=rng.normal(size=(30, 40)) * 2.0, low=np.zeros(2), spacing=0.5)
+    bound_low, bound_high = np.array([0.5, 0.5]), np.array([19.0, 14.0])
+    points = rng.random((4000, 2)) * np.array([21.0, 16.0]) - 1.0
+    points[:3] = [np.nan, 1.0], [np.inf, 2.0], [1.0, 1.0]
+    band, radius, eps = 1.5, 0.4, 1e-9
+    verdict = grid_validity(points, grid.values, grid.low, grid.spacing, bound_low, bound_high, band, radius, eps)
+    inside = np.all((points >= bound_low) & (points <= bound_high), axis=1) & np.all(np.isfinite(points), axis=1)
+    sd, gap = _nearest_node_numpy(grid, np.where(np.isfinite(points), points, 0.0))
+    sd = np.minimum(sd, band)
+    free = inside & (sd - gap > radius + eps)
+    hit = sd + gap < radius - eps
+    undecided = inside & ~free & ~hit
+    assert np.array_equal(verdict == 1, free) and np.array_equal(verdict == 2, undecided)
+    assert np.all(verdict[~inside] == 0)
