@@ -83,12 +83,15 @@ def _world_changed(self: MultiTrrtStar) -> list[tuple[int, int]]:
     return self._assembler.world_changed(self._cost.segments, self._edges_valid)
 
 
-def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
+def repair(self: MultiTrrtStar, regions: ArrayLike, regrow_time_s: float | None = None) -> RepairReport:
     """Repair every tree after the validity checker changed inside ``regions`` (Algorithm 3).
 
     ``regions``: float64 (k, 2, d) axis-aligned boxes [low, high] in state space (a single
-    (2, d) box is accepted).  Afterwards :meth:`result` holds the repaired cost matrix and
-    paths (``inf`` / no path where the trees hold no valid one).
+    (2, d) box is accepted).  ``regrow_time_s``: budget (s) of the re-growth of the pairs the
+    repair cut (None: the options' ``regrow_time_s``; 0: none, e.g. a caller with a deadline
+    that re-grows the pairs it needs itself with :func:`planners.regrowth.regrow`).  Afterwards
+    :meth:`result` holds the repaired cost matrix and paths (``inf`` / no path where the trees
+    hold no valid one).
     """
     ctx = self._require_context("repair")
     low, high = space_bounds(self.getSpaceInformation())
@@ -102,9 +105,7 @@ def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
     if self.options.max_nodes:
         ctx.best_pair_cost = self._pair_tree_costs()
     # re-growth: the pairs the rewire queue left without a path, within the options' budget
-    grown = regrow(self, boxes, disconnected_pairs(self))
-    if self.options.max_nodes and grown.iterations:
-        ctx.best_pair_cost = self._pair_tree_costs()
+    grown = regrow(self, boxes, disconnected_pairs(self), regrow_time_s)
     report = RepairReport(
         invalidated_nodes=fixed.invalidated_nodes,
         invalidated_edges=fixed.invalidated_edges,

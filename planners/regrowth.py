@@ -100,16 +100,23 @@ def disconnected_pairs(planner: MultiTrrtStar) -> list[tuple[int, int]]:
     ]
 
 
-def regrow(planner: MultiTrrtStar, regions: FloatArray, pairs: list[tuple[int, int]]) -> RegrowthReport:
+def regrow(
+    planner: MultiTrrtStar, regions: FloatArray, pairs: list[tuple[int, int]], time_s: float | None = None
+) -> RegrowthReport:
     """Expand the trees of ``pairs`` (biased, see the module docstring) until they all have a
-    path again or the options' budget is spent."""
+    path again or the budget is spent.
+
+    ``time_s``: wall-clock budget (s); None: the options' ``regrow_time_s``.  A caller with a
+    deadline (a global re-plan while the robot drives, :mod:`tasks.tpp.repairing`) passes what is
+    left of it and continues later with another call."""
     ctx = planner.context
     assert ctx is not None
     opts = planner.options
+    budget = opts.regrow_time_s if time_s is None else max(0.0, float(time_s))
     started = time.perf_counter()
     nodes_before = ctx.forest.node_count
     targets = [p for p in pairs if p[0] not in ctx.blocked and p[1] not in ctx.blocked]
-    if not targets or opts.regrow_time_s <= 0:
+    if not targets or budget <= 0:
         return RegrowthReport(tuple(targets), (), 0, 0, 0.0, bool(targets))
     low, high = space_bounds(planner.getSpaceInformation())
     rng = planner.rng
@@ -162,11 +169,13 @@ def regrow(planner: MultiTrrtStar, regions: FloatArray, pairs: list[tuple[int, i
 
     ctx.regrowing = True
     try:
-        left, iterations, budget_spent = _grow(planner, sampler, targets, started)
+        left, iterations, budget_spent = _grow(planner, sampler, targets, started, budget)
     finally:
         ctx.regrowing = False
     planner._pair_cache = None
     planner._result_cache = None
+    if opts.max_nodes and iterations:  # pruning's reference costs (Eq. 5.3) after the growth
+        ctx.best_pair_cost = planner._pair_tree_costs()
     reconnected = tuple(p for p in targets if p not in left)
     report = RegrowthReport(
         tuple(targets),
@@ -270,6 +279,7 @@ def _grow(
     sampler: Callable[[int], FloatArray | None],
     targets: list[tuple[int, int]],
     started: float,
+    budget_s: float,
 ) -> tuple[list[tuple[int, int]], int, bool]:
     """The loop of :func:`regrow`; returns (targets left, iterations, budget spent)."""
     opts = planner.options
@@ -286,7 +296,7 @@ def _grow(
     budget_spent = False
 
     def spent() -> bool:
-        return time.perf_counter() - started >= opts.regrow_time_s or bool(
+        return time.perf_counter() - started >= budget_s or bool(
             opts.regrow_iterations and iterations >= opts.regrow_iterations
         )
 

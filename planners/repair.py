@@ -386,12 +386,14 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
         cands: list[IntArray] = []
         wave_arr = np.array(list(dict.fromkeys(wave)), dtype=np.intp)
         wave_tree = forest.tree_ids[wave_arr]
+        rooted_too = ctx.options.repair_rewire_rooted
         for t in np.unique(wave_tree).tolist():
             group = wave_arr[wave_tree == t]
             radius = ctx.radius(t) * ctx.options.orphan_radius_factor
-            rows, hit = forest.near_many(t, pos[group], radius)
-            owners.append(group[rows])
-            cands.append(hit)
+            if rooted_too:  # else only orphans can be re-parented: the rooted neighbours are not needed
+                rows, hit = forest.near_many(t, pos[group], radius)
+                owners.append(group[rows])
+                cands.append(hit)
             if t in kd:
                 tree_kd, members = kd[t]
                 lists = tree_kd.query_ball_point(pos[group], radius)
@@ -399,19 +401,22 @@ def _rewire_queue(ctx: SearchContext, orphan_slots: IntArray, batch: int = 32) -
                     if found:
                         owners.append(np.full(len(found), group[row], dtype=np.intp))
                         cands.append(members[np.asarray(found, dtype=np.intp)])
+        if not cands:
+            continue
         cand = np.concatenate(cands)
         owner = np.concatenate(owners)
-        keep = (cand != owner) & forest.alive[cand]
+        # thesis 5.4.1: the queue reconnects orphans; with ``repair_rewire_rooted`` a rooted
+        # neighbour whose cost drops through the popped node is re-parented too (RRTX's
+        # rewireNeighbors inside reduceInconsistency).  Without it, only the candidates still
+        # orphaned are costed: the segment costs (clearance integrals) of the others were 80 %
+        # of a global re-plan's repair in the office tour (profiled, docs/tpp.md)
+        keep = (cand != owner) & forest.alive[cand] & (forest.orphaned[cand] | rooted_too)
         cand, owner = cand[keep], owner[keep]
         if cand.size == 0:
             continue
         edge = ctx.cost.segments(pos[owner], pos[cand])
         through = forest.costs[owner] + edge
-        # thesis 5.4.1: the queue reconnects orphans; with ``repair_rewire_rooted`` a rooted
-        # neighbour whose cost drops through the popped node is re-parented too (RRTX's
-        # rewireNeighbors inside reduceInconsistency)
         drop = through < forest.costs[cand] - 1e-9 * (1.0 + through)
-        rooted_too = ctx.options.repair_rewire_rooted
         better = np.isfinite(through) & (forest.orphaned[cand] | (drop if rooted_too else False))
         cand, owner, edge, through = cand[better], owner[better], edge[better], through[better]
         if cand.size == 0:

@@ -223,3 +223,27 @@ def test_merge_over_every_tree_has_the_dijkstra_costs_of_all_trees_edges() -> No
         assert merged.forest.costs[s] == pytest.approx(dist[src], rel=1e-9, abs=1e-9)
     two = merge_pair_trees(forest, conns, 0, 1)
     assert merged.forest.node_count >= two.forest.node_count
+
+
+def test_regrowth_left_out_of_a_repair_is_done_by_a_later_call_within_its_budget() -> None:
+    """``repair(regions, regrow_time_s=0)`` (a caller with a deadline) re-grows nothing; a later
+    :func:`planners.regrowth.regrow` with the budget left reconnects the cut pair; a zero budget
+    does nothing and says the budget is spent."""
+    from planners.regrowth import disconnected_pairs, regrow
+
+    marks = [[5, 10.5], [15, 10.5]]
+    planner, problem = _planner(_world(WALL, marks), 0, 3000)
+    # half the gap in the wall closed: ways remain above and below the new box
+    obstacles, regions = _add(problem, [{"type": "box", "center": [10, 10.5], "size": [3, 2.0]}])
+    report = planner.repair(regions, regrow_time_s=0.0)
+    assert report.regrowth_iterations == 0 and report.regrowth_reconnected == ()
+    cut = disconnected_pairs(planner)
+    assert cut == list(report.regrowth_pairs) == [(0, 1)]  # the trees' ways through the gap are cut
+    nothing = regrow(planner, regions, cut, time_s=0.0)
+    assert nothing.iterations == 0 and nothing.budget_spent == bool(cut)
+    grown = regrow(planner, regions, cut)
+    assert set(grown.reconnected_pairs) == set(cut) and disconnected_pairs(planner) == []
+    after = planner.result()
+    assert math.isfinite(after.cost_matrix[0, 1]) and planner.invariant_violations() == []
+    for states in after.paths.values():
+        assert _free(obstacles, states)

@@ -92,6 +92,8 @@ def test_bad_input_gives_clear_errors(tmp_path: Path) -> None:
         TourOptions(engine="metric-ff")
     with pytest.raises(InvalidInputError, match="eta_d"):
         TourOptions(eta_d=0.9)
+    with pytest.raises(InvalidInputError, match="replan_deadline_s"):
+        TourOptions(replan_deadline_s=0.0)
     lonely = World("lonely", 2, np.zeros(2), np.ones(2) * 5, (), np.zeros((0, 2)))
     with pytest.raises(InvalidInputError, match="base"):
         run_tour(lonely, ScratchMotionLayer(lonely, 0, FAST))
@@ -185,6 +187,28 @@ def test_repairing_layer_completes_the_blocked_tour() -> None:
     assert result.status == "COMPLETED", result.events
     assert result.local_corrections >= 1 and result.global_replans >= 1
     assert sorted(result.executed_order[1:-1]) == [1, 2, 3] and result.collisions == 0
+    # every wait is recorded with its cause; the longest is max_wait_s
+    causes = {"local_correction", "global_replan_standing", "virtual_landmark", "replan", "final_connect"}
+    assert result.waits and {w["cause"] for w in result.waits} <= causes
+    assert result.max_wait_s == max(w["duration_s"] for w in result.waits)
+    assert sum(w["cause"] == "local_correction" for w in result.waits) == result.local_corrections
+    replans = [e.duration_s for e in result.events if e.kind == "global_replan"]
+    assert len(result.global_replan_total_s) == len(replans)
+    assert all(total >= d for total, d in zip(result.global_replan_total_s, replans, strict=True))
+    assert json.loads(json.dumps(result.to_json()))["waits"] == result.waits
+
+
+def test_the_virtual_landmark_prediction_is_the_longest_replan_bounded_by_the_deadline() -> None:
+    from tasks.tpp.tour import TourEvent, _Run
+
+    world = _ring_world(blocked=True)
+    run = _Run(world, ScratchMotionLayer(world, 1, FAST), TourOptions(replan_deadline_s=0.5), frames=False)
+    run.result.initial_planning_time_s = 0.3
+    assert run._predicted_replan_s() == 0.3  # no re-plan yet: the initial planning time
+    run.result.events = [TourEvent(1.0, "global_replan", 0.07), TourEvent(2.0, "global_replan", 0.4)]
+    assert run._predicted_replan_s() == 0.4  # the longest, not the mean (0.235)
+    run.result.events.append(TourEvent(3.0, "global_replan", 7.0))
+    assert run._predicted_replan_s() == 0.5  # bounded by the deadline
 
 
 def test_tour_animation_uses_the_shared_writer(tmp_path: Path) -> None:

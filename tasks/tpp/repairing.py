@@ -12,6 +12,12 @@ Deviation from the thesis, on purpose: a sensed obstacle stays in the planner's 
 local correction that did not lead to a global re-plan (the checker has no removal); the local
 correction repairs only the pair's merged tree inside the obstacle's region, and the trees
 themselves are repaired (``repair``) before the next anytime expansion or global re-plan.
+
+Re-growth (:mod:`planners.regrowth`) is not part of the repair here: the pairs a repair cut (and
+the virtual landmark's pairs) are re-grown by the layer itself, only among the landmarks the
+tour still needs, within the re-plan's deadline, and what is left of the budget
+(``regrow_time_s`` per repair) in the slices of :meth:`RepairingMotionLayer.improve` while the
+robot drives; then plain expansion (Alg. 1) goes on.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import numpy as np
 from ompl import base as ob
 
 from ompl_ext.multigoal import MultiGoalResult
+from planners.regrowth import RegrowthReport, disconnected_pairs, regrow
 from robots.errors import OmplTampError, UnknownNameError
 from robots.world import Box, Obstacle, World
 from tasks.tpp.motion import (
@@ -102,6 +109,12 @@ class RepairingMotionLayer:
         self._virtual: int | None = None
         self._unrepaired: list[Obstacle] = []
         self.repair_reports: list[Any] = []
+        self.regrowth_reports: list[RegrowthReport] = []
+        self._focus: set[int] | None = None
+        """Landmarks the tour still needs (None: all): re-growth targets only pairs among them."""
+        self._regrow_regions: FloatArray | None = None
+        """Boxes of the repairs whose cut pairs are still being re-grown (None: nothing to re-grow)."""
+        self._regrow_left_s = 0.0
 
     def plan(self) -> MultiGoalResult:
         self._problem, self._planner, result = plan_all_pairs(
@@ -112,18 +125,47 @@ class RepairingMotionLayer:
     def improve(self, seconds: float) -> MultiGoalResult:
         started = time.perf_counter()
         self._repair_pending()  # obstacles kept after a local correction: repair before growing on
-        left = seconds - (time.perf_counter() - started)
-        if left > 0:
-            self._planner.solve(ob.timedPlannerTerminationCondition(left))
+        self._expand(seconds - (time.perf_counter() - started))
         return self.result()
+
+    def _expand(self, seconds: float) -> None:
+        """Grow the trees for ``seconds``: re-growth of the cut pairs while they and its budget
+        last, else Algorithm 1 on every tree."""
+        if seconds <= 0:
+            return
+        pairs = self._cut_pairs()
+        if pairs and self._regrow_regions is not None:
+            budget = min(seconds, self._regrow_left_s)
+            report = regrow(self._planner, self._regrow_regions, pairs, budget)
+            self.regrowth_reports.append(report)
+            self._regrow_left_s -= report.time_s
+            if len(report.reconnected_pairs) == len(pairs) or self._regrow_left_s <= 0:
+                self._regrow_regions = None  # all reconnected, or the budget spent: plain growth on
+            seconds -= report.time_s
+        if seconds > 1e-4:
+            self._planner.solve(ob.timedPlannerTerminationCondition(seconds))
+
+    def _cut_pairs(self) -> list[tuple[int, int]]:
+        """Pairs without a path among the landmarks the tour needs (none when no re-growth is due)."""
+        if self._regrow_regions is None or self._regrow_left_s <= 0:
+            return []
+        focus = self._focus
+        pairs = disconnected_pairs(self._planner)
+        return [p for p in pairs if focus is None or (p[0] in focus and p[1] in focus)]
 
     def _regions(self) -> FloatArray:
         return obstacle_regions(self._unrepaired, float(self.world.robot_radius) + 1e-6)
 
     def _repair_pending(self) -> None:
+        """Repair the trees for the obstacles added since the last repair; the pairs it cut are
+        re-grown later (:meth:`_expand`), within ``regrow_time_s`` per repair."""
         if self._unrepaired:
-            self.repair_reports.append(self._planner.repair(self._regions()))
+            regions = self._regions()
+            self.repair_reports.append(self._planner.repair(regions, regrow_time_s=0.0))
             self._unrepaired = []
+            old = self._regrow_regions
+            self._regrow_regions = regions if old is None else np.concatenate([old, regions])
+            self._regrow_left_s = float(self._planner.options.regrow_time_s)
 
     def result(self) -> MultiGoalResult:
         result: MultiGoalResult = self._planner.result()
@@ -166,8 +208,9 @@ class RepairingMotionLayer:
         deadline_s: float | None = None,
     ) -> int:
         started = time.perf_counter()
+        soon = math.inf if deadline_s is None else started + max(0.0, deadline_s)
         self._add(obstacles)
-        self._repair_pending()  # Algorithm 3 lines 1-5
+        self._repair_pending()  # Algorithm 3 lines 1-5 (re-growth below, for the needed pairs only)
         # the robot may stand on any landmark of the trees (visited ones too): then no virtual one
         standing = coinciding_landmark(
             self.landmarks, robot_state, [k for k in range(len(self.landmarks)) if k != self._virtual]
@@ -184,12 +227,16 @@ class RepairingMotionLayer:
         # them): the rest is connected by the anytime expansion while the robot drives
         start = standing if standing is not None else int(self._virtual)  # type: ignore[arg-type]
         needed = np.asarray(sorted({start, *remaining}), dtype=np.intp)
+        self._focus = {int(k) for k in needed}
+        if self._regrow_regions is None and self._virtual is not None:
+            # the virtual landmark's pairs are re-grown like cut ones (near the new obstacles)
+            self._regrow_regions = obstacle_regions(obstacles, float(self.world.robot_radius) + 1e-6)
+            self._regrow_left_s = float(self._planner.options.regrow_time_s)
         # "somewhere to go": a remaining task (the last of ``remaining`` is the base, where the
         # tour ends: going home first would only mean coming back), or the base when none is left
         goals = [int(k) for k in (remaining[:-1] if len(remaining) > 1 else remaining) if k != start]
         others = np.isin(needed, goals)
         cap = time.perf_counter() + self.options.connect_time_s
-        soon = math.inf if deadline_s is None else started + max(0.0, deadline_s)
         while (now := time.perf_counter()) < cap:
             costs = self._planner.result().cost_matrix[np.ix_(needed, needed)]
             if np.all(np.isfinite(costs)):
@@ -202,7 +249,8 @@ class RepairingMotionLayer:
                     costs.size,
                 )
                 break
-            self._planner.solve(ob.timedPlannerTerminationCondition(min(0.25, cap - now, max(soon - now, 0.05))))
+            # up to the deadline exactly; past it (nowhere to go yet) in slices of 0.05 s
+            self._expand(min(0.25, cap - now, soon - now if soon - now > 1e-3 else 0.05))
         return start
 
     def finish_visit(self, landmark: int) -> None:

@@ -11,16 +11,21 @@ not know meets the remaining current path (an *event*):
    found - global re-planning (Algorithm 3): the obstacle becomes permanent, all paths needed for
    the remaining landmarks are repaired or re-planned with the robot as a virtual landmark, and
    the remaining tasks get a new task plan.  The virtual landmark is placed ahead of the robot on
-   its corrected path (as far as it drives in the expected re-plan time: the mean of earlier
-   global re-plans, else the initial planning time), so the robot keeps driving while the
-   planner works.  The re-plan has a deadline: the time the robot needs to reach the virtual
-   landmark, or ``wait_budget_s`` when no correction was found and the robot stands still.  Past
+   its corrected path, as far as it drives in a conservative prediction of the re-plan's
+   duration: the longest of the earlier global re-plans and the initial planning time, bounded by
+   ``replan_deadline_s`` (a re-plan returns by its deadline whenever the robot has somewhere to
+   go, so the deadline is the longest it takes; a mean of earlier re-plans, used before, was
+   0.07 s before one of 7 s) and by 80 % of the corrected path, so the robot keeps driving while
+   the planner works.  The re-plan has a deadline: the time the robot needs to reach the virtual
+   landmark, or ``wait_budget_s`` when no correction was found and the robot stands still; the
+   repair's re-growth of cut pairs is bounded by it too (:mod:`tasks.tpp.repairing`).  Past
    it the planner returns as soon as the robot has a path to some remaining landmark; the
    landmarks it could not connect yet stay tasks (``AnytimeTaskPlanner.pending``), the trees
    keep growing for them at ``pending_share`` planner seconds per simulated second while the
    robot drives, and the anytime task layer puts them back into the plan once connected (the
    thesis's robot stands still for the whole re-plan; this one only waits when it has nowhere
-   to go, and at the end for landmarks still unconnected, each wait recorded in ``max_wait_s``);
+   to go, and at the end for landmarks still unconnected; every wait is recorded in ``waits``
+   with its cause, the longest in ``max_wait_s``);
 3. otherwise the robot follows the corrected path and the obstacle is forgotten (as in the
    thesis).
 
@@ -84,6 +89,9 @@ class TourOptions:
     wait_budget_s: float = 0.5
     """Deadline (s) of a global re-plan when the robot stands still (no local correction found);
     past it the re-plan returns once the robot can go somewhere (see the module doc)."""
+    replan_deadline_s: float = 0.5
+    """Longest deadline (s) of a global re-plan while the robot drives on its corrected path: the
+    virtual landmark is placed at most this far ahead in driving time (see the module doc)."""
     pending_share: float = 1.0
     """Planner seconds of tree expansion per simulated second while some remaining landmark has no
     path yet (after a deadline-limited re-plan): the planner works while the robot drives."""
@@ -110,6 +118,8 @@ class TourOptions:
             raise InvalidInputError("sensor_range, step and anytime_share: expected numbers >= 0")
         if not (self.wait_budget_s >= 0 and math.isfinite(self.wait_budget_s)):
             raise InvalidInputError(f"wait_budget_s: expected a finite time >= 0 s, got {self.wait_budget_s}")
+        if not (self.replan_deadline_s > 0 and math.isfinite(self.replan_deadline_s)):
+            raise InvalidInputError(f"replan_deadline_s: expected a finite time > 0 s, got {self.replan_deadline_s}")
         if not (self.pending_share > 0 and math.isfinite(self.pending_share)):
             raise InvalidInputError(f"pending_share: expected a finite number > 0, got {self.pending_share}")
 
@@ -146,6 +156,15 @@ class TourResult:
     mean_global_replan_s: float | None = None
     max_wait_s: float = 0.0
     """Longest time the robot stood still waiting for the planner."""
+    waits: list[dict[str, Any]] = field(default_factory=list)
+    """Every wait for the planner: ``time_s`` (simulated, when it began), ``duration_s``, ``cause``
+    (``local_correction``; ``global_replan_standing``: no correction, the robot stood during the
+    re-plan; ``replan_from_scratch``; ``virtual_landmark``: it reached the virtual landmark before
+    the re-plan had finished; ``final_connect``)."""
+    global_replan_total_s: list[float] = field(default_factory=list)
+    """Per global re-plan: its duration plus the planner time spent afterwards, while the robot
+    drove, until every task it left out was connected again (equal to the duration when it left
+    none out)."""
     simulated_time_s: float = 0.0
     unreachable: list[int] = field(default_factory=list)
     events: list[TourEvent] = field(default_factory=list)
@@ -231,13 +250,18 @@ class _Run:
         self.trees: list[Any] = []
         self.origin = 0
         """The landmark the current move started from (a virtual landmark after a re-plan)."""
+        self.longest_query_s = 0.0
+        """The longest task query after a global re-plan so far (s): reserved in its deadline."""
+        self.open_replan: int | None = None
+        """Index (in ``global_replan_total_s``) of the re-plan whose left-out tasks are pending."""
 
     # ------------------------------------------------------------------ helpers
 
     def _event(self, kind: str, duration: float, detail: str = "") -> None:
         self.result.events.append(TourEvent(self.sim_t, kind, duration, detail))
 
-    def _wait(self, seconds: float) -> None:
+    def _wait(self, seconds: float, cause: str) -> None:
+        self.result.waits.append({"time_s": self.sim_t, "duration_s": seconds, "cause": cause})
         self.sim_t += seconds
         self.result.max_wait_s = max(self.result.max_wait_s, seconds)
 
@@ -276,12 +300,23 @@ class _Run:
         while anytime.pending and time.perf_counter() - started < cap:
             anytime.improve(min(0.25, cap - (time.perf_counter() - started)))
         took = time.perf_counter() - started
-        self._wait(took)
+        self._wait(took, "final_connect")
+        self._add_pending_time(took, anytime)
         self._event("final_connect", took, f"landmarks {pending}: {'connected' if not anytime.pending else 'none'}")
 
-    def _expected_replan_s(self) -> float:
+    def _predicted_replan_s(self) -> float:
+        """A conservative prediction of the next global re-plan's duration (see the module doc)."""
         durations = [e.duration_s for e in self.result.events if e.kind == "global_replan"]
-        return float(np.mean(durations)) if durations else self.result.initial_planning_time_s
+        longest = max([self.result.initial_planning_time_s, *durations])
+        return min(self.options.replan_deadline_s, longest)
+
+    def _add_pending_time(self, seconds: float, anytime: AnytimeTaskPlanner) -> None:
+        """Planner time spent for the tasks the last global re-plan left out (while any is)."""
+        if self.open_replan is None:
+            return
+        self.result.global_replan_total_s[self.open_replan] += seconds
+        if not anytime.pending:
+            self.open_replan = None
 
     # ------------------------------------------------------------------ the run
 
@@ -294,6 +329,7 @@ class _Run:
         )
         plan = anytime.query(first)
         self.result.initial_planning_time_s = time.perf_counter() - started
+        self.longest_query_s = float(plan.time_s)
         self._snapshot_trees()
         res = self.result
         res.unreachable = list(plan.unreachable)
@@ -317,7 +353,7 @@ class _Run:
             at_goal = len(route) < 2 or float(np.linalg.norm(route[-1] - pos)) <= 1e-9
             if at_goal:
                 if self.sim_t < self.replan_done_at:
-                    self._wait(self.replan_done_at - self.sim_t)
+                    self._wait(self.replan_done_at - self.sim_t, "virtual_landmark" if virtual_goal else "replan")
                 self.motion.finish_visit(goal)
                 if not virtual_goal:
                     res.executed_order.append(goal)
@@ -352,9 +388,12 @@ class _Run:
                 route, goal, virtual_goal = outcome
                 continue
             self._frame(pos, route, anytime.plan, scan.ends)
+            before_pos = pos
             pos, route, passed = _advance(route, self.step)
             executed.extend(p.copy() for p in passed)
-            dt = self.step / opts.speed
+            # the time actually driven (less than a step when the goal is reached): a wait at the
+            # goal is not hidden in a full step
+            dt = path_length(np.vstack([before_pos[None], passed])) / opts.speed
             self.sim_t += dt
             pending = anytime.pending
             share = opts.pending_share if pending else (opts.anytime_share if opts.anytime else 0.0)
@@ -362,12 +401,15 @@ class _Run:
                 before = anytime.replans
                 anytime_start = time.perf_counter()
                 anytime.improve(share * dt)
+                took = time.perf_counter() - anytime_start
                 if anytime.replans > before:
                     res.anytime_replans += 1
-                    self._event("anytime_replan", time.perf_counter() - anytime_start)
+                    self._event("anytime_replan", took)
+                if pending:
+                    self._add_pending_time(took, anytime)
                 back = sorted(set(pending) - set(anytime.pending))
                 if back:
-                    self._event("pending_connected", time.perf_counter() - anytime_start, f"landmarks {back}")
+                    self._event("pending_connected", took, f"landmarks {back}")
         res.executed_path = np.asarray(executed)
         res.executed_length = path_length(res.executed_path)
         res.seen_obstacles = [self.truth[k].name for k in sorted(self.seen)]
@@ -402,7 +444,7 @@ class _Run:
         corrected: FloatArray | None = None
         if opts.policy == "da-tpp":
             correction = self.motion.correct(pos, self.origin, goal, route, obstacles)
-            self._wait(correction.time_s)
+            self._wait(correction.time_s, "local_correction")
             self._event("local_correction", correction.time_s, f"{names}: {correction.status}")
             if correction.status == "CORRECTED":
                 corrected = np.vstack([pos[None], correction.path[1:]])
@@ -410,7 +452,7 @@ class _Run:
                     return corrected, goal, goal >= len(self.world.landmarks)  # the obstacle is forgotten
         # global re-planning (Algorithm 3) from a virtual landmark ahead of the robot
         if corrected is not None:
-            ahead = min(opts.speed * self._expected_replan_s(), 0.8 * path_length(corrected))
+            ahead = min(opts.speed * self._predicted_replan_s(), 0.8 * path_length(corrected))
             virtual, drive = _point_at(corrected, ahead)
             deadline = ahead / opts.speed  # the robot drives there meanwhile
         else:
@@ -418,22 +460,28 @@ class _Run:
             deadline = opts.wait_budget_s  # the robot stands still meanwhile
         self.permanent.update(indices)
         tasks = [t for t in remaining if t != 0]
+        # the motion layer's share of the deadline: the task query after it needs time too
+        reserve = min(0.25 * deadline, 0.01 + 2.0 * self.longest_query_s)
         started = time.perf_counter()
         v = self.motion.replan(
-            virtual, obstacles, [*tasks, 0], deadline_s=deadline if opts.policy == "da-tpp" else None
+            virtual, obstacles, [*tasks, 0], deadline_s=deadline - reserve if opts.policy == "da-tpp" else None
         )
+        query_started = time.perf_counter()
         anytime.start, anytime.tasks = v, [t for t in tasks if t != v]
         plan = anytime.query(self.motion.result())
+        self.longest_query_s = max(self.longest_query_s, time.perf_counter() - query_started)
         duration = time.perf_counter() - started
         kind = "global_replan" if opts.policy == "da-tpp" else "replan_from_scratch"
         self._event(kind, duration, names)
+        self.result.global_replan_total_s.append(duration)
+        self.open_replan = len(self.result.global_replan_total_s) - 1 if anytime.pending else None
         self._snapshot_trees()
         self.result.unreachable = sorted(set(self.result.unreachable) | set(plan.unreachable))
         if not plan.solved:
             return None
         self.replan_done_at = self.sim_t + duration
         if len(drive) < 2 or float(np.linalg.norm(virtual - pos)) <= 1e-9:
-            self._wait(duration)
+            self._wait(duration, "global_replan_standing" if opts.policy == "da-tpp" else "replan_from_scratch")
             self.motion.finish_visit(v)
             self.origin = v
             nxt = plan.order[1]
