@@ -18,6 +18,7 @@ Every edge of it is either a valid tree edge or checked here.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -65,11 +66,14 @@ def grow_to_robot(
     regions: FloatArray | None,
     bounds: tuple[FloatArray, FloatArray],
     rng: np.random.Generator,
+    deadline: float = math.inf,
 ) -> GrowthOutcome:
     """Grow ``merged`` (the context ``sub``) until it reaches the robot (see the module docstring).
 
     ``ctx`` is the planner's context (its forest holds the merged ``trees``, start and goal
     among them); ``removed`` = (invalid nodes, invalid edges, bypass edges) of the local repair.
+    ``deadline``: a ``time.perf_counter()`` instant the growth stops at too (a robot that stands
+    still while it corrects; the budget ``correction_grow_time_s`` holds in any case).
     """
     started = time.perf_counter()
     opts = ctx.options
@@ -120,7 +124,8 @@ def grow_to_robot(
         )
     iterations = 0
     while iterations < opts.correction_grow_iterations or not opts.correction_grow_iterations:
-        if time.perf_counter() - started >= opts.correction_grow_time_s:
+        now = time.perf_counter()
+        if now - started >= opts.correction_grow_time_s or now >= deadline:
             break
         iterations += 1
         if len(side_pos) and (frontier_at < 0 or mforest.node_count >= frontier_at + FRONTIER_REFRESH):

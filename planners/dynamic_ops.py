@@ -137,6 +137,7 @@ def local_path_correction(
     robot_state: ArrayLike,
     regions: ArrayLike | None = None,
     old_path: ArrayLike | None = None,
+    deadline_s: float | None = None,
 ) -> PathCorrection:
     """Algorithm 2: merge the pair's trees into one rooted at the goal, insert the robot, new path.
 
@@ -145,7 +146,10 @@ def local_path_correction(
     they are.  None: the trees are taken as valid for the current checker (e.g. right
     after :meth:`repair`).  ``old_path`` (N, d): the path being executed (default: the
     pair's current best path); its cost from the robot's configuration is ``old_cost``.
+    ``deadline_s``: seconds from now the short growth of the merged tree (when it does not reach
+    the robot) stops at, besides its ``correction_grow_time_s`` (None: that budget only).
     """
+    deadline = time.perf_counter() + deadline_s if deadline_s is not None else float("inf")
     ctx = self._require_context("local_path_correction")
     i = self._check_landmark(start_landmark, "start_landmark")
     j = self._check_landmark(goal_landmark, "goal_landmark")
@@ -167,7 +171,7 @@ def local_path_correction(
             return states
         return shortcut_path(states, self._cost.segments, self._edges_valid, ShortcutOptions()).states
 
-    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng)
+    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng, deadline)
 
 
 def add_virtual_landmark(self: MultiTrrtStar, state: ArrayLike) -> int:

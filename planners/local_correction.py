@@ -19,6 +19,7 @@ cost exceeds eta_d times the old one; Algorithm 2 line 10 writes the factor as 1
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -314,11 +315,13 @@ def correct_path(
     post_process: object = None,
     bounds: tuple[FloatArray, FloatArray] | None = None,
     rng: np.random.Generator | None = None,
+    deadline: float = math.inf,
 ) -> PathCorrection:
     """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring).
 
     ``bounds`` (low, high) and ``rng``: for the short growth of the merged tree when it does
     not reach the robot (:mod:`planners.correction_growth`; without them, no growth).
+    ``deadline``: a ``time.perf_counter()`` instant the growth stops at (none past it).
     """
     started = time.perf_counter()
     # the trees merged: the pair's two, plus, when paths may chain trees (graph_paths), every
@@ -358,7 +361,7 @@ def correct_path(
     if states is None:
         # the merge does not reach the robot: a short growth of the merged tree, in budget
         message = "no collision-free edge from the robot's configuration to the merged tree"
-        if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0:
+        if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0 or time.perf_counter() >= deadline:
             return PathCorrection(
                 "TIMEOUT",
                 none,
@@ -371,7 +374,7 @@ def correct_path(
             )
         from planners.correction_growth import grow_to_robot
 
-        grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng)
+        grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng, deadline)
         if grown.states is None:
             return PathCorrection(
                 "TIMEOUT",

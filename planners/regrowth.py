@@ -49,7 +49,7 @@ FloatArray = NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["RegrowthReport", "disconnected_pairs", "regrow"]
+__all__ = ["RegrowthReport", "disconnected_pairs", "regrow", "tree_pair_costs"]
 
 FRONTIER = 16
 """Orphans nearest to their tree's rooted nodes that the orphan-biased samples are drawn near."""
@@ -84,6 +84,12 @@ class RegrowthReport:
     time_s: float
     budget_spent: bool
     """True when the re-growth stopped at its time or iteration budget (some target left)."""
+
+
+def tree_pair_costs(planner: MultiTrrtStar) -> FloatArray:
+    """The best tree cost of every landmark pair (inf: no path), without assembling the paths
+    (no shortcutting): a cheap connectivity check between slices of growth."""
+    return np.asarray(planner._pair_tree_costs(), dtype=np.float64)
 
 
 def disconnected_pairs(planner: MultiTrrtStar) -> list[tuple[int, int]]:

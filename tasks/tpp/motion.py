@@ -96,12 +96,25 @@ class MotionLayer(Protocol):
         ...
 
     def correct(
-        self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
+        self,
+        robot_state: FloatArray,
+        origin: int,
+        goal: int,
+        path: FloatArray,
+        obstacles: Sequence[Obstacle],
+        deadline_s: float | None = None,
     ) -> Correction:
         """Algorithm 2: a collision-free path from ``robot_state`` (on the move from landmark
         ``origin``) to landmark ``goal`` avoiding
         ``obstacles`` (sensed; forgotten afterwards unless :meth:`replan` makes them permanent).
-        ``path`` is the remaining current path (its cost is ``old_cost``)."""
+        ``path`` is the remaining current path (its cost is ``old_cost``).  ``deadline_s``:
+        seconds the robot, standing still meanwhile, can wait (None: the layer's own budget)."""
+        ...
+
+    def prepare_replan(self, obstacles: Sequence[Obstacle]) -> None:
+        """Algorithm 3 lines 1-5 ahead of :meth:`replan`: make ``obstacles`` permanent and repair
+        the trees, before the robot's virtual landmark is chosen (the robot drives meanwhile, so
+        the landmark is placed knowing how long this took)."""
         ...
 
     def replan(
@@ -239,8 +252,16 @@ class ScratchMotionLayer:
         return int(self._planner.result().nodes) if self._planner is not None else 0
 
     def correct(
-        self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
+        self,
+        robot_state: FloatArray,
+        origin: int,
+        goal: int,
+        path: FloatArray,
+        obstacles: Sequence[Obstacle],
+        deadline_s: float | None = None,
     ) -> Correction:
+        # ``deadline_s`` is not used: a new T-RRT* (the scratch layer) needs its whole budget
+        del deadline_s
         started = time.perf_counter()
         old_cost = self.path_cost(path)
         world = known_world(self.world, [*self.sensed, *obstacles])
@@ -253,6 +274,9 @@ class ScratchMotionLayer:
             return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
         return Correction("CORRECTED", states, float(problem.objective.path_cost(states)), old_cost, elapsed)
 
+    def prepare_replan(self, obstacles: Sequence[Obstacle]) -> None:
+        self.sensed.extend(o for o in obstacles if all(o.name != k.name for k in self.sensed))
+
     def replan(
         self,
         robot_state: FloatArray,
@@ -263,7 +287,7 @@ class ScratchMotionLayer:
         # ``deadline_s`` is not used: re-planning from scratch (baseline (a) of the benchmark) is a
         # new Multi-T-RRT* that has nothing to offer until it has connected its landmarks
         del deadline_s
-        self.sensed.extend(obstacles)
+        self.prepare_replan(obstacles)
         m = len(self.world.landmarks)
         virtual = coinciding_landmark(self.world.landmarks, robot_state, remaining)
         if virtual is not None:  # the robot stands on a landmark (the base, before leaving): no virtual one

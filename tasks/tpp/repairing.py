@@ -32,7 +32,7 @@ import numpy as np
 from ompl import base as ob
 
 from ompl_ext.multigoal import MultiGoalResult
-from planners.regrowth import RegrowthReport, disconnected_pairs, regrow
+from planners.regrowth import RegrowthReport, disconnected_pairs, regrow, tree_pair_costs
 from robots.errors import OmplTampError, UnknownNameError
 from robots.world import Box, Obstacle, World
 from tasks.tpp.motion import (
@@ -115,6 +115,11 @@ class RepairingMotionLayer:
         self._regrow_regions: FloatArray | None = None
         """Boxes of the repairs whose cut pairs are still being re-grown (None: nothing to re-grow)."""
         self._regrow_left_s = 0.0
+        self._prepared_s = 0.0
+        self.replan_phases: list[dict[str, Any]] = []
+        """Where the time of every :meth:`replan` went (s): ``repair``, ``virtual_landmark``,
+        ``growth`` (re-growth and expansion slices), ``checks`` (connectivity between slices), and
+        how it ended (``all_connected``, ``deadline_s``)."""
 
     def plan(self) -> MultiGoalResult:
         self._problem, self._planner, result = plan_all_pairs(
@@ -185,20 +190,39 @@ class RepairingMotionLayer:
             self._unrepaired.extend(fresh)
 
     def correct(
-        self, robot_state: FloatArray, origin: int, goal: int, path: FloatArray, obstacles: Sequence[Obstacle]
+        self,
+        robot_state: FloatArray,
+        origin: int,
+        goal: int,
+        path: FloatArray,
+        obstacles: Sequence[Obstacle],
+        deadline_s: float | None = None,
     ) -> Correction:
         started = time.perf_counter()
         old_cost = self.path_cost(path)  # in the world before the new obstacles (their clearance cost)
         self._add(obstacles)
-        # Algorithm 2 on the pair's merged tree, repaired inside the new obstacles' regions only
+        # Algorithm 2 on the pair's merged tree, repaired inside the new obstacles' regions only;
+        # its short growth (when the merged tree does not reach the robot) stops at the deadline
+        left = None if deadline_s is None else deadline_s - (time.perf_counter() - started)
         fix = self._planner.local_path_correction(
-            origin, goal, np.asarray(robot_state, dtype=np.float64), regions=self._regions(), old_path=path
+            origin,
+            goal,
+            np.asarray(robot_state, dtype=np.float64),
+            regions=self._regions(),
+            old_path=path,
+            deadline_s=left,
         )
         elapsed = time.perf_counter() - started
         states = np.asarray(fix.path, dtype=np.float64)
         if fix.status != "EXACT_SOLUTION" or len(states) < 2:
             return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
         return Correction("CORRECTED", states, float(fix.new_cost), old_cost, elapsed)
+
+    def prepare_replan(self, obstacles: Sequence[Obstacle]) -> None:
+        started = time.perf_counter()
+        self._add(obstacles)
+        self._repair_pending()  # Algorithm 3 lines 1-5 (re-growth in replan, for the needed pairs only)
+        self._prepared_s += time.perf_counter() - started
 
     def replan(
         self,
@@ -211,6 +235,7 @@ class RepairingMotionLayer:
         soon = math.inf if deadline_s is None else started + max(0.0, deadline_s)
         self._add(obstacles)
         self._repair_pending()  # Algorithm 3 lines 1-5 (re-growth below, for the needed pairs only)
+        repaired = time.perf_counter()
         # the robot may stand on any landmark of the trees (visited ones too): then no virtual one
         standing = coinciding_landmark(
             self.landmarks, robot_state, [k for k in range(len(self.landmarks)) if k != self._virtual]
@@ -220,7 +245,14 @@ class RepairingMotionLayer:
             self._virtual = None
         if standing is None:  # else the robot stands on a landmark (the base, before leaving)
             self._virtual = int(self._planner.add_virtual_landmark(np.asarray(robot_state, dtype=np.float64)))
-        self.landmarks = np.asarray(self._planner.result().landmarks, dtype=np.float64)
+        self.landmarks = np.asarray(self._planner.landmarks, dtype=np.float64)
+        phases: dict[str, Any] = {
+            "deadline_s": deadline_s,
+            "repair": repaired - started + self._prepared_s,
+            "virtual_landmark": time.perf_counter() - repaired,
+            "growth": 0.0,
+            "checks": 0.0,
+        }
         # connect the virtual landmark (and whatever the repair disconnected) to the landmarks the
         # task query needs: expand in slices until every pair among them has a path (or the cap);
         # past the caller's deadline, as soon as the robot has somewhere to go (a path to one of
@@ -237,9 +269,12 @@ class RepairingMotionLayer:
         goals = [int(k) for k in (remaining[:-1] if len(remaining) > 1 else remaining) if k != start]
         others = np.isin(needed, goals)
         cap = time.perf_counter() + self.options.connect_time_s
+        connected = False
         while (now := time.perf_counter()) < cap:
-            costs = self._planner.result().cost_matrix[np.ix_(needed, needed)]
+            costs = tree_pair_costs(self._planner)[np.ix_(needed, needed)]
+            phases["checks"] += time.perf_counter() - now
             if np.all(np.isfinite(costs)):
+                connected = True
                 break
             row = costs[needed.searchsorted(start)]
             if now >= soon and np.any(np.isfinite(row[others])):
@@ -250,7 +285,13 @@ class RepairingMotionLayer:
                 )
                 break
             # up to the deadline exactly; past it (nowhere to go yet) in slices of 0.05 s
+            grow_started = time.perf_counter()
             self._expand(min(0.25, cap - now, soon - now if soon - now > 1e-3 else 0.05))
+            phases["growth"] += time.perf_counter() - grow_started
+        phases["all_connected"] = connected
+        phases["total"] = time.perf_counter() - started + self._prepared_s
+        self._prepared_s = 0.0
+        self.replan_phases.append(phases)
         return start
 
     def finish_visit(self, landmark: int) -> None:

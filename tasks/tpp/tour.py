@@ -17,8 +17,12 @@ not know meets the remaining current path (an *event*):
    go, so the deadline is the longest it takes; a mean of earlier re-plans, used before, was
    0.07 s before one of 7 s) and by 80 % of the corrected path, so the robot keeps driving while
    the planner works.  The re-plan has a deadline: the time the robot needs to reach the virtual
-   landmark, or ``wait_budget_s`` when no correction was found and the robot stands still; the
-   repair's re-growth of cut pairs is bounded by it too (:mod:`tasks.tpp.repairing`).  Past
+   landmark, or ``wait_budget_s`` when the robot stands still; the repair's re-growth of cut
+   pairs is bounded by it too (:mod:`tasks.tpp.repairing`).  When no correction was found
+   (the correction's growth stops at ``wait_budget_s``: the robot stands while it corrects), the
+   virtual landmark is placed the same way on the current route, which is still free up to
+   near the obstacle (a robot diameter short of the first contact); the robot stands only when
+   the obstacle is that close.  Past
    it the planner returns as soon as the robot has a path to some remaining landmark; the
    landmarks it could not connect yet stay tasks (``AnytimeTaskPlanner.pending``), the trees
    keep growing for them at ``pending_share`` planner seconds per simulated second while the
@@ -161,6 +165,9 @@ class TourResult:
     (``local_correction``; ``global_replan_standing``: no correction, the robot stood during the
     re-plan; ``replan_from_scratch``; ``virtual_landmark``: it reached the virtual landmark before
     the re-plan had finished; ``final_connect``)."""
+    replan_phases: list[dict[str, Any]] = field(default_factory=list)
+    """Where the time of every global re-plan went, when the motion layer records it
+    (:attr:`tasks.tpp.repairing.RepairingMotionLayer.replan_phases`)."""
     global_replan_total_s: list[float] = field(default_factory=list)
     """Per global re-plan: its duration plus the planner time spent afterwards, while the robot
     drove, until every task it left out was connected again (equal to the duration when it left
@@ -219,6 +226,14 @@ def _point_at(route: FloatArray, distance: float) -> tuple[FloatArray, FloatArra
     point, rest, _ = _advance(route, distance)
     travelled = len(route) - len(rest) + 1
     return point, np.vstack([route[:travelled], point[None]])
+
+
+def _free_prefix(route: FloatArray, obstacles: Sequence[Obstacle], radius: float, spacing: float) -> float:
+    """Arc length along ``route`` to its first sample (``spacing`` apart) that touches ``obstacles``."""
+    samples = _resample(route, spacing)
+    touching = np.flatnonzero(signed_distance_2d(list(obstacles), samples) <= radius + 1e-6)
+    end = samples if not touching.size else samples[: int(touching[0]) + 1]
+    return path_length(end)
 
 
 def _blocks(route: FloatArray, obstacle: Obstacle, radius: float, spacing: float) -> bool:
@@ -424,6 +439,7 @@ class _Run:
         # landmarks a deadline-limited re-plan left out and that were visited later are not unreachable
         left_out = set(res.unreachable) | set(anytime.plan.unreachable) | set(anytime.pending)
         res.unreachable = sorted(left_out - set(res.executed_order))
+        res.replan_phases = [dict(p) for p in getattr(self.motion, "replan_phases", [])]
         self._snapshot_trees()
         self._frame(pos, route, anytime.plan, None)
         return res
@@ -443,28 +459,41 @@ class _Run:
         remaining = sorted(set(anytime.tasks or []) | ({goal} if goal < len(self.world.landmarks) else set()))
         corrected: FloatArray | None = None
         if opts.policy == "da-tpp":
-            correction = self.motion.correct(pos, self.origin, goal, route, obstacles)
+            # the robot stands still while it corrects: at most the wait budget
+            correction = self.motion.correct(pos, self.origin, goal, route, obstacles, deadline_s=opts.wait_budget_s)
             self._wait(correction.time_s, "local_correction")
             self._event("local_correction", correction.time_s, f"{names}: {correction.status}")
             if correction.status == "CORRECTED":
                 corrected = np.vstack([pos[None], correction.path[1:]])
                 if correction.new_cost <= opts.eta_d * correction.old_cost:
                     return corrected, goal, goal >= len(self.world.landmarks)  # the obstacle is forgotten
-        # global re-planning (Algorithm 3) from a virtual landmark ahead of the robot
-        if corrected is not None:
-            ahead = min(opts.speed * self._predicted_replan_s(), 0.8 * path_length(corrected))
-            virtual, drive = _point_at(corrected, ahead)
-            deadline = ahead / opts.speed  # the robot drives there meanwhile
-        else:
-            virtual, drive = pos.copy(), pos[None].copy()
-            deadline = opts.wait_budget_s  # the robot stands still meanwhile
+        # global re-planning (Algorithm 3) from a virtual landmark ahead of the robot: first the
+        # repair (lines 1-5; the robot drives on meanwhile), then the landmark is placed as far
+        # ahead as the robot gets in the repair's time plus the predicted rest of the re-plan
         self.permanent.update(indices)
         tasks = [t for t in remaining if t != 0]
-        # the motion layer's share of the deadline: the task query after it needs time too
-        reserve = min(0.25 * deadline, 0.01 + 2.0 * self.longest_query_s)
         started = time.perf_counter()
+        self.motion.prepare_replan(obstacles)
+        repaired = time.perf_counter() - started
+        reach = opts.speed * (repaired + self._predicted_replan_s())
+        if corrected is not None:
+            ahead = min(reach, 0.8 * path_length(corrected))
+            virtual, drive = _point_at(corrected, ahead)
+        elif opts.policy == "da-tpp":
+            # no correction: the current route is still free up to near the obstacle, so the
+            # robot drives on along it (a robot diameter short of the first contact) meanwhile
+            ahead = min(reach, _free_prefix(route, obstacles, self.radius, self.spacing) - 2.0 * self.radius)
+            virtual, drive = _point_at(route, ahead) if ahead > 1e-6 else (pos.copy(), pos[None].copy())
+        else:  # baseline (a): the robot stops for the re-plan
+            virtual, drive = pos.copy(), pos[None].copy()
+        moving = len(drive) >= 2 and float(np.linalg.norm(virtual - pos)) > 1e-9
+        # the robot drives to the virtual landmark meanwhile, or stands still for wait_budget_s
+        deadline = path_length(drive) / opts.speed if moving else opts.wait_budget_s
+        # the motion layer's share of the deadline: the task query after it needs time too, and
+        # a slice of growth overruns its budget by up to ~50 ms (a connectivity check at its end)
+        reserve = min(0.25 * deadline, 0.05 + 2.0 * self.longest_query_s)
         v = self.motion.replan(
-            virtual, obstacles, [*tasks, 0], deadline_s=deadline - reserve if opts.policy == "da-tpp" else None
+            virtual, [], [*tasks, 0], deadline_s=deadline - repaired - reserve if opts.policy == "da-tpp" else None
         )
         query_started = time.perf_counter()
         anytime.start, anytime.tasks = v, [t for t in tasks if t != v]
@@ -480,7 +509,7 @@ class _Run:
         if not plan.solved:
             return None
         self.replan_done_at = self.sim_t + duration
-        if len(drive) < 2 or float(np.linalg.norm(virtual - pos)) <= 1e-9:
+        if not moving:
             self._wait(duration, "global_replan_standing" if opts.policy == "da-tpp" else "replan_from_scratch")
             self.motion.finish_visit(v)
             self.origin = v
