@@ -18,6 +18,13 @@ correction median <= 50 ms; global re-plan mean <= 0.3 x the initial planning ti
 re-planning from scratch; executed length <= 1.10 x hindsight (median) and shorter than (a)'s
 (median); zero collisions; every reachable landmark visited; the robot never waits longer than
 the local-correction budget.  Times are wall clock on a shared machine: compare within a run.
+
+A DA-TPP global re-plan has a deadline (the robot drives to its virtual landmark meanwhile,
+``--replan-deadline``) and may leave landmarks it has not connected yet to the growth while the
+robot drives; ``global_replan_total_*`` adds that later planner time to each re-plan (the
+like-for-like comparison with (a), whose re-plan connects everything before the robot moves).
+Every wait of the robot is in the run's ``waits`` with its cause; ``replan_phases`` says where
+each re-plan's time went (repair, virtual landmark, growth, checks).
 """
 
 from __future__ import annotations
@@ -102,6 +109,7 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
         # a global re-plan after a failed local correction stands the robot still for at most the
         # local-correction budget, then returns once the robot can go on (tasks.tpp.tour)
         "wait_budget_s": item["wait_budget_s"],
+        "replan_deadline_s": item["replan_deadline_s"],
     }
     started = time.perf_counter()
     motion, layer = make_motion_layer(item["motion"], world, item["seed"], motion_options)
@@ -169,6 +177,11 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
         "every_reachable_landmark_visited": all(r["visited_all"] for r in runs) and not errors,
         "max_wait_le_local_correction_budget": all(r["max_wait_s"] <= correction_budget for r in runs),
     }
+    total = [t for r in runs for t in r.get("global_replan_total_s", [])]
+    waits = [w for r in runs for w in r.get("waits", [])]
+    causes = sorted({w["cause"] for w in waits})
+    phases = [p for r in runs for p in r.get("replan_phases", [])]
+    phase_keys = ("repair", "virtual_landmark", "growth", "checks", "total")
     numbers = {
         "runs": len(all_runs),
         "errors": errors,
@@ -180,6 +193,19 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
         "global_over_from_scratch": mean(glob) / mean(scratch_glob) if glob and scratch_glob else None,
         "max_wait_s": max(r["max_wait_s"] for r in runs),
         "from_scratch_max_wait_s": max(r["from_scratch"]["max_wait_s"] for r in runs),
+        "global_replan_total_mean_s": mean(total) if total else None,
+        "global_total_over_initial": mean(total) / mean(initial) if total else None,
+        "global_total_over_from_scratch": mean(total) / mean(scratch_glob) if total and scratch_glob else None,
+        "replans_left_tasks_to_the_drive": sum(1 for p in phases if not p.get("all_connected", True)),
+        "replan_phase_mean_s": {k: mean([p[k] for p in phases]) for k in phase_keys} if phases else None,
+        "waits_by_cause": {
+            c: {
+                "count": sum(w["cause"] == c for w in waits),
+                "max_s": max(w["duration_s"] for w in waits if w["cause"] == c),
+                "over_budget": sum(w["cause"] == c and w["duration_s"] > correction_budget for w in waits),
+            }
+            for c in causes
+        },
         "from_scratch_collisions": sum(r["from_scratch"]["collisions"] for r in runs),
     }
     return {"medians": med, "targets": targets, "numbers": numbers}
@@ -194,10 +220,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--engine", default="auto", help="task-planning engine")
     parser.add_argument("--landmarks", type=int, default=6, help="landmarks per world (base included)")
     parser.add_argument(
+        "--worlds",
+        choices=("mixed", "office"),
+        default="mixed",
+        help="mixed: 7 office variants and 3 clutter variants in every 10 runs; office: office variants only",
+    )
+    parser.add_argument(
         "--correction-budget",
         type=float,
         default=0.05,
         help="local-correction budget the robot may wait (s; the target's 50 ms)",
+    )
+    parser.add_argument(
+        "--replan-deadline",
+        type=float,
+        default=0.5,
+        help="longest deadline (s) of a DA-TPP global re-plan while the robot drives (TourOptions.replan_deadline_s)",
     )
     parser.add_argument("--max-nodes", type=int, default=0, help="Multi-T-RRT* max_nodes (pruning N_max)")
     parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
@@ -224,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     count = args.runs or (2 if args.quick else 50)
     items = []
     for k in range(count):
-        office = k % 10 < 7
+        office = args.worlds == "office" or k % 10 < 7
         items.append(
             {
                 "world": "office" if office else ("clutter20_50" if k % 2 else "clutter25_100"),
@@ -238,6 +276,7 @@ def main(argv: list[str] | None = None) -> int:
                 "max_nodes": args.max_nodes,
                 "anytime_share": 0.05,
                 "wait_budget_s": args.correction_budget,
+                "replan_deadline_s": args.replan_deadline,
             }
         )
     runs: list[dict[str, Any]] = []

@@ -261,3 +261,13 @@ def test_replan_with_a_deadline_returns_a_start_that_can_go_somewhere() -> None:
     start = layer._virtual
     needed = [start, 0, 1, 2, 3]
     assert np.all(np.isfinite(layer.result().cost_matrix[np.ix_(needed, needed)]))
+
+
+def test_the_free_prefix_of_a_route_ends_where_the_robot_first_touches_the_obstacle() -> None:
+    from tasks.tpp.tour import _free_prefix
+
+    route = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
+    wall = _box("wall", 4.0, 2.0, 2.0, 0.2)  # across the second leg, y in [1.9, 2.1]
+    free = _free_prefix(route, [wall], 0.2, 0.01)
+    assert free == pytest.approx(4.0 + 1.7, abs=0.011)  # the disc (radius 0.2) touches at y = 1.7
+    assert _free_prefix(route, [_box("far", 10.0, 10.0, 1.0, 1.0)], 0.2, 0.01) == pytest.approx(8.0)
