@@ -18,6 +18,11 @@ atomically after every finished trial, so an interrupted sweep keeps every trial
 ``--resume`` reads such a report and runs only the trials it lacks (the same configuration).
 Trials run through robots.parallel (a local Dask cluster, ``--scheduler`` for an existing one,
 ``--serial`` in this process) with a progress bar on stderr.
+
+``--fork-etas`` (POSIX): one initial plan per seed instead of one per trial; the process forks
+after it, once per eta_a, one child at a time, so every eta_a starts from the very same trees
+(the initial plan dominates a trial: ~27 s of planning against a 6 s budget on clutter20_50)
+and the budget is spent by one child alone.  The report says which (``initial_plan``).
 """
 
 from __future__ import annotations
@@ -75,6 +80,71 @@ def run_trial(item: dict[str, Any]) -> dict[str, Any]:
         "nodes": motion.nodes,
         "curve": [[round(h.time_s, 3), _finite(h.cost)] for h in planner.history],
     }
+
+
+def run_seed(group: dict[str, Any]) -> list[dict[str, Any]]:
+    """The trials of one seed (``group["trials"]``, equal but for eta_a) from ONE initial plan:
+    after it the process forks once per trial, one child at a time; a child runs the anytime
+    phase and sends its row back through a pipe (module level for the Dask workers)."""
+    from ompl_ext.logs import set_ompl_log_level
+    from robots.generators import thesis_world
+    from tasks.tpp.anytime import AnytimeOptions, AnytimeTaskPlanner
+    from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
+
+    set_ompl_log_level("error")
+    _enable_faulthandler()
+    trials = group["trials"]
+    first = trials[0]
+    world = thesis_world(first["world"], landmarks=first["landmarks"], seed=first["world_seed"])
+    motion = ScratchMotionLayer(world, first["seed"], MotionOptions(connect_time_s=first["connect_cap_s"]))
+    started = time.perf_counter()
+    result = motion.plan()
+    initial_s = time.perf_counter() - started
+    if first["max_nodes"]:
+        motion.set_max_nodes(first["max_nodes"])
+    rows = []
+    for item in trials:
+        read_end, write_end = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: the anytime phase on the parent's trees, then exit at once
+            code = 1
+            try:
+                os.close(read_end)
+                planner = AnytimeTaskPlanner(
+                    motion, AnytimeOptions(eta_a=item["eta_a"], engine=item["engine"], seed=item["seed"])
+                )
+                initial = planner.query(result)
+                clock = time.perf_counter()
+                while time.perf_counter() - clock < item["budget_s"]:
+                    planner.improve(item["slice_s"])
+                row = {
+                    **item,
+                    "initial_planning_s": initial_s,
+                    "initial_all_connected": bool(result.all_connected),
+                    "initial_cost": _finite(initial.cost),
+                    "final_cost": _finite(planner.plan.cost),
+                    "replans": planner.replans,
+                    "task_time_s": planner.task_time_total_s,
+                    "nodes": motion.nodes,
+                    "curve": [[round(h.time_s, 3), _finite(h.cost)] for h in planner.history],
+                }
+                data = json.dumps(row).encode("utf-8")
+                with os.fdopen(write_end, "wb") as pipe:
+                    pipe.write(data)
+                code = 0
+            finally:
+                os._exit(code)
+        os.close(write_end)
+        with os.fdopen(read_end, "rb") as pipe:
+            data = pipe.read()
+        _, status = os.waitpid(pid, 0)
+        if status != 0 or not data:
+            raise RuntimeError(
+                f"bench_anytime: the forked trial (seed {item['seed']}, eta_a {item['eta_a']}) failed "
+                f"(wait status {status}, {len(data)} bytes of result)"
+            )
+        rows.append(json.loads(data))
+    return rows
 
 
 def _enable_faulthandler() -> None:
@@ -197,8 +267,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--max-nodes", type=int, default=3000, help="Multi-T-RRT* max_nodes (pruning N_max; 0: no pruning)"
     )
+    parser.add_argument(
+        "--fork-etas",
+        action="store_true",
+        help="one initial plan per seed, forked for every eta_a (POSIX; see the module doc)",
+    )
     add_engine_arguments(parser)
     args = parser.parse_args(argv)
+    if args.fork_etas and not hasattr(os, "fork"):
+        parser.error("--fork-etas: this platform has no os.fork")
     _enable_faulthandler()
     for flag, value, low in (
         ("--seeds", args.seeds, 1),
@@ -245,6 +322,7 @@ def main(argv: list[str] | None = None) -> int:
         "pruning": f"max_nodes={args.max_nodes}" if args.max_nodes else "none",
         "pruning_phase": "anytime phase only (the initial plan is made without pruning)",
         "connect_cap_s": args.connect_cap,
+        "initial_plan": "one per seed, forked for every eta_a" if args.fork_etas else "one per trial",
         "machine": {"cpus": os.cpu_count(), "note": "shared machine"},
     }
     runs = _resume(args.json_out, config) if args.resume else []
@@ -255,9 +333,15 @@ def main(argv: list[str] | None = None) -> int:
     write_json_atomic(args.json_out, _report(config, items, runs))
     options = engine_options_from_args(args, "anytime trials")
     try:
-        for _, result in iter_items(run_trial, todo, options):
-            runs.append(result)
-            write_json_atomic(args.json_out, _report(config, items, runs))
+        if args.fork_etas:
+            groups = [{"trials": [t for t in todo if t["seed"] == s]} for s in sorted({t["seed"] for t in todo})]
+            for _, rows in iter_items(run_seed, groups, options):
+                runs.extend(rows)
+                write_json_atomic(args.json_out, _report(config, items, runs))
+        else:
+            for _, result in iter_items(run_trial, todo, options):
+                runs.append(result)
+                write_json_atomic(args.json_out, _report(config, items, runs))
     except KeyboardInterrupt:
         print(
             f"bench_anytime: interrupted; {len(runs)} of {len(items)} trials kept in {args.json_out} "

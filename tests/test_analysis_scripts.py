@@ -148,3 +148,20 @@ def test_measure_frame_capture_tiny_run_matches_its_schema(tmp_path: Path) -> No
     data = json.loads(out.read_text())
     _validate(data, "measure_frame_capture")
     assert data["same_search"] and data["rounds"][0]["on"]["frames"] <= 5
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="--fork-etas needs os.fork")
+def test_bench_anytime_fork_etas_starts_every_eta_from_one_initial_plan(tmp_path: Path) -> None:
+    bench = _script("bench_anytime")
+    out = tmp_path / "forked.json"
+    assert bench.main([*ANYTIME, "--seeds", "1", "--etas", "0.8", "1.0", "--fork-etas", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    _validate(report, "bench_anytime")
+    assert report["complete"] and report["initial_plan"] == "one per seed, forked for every eta_a"
+    first, second = report["runs"]
+    assert {first["eta_a"], second["eta_a"]} == {0.8, 1.0}
+    # one initial plan: the same planning time and cost in both rows
+    assert first["initial_planning_s"] == second["initial_planning_s"]
+    assert first["initial_cost"] == second["initial_cost"]
+    for run in report["runs"]:
+        assert run["final_cost"] <= run["initial_cost"] + 1e-9
