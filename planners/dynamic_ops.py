@@ -83,12 +83,15 @@ def _world_changed(self: MultiTrrtStar) -> list[tuple[int, int]]:
     return self._assembler.world_changed(self._cost.segments, self._edges_valid)
 
 
-def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
+def repair(self: MultiTrrtStar, regions: ArrayLike, regrow_time_s: float | None = None) -> RepairReport:
     """Repair every tree after the validity checker changed inside ``regions`` (Algorithm 3).
 
     ``regions``: float64 (k, 2, d) axis-aligned boxes [low, high] in state space (a single
-    (2, d) box is accepted).  Afterwards :meth:`result` holds the repaired cost matrix and
-    paths (``inf`` / no path where the trees hold no valid one).
+    (2, d) box is accepted).  ``regrow_time_s``: budget (s) of the re-growth of the pairs the
+    repair cut (None: the options' ``regrow_time_s``; 0: none, e.g. a caller with a deadline
+    that re-grows the pairs it needs itself with :func:`planners.regrowth.regrow`).  Afterwards
+    :meth:`result` holds the repaired cost matrix and paths (``inf`` / no path where the trees
+    hold no valid one).
     """
     ctx = self._require_context("repair")
     low, high = space_bounds(self.getSpaceInformation())
@@ -102,9 +105,7 @@ def repair(self: MultiTrrtStar, regions: ArrayLike) -> RepairReport:
     if self.options.max_nodes:
         ctx.best_pair_cost = self._pair_tree_costs()
     # re-growth: the pairs the rewire queue left without a path, within the options' budget
-    grown = regrow(self, boxes, disconnected_pairs(self))
-    if self.options.max_nodes and grown.iterations:
-        ctx.best_pair_cost = self._pair_tree_costs()
+    grown = regrow(self, boxes, disconnected_pairs(self), regrow_time_s)
     report = RepairReport(
         invalidated_nodes=fixed.invalidated_nodes,
         invalidated_edges=fixed.invalidated_edges,
@@ -136,6 +137,7 @@ def local_path_correction(
     robot_state: ArrayLike,
     regions: ArrayLike | None = None,
     old_path: ArrayLike | None = None,
+    deadline_s: float | None = None,
 ) -> PathCorrection:
     """Algorithm 2: merge the pair's trees into one rooted at the goal, insert the robot, new path.
 
@@ -144,7 +146,10 @@ def local_path_correction(
     they are.  None: the trees are taken as valid for the current checker (e.g. right
     after :meth:`repair`).  ``old_path`` (N, d): the path being executed (default: the
     pair's current best path); its cost from the robot's configuration is ``old_cost``.
+    ``deadline_s``: seconds from now the short growth of the merged tree (when it does not reach
+    the robot) stops at, besides its ``correction_grow_time_s`` (None: that budget only).
     """
+    deadline = time.perf_counter() + deadline_s if deadline_s is not None else float("inf")
     ctx = self._require_context("local_path_correction")
     i = self._check_landmark(start_landmark, "start_landmark")
     j = self._check_landmark(goal_landmark, "goal_landmark")
@@ -166,7 +171,7 @@ def local_path_correction(
             return states
         return shortcut_path(states, self._cost.segments, self._edges_valid, ShortcutOptions()).states
 
-    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng)
+    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng, deadline)
 
 
 def add_virtual_landmark(self: MultiTrrtStar, state: ArrayLike) -> int:
