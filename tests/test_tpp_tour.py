@@ -116,6 +116,9 @@ def test_bad_input_gives_clear_errors(tmp_path: Path) -> None:
     assert main(["tour", str(world_file), "--unknown", str(bad), "--json", str(out)]) == 2
     assert main(["tour", str(world_file), "--engine", "metric-ff", "--json", str(out)]) == 2
     assert main(["tour", str(tmp_path / "missing.yaml"), "--json", str(out)]) == 2
+    assert main(["tour", str(world_file), "--wait-budget", "-1", "--json", str(out)]) == 2
+    assert main(["tour", str(world_file), "--replan-deadline", "0", "--json", str(out)]) == 2
+    assert main(["tour", str(world_file), "--replan-deadline", "nan", "--json", str(out)]) == 2
     assert not out.exists()
 
 
@@ -141,6 +144,10 @@ def test_tour_command_writes_the_contract(tmp_path: Path) -> None:
             "scratch",
             "--seed",
             "2",
+            "--wait-budget",
+            "0.25",
+            "--replan-deadline",
+            "0.4",
             "--json",
             str(out),
         ]
@@ -153,6 +160,7 @@ def test_tour_command_writes_the_contract(tmp_path: Path) -> None:
     jsonschema.validate(data, load_schema("tour.schema.json"))
     assert code == 0 and data["status"] == "COMPLETED" and data["motion_layer"] == "scratch"
     assert data["planner_status"] == "EXACT_SOLUTION"
+    assert data["wait_budget_s"] == 0.25 and data["replan_deadline_s"] == 0.4
     for key in (
         "task_plan",
         "executed_order",

@@ -52,6 +52,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         default="da-tpp",
         help="from-scratch: every event is a global re-plan, robot stopped (baseline (a))",
     )
+    parser.add_argument(
+        "--wait-budget",
+        type=float,
+        default=0.5,
+        help="deadline of a global re-plan while the robot stands still (s; TourOptions.wait_budget_s)",
+    )
+    parser.add_argument(
+        "--replan-deadline",
+        type=float,
+        default=0.5,
+        help="longest deadline of a global re-plan while the robot drives on (s; the virtual landmark "
+        "is placed at most this far ahead; TourOptions.replan_deadline_s)",
+    )
     parser.add_argument("--no-anytime", action="store_true", help="no tree expansion between events")
     parser.add_argument("--no-hindsight", action="store_true", help="skip the plan made knowing every obstacle")
     parser.add_argument("--connect-time", type=float, default=60.0, help="time cap of a Multi-T-RRT* (re-)plan (s)")
@@ -130,6 +143,13 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"{flag}: only with --gif (the animation it sets up)")
         if value is not None and not low <= value <= high:
             raise InvalidInputError(f"{flag}: expected an integer in {low}..{high}, got {value}")
+    for flag, seconds, zero_allowed in (
+        ("--wait-budget", args.wait_budget, True),
+        ("--replan-deadline", args.replan_deadline, False),
+    ):
+        if not (math.isfinite(seconds) and (seconds >= 0 if zero_allowed else seconds > 0)):
+            bound = ">= 0" if zero_allowed else "> 0"
+            raise InvalidInputError(f"{flag}: expected a finite time {bound} s, got {seconds}")
     assert json_path is not None  # --json is required by the parser
     world = _world(args)
     if args.unknown:
@@ -147,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
         fov_deg=args.fov,
         policy=args.policy,
         anytime=not args.no_anytime,
+        wait_budget_s=args.wait_budget,
+        replan_deadline_s=args.replan_deadline,
         seed=args.seed,
     )
     motion_options = MotionOptions(connect_time_s=args.connect_time, range=0.025 * float(max(world.extent)))
@@ -156,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         result.hindsight_length = hindsight_length(world, args.seed, motion_options, args.engine)
     data = result.to_json()
     data.update(world=world.name, motion_layer=layer_name, policy=args.policy, engine=args.engine, seed=args.seed)
+    data.update(wait_budget_s=options.wait_budget_s, replan_deadline_s=options.replan_deadline_s)
     ok = result.status == "COMPLETED" and result.collisions == 0 and not math.isnan(result.executed_length)
     # OMPL's vocabulary: a completed collision-free tour is exact, an incomplete one approximate
     data["planner_status"] = "EXACT_SOLUTION" if ok else "APPROXIMATE_SOLUTION"
