@@ -13,7 +13,11 @@ configurations for the final order and Eq. 6.3 in closed form), robotsp, tsp (k 
 settings).
 
 A plan with a failed (or unverified) segment is ``partial``: it is left out of every ratio, not
-compared as if complete, and listed under ``summary.left_out``.  Cases are work items through
+compared as if complete, and listed under ``summary.left_out``.  A move that cannot be planned is
+first recovered the same way for every method (``tasks.rtsp.recovery``: other postures of its
+point from where the arm is, the rest of the tour re-planned by the method's own stages); a point
+no posture reaches is left unreached (``motion_unreached``), and two plans are compared only when
+they left out the same points.  Cases are work items through
 robots.parallel (one at a time by default: planning times are compared); the JSON is rewritten
 after every case.
 
@@ -203,6 +207,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             )
             continue
         planning = res.planning_time_s + t_ik
+        recovery = res.extra.get("posture_recovery") or {}
         breakdown = dict(res.breakdown_s)
         breakdown["ik"] = t_ik
         row = {
@@ -225,13 +230,22 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "segments": res.extra.get("segments", {}),
             "unverified": sum(1 for s in res.segments if s.status != "failed" and not s.verified),
             "lower_bound_s": bound,
+            # points with IK solutions that no move reached (tasks.rtsp.recovery), and the recoveries
+            "motion_unreached": list(recovery.get("unreached", [])),
+            "posture_recovery": {k: v for k, v in recovery.items() if k != "records"},
         }
         rows.append(row)
         exe = "-" if row["execution_time_s"] is None else f"{row['execution_time_s']:.2f}"
         print(
             f"  {label:>16} {cell.arm.name:>6} n={pts.shape[0]:<5} {method:>12}: exec {exe:>8} s  "
             f"(est {res.estimated_cost:6.2f})  plan {planning:7.2f} s  reached {res.points_reached:5d}  "
-            f"k {res.clusters:2d}  {res.status} {row['segments']}",
+            f"k {res.clusters:2d}  {res.status} {row['segments']}"
+            + (
+                f"  recovered {recovery.get('recovered', 0)}/{recovery.get('failed_moves', 0)} moves, "
+                f"unreached {row['motion_unreached']}"
+                if recovery.get("failed_moves")
+                else ""
+            ),
             flush=True,
         )
     return rows
@@ -249,6 +263,13 @@ def comparable(row: dict[str, Any] | None) -> bool:
     return row is not None and row.get("status") in COMPARABLE_STATUSES
 
 
+def same_points(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two runs of a case visited the same points: a point no move reached (posture
+    recovery left it unreached) is left out of that plan, so two plans are compared only when
+    they left out the same points."""
+    return sorted(a.get("motion_unreached") or []) == sorted(b.get("motion_unreached") or [])
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Ratios of both Cluster-RTSP variants to RoboTSP and TSP per case, and their medians per cell.
 
@@ -263,11 +284,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         entry: dict[str, Any] = {"cell": cell, "robot": robot, "points": n}
         for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_"), ("alternating", "alternating_")):
             c = by.get(mine)
-            if not comparable(c):
+            if c is None or not comparable(c):
                 continue
             for other in ("robotsp", "tsp"):
                 o = by.get(other)
-                if not comparable(o):
+                if o is None or not comparable(o) or not same_points(c, o):
                     continue
                 for metric in (key, "estimated_time_s", "planning_time_s", "planning_time_excl_ik_s"):
                     if c.get(metric) is not None and o.get(metric):

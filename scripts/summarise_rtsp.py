@@ -12,7 +12,10 @@ can.
 Only complete plans are compared: a ``partial`` plan (a failed or unverified segment), a
 ``failed`` plan or an ``error`` is LEFT OUT (its case gives no ratio for that method in that
 file; when RoboTSP's plan is the incomplete one, the whole case is left out of that file), never
-charged as if complete.  Every left-out run is listed under ``left_out`` with its status.
+charged as if complete.  Every left-out run is listed under ``left_out`` with its status.  Two
+complete plans are compared only when they visited the same points: a point with IK solutions
+that no move reached (``motion_unreached``, left out by the posture recovery of
+``tasks.rtsp.recovery``) must be left out of both.
 
     python scripts/summarise_rtsp.py cells_s0.json cells_s1.json cells_s2.json --json summary.json
 """
@@ -42,6 +45,12 @@ def comparable(run: dict[str, Any]) -> bool:
     return run.get("status") in COMPARABLE_STATUSES
 
 
+def same_points(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two runs of a case visited the same points (a point no move reached - left
+    unreached by the posture recovery, ``motion_unreached`` - is not in its plan)."""
+    return sorted(a.get("motion_unreached") or []) == sorted(b.get("motion_unreached") or [])
+
+
 def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str, int], dict[str, float]]:
     """``{(cell, robot, points): {method: value / robotsp value}}`` for one run file.
 
@@ -57,7 +66,12 @@ def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str,
         base = methods.get("robotsp", {}).get(metric)
         if not base:
             continue
-        ratios = {m: float(r[metric]) / float(base) for m, r in methods.items() if r.get(metric) and m != "robotsp"}
+        robo = methods["robotsp"]
+        ratios = {
+            m: float(r[metric]) / float(base)
+            for m, r in methods.items()
+            if r.get(metric) and m != "robotsp" and same_points(r, robo)
+        }
         bound = next((r.get("lower_bound_s") for r in methods.values() if r.get("lower_bound_s")), None)
         if metric == "execution_time_s" and bound:
             ratios[LOWER_BOUND] = float(bound) / float(base)

@@ -7,7 +7,6 @@ configuration: re-planning one cluster), :func:`plan_return_motion` the move hom
 
 from __future__ import annotations
 
-import itertools
 import logging
 import time
 from collections.abc import Callable
@@ -18,7 +17,8 @@ from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
 from tasks.rtsp.motion import SegmentPlanner
-from tasks.rtsp.plan import ClusterMotion, RTSPPlan
+from tasks.rtsp.plan import ClusterMotion, ClusterTour, RTSPPlan
+from tasks.rtsp.recovery import TourContext, plan_tour_motions, recovery_planner
 from tasks.rtsp.result import SegmentResult
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "plan_motions",
     "plan_return_motion",
     "seed_ompl_once",
+    "tour_context",
 ]
 
 log = logging.getLogger(__name__)
@@ -77,6 +78,29 @@ def entry_configuration(plan: RTSPPlan, cluster_id: int) -> FloatArray:
     return np.asarray(tour.configurations[-1], dtype=np.float64).copy()
 
 
+def tour_context(plan: RTSPPlan, cluster_id: int, points: Any) -> TourContext:
+    """The :class:`~tasks.rtsp.recovery.TourContext` of ``points`` (requested-point indices of
+    ``cluster_id``, local index = position in ``points``): what a posture recovery needs to
+    re-plan the rest of the cluster's tour."""
+    if plan.ik_sets is None or plan.global_tour is None:
+        raise InvalidInputError("the plan has no IK stage or global tour yet")
+    pts = np.asarray(points, dtype=np.intp)
+    exit_point = int(plan.global_tour.exit_points[_position(plan, cluster_id)])
+    single = plan.global_tour.cluster_order.size == 1  # one cluster: the tour ends at home
+    exits = [] if single else np.flatnonzero(pts == exit_point).tolist()
+    return TourContext(
+        pts,
+        tuple(np.asarray(plan.ik_sets[int(p)], dtype=np.float64) for p in pts),
+        plan.options.method,
+        int(exits[0]) if exits else -1,
+        plan.joint_weights,
+        plan.velocity_limits,
+        plan.acceleration_limits,
+        plan.home,
+        plan.options,
+    )
+
+
 def plan_cluster_motions(
     plan: RTSPPlan,
     cluster_id: int,
@@ -84,10 +108,15 @@ def plan_cluster_motions(
     *,
     start_configuration: FloatArray | None = None,
     on_segment: Callable[[SegmentResult], None] | None = None,
+    recovery: SegmentPlanner | None = None,
 ) -> ClusterMotion:
     """Stage 6 for one cluster: its entry move (from ``start_configuration``, default
     :func:`entry_configuration`) and one move per next point of its tour; ``on_segment`` is
-    called after each."""
+    called after each.  A move that fails is recovered (:mod:`tasks.rtsp.recovery`, at most the
+    options' ``recovery_postures`` other postures, planned by ``recovery``, default
+    :func:`~tasks.rtsp.recovery.recovery_planner`): the cluster's tour is then stored with the
+    re-chosen rows and order, without the points left unreached, and the records kept in the
+    motion."""
     tour = plan.cluster_tours.get(cluster_id)
     if tour is None:
         raise InvalidInputError(f"cluster {cluster_id} has no tour yet (run plan_cluster_tour first)")
@@ -97,12 +126,25 @@ def plan_cluster_motions(
         else np.asarray(start_configuration, np.float64)
     )
     t0 = time.perf_counter()
-    segments: list[SegmentResult] = []
-    for a, b in itertools.pairwise(np.vstack([start[None, :], tour.configurations])):
-        segments.append(planner.plan(a, b))
-        if on_segment is not None:
-            on_segment(segments[-1])
-    motion = ClusterMotion(cluster_id, start, tuple(segments), time.perf_counter() - t0)
+    opts = plan.options
+    if recovery is None and opts.recovery_postures > 0:
+        recovery = recovery_planner(planner, opts)
+    context = tour_context(plan, cluster_id, tour.points)
+    moves = plan_tour_motions(
+        planner,
+        start,
+        context,
+        np.arange(tour.points.size, dtype=np.intp),
+        tour.choice,
+        postures=opts.recovery_postures,
+        recovery=recovery,
+        on_segment=on_segment,
+    )
+    if moves.recoveries:
+        plan.cluster_tours[cluster_id] = ClusterTour(
+            cluster_id, tour.points[moves.order], moves.rows, moves.configurations, tour.start_configuration
+        )
+    motion = ClusterMotion(cluster_id, start, moves.segments, time.perf_counter() - t0, moves.recoveries)
     plan.motions[cluster_id] = motion
     return motion
 
@@ -125,6 +167,7 @@ def plan_motions(plan: RTSPPlan, model: Any, checker: Any, progress: ProgressCal
     ``motion_planning`` and ``parameterisation`` seconds of the breakdown are their sums."""
     seed_ompl_once(plan.options.seed)
     planner = SegmentPlanner(model, checker, plan.options.motion)
+    recovery = recovery_planner(planner, plan.options) if plan.options.recovery_postures > 0 else None
     total = plan.sequence().size + 1
     done = [0]
 
@@ -136,8 +179,11 @@ def plan_motions(plan: RTSPPlan, model: Any, checker: Any, progress: ProgressCal
     if progress is not None:
         progress("motion_planning", 0, total)
     for c in plan.visit_order():
-        plan_cluster_motions(plan, c, planner, on_segment=tick)
+        plan_cluster_motions(plan, c, planner, on_segment=tick, recovery=recovery)
     tick(plan_return_motion(plan, planner))
     segments = plan.segments()
-    plan.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments)
+    # the failed moves and the recoveries' candidate moves are motion planning too
+    plan.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments) + sum(
+        r.planning_time_s for r in plan.recoveries()
+    )
     plan.breakdown_s["parameterisation"] = sum(s.parameterisation_time_s for s in segments)

@@ -42,7 +42,11 @@ class ClusterRTSP:
     ``"extended"`` (the closed form's branches plus the extra turns of joints spanning more than
     2 pi: our extension, up to 184 KR6 solutions per point) or ``"thesis"``
     (:data:`robots.arm.ik.THESIS_IK`: 8 branches per yaw sample at their principal values, up to
-    96 per point, as the thesis); ``seed``.
+    96 per point, as the thesis); ``recovery_postures``: when a move cannot be planned, at most
+    this many other postures of its point tried from the arm's configuration before the point is
+    left unreached, the rest of the tour re-planned from the one reached
+    (:mod:`tasks.rtsp.recovery`; 0: off, the failed move is kept and the plan is partial);
+    ``recovery_time_limit``: the time (s) of the candidates' retreat attempt; ``seed``.
     """
 
     method: MethodName = "cluster-rtsp"
@@ -64,6 +68,8 @@ class ClusterRTSP:
     yaw_step: float | None = None
     standoff: float | None = None
     ik_sampling: str = "extended"
+    recovery_postures: int = 4
+    recovery_time_limit: float = 1.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -78,6 +84,10 @@ class ClusterRTSP:
             raise InvalidInputError(f"yaw_step must lie in (0, 2 pi], got {self.yaw_step}")
         if self.standoff is not None and not (math.isfinite(self.standoff) and self.standoff >= 0):
             raise InvalidInputError(f"standoff must be >= 0, got {self.standoff}")
+        if self.recovery_postures < 0:
+            raise InvalidInputError(f"recovery_postures must be >= 0, got {self.recovery_postures}")
+        if not (math.isfinite(self.recovery_time_limit) and self.recovery_time_limit > 0):
+            raise InvalidInputError(f"recovery_time_limit must be > 0 s, got {self.recovery_time_limit}")
         # the nested option classes validate method, solver, metric, b_s/b_0, k bounds, k
         self.sequencing_options()
 

@@ -32,7 +32,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -52,6 +52,7 @@ from tasks.rtsp.stages import (
     plan_cluster_tour,
     plan_global_tour,
     solve_ik,
+    tour_context,
 )
 from tasks.rtsp.subtasks import ExecutionQueue, SubTask, SubTaskPool, SubTaskResult
 
@@ -179,7 +180,22 @@ def _subtasks(plan: RTSPPlan) -> list[SubTask]:
             entry = local[index[int(plan.global_tour.entry_points[t])]]
             exit_ = local[index[int(plan.global_tour.exit_points[t])]]
         block = np.ascontiguousarray(dist[np.ix_(nodes, nodes)])
-        tasks.append(SubTask(t, c, configs, block, entry, exit_, start, plan.home, t == len(order) - 1, plan.options))
+        tasks.append(
+            SubTask(
+                t,
+                c,
+                configs,
+                block,
+                entry,
+                exit_,
+                start,
+                plan.home,
+                t == len(order) - 1,
+                plan.options,
+                context=tour_context(plan, c, plan.reached[members]),
+                rows=plan.assignment.choice[members],
+            )
+        )
         if not single:
             start = configs[exit_].copy()
     return tasks
@@ -200,10 +216,25 @@ def _chunked_subtasks(plan: RTSPPlan, size: int) -> list[SubTask]:
         local_of = {int(k): j for j, k in enumerate(members)}
         local = np.array([local_of[index[int(p)]] for p in tour.points], dtype=np.intp)
         pieces = [local[i : i + size] for i in range(0, local.size, size)]
+        context = tour_context(plan, c, plan.reached[members])
         for k, piece in enumerate(pieces):
             last = t == len(order) - 1 and k == len(pieces) - 1
             tasks.append(
-                SubTask(len(tasks), c, configs, None, -1, -1, start, plan.home, last, plan.options, order=piece)
+                SubTask(
+                    len(tasks),
+                    c,
+                    configs,
+                    None,
+                    -1,
+                    -1,
+                    start,
+                    plan.home,
+                    last,
+                    plan.options,
+                    order=piece,
+                    context=context,
+                    rows=plan.assignment.choice[members],
+                )
             )
             start = configs[piece[-1]].copy()
     return tasks
@@ -269,6 +300,7 @@ def plan_partial(
     idle = 0.0
     reached_positions = {c: np.flatnonzero(staged.clusters.labels == c) for c in staged.visit_order()}  # type: ignore[union-attr]
     done = 0
+    restarts = 0
     try:
         while (item := queue.next()) is not None:
             sub, arrival = item
@@ -282,6 +314,15 @@ def plan_partial(
                     commands.append((t, seg))
                 t += seg.duration_s
             clock = t
+            following = sub.position + 1
+            if following < len(tasks):
+                # a posture recovery moved this sub-task's last configuration (or left its last
+                # point unreached): the next one is planned again from where the arm really is
+                end = sub.end_configuration(tasks[sub.position])
+                if not np.array_equal(end, tasks[following].start):
+                    tasks[following] = replace(tasks[following], start=end.copy())
+                    queue.restart(following, pool.submit(tasks[following]))
+                    restarts += 1
             parts.setdefault(sub.cluster, []).append(sub)
             if len(parts[sub.cluster]) == chunks[sub.cluster]:
                 _store(
@@ -323,9 +364,11 @@ def plan_partial(
         c = queue.failed.cluster
         _store(staged, _joined([*parts.get(c, []), queue.failed]), reached_positions[c], _first_start(tasks, c))
     segments = staged.segments()
-    staged.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments)
+    staged.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments) + sum(
+        r.planning_time_s for r in staged.recoveries()
+    )
     staged.breakdown_s["parameterisation"] = sum(s.parameterisation_time_s for s in segments)
-    result = staged.to_result(planning_wall, {"partial": True})
+    result = staged.to_result(planning_wall, {"partial": True, "restarted_subtasks": restarts})
     if queue.failed is not None:
         result = _with_status(
             result,
@@ -357,8 +400,17 @@ def _joined(results: list[SubTaskResult]) -> SubTaskResult:
     order = np.concatenate([r.order for r in results]).astype(np.intp)
     segments = tuple(seg for r in results for seg in r.segments)
     first = results[0]
+    with_rows = all(r.rows is not None and r.configurations is not None for r in results)
     return SubTaskResult(
-        first.position, first.cluster, order, segments, sum(r.planning_time_s for r in results), first.attempt
+        first.position,
+        first.cluster,
+        order,
+        segments,
+        sum(r.planning_time_s for r in results),
+        first.attempt,
+        np.concatenate([r.rows for r in results]).astype(np.intp) if with_rows else None,  # type: ignore[misc]
+        np.vstack([r.configurations for r in results]) if with_rows else None,  # type: ignore[misc]
+        tuple(rec for r in results for rec in r.recoveries),
     )
 
 
@@ -391,11 +443,11 @@ def _store(plan: RTSPPlan, sub: SubTaskResult, members: IntArray, start: FloatAr
     plan.cluster_tours[sub.cluster] = ClusterTour(
         sub.cluster,
         plan.reached[positions].astype(np.intp),
-        plan.assignment.choice[positions],
-        plan.assignment.configurations[positions],
+        plan.assignment.choice[positions] if sub.rows is None else sub.rows,
+        plan.assignment.configurations[positions] if sub.configurations is None else sub.configurations,
     )
     inner = sub.segments[: positions.size]
-    plan.motions[sub.cluster] = ClusterMotion(sub.cluster, start, tuple(inner), sub.planning_time_s)
+    plan.motions[sub.cluster] = ClusterMotion(sub.cluster, start, tuple(inner), sub.planning_time_s, sub.recoveries)
     if len(sub.segments) > positions.size:
         plan.return_segment = sub.segments[-1]
     if plan.global_tour is not None and plan.global_tour.cluster_order.size == 1 and positions.size:

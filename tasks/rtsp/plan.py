@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from robots.errors import InvalidInputError
 from tasks.rtsp.motion import MotionOptions
 from tasks.rtsp.options import ClusterRTSP
+from tasks.rtsp.recovery import PostureRecovery
 from tasks.rtsp.result import STAGES, RTSPResult, SegmentResult
 
 __all__ = [
@@ -103,12 +104,15 @@ class ClusterTour:
 @dataclass(frozen=True)
 class ClusterMotion:
     """Stage 6, one cluster: ``segments[0]`` the entry move from ``start_configuration`` to the
-    first point, then one move per next point; ``planning_time_s`` the wall time of all of them."""
+    first point, then one move per next point; ``planning_time_s`` the wall time of all of them;
+    ``recoveries`` the failed moves and how each was recovered (:mod:`tasks.rtsp.recovery`: the
+    cluster's tour then holds the re-chosen rows, without the points left unreached)."""
 
     cluster: int
     start_configuration: FloatArray
     segments: tuple[SegmentResult, ...]
     planning_time_s: float
+    recoveries: tuple[PostureRecovery, ...] = ()
 
     @property
     def verified(self) -> bool:
@@ -240,6 +244,27 @@ class RTSPPlan:
             out.append(self.return_segment)
         return tuple(out)
 
+    def recoveries(self) -> tuple[PostureRecovery, ...]:
+        """Every posture recovery of the motion stage, in execution order."""
+        return tuple(r for c in self.visit_order() if c in self.motions for r in self.motions[c].recoveries)
+
+    def motion_unreached(self) -> IntArray:
+        """Requested-point indices with IK solutions of which no move reached any posture tried."""
+        return np.array(sorted(r.point for r in self.recoveries() if not r.recovered), dtype=np.intp)
+
+    def recovery_summary(self) -> dict[str, Any]:
+        """The recoveries in short: how many moves failed and were recovered, the points re-chosen
+        (their IK row changed) and the points left unreached; every record."""
+        recs = self.recoveries()
+        return {
+            "failed_moves": len(recs),
+            "recovered": sum(r.recovered for r in recs),
+            "unreached": self.motion_unreached().tolist(),
+            "rechosen_points": sorted({p for r in recs for p in (r.point, *r.rechosen) if r.recovered}),
+            "planning_time_s": float(sum(r.planning_time_s for r in recs)),
+            "records": [r.to_dict() for r in recs],
+        }
+
     def to_result(self, planning_time_s: float, extra: dict[str, Any] | None = None) -> RTSPResult:
         """The :class:`RTSPResult` of the plan (``planning_time_s``: its wall time)."""
         from tasks.rtsp.metrics import time_metric_cost
@@ -255,6 +280,13 @@ class RTSPPlan:
             status = "success" if not failed and not unverified else "partial"
             if failed or unverified:
                 message = f"{len(failed)} segments failed, {len(unverified)} failed the independent check"
+        lost = self.motion_unreached() if opts.plan_motion else np.zeros(0, np.intp)
+        if lost.size:
+            note = (
+                f"{lost.size} points with IK solutions left unreached: no move reached any posture "
+                f"tried ({lost.tolist()})"
+            )
+            message = f"{message}; {note}" if message else note
         sizes = [np.shape(s)[0] for s in (self.ik_sets or [])]
         info: dict[str, Any] = {
             "ik_solutions": int(sum(sizes)),
@@ -266,13 +298,15 @@ class RTSPPlan:
             "joint_weights": self.joint_weights.tolist(),
             "home_point": self.home_point.tolist(),
             "ik_sampling": opts.ik_sampling,
+            "posture_recovery": self.recovery_summary() if opts.plan_motion else None,
         }
         info.update(extra or {})
         return RTSPResult(
             status=status,
             method=opts.method,
             points_requested=int(self.points.shape[0]),
-            unreachable=self.unreachable,
+            # without an IK solution, or (motion_unreached) with none a move reached
+            unreachable=np.union1d(self.unreachable, lost).astype(np.intp),
             sequence=self.sequence(),
             configurations=configs,
             labels=self.labels(),
@@ -332,6 +366,7 @@ class RTSPPlan:
                     "start_configuration": m.start_configuration.tolist(),
                     "planning_time_s": m.planning_time_s,
                     "segments": [_segment_to_dict(s) for s in m.segments],
+                    "recoveries": [r.to_dict() for r in m.recoveries],
                 }
                 for m in self.motions.values()
             ],
@@ -390,6 +425,7 @@ class RTSPPlan:
                 arr(m["start_configuration"]),
                 tuple(_segment_from_dict(s, d) for s in m["segments"]),
                 float(m["planning_time_s"]),
+                tuple(PostureRecovery.from_dict(r) for r in m.get("recoveries", ())),
             )
         if data["return_segment"] is not None:
             plan.return_segment = _segment_from_dict(data["return_segment"], d)

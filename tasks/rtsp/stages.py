@@ -47,6 +47,7 @@ from tasks.rtsp.motion_stages import (
     plan_motions,
     plan_return_motion,
     seed_ompl_once,
+    tour_context,
 )
 from tasks.rtsp.options import ClusterRTSP
 from tasks.rtsp.plan import Assignment, Clusters, ClusterTour, GlobalTour, RTSPPlan
@@ -70,6 +71,7 @@ __all__ = [
     "seed_ompl_once",
     "sequence",
     "solve_ik",
+    "tour_context",
 ]
 
 log = logging.getLogger(__name__)

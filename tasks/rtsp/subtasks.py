@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from robots.errors import InvalidInputError
 from tasks.rtsp.clustered_tsp import cluster_path
 from tasks.rtsp.options import ClusterRTSP
+from tasks.rtsp.recovery import PostureRecovery, TourContext
 from tasks.rtsp.result import SegmentResult
 
 __all__ = [
@@ -52,7 +53,9 @@ class SubTask:
     of the node matrix) from ``entry`` to ``exit`` (local indices; -1 / -1 with a single cluster:
     a closed tour through home, whose node is then row m of ``distances``); ``start`` the
     configuration before it, ``home`` (d,) and ``return_home`` (the last sub-task also plans the
-    move home)."""
+    move home); ``context`` / ``rows`` the IK sets and the rows of ``configurations`` (aligned
+    with them) for the posture recovery of a failed move (None: no recovery, a failed move is
+    kept)."""
 
     position: int
     cluster: int
@@ -66,12 +69,16 @@ class SubTask:
     options: ClusterRTSP
     order: IntArray | None = None
     attempt: int = 0
+    context: TourContext | None = None
+    rows: IntArray | None = None
 
 
 @dataclass(frozen=True)
 class SubTaskResult:
-    """A planned sub-task: ``order`` local indices in visiting order, ``segments`` (entry move
-    first, the move home last when asked), ``planning_time_s`` the worker's wall time."""
+    """A planned sub-task: ``order`` local indices in visiting order (a point left unreached by
+    the posture recovery is not in it), ``segments`` (entry move first, the move home last when
+    asked), ``planning_time_s`` the worker's wall time; ``rows`` / ``configurations`` the IK row
+    and configuration of each visited point (None: the sub-task's own) and ``recoveries``."""
 
     position: int
     cluster: int
@@ -79,6 +86,15 @@ class SubTaskResult:
     segments: tuple[SegmentResult, ...]
     planning_time_s: float
     attempt: int
+    rows: IntArray | None = None
+    configurations: FloatArray | None = None
+    recoveries: tuple[PostureRecovery, ...] = ()
+
+    def end_configuration(self, task: SubTask) -> FloatArray:
+        """Where the arm is after this sub-task's last point (its start when it visited none)."""
+        if self.configurations is not None:
+            return self.configurations[-1] if self.configurations.shape[0] else task.start
+        return task.configurations[self.order[-1]] if self.order.size else task.start
 
     @property
     def verified(self) -> bool:
@@ -145,11 +161,46 @@ def plan_subtask(task: SubTask, planner: Any = None) -> SubTaskResult:
     else:
         assert task.distances is not None
         local = cluster_path(task.distances, np.arange(m), task.entry, task.exit, solver=opts.solver, seed=opts.seed)
+    if task.context is not None and task.rows is not None and opts.recovery_postures > 0:
+        from tasks.rtsp.recovery import plan_tour_motions
+
+        moves = plan_tour_motions(
+            planner,
+            task.start,
+            task.context,
+            local,
+            np.asarray(task.rows, dtype=np.intp)[local],
+            postures=opts.recovery_postures,
+            recovery=_recovery_planner(planner, opts),
+            home=task.home if task.return_home else None,
+        )
+        return SubTaskResult(
+            task.position,
+            task.cluster,
+            moves.order,
+            moves.segments,
+            time.perf_counter() - t0,
+            task.attempt,
+            moves.rows,
+            moves.configurations,
+            moves.recoveries,
+        )
     chain = np.vstack([task.start[None, :], task.configurations[local]])
     if task.return_home:
         chain = np.vstack([chain, task.home[None, :]])
     segments = tuple(planner.plan(a, b) for a, b in itertools.pairwise(chain))
     return SubTaskResult(task.position, task.cluster, local, segments, time.perf_counter() - t0, task.attempt)
+
+
+def _recovery_planner(planner: Any, options: ClusterRTSP) -> Any:
+    """The recovery's segment planner for ``planner`` (one per planner and time limit, kept)."""
+    from tasks.rtsp.recovery import recovery_planner
+
+    key = (id(planner), options.recovery_time_limit)
+    cache = _WORKER.setdefault("recovery", {})
+    if key not in cache:
+        cache[key] = (planner, recovery_planner(planner, options))  # the planner kept: its id stays its own
+    return cache[key][1]
 
 
 class SubTaskPool:
@@ -241,6 +292,17 @@ class ExecutionQueue:
                 self.failed = result
                 return None
             self.add(position, self._resubmit(position, self._attempts[position]))
+
+    def restart(self, position: int, future: cf.Future[SubTaskResult]) -> None:
+        """Replace the sub-task at ``position`` (not handed out yet) by a new plan of it, e.g. from
+        another start configuration: its earlier plan is cancelled or ignored, its retries reset."""
+        if position < self._next:
+            raise InvalidInputError(f"sub-task {position} was already handed out")
+        old = self._futures.get(position)
+        if old is not None:
+            old.cancel()
+        self._attempts[position] = 0
+        self.add(position, future)
 
     def cancel(self) -> None:
         """Cancel every sub-task not started yet (after a failure, or when the caller stops)."""
