@@ -210,6 +210,28 @@ def test_partial_plans_are_left_out_not_compared_as_complete(tmp_path: Path) -> 
     }
 
 
+def test_plans_that_left_out_other_points_are_not_compared(tmp_path: Path) -> None:
+    def row(method: str, execution: float, cell: str, unreached: list[int]) -> dict[str, Any]:
+        return {**_rtsp_row(method, "success", execution, cell=cell), "motion_unreached": unreached}
+
+    runs = [
+        row("robotsp", 20.0, "D", [4, 9]),
+        row("cluster-rtsp", 18.0, "D", [9, 4]),  # the same points left unreached: compared
+        row("cluster-rtsp+", 15.0, "D", [4]),  # one more point visited: another task, not compared
+    ]
+    bench = _script("bench_rtsp")
+    (case,) = bench.summarise(runs)["ratios"]
+    assert case["execution_time_s_vs_robotsp"] == pytest.approx(0.9)
+    assert not any(k.startswith("plus_") for k in case)
+    path = tmp_path / "rtsp_s0.json"
+    path.write_text(json.dumps({"runs": runs, "summary": bench.summarise(runs), "complete": True}))
+    _validate("bench_rtsp", json.loads(path.read_text()))
+    out = tmp_path / "summary.json"
+    assert _script("summarise_rtsp").main([str(path), "--json", str(out)]) == 0
+    methods = {m for c in json.loads(out.read_text())["execution_time_s"]["cases"] for m in c["median"]}
+    assert "cluster-rtsp" in methods and "cluster-rtsp+" not in methods
+
+
 def test_an_unwritable_json_path_exits_before_any_work(tmp_path: Path) -> None:
     bench = _script("bench_multigoal")
     with pytest.raises(SystemExit) as exit_info:

@@ -28,8 +28,8 @@ MOTION = MotionOptions(
 )
 
 POCKETS = ((0.9, 0.9, 0.2), (1.5, -0.9, 0.3))
-"""Configurations enclosed by a shell of obstacle: the first is one posture of point 0, the
-second the only... both postures of point 1 lie in pockets (see ``_task``)."""
+"""Configurations enclosed by a shell of obstacle: the first holds one posture of point 0, the
+second every solution of point 1 (see ``_task`` and ``pocket_ik``)."""
 
 
 class ShellChecker:
@@ -66,7 +66,8 @@ def shell_world(centres: tuple[tuple[float, float, float], ...]) -> tuple[Any, A
 def _task() -> tuple[np.ndarray, np.ndarray]:
     """Two groups of points; point 0 has a posture in a pocket, point 1 has only pocketed ones."""
     rng = np.random.default_rng(5)
-    pts = np.vstack([[0.5, 0.5, 0.2] + rng.normal(0, 0.08, (12, 3)), [-0.8, 1.0, -0.4] + rng.normal(0, 0.08, (12, 3))])
+    centres = np.array([[0.5, 0.5, 0.2], [-0.8, 1.0, -0.4]])
+    pts = np.vstack([c + rng.normal(0, 0.08, (12, 3)) for c in centres])
     pts[0] = POCKETS[0]
     pts[1] = POCKETS[1]
     return pts, np.tile([0.0, 0.0, 1.0], (pts.shape[0], 1))
@@ -77,10 +78,11 @@ def pocket_ik(model: Any, checker: Any, points: np.ndarray, normals: np.ndarray,
     turned by 0.5 rad for a third solution of the same posture); point 1's shifted posture is in
     the second pocket too."""
     out = []
+    shifts = np.array([[0.0, 0.0, 0.0], [0.0, 0.8, 0.0], [0.0, 0.8, 0.5]])
     for p in points:
-        sols = np.array([p, p + [0.0, 0.8, 0.0], p + [0.0, 0.8, 0.5]])
+        sols = p + shifts
         if np.allclose(p, POCKETS[1]):
-            sols = np.array([p, p + [0.0, 0.0, 0.05]])  # one posture, in the pocket
+            sols = p + np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.05]])  # one posture, in the pocket
         out.append(sols[checker.is_valid_batch(sols)])
     return out
 
