@@ -17,11 +17,14 @@ RRT-Connect), so planning longer does not help.  :func:`plan_tour_motions` then 
 3. when no posture is reached the point is left out of the tour and reported unreached (with
    the rows tried), and the arm goes on from where it is.
 
-Every configuration no move reached is remembered for the rest of the tour: a later target
-joined to one of them by a free straight move lies in the same unreachable component (else that
-one would be reachable through it), so it is not planned again - on cell D the points of one
-pocket come one after another in a tour, and each failed move costs the planner's whole budget
-(~16 s).  The record then names the point it was inferred from (``via``).
+Every target the full planner found no path to is remembered for the rest of the tour: a later
+target joined to one of them by a free straight move likely lies in the same unreachable
+component (else that one would be reachable through it), so it gets only the recovery planner's
+short attempt, and such other postures are skipped - on cell D the points of one pocket come one
+after another in a tour, and each failed move costs the planner's whole budget (~16 s).  A
+planner failure is not a proof (a hard move may fail where a path exists), so the inference only
+shortens the budget: the short attempt still reaches a target that is reachable after all.  The
+record names the points the inference came from (``via``).
 
 Every recovery is a :class:`PostureRecovery` record kept in the plan and the result.  The same
 function plans the serial pipeline's moves (:mod:`tasks.rtsp.motion_stages`) and the partial
@@ -31,7 +34,6 @@ planner's sub-tasks (:mod:`tasks.rtsp.subtasks`), so both plans stay equal.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -69,8 +71,8 @@ class PostureRecovery:
     postures the point has; ``rechosen`` the requested-point indices of the rest of the tour whose
     IK row changed in the re-plan; ``planning_time_s`` the wall time of the failed move and of the
     recovery (the accepted move's own time is in its segment); ``via`` the points whose
-    unreached configurations a free straight move joins to this point's unplanned ones (those
-    were not planned: they lie in the same unreachable component)."""
+    unreached configurations a free straight move joins to this point's (its target then had
+    the short attempt only, such other postures none: likely the same unreachable component)."""
 
     point: int
     failed_row: int
@@ -186,7 +188,7 @@ def posture_candidates(
 
 
 class _Unreached:
-    """Configurations no move of this tour reached, and the point of each."""
+    """Targets of this tour the full planner found no path to, and the point of each."""
 
     def __init__(self, checker: Any, resolution: float) -> None:
         self.checker = checker
@@ -283,9 +285,9 @@ def plan_tour_motions(
         target = sols[row_of[k]]
         via: list[int] = []
         source = dead.joined(target) if postures > 0 else -1
-        if source >= 0:  # in a component already known unreachable: not planned again
+        if source >= 0:  # likely in a component known unreachable: only the short attempt
             via.append(source)
-            segment = SegmentResult("failed", np.vstack([current, target]), math.nan, 0.0, 0.0, False)
+            segment = cand_planner.plan(current, target)
         else:
             segment = planner.plan(current, target)
         if not _ok(segment) and postures > 0:
@@ -305,8 +307,6 @@ def plan_tour_motions(
                 if _ok(attempt):
                     reached_row, segment = r, attempt
                     break
-                if attempt.status == "failed":
-                    dead.add(sols[r], point)
                 spent += attempt.planning_time_s + attempt.parameterisation_time_s
             record = PostureRecovery(
                 point, row_of[k], reached_row, tuple(tried), count, (), spent, tuple(sorted(set(via)))
