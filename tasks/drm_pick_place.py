@@ -47,7 +47,7 @@ from ompl_ext.arm import make_arm_space_information
 from ompl_ext.switchable import SwitchableChecker
 from planners.drm import DRM, DrmOptions
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
-from robots.arm.moving_obstacle import predicted_box
+from robots.arm.moving_obstacle import predicted_box, speed_envelope
 from robots.arm.online import OnlineTrajectoryGenerator
 from robots.arm.pick_place import PickPlaceScene
 from robots.arm.roadmap_store import Roadmap
@@ -82,6 +82,10 @@ class PickPlaceOptions:
     clock: str = "cpu"
     """What a re-plan's computation costs in simulated time: ``cpu``, the process's CPU time (a
     machine shared with other jobs stretches wall time, not CPU time), or ``wall``."""
+    compute_time: float | None = None
+    """When set (s), every camera cycle's computation is charged this long instead of its
+    measured ``clock`` time: a reproducible run (the same seed gives the same states), for
+    replaying a seed and for tests; the reaction times then report this charge."""
     horizon: float = 0.8
     """Prediction horizon (s) of a resting arm: an arm inside the volume the sensed box sweeps
     at its measured velocity over this time moves away (it covers a camera cycle, a re-plan and
@@ -112,6 +116,15 @@ class PickPlaceOptions:
     reaction_allowance: float = 0.1
     """Time (s) before an escape move starts (computation, switching), during which the box
     keeps moving: added to each escape check's time."""
+    speed_memory: float = 2.0
+    """How long (s) a sensed speed bounds the box's next one: the growth of the predicted volumes
+    (``turn_allowance``, ``danger_allowance``) uses the largest speed sensed over this time
+    (:func:`robots.arm.moving_obstacle.speed_envelope`), not the last one; a box stalled
+    against a wall of its walk moves on at full speed (measured: with the last speed only, arms
+    waiting next to a stalled box were hit in 7 of 100 UR5 runs)."""
+    escape_lift: tuple[float, ...] = (0.12, 0.25)
+    """Heights (m) by which the tool is raised in the lift escape candidates (straight up, and
+    up while moving 12 cm away from the box in the table plane; damped least-squares IK steps)."""
 
     def __post_init__(self) -> None:
         for name in ("control_period", "camera_period", "rollout_period", "switch_distance", "check_step", "max_time"):
@@ -129,12 +142,17 @@ class PickPlaceOptions:
             "turn_allowance",
             "danger_allowance",
             "reaction_allowance",
+            "speed_memory",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
+        if self.compute_time is not None and not (math.isfinite(self.compute_time) and self.compute_time >= 0):
+            raise InvalidInputError(f"compute_time must be >= 0 s or None, got {self.compute_time}")
         if self.clock not in ("cpu", "wall"):
             raise InvalidInputError(f"clock must be 'cpu' or 'wall', got {self.clock!r}")
+        if any(not (math.isfinite(h) and h >= 0) for h in self.escape_lift):
+            raise InvalidInputError(f"escape_lift heights must be >= 0 m, got {self.escape_lift}")
         if self.escape_candidates < 0:
             raise InvalidInputError(f"escape_candidates must be >= 0, got {self.escape_candidates}")
 
@@ -270,22 +288,25 @@ def run_pick_place(
         pose[:3, 3] = centre
         return pose
 
-    def swept_checker(centre: FloatArray, velocity: FloatArray, t0: float, t1: float) -> ArmCollisionChecker:
+    def swept_checker(
+        centre: FloatArray, velocity: FloatArray, bound: FloatArray, t0: float, t1: float
+    ) -> ArmCollisionChecker:
         """A checker (cell, self-collision) against the volume the box sweeps from t0 to t1 (s from
-        now) at its measured velocity, grown by ``time_margin`` and ``danger_allowance`` x its travel."""
-        speed = float(np.linalg.norm(velocity))
-        margin = opts.time_margin + opts.danger_allowance * speed * t1
+        now) at its measured velocity, grown by ``time_margin`` and ``danger_allowance`` x the
+        travel at its speed bound ``bound`` (3,)."""
+        margin = opts.time_margin + opts.danger_allowance * bound * t1
         swept = predicted_box(box.name, half, centre + velocity * t0, velocity, t1 - t0, margin)
         assert isinstance(swept.shape, Box)
         return checkers.get(np.asarray(swept.shape.half_extents), swept.pose, full=True)[0]
 
-    def first_hit(points: FloatArray, centre: FloatArray, velocity: FloatArray) -> float:
+    def first_hit(points: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray) -> float:
         """When (s from now) following ``points`` (the current configuration first) from the
         current state first touches the box along its predicted motion; inf when it stays clear
         for ``check_horizon`` s.  The executor's own generator is rolled out
         (:meth:`OnlineTrajectoryGenerator.rollout`; a single point: the arm stays there) and each
         predicted state checked against the box where it will be then (the time before a new
-        path starts added), grown by ``time_margin`` and ``turn_allowance`` x its travel."""
+        path starts added), grown by ``time_margin`` and ``turn_allowance`` x its travel at the
+        speed bound ``bound`` (3,)."""
         if len(points) > 1:
             ts, qs = gen.rollout(points[1:], opts.switch_distance, opts.check_horizon, opts.rollout_period)
             ts, qs = ts[1:], qs[1:]  # the current state is what it is
@@ -296,27 +317,48 @@ def run_pick_place(
             steps = math.ceil(opts.check_horizon / opts.rollout_period)
             ts = np.arange(1, steps + 1, dtype=np.float64) * opts.rollout_period
             qs = np.repeat(points[:1], ts.size, axis=0)
-        speed = float(np.linalg.norm(velocity))
-        checker, reach = checkers.get(half + opts.time_margin, box.pose, full=True)
+        checker, held = checkers.get(half + opts.time_margin, box.pose, full=True)
         for tau, q in zip(ts, qs, strict=True):
-            growth = opts.time_margin + opts.turn_allowance * speed * (tau + opts.reaction_allowance)
-            if np.any(half + growth > reach + 1e-9):
-                checker, reach = checkers.get(half + growth, box.pose, full=True)
+            growth = opts.time_margin + opts.turn_allowance * bound * (tau + opts.reaction_allowance)
+            if np.any(half + growth > held + 1e-9):
+                checker, held = checkers.get(half + growth, box.pose, full=True)
             checker.set_obstacle_pose(box.name, pose_at_centre(centre + velocity * (tau + opts.reaction_allowance)))
             if not checker.is_valid(q):
                 return float(tau)
         return math.inf
 
-    def timed_clear(points: FloatArray, centre: FloatArray, velocity: FloatArray) -> bool:
-        return math.isinf(first_hit(points, centre, velocity))
+    def timed_clear(points: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray) -> bool:
+        return math.isinf(first_hit(points, centre, velocity, bound))
 
-    def escape(q: FloatArray, centre: FloatArray, velocity: FloatArray) -> FloatArray | None:
+    def lifts(q: FloatArray, centre: FloatArray) -> FloatArray:
+        """Configurations with the tool raised by ``escape_lift`` (straight up, and up while moving
+        away from the box in the table plane): three damped least-squares steps on the TCP position."""
+        if not opts.escape_lift:
+            return np.zeros((0, q.size))
+        tcp = arm.fk(q)[:3, 3]
+        away = tcp[:2] - centre[:2]
+        away = away / max(float(np.linalg.norm(away)), 1e-9)
+        targets = [tcp + np.array([0.0, 0.0, h]) for h in opts.escape_lift]
+        targets += [tcp + np.array([0.12 * away[0], 0.12 * away[1], h]) for h in (0.0, *opts.escape_lift)]
+        goal = np.asarray(targets)
+        Q = np.repeat(q[None], len(goal), axis=0)
+        for _ in range(3):
+            poses, jac = arm.jacobian_batch(Q)
+            err = goal - poses[:, :3, 3]
+            Jv = jac[:, :3, :]
+            JJ = Jv @ Jv.transpose(0, 2, 1) + 1e-3 * np.eye(3)
+            Q = np.clip(
+                Q + (Jv.transpose(0, 2, 1) @ np.linalg.solve(JJ, err[:, :, None]))[:, :, 0], arm.lower, arm.upper
+            )
+        return np.asarray(Q, dtype=np.float64)
+
+    def escape(q: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray) -> FloatArray | None:
         """A configuration reached by a straight move that stays clear of the box along its
         predicted motion, and stays clear at rest there, for ``check_horizon`` s; candidates:
-        home, the nearest roadmap nodes outside the volume the box sweeps over ``horizon`` s and
-        seeded local moves.  None when no move is hit later than staying put."""
-        speed = float(np.linalg.norm(velocity))
-        margin = opts.time_margin + opts.turn_allowance * speed * opts.horizon
+        home, tool lifts (:func:`lifts`), the nearest roadmap nodes outside the volume the box
+        sweeps over ``horizon`` s and seeded local moves.  None when no move is hit later than
+        staying put."""
+        margin = opts.time_margin + opts.turn_allowance * bound * opts.horizon
         swept = predicted_box(box.name, half, centre, velocity, opts.horizon, margin)
         off = np.zeros(len(nodes), dtype=bool)
         off[roadmap.blocked([swept])[0]] = True  # nodes the swept volume's voxels touch
@@ -326,7 +368,7 @@ def run_pick_place(
         # the table is seldom a roadmap node); kept where the tool gets farther from the box,
         # nearest first
         local = np.clip(q + rng.uniform(-1.0, 1.0, (4 * opts.escape_candidates, q.size)), arm.lower, arm.upper)
-        pool = np.vstack([scene.cell.home[None], nodes[near], local])
+        pool = np.vstack([scene.cell.home[None], lifts(q, centre), nodes[near], local])
         pool = pool[sensed_full.is_valid_batch(pool)]  # clear of the box (grown) where it is now
         # most promising first: the joint chain far from where the box will be, a short move
         ahead = centre + velocity * opts.check_horizon
@@ -336,9 +378,9 @@ def run_pick_place(
         pool = pool[np.argsort(-score)][: opts.escape_candidates]
         # a move clear over the check horizon; else the one that is hit last, when that is later
         # than the box reaches the arm where it stands (the next camera cycle tries again)
-        best, best_hit = None, first_hit(q[None], centre, velocity)
+        best, best_hit = None, first_hit(q[None], centre, velocity, bound)
         for target in pool:
-            hit = first_hit(np.vstack([q, target]), centre, velocity)
+            hit = first_hit(np.vstack([q, target]), centre, velocity, bound)
             if math.isinf(hit):
                 return np.asarray(target, dtype=np.float64)
             if hit > best_hit + 1e-9:
@@ -359,6 +401,7 @@ def run_pick_place(
     escaping = False
     next_camera = 0.0
     previous: tuple[float, FloatArray] | None = None  # last sensing: time, box centre
+    sensed_velocities: list[tuple[float, FloatArray]] = []  # (time, velocity) over speed_memory
     pending: tuple[int, FloatArray, bool] | None = None  # (step of the first command, path, escape)
     step = 0
     steps = math.ceil(opts.max_time / opts.control_period)
@@ -375,15 +418,19 @@ def run_pick_place(
             centre = box.pose_at(t)[:3, 3].copy()  # the camera: the box at its true position
             velocity = np.zeros(3) if previous is None else (centre - previous[1]) / max(t - previous[0], 1e-9)
             previous = (t, centre)
+            sensed_velocities.append((t, velocity))
+            while sensed_velocities[0][0] < t - opts.speed_memory - 1e-9:
+                sensed_velocities.pop(0)
+            bound = speed_envelope([v for _t, v in sensed_velocities])
             for checker in (sensed_full, sensed_dynamic):
                 checker.set_obstacle_pose(box.name, pose_at_centre(centre))
-            in_danger = not swept_checker(centre, velocity, 0.0, opts.horizon).is_valid(q)
+            in_danger = not swept_checker(centre, velocity, bound, 0.0, opts.horizon).is_valid(q)
             remaining = np.vstack([q, waypoints[index:]])
             blocked = (
                 waiting
                 or in_danger
                 or _polyline_blocked(sensed_dynamic, q, waypoints[index:], opts.check_step)
-                or not timed_clear(remaining, centre, velocity)
+                or not timed_clear(remaining, centre, velocity, bound)
             )
             if blocked and pending is None:
                 sensed = Obstacle(box.name, grown.shape, pose_at_centre(centre))
@@ -394,19 +441,30 @@ def run_pick_place(
                     drm.options = replace(roadmap_only, fallback=False)
                 new = drm.query(q, goals[goal_index])
                 drm.options = roadmap_only
-                if new.ok and timed_clear(new.path, centre, velocity):
+                if new.ok and timed_clear(new.path, centre, velocity, bound):
                     out.fallbacks += int(new.fallback)
                     path = new.path[1:] if len(new.path) > 1 else new.path
                 elif in_danger or not waiting:
                     # the goal is out of reach now and the box is coming (or the arm is moving
                     # and would have to stop in its way): escape, do not wait
-                    target = escape(q, centre, velocity)
+                    target = escape(q, centre, velocity, bound)
                     if target is not None:
                         path, is_escape = target[None], True
                         out.escapes += 1
                     elif in_danger:
                         out.unescaped += 1
-                wall = clock() - t0
+                wall = clock() - t0 if opts.compute_time is None else opts.compute_time
+                if _log.isEnabledFor(logging.DEBUG):
+                    _log.debug(
+                        "t=%.3f danger=%s waiting=%s drm=%s escape=%s box=%s v=%s",
+                        t,
+                        in_danger,
+                        waiting,
+                        new.status,
+                        is_escape,
+                        np.round(centre, 3).tolist(),
+                        np.round(velocity, 2).tolist(),
+                    )
                 if path is not None:
                     delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
                     if not leg_start or is_escape:

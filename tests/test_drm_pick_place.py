@@ -114,3 +114,37 @@ def test_pick_place_gif_is_bounded(tmp_path) -> None:  # type: ignore[no-untyped
     assert len(drawn) >= len(picks)
     with pytest.raises(Exception, match="max_frames"):
         GifOptions(max_frames=1)
+
+
+def test_stalled_box_seed_that_hit_a_waiting_arm_is_now_clear(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # seed 23 on this roadmap, computations charged 10 ms (reproducible): with the last sensed
+    # speed only, the box stalled against a wall of its walk, the arm waiting next to it was not
+    # "in danger" and 81 executed states collided (session 7).  Every executed state is checked
+    # again here against the box at its true pose, by a checker of its own.
+    from robots.arm.collision import ArmCollisionChecker
+
+    scene = load_pick_place_scene("ur5", seed=23)
+    result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(compute_time=0.01), keep_states=True)
+    assert result.status == "done"
+    assert result.positions is not None and result.times is not None
+    truth = ArmCollisionChecker(scene.cell.arm, (*scene.cell.obstacles, scene.box))
+    hits = 0
+    for t, q in zip(result.times, result.positions, strict=True):
+        truth.set_obstacle_pose(scene.box.name, scene.box.pose_at(float(t)))
+        hits += int(not truth.is_valid(q))
+    assert hits == 0 and result.collisions == 0
+
+
+def test_speed_envelope_remembers_a_stalled_box() -> None:
+    from robots.arm.moving_obstacle import predicted_box, speed_envelope
+    from robots.world import Box
+
+    moving = np.array([[0.3, 0.0, 0.0], [0.2, 0.1, 0.01], [0.0, 0.0, 0.0]])  # stalled at the last sensing
+    bound = speed_envelope(moving)
+    assert np.allclose(bound, [0.3, 0.3, 0.01])
+    assert np.allclose(speed_envelope(np.zeros((0, 3))), 0.0)
+    swept = predicted_box("b", (0.1, 0.1, 0.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0, margin=bound)
+    assert isinstance(swept.shape, Box)
+    assert np.allclose(swept.shape.half_extents, [0.4, 0.4, 0.11])
+    with pytest.raises(Exception, match="margin"):
+        predicted_box("b", (0.1, 0.1, 0.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0, margin=(-1.0, 0.0, 0.0))
