@@ -289,6 +289,7 @@ class DRM(TampPlanner):
         self._tree = cKDTree(nodes)
         self._longest_edge = float(self._costs.max()) if self._costs.size else 1.0
         self._update_time = 0.0
+        self._labels: NDArray[np.int32] | None = None
         self._dynamic_checker: Any = None
         if self.options.velocity_limits is not None:
             import toppra  # noqa: F401  (a one-time ~1 s import: paid at setup, not by the first query)
@@ -343,6 +344,7 @@ class DRM(TampPlanner):
         self._invalid_edges = np.asarray(edges, dtype=np.int64)
         self._node_ok[self._invalid_nodes] = False
         self._edge_ok[self._invalid_edges] = False
+        self._labels = None  # component labels of the valid roadmap, computed when a query needs them
         self._update_time = time.perf_counter() - t0
         return int(self._invalid_nodes.size), int(self._invalid_edges.size)
 
@@ -439,11 +441,16 @@ class DRM(TampPlanner):
         roadmap_path: FloatArray | None = None
         dynamic = self._dynamic_checker
         bridges = 0
+        bridged: list[tuple[int, int]] = []
         attempts = opts.max_repairs + 2 * opts.insert_neighbours + 2
         while attempts > 0:
             attempts -= 1
             t0 = time.perf_counter()
-            found = astar(adjacency, edge_ok, heuristic, n, n + 1)
+            # A* fails only after exploring all the start reaches: skip it when the component
+            # labels already show that start and goal are apart (profiled: the exhaustive
+            # searches, repeated after every blocked connection, were a third of a failing query)
+            apart = not self._sides_meet(adjacency, edge_ok, bridged)
+            found = None if apart else astar(adjacency, edge_ok, heuristic, n, n + 1)
             breakdown["search"] += time.perf_counter() - t0
             if found is None:
                 # the valid graph is split between start and goal: bridge it (checked online)
@@ -462,6 +469,7 @@ class DRM(TampPlanner):
                 self._touched.extend(w for w in (u, v) if w < n)
                 edge_ok[eid] = True
                 checked.add(eid)
+                bridged.append((u, v))
                 attempts += 1
                 continue
             seq = found[0]
@@ -494,6 +502,7 @@ class DRM(TampPlanner):
                 if eid < e:  # a roadmap edge the mapping tolerance let through: off until the next update
                     self._edge_ok[eid] = False
                     self._invalid_edges = np.append(self._invalid_edges, eid)
+                    self._labels = None
                     logger.info("DRM: the dense check rejected roadmap edge %d; searching again", eid)
 
         fallback = False
@@ -581,6 +590,49 @@ class DRM(TampPlanner):
                 logger.debug("DRM: bridged %d -> %d (%.3f rad) after %d checks", u, v, dist[j], tried)
                 return u, v, float(dist[j])
         return None
+
+    def _roadmap_labels(self) -> NDArray[np.int32]:
+        """Connected-component labels of the roadmap nodes over the valid roadmap edges (cached
+        until the next update or a rejected edge)."""
+        if self._labels is None:
+            from scipy.sparse import coo_matrix
+            from scipy.sparse.csgraph import connected_components
+
+            n, e = len(self._nodes), len(self._edges)
+            valid = self._edges[self._edge_ok[:e]]
+            m = coo_matrix((np.ones(len(valid)), (valid[:, 0], valid[:, 1])), shape=(n, n))
+            self._labels = np.asarray(connected_components(m, directed=False)[1], dtype=np.int32)
+        return self._labels
+
+    def _sides_meet(
+        self, adjacency: list[list[tuple[int, int, float]]], edge_ok: list[bool], bridged: list[tuple[int, int]]
+    ) -> bool:
+        """Whether the usable connections of start and goal (and the bridges) reach a common
+        component of the valid roadmap: then A* can find a path, else it cannot."""
+        n = len(self._nodes)
+        labels = self._roadmap_labels()
+        start_links = [(v, eid) for v, eid, _c in adjacency[n] if edge_ok[eid]]
+        if any(v == n + 1 for v, _eid in start_links):
+            return True  # the direct move, unchecked yet
+
+        # components as vertices (start -1, goal -2), the query's edges between them
+        def tag(w: int) -> int:
+            return -1 if w == n else -2 if w == n + 1 else int(labels[w])
+
+        links: dict[int, set[int]] = {}
+        pairs = [(n, v) for v, _eid in start_links]
+        pairs += [(n + 1, v) for v, eid, _c in adjacency[n + 1] if edge_ok[eid]]
+        pairs += bridged
+        for a, b in pairs:
+            ta, tb = tag(a), tag(b)
+            links.setdefault(ta, set()).add(tb)
+            links.setdefault(tb, set()).add(ta)
+        seen, frontier = {-1}, [-1]
+        while frontier:
+            nxt = [w for u in frontier for w in links.get(u, ()) if w not in seen]
+            seen.update(nxt)
+            frontier = nxt
+        return -2 in seen
 
     def _components(self, adjacency: list[list[tuple[int, int, float]]], edge_ok: list[bool]) -> NDArray[np.int32]:
         """Connected-component labels of the roadmap nodes, start (n) and goal (n + 1) over the

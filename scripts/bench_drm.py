@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         m: {"t": [], "ok": [], "ex": [], "cpu": []} for m in ("drm", "rrtconnect", "prm")
     }
     breakdown: dict[str, list[float]] = {k: [] for k in (*BREAKDOWN_KEYS, "check")}
-    fallbacks = 0
+    fallbacks = bridged = 0
     bar = _progress(len(queries), "queries", args.quiet)
     for q in queries:
         full = ArmCollisionChecker(arm, (*cell.obstacles, *q["boxes"]))
@@ -217,6 +217,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         records["drm"]["ok"].append(ok)
         records["drm"]["ex"].append(result.execution_time_s)
         fallbacks += int(result.fallback)
+        bridged += int(result.bridges > 0)
         for key in breakdown:
             breakdown[key].append(result.breakdown_s.get(key, 0.0))
         # RRT-Connect from scratch and the PRM grown once: same budget, post-processing, check
@@ -250,6 +251,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if good and d and r
     ]
     methods["drm"]["fallbacks"] = fallbacks
+    methods["drm"]["bridged_queries"] = bridged
     comparison = {
         "drm_success_on_rrtconnect_solved": float(drm_ok[rrt_ok].mean()) if rrt_ok.any() else None,
         "median_execution_ratio_drm_over_rrtconnect": float(np.median(ratios)) if ratios else None,
@@ -310,6 +312,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
     completions: list[float] = []
     collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = 0
     statuses: dict[str, int] = {}
+    collision_seeds: list[int] = []
+    unfinished_seeds: list[int] = []
     pp_options = PickPlaceOptions(camera_period=args.camera)
 
     def _pp(done: int) -> dict[str, Any]:
@@ -326,6 +330,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
             "escapes": escapes,
             "unescaped_cycles": unescaped,
             "runs_with_collisions": runs_with_collisions,
+            "collision_seeds": list(collision_seeds),
+            "unfinished_seeds": list(unfinished_seeds),
             "median_completion_s": float(np.median(completions)) if completions else None,
             "box_speed_m_s": args.box_speed,
         }
@@ -339,6 +345,10 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         collisions += out.collisions
         stopped_collisions += out.collisions_while_stopped
         runs_with_collisions += int(out.collisions > 0)
+        if out.collisions:
+            collision_seeds.append(seed)
+        if out.status != "done":
+            unfinished_seeds.append(seed)
         replans += out.replans
         escapes += out.escapes
         unescaped += out.unescaped

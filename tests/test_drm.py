@@ -282,3 +282,37 @@ def test_drm_is_named_in_the_registry(cell, roadmap) -> None:  # type: ignore[no
     ss.setPlanner(planner)
     ss.setStartAndGoalStates(array_to_state(si, roadmap.nodes[5]), array_to_state(si, roadmap.nodes[40]))
     assert bool(ss.solve(1.0)) and ss.haveExactSolutionPath()
+
+
+def test_split_components_are_joined_by_checked_motions(cell, roadmap) -> None:  # type: ignore[no-untyped-def]
+    # the roadmap's nodes, its edges cut in two: connect_graph must join the halves with new
+    # nodes/edges that an independent dense check finds free; connect_roadmap maps them too
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from ompl_ext.validity import check_edges
+    from robots.arm.roadmap_connect import ConnectOptions, connect_graph
+
+    nodes = np.asarray(roadmap.nodes)
+    half = len(nodes) // 2
+    edges = np.asarray(roadmap.edges)
+    same_side = (edges[:, 0] < half) == (edges[:, 1] < half)
+    split = edges[same_side]
+
+    def count(n: int, e: np.ndarray) -> tuple[int, np.ndarray]:
+        m = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+        k, labels = connected_components(m, directed=False)
+        return int(k), labels
+
+    _, before = count(len(nodes), split)
+    a, b = before[0], before[half]
+    assert a != b
+    out_nodes, out_edges, stats = connect_graph(
+        nodes, split, cell.checker, cell.arm.lower, cell.arm.upper, ConnectOptions(joins=1, seed=1)
+    )
+    _, after = count(len(out_nodes), out_edges)
+    assert after[0] == after[half]
+    assert stats["joined"] >= 1 and np.array_equal(out_nodes[: len(nodes)], nodes)
+    added = out_edges[~np.isin(out_edges[:, 0] * 10**6 + out_edges[:, 1], split[:, 0] * 10**6 + split[:, 1])]
+    assert len(added) == stats["added_edges"] >= 1
+    assert np.all(check_edges(cell.checker, out_nodes[added[:, 0]], out_nodes[added[:, 1]], 0.005))

@@ -86,6 +86,12 @@ class RoadmapOptions:
     """Samples drawn per requested node before the task workspace counts as empty."""
     chunk: int = 400
     """Nodes or edges per parallel work item."""
+    connect_components: bool = True
+    """Join the roadmap's static components to the largest one by RRT-Connect motions that may
+    leave the task workspace (:mod:`robots.arm.roadmap_connect`; measured on a UR5: 8 % of
+    3000 nodes hold the shoulder over the top, apart from the rest)."""
+    connect_iterations: int = 1500
+    """RRT-Connect iterations per join before a component is left apart."""
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -111,7 +117,7 @@ class RoadmapOptions:
             raise InvalidInputError(f"mapping must be auto, points or coal, got '{self.mapping}'")
         if not self.edge_resolution > 0:
             raise InvalidInputError(f"edge_resolution must be > 0 rad, got {self.edge_resolution}")
-        if self.max_depth < 1 or self.chunk < 1 or self.max_attempts_per_node < 1:
+        if self.max_depth < 1 or self.chunk < 1 or self.max_attempts_per_node < 1 or self.connect_iterations < 1:
             raise InvalidInputError("max_depth, chunk and max_attempts_per_node must be >= 1")
 
 
@@ -252,8 +258,16 @@ def build_roadmap(
     candidate = _edges(nodes, opts)
     ok = _check_static_edges(cell.checker, nodes[candidate[:, 0]], nodes[candidate[:, 1]], opts.edge_resolution)
     edges = candidate[ok]
-    lengths = np.linalg.norm(nodes[edges[:, 1]] - nodes[edges[:, 0]], axis=1)
     timings["edges_s"] = time.perf_counter() - t0
+    connect_stats: dict[str, Any] = {}
+    if opts.connect_components and len(edges):
+        from robots.arm.roadmap_connect import ConnectOptions, connect_graph
+
+        connect = ConnectOptions(
+            max_iterations=opts.connect_iterations, resolution=opts.edge_resolution, seed=opts.seed
+        )
+        nodes, edges, connect_stats = connect_graph(nodes, edges, cell.checker, arm.lower, arm.upper, connect)
+    lengths = np.linalg.norm(nodes[edges[:, 1]] - nodes[edges[:, 0]], axis=1)
 
     grid = VoxelGrid.around_arm(arm, opts.voxel_size)
     spacing = opts.point_spacing or opts.voxel_size / 2
@@ -324,6 +338,7 @@ def build_roadmap(
         "mapping": mapping,
         "mapping_measured": measured,
         "workers": 1 if eng.serial else eng.worker_count(),
+        "connect": connect_stats,
     }
     workspace = _workspace(cell, opts)
     options_meta = asdict(opts)
