@@ -102,9 +102,11 @@ class DrmOptions:
     speed_scale: float = 0.5
     """Fraction of the limits the trajectory may use (the thesis executes at 50 %)."""
     check_resolution: float | None = None
-    """Joint-space spacing (rad) of the independent dense check; None: a quarter of the space's edge
-    resolution (a path checked only at the planner's own spacing can graze an obstacle between its
-    samples: seen on the fallback's paths)."""
+    """Joint-space spacing (rad) of the independent dense check; None: half the space's edge
+    resolution, at most :data:`SPLINE_CHECK_SPACING` (the spacing ``scripts/bench_drm.py``
+    accepts paths at; a path checked only at the planner's own spacing can graze an obstacle
+    between its samples: seen on the fallback's paths).  Session 6 used a quarter: profiled, the
+    dense checks of shortcuts and roadmap edges were then a third of a bridged query."""
     inflate: float = 0.0
     """Growth of every obstacle before its voxels are looked up (m)."""
     topp_gridpoints_per_segment: int = 10
@@ -120,13 +122,19 @@ class DrmOptions:
     """Longest bridge (rad); None: the longest roadmap edge."""
     max_bridges: int = 3
     """Bridges added per query at most (each followed by a new A* search)."""
+    bridge_iterations: int = 400
+    """When no straight bridge is free: iterations of an RRT-Connect between the two sides
+    (forests rooted at every node each side reaches, so it only has to cross the gap;
+    :func:`robots.arm.roadmap_connect.forest_rrt_connect`) before the fallback; 0: none."""
+    bridge_step: float = 0.3
+    """Extension step (rad) of that RRT-Connect."""
 
     def __post_init__(self) -> None:
         if self.insert_neighbours < 1:
             raise InvalidInputError(f"insert_neighbours must be >= 1, got {self.insert_neighbours}")
         if self.shortcut_attempts < 0 or self.max_repairs < 0:
             raise InvalidInputError("shortcut_attempts and max_repairs must be >= 0")
-        if self.bridge_attempts < 0 or self.max_bridges < 0:
+        if self.bridge_attempts < 0 or self.max_bridges < 0 or self.bridge_iterations < 0:
             raise InvalidInputError("bridge_attempts and max_bridges must be >= 0")
         if self.bridge_max_length is not None and not self.bridge_max_length > 0:
             raise InvalidInputError(f"bridge_max_length must be > 0 rad, got {self.bridge_max_length}")
@@ -158,7 +166,8 @@ class DrmResult:
     roadmap_path: FloatArray | None = None
     """The A* path before shortcutting (roadmap nodes between start and goal)."""
     bridges: int = 0
-    """Straight connections added between roadmap components for this query (checked online)."""
+    """Connections added between roadmap components for this query (checked online): straight
+    ones and RRT-Connect motions between the two sides."""
 
     @property
     def ok(self) -> bool:
@@ -178,28 +187,34 @@ def astar(
 ) -> tuple[list[int], float] | None:
     """A* from ``source`` to ``target``; ``adjacency[u]`` = [(v, edge id, cost)], edges usable when
     ``edge_ok[id]``.  Returns (node sequence, cost) or None."""
-    best = {source: 0.0}
-    parent = {source: -1}
+    # flat lists instead of dicts and sets: profiled, the search on a 3000-node roadmap was the
+    # largest Python cost of a query (~25 ms per search with dicts on a loaded machine)
+    size = len(adjacency)
+    inf = math.inf
+    best = [inf] * size
+    best[source] = 0.0
+    parent = [-1] * size
+    closed = bytearray(size)
     heap = [(heuristic[source], 0.0, source)]
-    closed: set[int] = set()
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        _, g, u = heapq.heappop(heap)
-        if u in closed:
+        _, g, u = pop(heap)
+        if closed[u]:
             continue
         if u == target:
             seq = [u]
             while parent[seq[-1]] != -1:
                 seq.append(parent[seq[-1]])
             return seq[::-1], g
-        closed.add(u)
+        closed[u] = 1
         for v, e, c in adjacency[u]:
-            if not edge_ok[e] or v in closed:
+            if closed[v] or not edge_ok[e]:
                 continue
             ng = g + c
-            if ng < best.get(v, math.inf):
+            if ng < best[v]:
                 best[v] = ng
                 parent[v] = u
-                heapq.heappush(heap, (ng + heuristic[v], ng, v))
+                push(heap, (ng + heuristic[v], ng, v))
     return None
 
 
@@ -387,7 +402,7 @@ class DRM(TampPlanner):
         opts = self.options
         checker = self._checker()
         res = self._resolution()
-        dense = opts.check_resolution or res / 4.0
+        dense = opts.check_resolution or min(res / 2.0, SPLINE_CHECK_SPACING)
         breakdown = dict.fromkeys(BREAKDOWN_KEYS, 0.0)
         breakdown["check"] = 0.0
         breakdown["update"] = self._update_time
@@ -442,6 +457,8 @@ class DRM(TampPlanner):
         dynamic = self._dynamic_checker
         bridges = 0
         bridged: list[tuple[int, int]] = []
+        blocked_links, links_batched = 0, False
+        polylines: dict[int, FloatArray] = {}  # bridge edge id -> interior waypoints, from its lower end
         attempts = opts.max_repairs + 2 * opts.insert_neighbours + 2
         while attempts > 0:
             attempts -= 1
@@ -457,13 +474,15 @@ class DRM(TampPlanner):
                 if bridges >= opts.max_bridges or opts.bridge_attempts == 0:
                     break
                 t0 = time.perf_counter()
-                bridge = self._bridge(adjacency, edge_ok, start, goal, checker, res)
+                bridge = self._bridge(adjacency, edge_ok, start, goal, checker, res, dense)
                 breakdown["search"] += time.perf_counter() - t0
                 if bridge is None:
                     break
-                u, v, d = bridge
+                u, v, d, via = bridge
                 eid = spare + 1 + bridges  # after the connections and the direct move
                 bridges += 1
+                if via is not None:
+                    polylines[eid] = via if u < v else via[::-1].copy()
                 adjacency[u].append((v, eid, d))
                 adjacency[v].append((u, eid, d))
                 self._touched.extend(w for w in (u, v) if w < n)
@@ -473,8 +492,9 @@ class DRM(TampPlanner):
                 attempts += 1
                 continue
             seq = found[0]
-            candidate = np.vstack([start, self._nodes[seq[1:-1]], goal])
             edge_ids = [next(eid for v, eid, _c in adjacency[a] if v == b) for a, b in itertools.pairwise(seq)]
+            points = [start if w == n else goal if w == n + 1 else self._nodes[w] for w in seq]
+            candidate = np.vstack(points)
             # connections (new edges): the full checker; roadmap edges (checked offline against the
             # static cell): the dense check against the current obstacles
             bad: list[int] = []
@@ -494,6 +514,15 @@ class DRM(TampPlanner):
                     bad.append(eid)
                     break
             if not bad:
+                if any(eid in polylines for eid in edge_ids):
+                    # an RRT-Connect bridge (checked when made): its waypoints between its ends
+                    expanded = [candidate[0]]
+                    for k, eid in enumerate(edge_ids):
+                        via = polylines.get(eid)
+                        if via is not None:
+                            expanded.extend(via if seq[k] < seq[k + 1] else via[::-1])
+                        expanded.append(candidate[k + 1])
+                    candidate = np.asarray(expanded, dtype=np.float64)
                 path = candidate
                 roadmap_path = candidate
                 break
@@ -504,6 +533,29 @@ class DRM(TampPlanner):
                     self._invalid_edges = np.append(self._invalid_edges, eid)
                     self._labels = None
                     logger.info("DRM: the dense check rejected roadmap edge %d; searching again", eid)
+                else:
+                    blocked_links += 1
+            if blocked_links >= 2 and not links_batched:
+                # lazy checks cost one A* search per blocked connection (profiled: 7 searches of
+                # ~8 ms in a hard UR5 query); after two, check the remaining ones in one batch
+                links_batched = True
+                t0 = time.perf_counter()
+                todo = [
+                    (u, v, eid)
+                    for u in (n, n + 1)
+                    for v, eid, _c in adjacency[u]
+                    if edge_ok[eid] and eid not in checked and e <= eid < spare + 1
+                ]
+                if todo:
+                    ends_a = np.asarray([start if u == n else goal for u, _v, _eid in todo])
+                    ends_b = np.asarray([goal if v == n + 1 else self._nodes[v] for _u, v, _eid in todo])
+                    free = check_edges(checker, ends_a, ends_b, res)
+                    for (_u, _v, eid), good in zip(todo, free.tolist(), strict=True):
+                        if good:
+                            checked.add(eid)
+                        else:
+                            edge_ok[eid] = False
+                breakdown["insert"] += time.perf_counter() - t0
 
         fallback = False
         if path is None:
@@ -554,10 +606,12 @@ class DRM(TampPlanner):
         goal: FloatArray,
         checker: Any,
         res: float,
-    ) -> tuple[int, int, float] | None:
-        """A free straight connection (u, v, length) between what the start reaches in the valid
-        graph and what the goal reaches (roadmap nodes, or the start/goal themselves), nearest
-        pairs first, at most ``bridge_attempts`` checks; None when all are blocked."""
+        dense: float,
+    ) -> tuple[int, int, float, FloatArray | None] | None:
+        """A free connection (u, v, length, interior waypoints or None for a straight one) between
+        what the start reaches in the valid graph and what the goal reaches (roadmap nodes, or
+        the start/goal themselves): straight, nearest pairs first, at most ``bridge_attempts``
+        checks; else an RRT-Connect motion of at most ``bridge_iterations``; None when neither."""
         from scipy.spatial import cKDTree
 
         opts = self.options
@@ -588,8 +642,26 @@ class DRM(TampPlanner):
             tried += 1
             if bool(check_edges(checker, pts_s[rows[j]][None], pts_g[idx[j]][None], res)[0]):
                 logger.debug("DRM: bridged %d -> %d (%.3f rad) after %d checks", u, v, dist[j], tried)
-                return u, v, float(dist[j])
-        return None
+                return u, v, float(dist[j]), None
+        if opts.bridge_iterations == 0:
+            return None
+        # no straight bridge: RRT-Connect across the gap, from every node of each side at once
+        from ompl_ext.spaces import space_bounds
+        from robots.arm.roadmap_connect import ConnectOptions, forest_rrt_connect, shortcut_path
+
+        lower, upper = space_bounds(self.getSpaceInformation())
+        rrt = ConnectOptions(step=opts.bridge_step, resolution=res, max_iterations=opts.bridge_iterations)
+        found = forest_rrt_connect(checker, lower, upper, pts_s, pts_g, self.rng, rrt)
+        if found is None:
+            return None
+        motion, root_s, root_g = found
+        motion = shortcut_path(checker, motion, res)
+        if not bool(check_edges(checker, motion[:-1], motion[1:], dense).all()):
+            return None  # checked at the edge resolution only, and something lies between the samples
+        u, v = int(ids_s[root_s]), int(ids_g[root_g])
+        length = float(np.sum(np.linalg.norm(np.diff(motion, axis=0), axis=1)))
+        logger.debug("DRM: RRT-Connect bridged %d -> %d (%d waypoints, %.3f rad)", u, v, len(motion), length)
+        return u, v, length, np.asarray(motion[1:-1], dtype=np.float64)
 
     def _roadmap_labels(self) -> NDArray[np.int32]:
         """Connected-component labels of the roadmap nodes over the valid roadmap edges (cached

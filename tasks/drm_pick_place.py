@@ -352,7 +352,9 @@ def run_pick_place(
             )
         return np.asarray(Q, dtype=np.float64)
 
-    def escape(q: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray) -> FloatArray | None:
+    def escape(
+        q: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray, in_danger: bool
+    ) -> FloatArray | None:
         """A configuration reached by a straight move that stays clear of the box along its
         predicted motion, and stays clear at rest there, for ``check_horizon`` s; candidates:
         home, tool lifts (:func:`lifts`), the nearest roadmap nodes outside the volume the box
@@ -376,15 +378,28 @@ def run_pick_place(
         room = np.min(np.linalg.norm(chain - ahead, axis=2), axis=1)
         score = room - opts.escape_move_cost * np.max(np.abs(pool - q), axis=1)
         pool = pool[np.argsort(-score)][: opts.escape_candidates]
+        # in danger (inside the volume the box may sweep, any turn included), staying put is no
+        # option even when the constant-velocity check finds it clear (measured: a UR5 that stayed
+        # was hit when the box turned), and a clear move should end outside that volume
+        outside = (
+            swept_checker(centre, velocity, bound, 0.0, opts.horizon).is_valid_batch(pool)
+            if in_danger and len(pool)
+            else np.ones(len(pool), dtype=bool)
+        )
         # a move clear over the check horizon; else the one that is hit last, when that is later
         # than the box reaches the arm where it stands (the next camera cycle tries again)
-        best, best_hit = None, first_hit(q[None], centre, velocity, bound)
-        for target in pool:
+        best, best_hit = None, 0.0 if in_danger else first_hit(q[None], centre, velocity, bound)
+        clear_inside: FloatArray | None = None
+        for target, leaves in zip(pool, outside, strict=True):
             hit = first_hit(np.vstack([q, target]), centre, velocity, bound)
-            if math.isinf(hit):
+            if math.isinf(hit) and leaves:
                 return np.asarray(target, dtype=np.float64)
-            if hit > best_hit + 1e-9:
+            if math.isinf(hit):
+                clear_inside = target if clear_inside is None else clear_inside
+            elif hit > best_hit + 1e-9:
                 best, best_hit = target, hit
+        if clear_inside is not None:
+            return np.asarray(clear_inside, dtype=np.float64)
         _log.debug("no clear escape at %s (%d moves tried); the latest hit %.3f s", q.tolist(), len(pool), best_hit)
         return None if best is None else np.asarray(best, dtype=np.float64)
 
@@ -447,7 +462,7 @@ def run_pick_place(
                 elif in_danger or not waiting:
                     # the goal is out of reach now and the box is coming (or the arm is moving
                     # and would have to stop in its way): escape, do not wait
-                    target = escape(q, centre, velocity, bound)
+                    target = escape(q, centre, velocity, bound, in_danger)
                     if target is not None:
                         path, is_escape = target[None], True
                         out.escapes += 1

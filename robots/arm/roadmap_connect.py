@@ -32,7 +32,7 @@ from robots.errors import InvalidInputError
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["ConnectOptions", "connect_graph", "connect_roadmap", "forest_rrt_connect"]
+__all__ = ["ConnectOptions", "connect_graph", "connect_roadmap", "forest_rrt_connect", "shortcut_path"]
 
 _log = logging.getLogger(__name__)
 
@@ -131,7 +131,8 @@ def forest_rrt_connect(
     return None
 
 
-def _shortcut(checker: Any, path: FloatArray, resolution: float) -> FloatArray:
+def shortcut_path(checker: Any, path: FloatArray, resolution: float) -> FloatArray:
+    """Greedy shortcuts of ``path``: from each kept waypoint the farthest later one reachable straight."""
     out = [path[0]]
     i = 0
     while i < len(path) - 1:
@@ -177,7 +178,7 @@ def connect_graph(
             if found is None:
                 break
             path, root_a, root_b = found
-            path = _shortcut(checker, path, opts.resolution)
+            path = shortcut_path(checker, path, opts.resolution)
             chain = [int(ids_a[root_a])]
             for q in path[1:-1]:
                 chain.append(n + len(new_nodes))
