@@ -277,7 +277,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "robot": args.robot,
         "nodes": len(roadmap.nodes),
         "edges": len(roadmap.edges),
-        "voxel_m": args.voxel,
+        "voxel_m": float(roadmap.grid.size),
         "voxels": int(roadmap.grid.count),
         "build_time_s": float(stats["build_time_s"]),
         "build_wall_s": build_wall,
