@@ -40,15 +40,18 @@ import numpy as np
 faulthandler.enable()
 
 PROFILE_LESSON = (
-    "cProfile of 12 UR5 queries (1000-node roadmap, loaded machine): 64 % of the query time went to "
-    "sampling TOPP-RA's spline and checking the samples (2 samples per 0.005 rad of path); sampled at the "
-    "acceptance check's 0.01 rad the same queries took 1.14 s instead of 3.06 s; the voxel update's CSR "
-    "lookup (np.unique) went from ~15 ms to 0.5 ms CPU with a bitmap. Why queries fall back (3 of 12 here): "
-    "with 1-2 boxes 8-30 % of the 5373 edges go off and the valid graph falls apart into 53-169 components; "
-    "start and goal connect to different ones (once the goal had no free connection among its 8 nearest "
-    "valid nodes). Only 13-24 % of the voxel-invalidated edges are free by an exact check, so lazy "
-    "re-validation (tried: Lazy PRM over them) rescued none; the cure is a denser roadmap (more nodes and "
-    "neighbours), whose build takes ~10 min per 1000 nodes on this machine"
+    "Session 6 (cProfile of 12 UR5 queries, 1000-node roadmap): 64 % of the query time went to sampling "
+    "TOPP-RA's spline and checking the samples; sampled at the acceptance check's 0.01 rad the same queries "
+    "took 1.14 s instead of 3.06 s; the voxel update's CSR lookup went from ~15 ms to 0.5 ms CPU with a bitmap. "
+    "Session 7: the queries that fell back had start and goal in different components of the valid roadmap, and "
+    "not because of the boxes: the UR5 roadmap was split without any obstacle (23 components at 3000 nodes, two "
+    "of 249 and 92 nodes with the shoulder over the top), so the build now joins its static components by "
+    "RRT-Connect motions (robots.arm.roadmap_connect), and a query whose sides are apart bridges them online "
+    "(straight connections, then an RRT-Connect rooted at every node of both sides) before the fallback. "
+    "In a hard query the Python A* ran 7 times (~8 ms each; once per blocked lazy connection): it is skipped "
+    "when cached component labels show the sides apart, and after two blocked connections the rest are checked "
+    "in one batch. Tried and dropped: a dense check restricted to edges within one voxel of the obstacles (the "
+    "extra voxel lookup cost the easy queries more than it saved)"
 )
 
 

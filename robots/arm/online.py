@@ -129,13 +129,32 @@ class OnlineTrajectoryGenerator:
                 gen.set_target(W[index])
         return np.asarray(times), np.asarray(positions)
 
+    def _update(self) -> object:
+        """One Ruckig update; when its time synchronisation of the joints fails numerically
+        (Ruckig 0.19.4 raised "error in step 2 ... for t sync" for a tiny move started at full
+        acceleration, session 7), the joints are moved unsynchronised for this period, each
+        still within its limits and without a jump."""
+        from ruckig import RuckigError, Synchronization
+
+        try:
+            return self._otg.update(self._inp, self._out)
+        except RuckigError:
+            _log.debug(
+                "Ruckig time synchronisation failed at %s; this period unsynchronised", self._inp.current_position
+            )
+            self._inp.synchronization = Synchronization.No
+            try:
+                return self._otg.update(self._inp, self._out)
+            finally:
+                self._inp.synchronization = Synchronization.Time
+
     def step(self) -> MotionState:
         """Advance one control period and return the new state."""
         from ruckig import Result
 
         if self._finished:
             return self.state
-        result = self._otg.update(self._inp, self._out)
+        result = self._update()
         if result not in (Result.Working, Result.Finished):
             raise InvalidInputError(f"Ruckig rejected the motion ({result}); check limits and target")
         self._out.pass_to_input(self._inp)
