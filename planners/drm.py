@@ -102,21 +102,42 @@ class DrmOptions:
     speed_scale: float = 0.5
     """Fraction of the limits the trajectory may use (the thesis executes at 50 %)."""
     check_resolution: float | None = None
-    """Joint-space spacing (rad) of the independent dense check; None: a quarter of the space's edge
-    resolution (a path checked only at the planner's own spacing can graze an obstacle between its
-    samples: seen on the fallback's paths)."""
+    """Joint-space spacing (rad) of the independent dense check; None: half the space's edge
+    resolution, at most :data:`SPLINE_CHECK_SPACING` (the spacing ``scripts/bench_drm.py``
+    accepts paths at; a path checked only at the planner's own spacing can graze an obstacle
+    between its samples: seen on the fallback's paths).  Session 6 used a quarter: profiled, the
+    dense checks of shortcuts and roadmap edges were then a third of a bridged query."""
     inflate: float = 0.0
     """Growth of every obstacle before its voxels are looked up (m)."""
     topp_gridpoints_per_segment: int = 10
     """TOPP-RA grid points per path segment (at least 40 in all): its run time grows with the grid."""
     max_repairs: int = 3
     """Re-searches after the dense check rejects a roadmap edge (mapping tolerance)."""
+    bridge_attempts: int = 24
+    """When the valid roadmap falls apart so that start and goal reach different components:
+    straight connections tried between the two sides (nearest pairs first, each checked with the
+    full checker, coarse-to-fine) before the fallback; 0: none.  Measured on a UR5 with 1-2
+    boxes: the roadmap split into 53-169 components and a quarter of the queries fell back."""
+    bridge_max_length: float | None = None
+    """Longest bridge (rad); None: the longest roadmap edge."""
+    max_bridges: int = 3
+    """Bridges added per query at most (each followed by a new A* search)."""
+    bridge_iterations: int = 400
+    """When no straight bridge is free: iterations of an RRT-Connect between the two sides
+    (forests rooted at every node each side reaches, so it only has to cross the gap;
+    :func:`robots.arm.roadmap_connect.forest_rrt_connect`) before the fallback; 0: none."""
+    bridge_step: float = 0.3
+    """Extension step (rad) of that RRT-Connect."""
 
     def __post_init__(self) -> None:
         if self.insert_neighbours < 1:
             raise InvalidInputError(f"insert_neighbours must be >= 1, got {self.insert_neighbours}")
         if self.shortcut_attempts < 0 or self.max_repairs < 0:
             raise InvalidInputError("shortcut_attempts and max_repairs must be >= 0")
+        if self.bridge_attempts < 0 or self.max_bridges < 0 or self.bridge_iterations < 0:
+            raise InvalidInputError("bridge_attempts and max_bridges must be >= 0")
+        if self.bridge_max_length is not None and not self.bridge_max_length > 0:
+            raise InvalidInputError(f"bridge_max_length must be > 0 rad, got {self.bridge_max_length}")
         if not (math.isfinite(self.fallback_time) and self.fallback_time > 0):
             raise InvalidInputError(f"fallback_time must be > 0 s, got {self.fallback_time}")
         if (self.velocity_limits is None) != (self.acceleration_limits is None):
@@ -144,6 +165,9 @@ class DrmResult:
     message: str = ""
     roadmap_path: FloatArray | None = None
     """The A* path before shortcutting (roadmap nodes between start and goal)."""
+    bridges: int = 0
+    """Connections added between roadmap components for this query (checked online): straight
+    ones and RRT-Connect motions between the two sides."""
 
     @property
     def ok(self) -> bool:
@@ -163,28 +187,34 @@ def astar(
 ) -> tuple[list[int], float] | None:
     """A* from ``source`` to ``target``; ``adjacency[u]`` = [(v, edge id, cost)], edges usable when
     ``edge_ok[id]``.  Returns (node sequence, cost) or None."""
-    best = {source: 0.0}
-    parent = {source: -1}
+    # flat lists instead of dicts and sets: profiled, the search on a 3000-node roadmap was the
+    # largest Python cost of a query (~25 ms per search with dicts on a loaded machine)
+    size = len(adjacency)
+    inf = math.inf
+    best = [inf] * size
+    best[source] = 0.0
+    parent = [-1] * size
+    closed = bytearray(size)
     heap = [(heuristic[source], 0.0, source)]
-    closed: set[int] = set()
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        _, g, u = heapq.heappop(heap)
-        if u in closed:
+        _, g, u = pop(heap)
+        if closed[u]:
             continue
         if u == target:
             seq = [u]
             while parent[seq[-1]] != -1:
                 seq.append(parent[seq[-1]])
             return seq[::-1], g
-        closed.add(u)
+        closed[u] = 1
         for v, e, c in adjacency[u]:
-            if not edge_ok[e] or v in closed:
+            if closed[v] or not edge_ok[e]:
                 continue
             ng = g + c
-            if ng < best.get(v, math.inf):
+            if ng < best[v]:
                 best[v] = ng
                 parent[v] = u
-                heapq.heappush(heap, (ng + heuristic[v], ng, v))
+                push(heap, (ng + heuristic[v], ng, v))
     return None
 
 
@@ -258,8 +288,9 @@ class DRM(TampPlanner):
         self._edges = np.asarray(mapper.edges, dtype=np.int64)
         self._costs = np.asarray(mapper.edge_lengths, dtype=np.float64)
         n, e = len(nodes), len(self._edges)
-        # two extra vertices (start n, goal n + 1) and a block of spare edge ids for their connections
-        self._spare = 2 * self.options.insert_neighbours + 1
+        # two extra vertices (start n, goal n + 1) and a block of spare edge ids for their
+        # connections, the direct move and the bridges
+        self._spare = 2 * self.options.insert_neighbours + 1 + self.options.max_bridges
         self._adjacency: list[list[tuple[int, int, float]]] = [[] for _ in range(n + 2)]
         for k, ((a, b), c) in enumerate(zip(self._edges.tolist(), self._costs.tolist(), strict=True)):
             self._adjacency[a].append((b, k, c))
@@ -271,7 +302,9 @@ class DRM(TampPlanner):
         self._invalid_nodes = np.zeros(0, dtype=np.int64)
         self._invalid_edges = np.zeros(0, dtype=np.int64)
         self._tree = cKDTree(nodes)
+        self._longest_edge = float(self._costs.max()) if self._costs.size else 1.0
         self._update_time = 0.0
+        self._labels: NDArray[np.int32] | None = None
         self._dynamic_checker: Any = None
         if self.options.velocity_limits is not None:
             import toppra  # noqa: F401  (a one-time ~1 s import: paid at setup, not by the first query)
@@ -298,6 +331,8 @@ class DRM(TampPlanner):
 
         if "insert_neighbours" in changes and 2 * changes["insert_neighbours"] + 1 > self._spare:
             raise InvalidInputError(f"insert_neighbours can be at most {self._spare // 2} for this planner")
+        if "max_bridges" in changes and changes["max_bridges"] > self.options.max_bridges:
+            raise InvalidInputError(f"max_bridges can be at most {self.options.max_bridges} for this planner")
         self.options = replace(self.options, **changes)
 
     # ------------------------------------------------------------------ update
@@ -324,6 +359,7 @@ class DRM(TampPlanner):
         self._invalid_edges = np.asarray(edges, dtype=np.int64)
         self._node_ok[self._invalid_nodes] = False
         self._edge_ok[self._invalid_edges] = False
+        self._labels = None  # component labels of the valid roadmap, computed when a query needs them
         self._update_time = time.perf_counter() - t0
         return int(self._invalid_nodes.size), int(self._invalid_edges.size)
 
@@ -366,7 +402,7 @@ class DRM(TampPlanner):
         opts = self.options
         checker = self._checker()
         res = self._resolution()
-        dense = opts.check_resolution or res / 4.0
+        dense = opts.check_resolution or min(res / 2.0, SPLINE_CHECK_SPACING)
         breakdown = dict.fromkeys(BREAKDOWN_KEYS, 0.0)
         breakdown["check"] = 0.0
         breakdown["update"] = self._update_time
@@ -419,15 +455,46 @@ class DRM(TampPlanner):
         path: FloatArray | None = None
         roadmap_path: FloatArray | None = None
         dynamic = self._dynamic_checker
-        for _attempt in range(opts.max_repairs + 2 * opts.insert_neighbours + 2):
+        bridges = 0
+        bridged: list[tuple[int, int]] = []
+        blocked_links, links_batched = 0, False
+        polylines: dict[int, FloatArray] = {}  # bridge edge id -> interior waypoints, from its lower end
+        attempts = opts.max_repairs + 2 * opts.insert_neighbours + 2
+        while attempts > 0:
+            attempts -= 1
             t0 = time.perf_counter()
-            found = astar(adjacency, edge_ok, heuristic, n, n + 1)
+            # A* fails only after exploring all the start reaches: skip it when the component
+            # labels already show that start and goal are apart (profiled: the exhaustive
+            # searches, repeated after every blocked connection, were a third of a failing query)
+            apart = not self._sides_meet(adjacency, edge_ok, bridged)
+            found = None if apart else astar(adjacency, edge_ok, heuristic, n, n + 1)
             breakdown["search"] += time.perf_counter() - t0
             if found is None:
-                break
+                # the valid graph is split between start and goal: bridge it (checked online)
+                if bridges >= opts.max_bridges or opts.bridge_attempts == 0:
+                    break
+                t0 = time.perf_counter()
+                bridge = self._bridge(adjacency, edge_ok, start, goal, checker, res, dense)
+                breakdown["search"] += time.perf_counter() - t0
+                if bridge is None:
+                    break
+                u, v, d, via = bridge
+                eid = spare + 1 + bridges  # after the connections and the direct move
+                bridges += 1
+                if via is not None:
+                    polylines[eid] = via if u < v else via[::-1].copy()
+                adjacency[u].append((v, eid, d))
+                adjacency[v].append((u, eid, d))
+                self._touched.extend(w for w in (u, v) if w < n)
+                edge_ok[eid] = True
+                checked.add(eid)
+                bridged.append((u, v))
+                attempts += 1
+                continue
             seq = found[0]
-            candidate = np.vstack([start, self._nodes[seq[1:-1]], goal])
             edge_ids = [next(eid for v, eid, _c in adjacency[a] if v == b) for a, b in itertools.pairwise(seq)]
+            points = [start if w == n else goal if w == n + 1 else self._nodes[w] for w in seq]
+            candidate = np.vstack(points)
             # connections (new edges): the full checker; roadmap edges (checked offline against the
             # static cell): the dense check against the current obstacles
             bad: list[int] = []
@@ -447,6 +514,15 @@ class DRM(TampPlanner):
                     bad.append(eid)
                     break
             if not bad:
+                if any(eid in polylines for eid in edge_ids):
+                    # an RRT-Connect bridge (checked when made): its waypoints between its ends
+                    expanded = [candidate[0]]
+                    for k, eid in enumerate(edge_ids):
+                        via = polylines.get(eid)
+                        if via is not None:
+                            expanded.extend(via if seq[k] < seq[k + 1] else via[::-1])
+                        expanded.append(candidate[k + 1])
+                    candidate = np.asarray(expanded, dtype=np.float64)
                 path = candidate
                 roadmap_path = candidate
                 break
@@ -455,7 +531,31 @@ class DRM(TampPlanner):
                 if eid < e:  # a roadmap edge the mapping tolerance let through: off until the next update
                     self._edge_ok[eid] = False
                     self._invalid_edges = np.append(self._invalid_edges, eid)
+                    self._labels = None
                     logger.info("DRM: the dense check rejected roadmap edge %d; searching again", eid)
+                else:
+                    blocked_links += 1
+            if blocked_links >= 2 and not links_batched:
+                # lazy checks cost one A* search per blocked connection (profiled: 7 searches of
+                # ~8 ms in a hard UR5 query); after two, check the remaining ones in one batch
+                links_batched = True
+                t0 = time.perf_counter()
+                todo = [
+                    (u, v, eid)
+                    for u in (n, n + 1)
+                    for v, eid, _c in adjacency[u]
+                    if edge_ok[eid] and eid not in checked and e <= eid < spare + 1
+                ]
+                if todo:
+                    ends_a = np.asarray([start if u == n else goal for u, _v, _eid in todo])
+                    ends_b = np.asarray([goal if v == n + 1 else self._nodes[v] for _u, v, _eid in todo])
+                    free = check_edges(checker, ends_a, ends_b, res)
+                    for (_u, _v, eid), good in zip(todo, free.tolist(), strict=True):
+                        if good:
+                            checked.add(eid)
+                        else:
+                            edge_ok[eid] = False
+                breakdown["insert"] += time.perf_counter() - t0
 
         fallback = False
         if path is None:
@@ -488,13 +588,149 @@ class DRM(TampPlanner):
         t0 = time.perf_counter()
         path = self._shortcut(path, checker, dense)
         breakdown["smooth"] = time.perf_counter() - t0
-        result = DrmResult("exact", path, fallback=fallback, breakdown_s=breakdown, roadmap_path=roadmap_path)
+        result = DrmResult(
+            "exact", path, fallback=fallback, breakdown_s=breakdown, roadmap_path=roadmap_path, bridges=bridges
+        )
         if opts.velocity_limits is not None and opts.acceleration_limits is not None:
             t0 = time.perf_counter()
             result.trajectory = self._parameterise(path, checker, dense)
             result.execution_time_s = float(result.trajectory.duration)
             breakdown["parameterise"] = time.perf_counter() - t0
         return result
+
+    def _bridge(
+        self,
+        adjacency: list[list[tuple[int, int, float]]],
+        edge_ok: list[bool],
+        start: FloatArray,
+        goal: FloatArray,
+        checker: Any,
+        res: float,
+        dense: float,
+    ) -> tuple[int, int, float, FloatArray | None] | None:
+        """A free connection (u, v, length, interior waypoints or None for a straight one) between
+        what the start reaches in the valid graph and what the goal reaches (roadmap nodes, or
+        the start/goal themselves): straight, nearest pairs first, at most ``bridge_attempts``
+        checks; else an RRT-Connect motion of at most ``bridge_iterations``; None when neither."""
+        from scipy.spatial import cKDTree
+
+        opts = self.options
+        n = len(self._nodes)
+        labels = self._components(adjacency, edge_ok)
+        side_s, side_g = np.flatnonzero(labels[:n] == labels[n]), np.flatnonzero(labels[:n] == labels[n + 1])
+        ids_s = np.append(side_s, n)  # the start itself may bridge too
+        ids_g = np.append(side_g, n + 1)
+        pts_s = np.vstack([self._nodes[side_s], start[None]])
+        pts_g = np.vstack([self._nodes[side_g], goal[None]])
+        limit = opts.bridge_max_length or self._longest_edge
+        k = min(4, len(ids_g))
+        dist, idx = cKDTree(pts_g).query(pts_s, k=k, distance_upper_bound=limit)
+        dist, idx = np.asarray(dist).reshape(len(ids_s), -1), np.asarray(idx).reshape(len(ids_s), -1)
+        rows = np.repeat(np.arange(len(ids_s)), dist.shape[1])
+        dist, idx = dist.ravel(), idx.ravel()
+        keep = np.isfinite(dist)
+        rows, dist, idx = rows[keep], dist[keep], idx[keep]
+        # the direct start -> goal move was tried already by A*
+        order = np.argsort(dist, kind="stable")
+        tried = 0
+        for j in order:
+            u, v = int(ids_s[rows[j]]), int(ids_g[idx[j]])
+            if u == n and v == n + 1:
+                continue
+            if tried >= opts.bridge_attempts:
+                break
+            tried += 1
+            if bool(check_edges(checker, pts_s[rows[j]][None], pts_g[idx[j]][None], res)[0]):
+                logger.debug("DRM: bridged %d -> %d (%.3f rad) after %d checks", u, v, dist[j], tried)
+                return u, v, float(dist[j]), None
+        if opts.bridge_iterations == 0:
+            return None
+        # no straight bridge: RRT-Connect across the gap, from every node of each side at once
+        from ompl_ext.spaces import space_bounds
+        from robots.arm.roadmap_connect import ConnectOptions, forest_rrt_connect, shortcut_path
+
+        lower, upper = space_bounds(self.getSpaceInformation())
+        rrt = ConnectOptions(step=opts.bridge_step, resolution=res, max_iterations=opts.bridge_iterations)
+        found = forest_rrt_connect(checker, lower, upper, pts_s, pts_g, self.rng, rrt)
+        if found is None:
+            return None
+        motion, root_s, root_g = found
+        motion = shortcut_path(checker, motion, res)
+        if not bool(check_edges(checker, motion[:-1], motion[1:], dense).all()):
+            return None  # checked at the edge resolution only, and something lies between the samples
+        u, v = int(ids_s[root_s]), int(ids_g[root_g])
+        length = float(np.sum(np.linalg.norm(np.diff(motion, axis=0), axis=1)))
+        logger.debug("DRM: RRT-Connect bridged %d -> %d (%d waypoints, %.3f rad)", u, v, len(motion), length)
+        return u, v, length, np.asarray(motion[1:-1], dtype=np.float64)
+
+    def _roadmap_labels(self) -> NDArray[np.int32]:
+        """Connected-component labels of the roadmap nodes over the valid roadmap edges (cached
+        until the next update or a rejected edge)."""
+        if self._labels is None:
+            from scipy.sparse import coo_matrix
+            from scipy.sparse.csgraph import connected_components
+
+            n, e = len(self._nodes), len(self._edges)
+            valid = self._edges[self._edge_ok[:e]]
+            m = coo_matrix((np.ones(len(valid)), (valid[:, 0], valid[:, 1])), shape=(n, n))
+            self._labels = np.asarray(connected_components(m, directed=False)[1], dtype=np.int32)
+        return self._labels
+
+    def _sides_meet(
+        self, adjacency: list[list[tuple[int, int, float]]], edge_ok: list[bool], bridged: list[tuple[int, int]]
+    ) -> bool:
+        """Whether the usable connections of start and goal (and the bridges) reach a common
+        component of the valid roadmap: then A* can find a path, else it cannot."""
+        n = len(self._nodes)
+        labels = self._roadmap_labels()
+        start_links = [(v, eid) for v, eid, _c in adjacency[n] if edge_ok[eid]]
+        if any(v == n + 1 for v, _eid in start_links):
+            return True  # the direct move, unchecked yet
+
+        # components as vertices (start -1, goal -2), the query's edges between them
+        def tag(w: int) -> int:
+            return -1 if w == n else -2 if w == n + 1 else int(labels[w])
+
+        links: dict[int, set[int]] = {}
+        pairs = [(n, v) for v, _eid in start_links]
+        pairs += [(n + 1, v) for v, eid, _c in adjacency[n + 1] if edge_ok[eid]]
+        pairs += bridged
+        for a, b in pairs:
+            ta, tb = tag(a), tag(b)
+            links.setdefault(ta, set()).add(tb)
+            links.setdefault(tb, set()).add(ta)
+        seen, frontier = {-1}, [-1]
+        while frontier:
+            nxt = [w for u in frontier for w in links.get(u, ()) if w not in seen]
+            seen.update(nxt)
+            frontier = nxt
+        return -2 in seen
+
+    def _components(self, adjacency: list[list[tuple[int, int, float]]], edge_ok: list[bool]) -> NDArray[np.int32]:
+        """Connected-component labels of the roadmap nodes, start (n) and goal (n + 1) over the
+        usable edges: the valid roadmap edges and the query's own (connections, bridges)."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        n, e = len(self._nodes), len(self._edges)
+        valid = self._edges[self._edge_ok[:e]]
+        extra = (
+            [
+                (u, v)
+                for u in (n, n + 1)  # every query edge has the start, the goal or a touched node at one end
+                for v, eid, _c in adjacency[u]
+                if edge_ok[eid]
+            ]
+            + [
+                (u, v)
+                for u in set(self._touched)
+                for v, eid, _c in adjacency[u][self._base_degree[u] :]
+                if edge_ok[eid]
+            ]
+        )
+        pairs = np.vstack([valid, np.asarray(extra, dtype=np.int64).reshape(-1, 2)])
+        m = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n + 2, n + 2))
+        return np.asarray(connected_components(m, directed=False)[1], dtype=np.int32)
 
     def _shortcut(self, path: FloatArray, checker: Any, res: float) -> FloatArray:
         """Greedy shortcuts: from each kept waypoint, the farthest later one reachable straight."""

@@ -40,15 +40,18 @@ import numpy as np
 faulthandler.enable()
 
 PROFILE_LESSON = (
-    "cProfile of 12 UR5 queries (1000-node roadmap, loaded machine): 64 % of the query time went to "
-    "sampling TOPP-RA's spline and checking the samples (2 samples per 0.005 rad of path); sampled at the "
-    "acceptance check's 0.01 rad the same queries took 1.14 s instead of 3.06 s; the voxel update's CSR "
-    "lookup (np.unique) went from ~15 ms to 0.5 ms CPU with a bitmap. Why queries fall back (3 of 12 here): "
-    "with 1-2 boxes 8-30 % of the 5373 edges go off and the valid graph falls apart into 53-169 components; "
-    "start and goal connect to different ones (once the goal had no free connection among its 8 nearest "
-    "valid nodes). Only 13-24 % of the voxel-invalidated edges are free by an exact check, so lazy "
-    "re-validation (tried: Lazy PRM over them) rescued none; the cure is a denser roadmap (more nodes and "
-    "neighbours), whose build takes ~10 min per 1000 nodes on this machine"
+    "Session 6 (cProfile of 12 UR5 queries, 1000-node roadmap): 64 % of the query time went to sampling "
+    "TOPP-RA's spline and checking the samples; sampled at the acceptance check's 0.01 rad the same queries "
+    "took 1.14 s instead of 3.06 s; the voxel update's CSR lookup went from ~15 ms to 0.5 ms CPU with a bitmap. "
+    "Session 7: the queries that fell back had start and goal in different components of the valid roadmap, and "
+    "not because of the boxes: the UR5 roadmap was split without any obstacle (23 components at 3000 nodes, two "
+    "of 249 and 92 nodes with the shoulder over the top), so the build now joins its static components by "
+    "RRT-Connect motions (robots.arm.roadmap_connect), and a query whose sides are apart bridges them online "
+    "(straight connections, then an RRT-Connect rooted at every node of both sides) before the fallback. "
+    "In a hard query the Python A* ran 7 times (~8 ms each; once per blocked lazy connection): it is skipped "
+    "when cached component labels show the sides apart, and after two blocked connections the rest are checked "
+    "in one batch. Tried and dropped: a dense check restricted to edges within one voxel of the obstacles (the "
+    "extra voxel lookup cost the easy queries more than it saved)"
 )
 
 
@@ -199,7 +202,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         m: {"t": [], "ok": [], "ex": [], "cpu": []} for m in ("drm", "rrtconnect", "prm")
     }
     breakdown: dict[str, list[float]] = {k: [] for k in (*BREAKDOWN_KEYS, "check")}
-    fallbacks = 0
+    fallbacks = bridged = 0
     bar = _progress(len(queries), "queries", args.quiet)
     for q in queries:
         full = ArmCollisionChecker(arm, (*cell.obstacles, *q["boxes"]))
@@ -217,6 +220,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         records["drm"]["ok"].append(ok)
         records["drm"]["ex"].append(result.execution_time_s)
         fallbacks += int(result.fallback)
+        bridged += int(result.bridges > 0)
         for key in breakdown:
             breakdown[key].append(result.breakdown_s.get(key, 0.0))
         # RRT-Connect from scratch and the PRM grown once: same budget, post-processing, check
@@ -250,6 +254,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if good and d and r
     ]
     methods["drm"]["fallbacks"] = fallbacks
+    methods["drm"]["bridged_queries"] = bridged
     comparison = {
         "drm_success_on_rrtconnect_solved": float(drm_ok[rrt_ok].mean()) if rrt_ok.any() else None,
         "median_execution_ratio_drm_over_rrtconnect": float(np.median(ratios)) if ratios else None,
@@ -275,7 +280,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "robot": args.robot,
         "nodes": len(roadmap.nodes),
         "edges": len(roadmap.edges),
-        "voxel_m": args.voxel,
+        "voxel_m": float(roadmap.grid.size),
         "voxels": int(roadmap.grid.count),
         "build_time_s": float(stats["build_time_s"]),
         "build_wall_s": build_wall,
@@ -310,6 +315,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
     completions: list[float] = []
     collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = 0
     statuses: dict[str, int] = {}
+    collision_seeds: list[int] = []
+    unfinished_seeds: list[int] = []
     pp_options = PickPlaceOptions(camera_period=args.camera)
 
     def _pp(done: int) -> dict[str, Any]:
@@ -326,6 +333,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
             "escapes": escapes,
             "unescaped_cycles": unescaped,
             "runs_with_collisions": runs_with_collisions,
+            "collision_seeds": list(collision_seeds),
+            "unfinished_seeds": list(unfinished_seeds),
             "median_completion_s": float(np.median(completions)) if completions else None,
             "box_speed_m_s": args.box_speed,
         }
@@ -339,6 +348,10 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         collisions += out.collisions
         stopped_collisions += out.collisions_while_stopped
         runs_with_collisions += int(out.collisions > 0)
+        if out.collisions:
+            collision_seeds.append(seed)
+        if out.status != "done":
+            unfinished_seeds.append(seed)
         replans += out.replans
         escapes += out.escapes
         unescaped += out.unescaped
