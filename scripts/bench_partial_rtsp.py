@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import functools
+import itertools
 import math
 import statistics
 import sys
@@ -59,8 +60,66 @@ def _same_trajectory(a: Any, b: Any) -> bool:
     return bool(np.array_equal(np.asarray(a.trajectory.sample(t)[0]), np.asarray(b.trajectory.sample(t)[0])))
 
 
+def replay(model: Any, checker: Any, segments: Any, period: float) -> list[dict[str, Any]]:
+    """The execution simulator over every segment at ``period``, each commanded state checked:
+    the contacts (segment index, time into it) the plan would meet if executed."""
+    from robots.arm.executor import ExecutionSimulator
+    from tasks.rtsp.partial import _executable
+
+    simulator = ExecutionSimulator(model, period, checker)
+    contacts = []
+    for index, seg in enumerate(segments):
+        if seg.status == "failed" or seg.trajectory is None or not seg.duration_s > 0:
+            continue
+        run = simulator.run_trajectory(_executable(seg.trajectory))
+        if run.collision_time is not None:
+            contacts.append({"segment": index, "status": seg.status, "t_s": run.collision_time})
+    return contacts
+
+
+def verification_cost(planner: Any, segments: Any, period: float) -> dict[str, Any]:
+    """Process CPU time (s) of one independent check of every timed segment, each way (the same
+    trajectories, the same process): every state at the control period, and the session-6
+    arc-length samples; and how many segments each way rejects."""
+    from tasks.rtsp.motion import verify_trajectory
+
+    opts = planner.options
+    out: dict[str, Any] = {}
+    for mode, control in (("control", period), ("arc", None)):
+        t0 = time.process_time()
+        rejected = sum(
+            not verify_trajectory(
+                seg.trajectory,
+                planner.checker,
+                planner.lower,
+                planner.upper,
+                planner.vel * opts.velocity_scale,
+                planner.acc * opts.acceleration_scale,
+                period=opts.verify_period,
+                tolerance=opts.limit_tolerance,
+                resolution=opts.resolution,
+                control_period=control,
+            )[0]
+            for seg in segments
+            if seg.status != "failed" and seg.trajectory is not None
+        )
+        out[mode] = {"cpu_s": time.process_time() - t0, "rejected": int(rejected)}
+    out["control_over_arc"] = out["control"]["cpu_s"] / max(out["arc"]["cpu_s"], 1e-12)
+    return out
+
+
 def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
-    """One cell, size and seed: plan-then-execute, then the partial variants."""
+    """One cell, size and seed: for each verification mode, plan-then-execute, then the partial
+    variants."""
+    rows: list[dict[str, Any]] = []
+    for mode in item["args"]["verify"]:
+        rows.extend(_run_mode(item, mode))
+    return rows
+
+
+def _run_mode(item: dict[str, Any], mode: str) -> list[dict[str, Any]]:
+    """One cell, size, seed and verification mode (``control``: every state at the control
+    period; ``arc``: arc-length samples only, the session-6 check)."""
     faulthandler.enable()
     from ompl_ext.logs import set_ompl_log_level
 
@@ -69,7 +128,9 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
     cell_name, n, seed = item["cell"], item["points"], item["seed"]
     cell, pts, nrm = load_task_cell(cell_name, robot=args.robot, n_points=n, seed=seed)
     label = Path(cell_name).name if Path(cell_name).exists() else cell_name
-    motion = MotionOptions(time_limit=args.time_limit)
+    part_defaults = PartialOptions()
+    period = part_defaults.control_period_s
+    motion = MotionOptions(time_limit=args.time_limit, control_period=period if mode == "control" else None)
     opts = ClusterRTSP(seed=seed, motion=motion, ik_sampling=args.ik_sampling)
     common = {
         "cell": label,
@@ -78,6 +139,7 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
         "points_requested": int(pts.shape[0]),
         "home_substituted": bool(cell.home_substituted),
         "ik_sampling": args.ik_sampling,
+        "verify": mode,
     }
     parts = {"home": np.asarray(cell.home, dtype=np.float64), "yaw_step": cell.yaw_step, "standoff": cell.standoff}
     rows: list[dict[str, Any]] = []
@@ -88,10 +150,12 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
     from tasks.rtsp.subtasks import warm_up_planner
 
     seed_ompl_once(seed)  # before any OMPL object: a path simplifier starts OMPL's generator
-    warm_up_planner(SegmentPlanner(cell.arm, cell.checker, motion), cell.arm, cell.checker)
+    checking = SegmentPlanner(cell.arm, cell.checker, motion)
+    warm_up_planner(checking, cell.arm, cell.checker)
     t0 = time.perf_counter()
     serial = plan_task(cell.arm, cell.checker, pts, nrm, opts, **parts)
     wall = time.perf_counter() - t0
+    serial_contacts = replay(cell.arm, cell.checker, serial.segments, period)
     base = {
         **common,
         "method": "cluster-rtsp",
@@ -105,11 +169,15 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
         "completion_time_s": wall + serial.execution_time_s,
         "segments": serial.extra["segments"],
         "breakdown_s": dict(serial.breakdown_s),
+        "collisions": len(serial_contacts),
+        "contacts": serial_contacts,
+        "verification_cost": verification_cost(checking, serial.segments, period),
     }
     rows.append(base)
     print(
         f"  {label} n={pts.shape[0]} seed {seed} cluster-rtsp: plan {wall:6.2f} s  exec "
-        f"{serial.execution_time_s:7.2f} s  k {serial.clusters}  {serial.status} {serial.extra['segments']}",
+        f"{serial.execution_time_s:7.2f} s  k {serial.clusters}  {serial.status} {serial.extra['segments']}  "
+        f"verify {mode}: replay contacts {len(serial_contacts)}",
         flush=True,
     )
     world = functools.partial(cell_world, cell_name, args.robot, n, seed)
@@ -154,6 +222,7 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
                     "first_subtask_planning": run.subtasks[0].planning_time_s if run.subtasks else None,
                 },
                 "collisions": run.collisions,
+                "contacts": replay(cell.arm, cell.checker, res.segments, period),
                 "worker_warm_up_s": warm,
                 "segments": res.extra["segments"],
                 "same_sequence_as_cluster_rtsp": same_sequence,
@@ -168,7 +237,8 @@ def run_case(item: dict[str, Any]) -> list[dict[str, Any]]:
                 f"  {label} n={pts.shape[0]} seed {seed} {method:>14}: first motion {run.pre_execution_time_s:6.2f} s"
                 f" ({row['pre_execution_over_planning']:.2f}x)  idle {run.idle_time_s:5.2f} s  completion "
                 f"{run.completion_time_s:7.2f} s ({row['completion_over_plan_then_execute']:.3f}x)  same sequence "
-                f"{same_sequence}, {sum(same)}/{len(pairs)} identical trajectories  {res.status}",
+                f"{same_sequence}, {sum(same)}/{len(pairs)} identical trajectories  {res.status}  replay contacts "
+                f"{run.collisions}",
                 flush=True,
             )
     return [_finite(r) for r in rows]
@@ -187,40 +257,75 @@ def comparable(row: dict[str, Any]) -> bool:
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Per cell and partial method: medians of the ratios, the median idle time, the worst
     completion ratio, and whether each target is met (complete plans of both sides only)."""
-    base = {(r["cell"], r["points_requested"], r["seed"]): r for r in rows if r["method"] == "cluster-rtsp"}
+
+    def key(r: dict[str, Any]) -> tuple[Any, ...]:
+        return (r["cell"], r["points_requested"], r["seed"], r.get("verify", "arc"))
+
+    base = {key(r): r for r in rows if r["method"] == "cluster-rtsp"}
     out: dict[str, Any] = {}
-    for method in sorted({r["method"] for r in rows} - {"cluster-rtsp"}):
+    verification: dict[str, Any] = {}
+    for mode in sorted({r.get("verify", "arc") for r in rows}):
         for cell in sorted({r["cell"] for r in rows}):
-            sel = [
-                r
-                for r in rows
-                if r["method"] == method
-                and r["cell"] == cell
-                and comparable(r)
-                and comparable(base.get((r["cell"], r["points_requested"], r["seed"]), {}))
-            ]
-            if not sel:
+            sides = [r for r in rows if r["cell"] == cell and r.get("verify", "arc") == mode]
+            if not sides:
                 continue
-            pre = [r["pre_execution_over_planning"] for r in sel]
-            comp = [r["completion_over_plan_then_execute"] for r in sel]
-            idle = [r["idle_time_s"] for r in sel]
-            out[f"{method}:{cell}"] = {
-                "runs": len(sel),
-                "pre_execution_over_planning": statistics.median(pre),
-                "idle_time_s": statistics.median(idle),
-                "idle_time_max_s": max(idle),
-                "completion_over_plan_then_execute": statistics.median(comp),
-                "completion_over_plan_then_execute_worst": max(comp),
-                "same_sequence_all": all(r["same_sequence_as_cluster_rtsp"] for r in sel),
-                "direct_segments_identical_all": all(r["direct_segments_identical"] for r in sel),
-                "collisions": sum(r["collisions"] for r in sel),
-                "meets": {
-                    "pre_execution": statistics.median(pre) <= TARGETS["pre_execution_over_planning"],
-                    "zero_idle_median": statistics.median(idle) <= 1e-9,
-                    "completion_every_run": max(comp) < TARGETS["completion_over_plan_then_execute"],
+            verification[f"{mode}:{cell}"] = {
+                "runs": len(sides),
+                "replay_contacts": {
+                    m: sum(r.get("collisions") or 0 for r in sides if r["method"] == m)
+                    for m in sorted({r["method"] for r in sides})
                 },
+                "cluster_rtsp_planning_time_s": statistics.median(
+                    [r["planning_time_s"] for r in sides if r["method"] == "cluster-rtsp"]
+                ),
+                "cluster_rtsp_parameterisation_s": statistics.median(
+                    [r["breakdown_s"].get("parameterisation", 0.0) for r in sides if r["method"] == "cluster-rtsp"]
+                ),
+                # one check of every segment of the plan each way, process CPU time, same trajectories
+                "verification_control_over_arc_cpu": statistics.median(
+                    [
+                        r["verification_cost"]["control_over_arc"]
+                        for r in sides
+                        if r["method"] == "cluster-rtsp" and "verification_cost" in r
+                    ]
+                ),
             }
-    return {"medians": out, "targets": TARGETS}
+    for method, mode, cell in itertools.product(
+        sorted({r["method"] for r in rows} - {"cluster-rtsp"}),
+        sorted({r.get("verify", "arc") for r in rows}),
+        sorted({r["cell"] for r in rows}),
+    ):
+        sel = [
+            r
+            for r in rows
+            if r["method"] == method
+            and r["cell"] == cell
+            and r.get("verify", "arc") == mode
+            and comparable(r)
+            and comparable(base.get(key(r), {}))
+        ]
+        if not sel:
+            continue
+        pre = [r["pre_execution_over_planning"] for r in sel]
+        comp = [r["completion_over_plan_then_execute"] for r in sel]
+        idle = [r["idle_time_s"] for r in sel]
+        out[f"{method}:{cell}" + ("" if mode == "control" else f":verify-{mode}")] = {
+            "runs": len(sel),
+            "pre_execution_over_planning": statistics.median(pre),
+            "idle_time_s": statistics.median(idle),
+            "idle_time_max_s": max(idle),
+            "completion_over_plan_then_execute": statistics.median(comp),
+            "completion_over_plan_then_execute_worst": max(comp),
+            "same_sequence_all": all(r["same_sequence_as_cluster_rtsp"] for r in sel),
+            "direct_segments_identical_all": all(r["direct_segments_identical"] for r in sel),
+            "collisions": sum(r["collisions"] for r in sel),
+            "meets": {
+                "pre_execution": statistics.median(pre) <= TARGETS["pre_execution_over_planning"],
+                "zero_idle_median": statistics.median(idle) <= 1e-9,
+                "completion_every_run": max(comp) < TARGETS["completion_over_plan_then_execute"],
+            },
+        }
+    return {"medians": out, "verification": verification, "targets": TARGETS}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -236,6 +341,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--planners", type=int, default=2, help="sub-task worker processes")
     ap.add_argument("--chunk", type=int, default=4, help="moves per sub-task of partial-chunks")
+    ap.add_argument(
+        "--verify",
+        nargs="+",
+        choices=("control", "arc"),
+        default=["control"],
+        help="trajectory verification of both sides: every state at the control period (default), or the "
+        "session-6 arc-length samples (to measure the cost; runs once per mode)",
+    )
     ap.add_argument("--ik-sampling", choices=("thesis", "extended"), default="thesis")
     ap.add_argument("--time-limit", type=float, default=5.0, help="planning time per segment attempt (s)")
     ap.add_argument("--quick", action="store_true", help="cells C and D at 60 points, one seed")

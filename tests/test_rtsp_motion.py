@@ -364,3 +364,45 @@ def test_retreat_detours_follow_the_checked_retreat_steps() -> None:
     assert np.allclose(path[1 : len(steps)], steps[:-1])  # out through every step
     seg = planner.plan(qa, qb)
     assert seg.status == "planned" and seg.verified
+
+
+def test_control_period_check_rejects_every_trajectory_whose_replay_touches() -> None:
+    """Straight moves grazing a small joint-space ball: whatever the 4 ms execution replay finds
+    in contact, the check at the control period rejects (it tests the same states); the
+    arc-length samples alone (the session-6 check) pass some of them."""
+    from robots.arm.executor import ExecutionSimulator
+    from robots.arm.trajectory import time_parameterize
+    from tasks.rtsp.motion import verify_trajectory
+
+    rng = np.random.default_rng(11)
+    arm = FakeArm()
+    vel, acc = arm.velocity_limits * 0.5, arm.acceleration_limits * 0.5
+    period = 0.004
+    touched = arc_missed = 0
+    for _ in range(150):
+        qa, qb = rng.uniform(-1.0, 1.0, (2, 3))
+        along = qa + rng.uniform(0.2, 0.8) * (qb - qa)
+        side = np.cross(qb - qa, rng.normal(size=3))
+        radius = 0.004
+        centre = along + side / np.linalg.norm(side) * radius * rng.uniform(0.3, 0.95)
+        checker = BallChecker(centre, radius)
+        traj = time_parameterize(np.vstack([qa, qb]), vel, acc, scale=1.0)
+        replay = ExecutionSimulator(arm, period, checker).run_trajectory(traj)  # type: ignore[arg-type]
+        common = {"period": 0.005, "tolerance": 0.05, "resolution": 0.02}
+        ok_control, _ = verify_trajectory(
+            traj, checker, arm.lower, arm.upper, vel, acc, control_period=period, **common
+        )
+        ok_arc, _ = verify_trajectory(traj, checker, arm.lower, arm.upper, vel, acc, **common)
+        if replay.collision_time is not None:
+            touched += 1
+            assert not ok_control
+            arc_missed += ok_arc
+        else:
+            assert ok_control or not np.all(checker.is_valid_batch(traj.positions(1e-3)))
+    assert touched > 20 and arc_missed > 0
+
+
+def test_control_period_option_is_checked() -> None:
+    with pytest.raises(InvalidInputError, match="control_period"):
+        MotionOptions(control_period=0.0)
+    assert MotionOptions(control_period=None).control_period is None

@@ -32,9 +32,20 @@ from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ExecutionLog", "ExecutionSimulator"]
+__all__ = ["ExecutionLog", "ExecutionSimulator", "control_times"]
 
 _log = logging.getLogger(__name__)
+
+
+def control_times(duration: float, period: float) -> FloatArray:
+    """The times (s from the motion's start) at which :meth:`ExecutionSimulator.run_trajectory`
+    commands a trajectory lasting ``duration``: every ``period`` from 0, the last one clamped to
+    the end.  A verification that checks the states at these times checks exactly what the
+    simulator executes (:func:`tasks.rtsp.motion.verify_trajectory` does)."""
+    if not period > 0:
+        raise InvalidInputError(f"control period must be > 0 s, got {period}")
+    count = max(1, math.ceil(duration / period - 1e-9)) + 1
+    return np.asarray(np.minimum(np.arange(count) * period, duration), dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,8 +83,7 @@ class ExecutionSimulator:
         """Sample ``trajectory`` every control period from 0 to its duration."""
         if not trajectory.ok:
             raise InvalidInputError(f"cannot execute a trajectory with status '{trajectory.status}'")
-        count = max(1, math.ceil(trajectory.duration / self.control_period - 1e-9)) + 1
-        ts = np.minimum(np.arange(count) * self.control_period, trajectory.duration)
+        ts = control_times(trajectory.duration, self.control_period)
         pos, vel, _acc = trajectory.sample(ts)
         for k, q in enumerate(pos):
             if self._collides(q, t_start + ts[k]):

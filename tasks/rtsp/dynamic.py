@@ -60,7 +60,7 @@ from tasks.rtsp.dynamic_plan import TaskPlan, initial_plan
 from tasks.rtsp.dynamic_result import DynamicEvent, DynamicResult
 from tasks.rtsp.dynamic_scenario import DynamicScenario, inflated, shape_half_extents
 from tasks.rtsp.dynamic_subtask import PENDING, REMOVED, UNREACHABLE, VISITED, SubtaskRoutines
-from tasks.rtsp.motion import SegmentPlanner
+from tasks.rtsp.motion import MotionOptions, SegmentPlanner
 
 __all__ = ["DynamicOptions", "DynamicRTSP", "replanning_motion_options"]
 
@@ -102,8 +102,10 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         self._obstacle_radius = float(np.linalg.norm(shape_half_extents(ob.shape, ob.pose)))
         self._arm_radius = self._reach_radius()
         motion = opts.motion if opts.motion is not None else (opts.cluster.motion if opts.cluster is not None else None)
-        self.planner = SegmentPlanner(self.model, self.plan_checker, motion)
-        self.replanner = SegmentPlanner(self.model, self.plan_checker, opts.replan_motion)
+        # every verification checks the states of this executor's control period
+        at_period = {"control_period": opts.control_period_s}
+        self.planner = SegmentPlanner(self.model, self.plan_checker, replace(motion or MotionOptions(), **at_period))
+        self.replanner = SegmentPlanner(self.model, self.plan_checker, replace(opts.replan_motion, **at_period))
         self.vel_scale = self.planner.options.velocity_scale
         self.acc_scale = self.planner.options.acceleration_scale
         self.amax = np.asarray(self.model.acceleration_limits, dtype=np.float64) * self.acc_scale

@@ -74,7 +74,10 @@ class MotionOptions:
     disables shortening); ``resolution``: collision-checking step along edges (rad);
     ``velocity_scale`` / ``acceleration_scale``: fraction of the rated limits used by TOPP-RA
     (thesis: 0.5); ``verify``: run the independent re-check; ``verify_period``: its sampling period
-    (s); ``limit_tolerance``: relative slack of the speed/acceleration check; ``range``: the
+    (s); ``control_period``: the executor's control period (s): the collision check covers every
+    state the execution simulator commands at this period (None: arc-length samples only, the
+    session-6 check that missed grazing contacts the 4 ms replay found); ``limit_tolerance``:
+    relative slack of the speed/acceleration check; ``range``: the
     planner's maximum extension step (rad; None keeps OMPL's default of 20% of the space extent).
     Task configurations touch the workpiece (the stand-off is ~0), so only short first steps stay
     free: 0.5 rad made RRT-Connect solve pipe-cell segments it failed with the default range;
@@ -104,6 +107,7 @@ class MotionOptions:
     acceleration_scale: float = 0.5
     verify: bool = True
     verify_period: float = 0.005
+    control_period: float | None = 0.004
     limit_tolerance: float = 0.05
     range: float | None = 0.5
     retreat_distance: float = 0.03
@@ -126,6 +130,8 @@ class MotionOptions:
         for name in ("time_limit", "resolution", "verify_period"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.control_period is not None and not (math.isfinite(self.control_period) and self.control_period > 0):
+            raise InvalidInputError(f"control_period must be > 0 s or None, got {self.control_period}")
         if self.improve_time_limit is not None and not self.improve_time_limit > 0:
             raise InvalidInputError(f"improve_time_limit must be > 0 s or None, got {self.improve_time_limit}")
         if self.first_time_limit is not None and not self.first_time_limit > 0:
@@ -214,6 +220,7 @@ def verify_trajectory(
     period: float,
     tolerance: float,
     resolution: float | None = None,
+    control_period: float | None = None,
 ) -> tuple[bool, str]:
     """Independent re-check of a time-parameterised trajectory: collisions, position, speed and
     acceleration limits (``vel``/``acc`` already scaled), on samples ``period`` apart.
@@ -223,6 +230,13 @@ def verify_trajectory(
     runs on samples spaced by arc length instead of time: at most ``resolution`` apart along the
     trajectory (as the planner's edge checks), so slow stretches are not checked 100 times over -
     on the ERICA cell this cut the check's collision queries ~5x.
+
+    With a ``control_period`` (s) the collision test covers every state the execution simulator
+    commands (:func:`robots.arm.executor.control_times`: the same times, the same ``sample``
+    call, so the same configurations bit for bit), and arc-length samples are added only inside
+    control steps longer than ``resolution / 2``.  The arc-length samples alone missed grazing
+    contacts that the 4 ms replay of the same trajectories found (1-2 segments per 425-point
+    pipe-cell run, session 6): a check of the states the arm is given cannot miss them.
     """
     status = getattr(traj, "status", "ok")
     if status != "ok":
@@ -250,9 +264,26 @@ def verify_trajectory(
         bins = np.floor(arc / (0.5 * resolution)).astype(np.int64)
         test = np.flatnonzero(np.concatenate(([True], bins[1:] != bins[:-1])))
         test = np.union1d(test, [n - 1])
-    valid = np.asarray(checker.is_valid_batch(q[test]), dtype=bool)
+    t_test, q_test = t[test], q[test]
+    if control_period is not None:
+        from robots.arm.executor import control_times
+
+        tc = control_times(duration, control_period)
+        qc = _sample(traj, tc)[0]
+        if np.any(qc < lower - 1e-6) or np.any(qc > upper + 1e-6):
+            return False, "position limits exceeded"
+        keep = np.zeros(t_test.size, dtype=bool)
+        if resolution is not None and tc.size > 1:
+            # the arc-length samples inside control steps longer than resolution / 2 only
+            gap = np.linalg.norm(np.diff(qc, axis=0), axis=1) > 0.5 * resolution
+            if np.any(gap):
+                inside = np.clip(np.searchsorted(tc, t_test, side="right") - 1, 0, gap.size - 1)
+                keep = gap[inside]
+        t_test = np.concatenate((tc, t_test[keep]))
+        q_test = np.vstack((qc, q_test[keep]))
+    valid = np.asarray(checker.is_valid_batch(q_test), dtype=bool)
     if not np.all(valid):
-        return False, f"collision at t = {float(t[test][np.argmin(valid)]):.3f} s"
+        return False, f"collision at t = {float(t_test[np.argmin(valid)]):.3f} s"
     h = t[1] - t[0]
     v = np.diff(q, axis=0) / h if qd is None else qd
     if np.any(np.abs(v) > vel * (1.0 + tolerance) + 1e-6):
@@ -414,6 +445,7 @@ class SegmentPlanner:
             period=opts.verify_period,
             tolerance=opts.limit_tolerance,
             resolution=opts.resolution,
+            control_period=opts.control_period,
         )
 
     def _time(self, path: FloatArray) -> tuple[Any, bool, str, FloatArray]:
