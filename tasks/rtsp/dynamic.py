@@ -103,9 +103,13 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         self._arm_radius = self._reach_radius()
         motion = opts.motion if opts.motion is not None else (opts.cluster.motion if opts.cluster is not None else None)
         # every verification checks the states of this executor's control period
-        at_period = {"control_period": opts.control_period_s}
-        self.planner = SegmentPlanner(self.model, self.plan_checker, replace(motion or MotionOptions(), **at_period))
-        self.replanner = SegmentPlanner(self.model, self.plan_checker, replace(opts.replan_motion, **at_period))
+        period_s = opts.control_period_s
+        self.planner = SegmentPlanner(
+            self.model, self.plan_checker, replace(motion or MotionOptions(), control_period=period_s)
+        )
+        self.replanner = SegmentPlanner(
+            self.model, self.plan_checker, replace(opts.replan_motion, control_period=period_s)
+        )
         self.vel_scale = self.planner.options.velocity_scale
         self.acc_scale = self.planner.options.acceleration_scale
         self.amax = np.asarray(self.model.acceleration_limits, dtype=np.float64) * self.acc_scale
