@@ -8,14 +8,22 @@ flying in from the side, across the pipes and out; skipped with a note when the 
 Per run (seed): every event's kind and wall duration; points visited of the points reachable at
 the end; collisions of the executed states with the obstacle's TRUE pose; simulated execution
 time; total re-planning time; pre-execution time over Cluster-RTSP's full planning time (the same
-points and seed, obstacle unknown); and the thesis's comparison: at 20 / 50 / 80 % of the visited
-points, the remaining points planned from scratch by Cluster-RTSP (from the arm's configuration
-then, the obstacle frozen at its pose then, motions planned and timed) against the simulated
-time d-Cluster-RTSP took for the same points (return home excluded on both sides), by two
-definitions: ``ratio`` execution only (d-Cluster-RTSP's span minus the time the arm idled waiting
-for a plan, against the scratch plan's trajectory durations) and ``ratio_with_idle`` (the whole
-span, against the scratch plan's wall planning time plus its trajectory durations).  Escapes,
-halts and waits for a blocked point count as execution on the dynamic side.
+points and seed, obstacle unknown); and the thesis's comparison: when the visits pass 20 / 50 /
+80 % of the points with IK solutions, the remaining points planned from scratch by Cluster-RTSP
+(from the arm's configuration then, the obstacle frozen at its pose then, motions planned and
+timed) against d-Cluster-RTSP for the same points (return home excluded on both sides), by three
+definitions:
+
+* ``plan_ratio``, the thesis's own (7.4.2.2, Fig. 7.9: "snapshots" of the task and of the latest
+  partial plan, solved as static problems): d-Cluster-RTSP's plan at that moment reused for those
+  points, configurations the frozen obstacle blocks reassigned (Algorithm 6), its motions planned
+  and timed with the same motion options in the same frozen world, over the scratch plan's
+  trajectory durations;
+* ``ratio``, execution only: the simulated time d-Cluster-RTSP took (its span minus the time the
+  arm idled waiting for a plan; escapes, halts and waits for a blocked point count as execution)
+  over the scratch plan's trajectory durations;
+* ``ratio_with_idle``: the whole span over the scratch plan's wall planning time plus its
+  trajectory durations.
 
     python scripts/bench_dynamic_rtsp.py --quick --json /tmp/dyn.json
 """
@@ -84,9 +92,67 @@ def _entering_scenario(cell: Any, seed: int) -> Any:
     )
 
 
-def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options: Any) -> dict[str, Any] | None:
+def _snapshot(run: Any) -> dict[str, Any]:
+    """d-Cluster-RTSP's plan now: the remaining points in the order it would visit them (the
+    rest of the current sub-task, the later sub-tasks, then the unreachable list) and their
+    assigned configurations (thesis 7.4.2.2: "the latest partial plan")."""
+    from tasks.rtsp.dynamic_subtask import PENDING
+
+    order = [p for c in run._remaining_clusters() for p in run.pending.get(c, []) if run.status[p] == PENDING]
+    order += [p for p in run.unreachable_now if p not in order]
+    return {"visits": len(run.visits), "order": order, "assigned": run.assigned.copy(), "labels": run.labels.copy()}
+
+
+def _plan_quality(
+    cell: Any, run: Any, snapshot: dict[str, Any], remaining: list[int], q_k: Any, checker: Any, motion: Any
+) -> dict[str, Any]:
+    """The thesis's solution-quality comparison (7.4.2.2, Fig. 7.9): d-Cluster-RTSP's plan at the
+    snapshot, reused for the points ``remaining`` and repaired where the frozen obstacle blocks an
+    assigned configuration (Algorithm 6 against ``checker``), its motions planned and timed from
+    ``q_k`` with the same motion options as the scratch plan; the sum of its trajectory
+    durations (None when a configuration or a motion cannot be found)."""
+    from tasks.rtsp.motion import SegmentPlanner
+    from tasks.rtsp.reassignment import population_centroids, reassign_configurations
+
+    keep = set(remaining)
+    order = [p for p in snapshot["order"] if p in keep]
+    order += [p for p in remaining if p not in order]
+    assigned = snapshot["assigned"][order].copy()
+    valid = np.all(np.isfinite(assigned), axis=1)
+    valid[valid] = np.asarray(checker.is_valid_batch(assigned[valid]), dtype=bool)
+    repaired = int((~valid).sum())
+    if repaired:
+        ok = np.flatnonzero(valid)
+        if ok.size:
+            centers, counts = population_centroids(assigned[ok], np.maximum(snapshot["labels"][order][ok], 0))
+        else:
+            centers, counts = np.asarray(q_k, dtype=np.float64)[None, :], np.ones(1)
+        bad = np.flatnonzero(~valid)
+        res = reassign_configurations(
+            [run.plan.ik_sets[order[i]] for i in bad], checker, centers, counts, run.plan.home, run.plan.weights
+        )
+        if np.any(res.choice < 0):
+            return {"plan_execution_s": None, "plan_repaired": repaired, "plan_failed": "no free configuration"}
+        assigned[bad] = res.configurations
+    planner = SegmentPlanner(cell.arm, checker, motion)
+    here = np.asarray(q_k, dtype=np.float64)
+    total = 0.0
+    for q in assigned:
+        seg = planner.plan(here, q)
+        if seg.status == "failed" or not seg.verified:
+            return {"plan_execution_s": None, "plan_repaired": repaired, "plan_failed": "motion"}
+        total += seg.duration_s
+        here = q
+    return {"plan_execution_s": total, "plan_repaired": repaired}
+
+
+def _scratch_remaining(
+    cell: Any, run: Any, result: Any, k: int, cluster_options: Any, snapshot: dict[str, Any] | None = None
+) -> dict[str, Any] | None:
     """Cluster-RTSP from the arm's configuration at the k-th visit for the points visited after it,
-    the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took."""
+    the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took, and
+    (with the ``snapshot`` of its plan then) against that plan repaired and timed in the same
+    frozen world (:func:`_plan_quality`)."""
     from robots.arm.collision import ArmCollisionChecker
     from robots.errors import OmplTampError
     from tasks.rtsp.pipeline import plan_task
@@ -121,7 +187,13 @@ def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options
     segs = [s for s in plan.segments if s.status != "failed"]
     scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
     complete = scratch > 0 and plan.points_reached == len(remaining)
+    quality: dict[str, Any] = {}
+    if snapshot is not None:
+        quality = _plan_quality(cell, run, snapshot, remaining, q_k, checker, cluster_options.motion)
+        pe = quality["plan_execution_s"]
+        quality["plan_ratio"] = pe / scratch if complete and pe is not None else None
     return {
+        **quality,
         "progress_visits": k,
         "remaining_points": len(remaining),
         "scratch_points": int(plan.points_reached),
@@ -165,17 +237,25 @@ def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
     full_planning = time.perf_counter() - t0
     wall = time.perf_counter()
     run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed))
-    result = run.run()
+    # the plan is captured as the visits pass 20 / 50 / 80 % of the points with IK solutions
+    expected = int(np.count_nonzero(run.plan.has_ik))
+    due = [(frac, max(1, math.ceil(frac * expected))) for frac in PROGRESS_POINTS]
+    snapshots: list[tuple[float, dict[str, Any]]] = []
+    while not run.finished:
+        run.step(0.1)
+        while due and len(run.visits) >= due[0][1]:
+            snapshots.append((due.pop(0)[0], _snapshot(run)))
+    result = run.result()
     wall = time.perf_counter() - wall
     events: dict[str, list[float]] = {}
     for e in result.events:
         events.setdefault(e.kind, []).append(e.duration_s)
     comparisons = []
     n_visited = result.visited.size
-    for frac in PROGRESS_POINTS:
-        k = max(1, math.ceil(frac * n_visited))
+    for frac, snap in snapshots:
+        k = snap["visits"]
         if k < n_visited:
-            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster) or {})})
+            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap) or {})})
     return {
         "scenario": name,
         "seed": seed,
@@ -208,6 +288,7 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         return [d for r in runs for d in r["events"].get(kind, {}).get("durations_s", [])]
 
     ratios = [c["ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio") is not None]
+    plan_ratios = [c["plan_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("plan_ratio") is not None]
     with_idle = [
         c["ratio_with_idle"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio_with_idle") is not None
     ]
@@ -223,6 +304,11 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "escape_s": _median(durations("escape") + durations("escape_failed")),
         "remaining_over_scratch": _median(ratios),
         "remaining_over_scratch_worst": max(ratios) if ratios else None,
+        # the thesis's comparison (7.4.2.2): d-Cluster-RTSP's plan at the snapshot, repaired and
+        # timed with the obstacle frozen, over Cluster-RTSP from scratch in the same world
+        "plan_over_scratch": _median(plan_ratios),
+        "plan_over_scratch_worst": max(plan_ratios) if plan_ratios else None,
+        "plan_comparisons": len(plan_ratios),
         "remaining_over_scratch_with_idle": _median(with_idle),
         "remaining_over_scratch_with_idle_worst": max(with_idle) if with_idle else None,
         "collisions": int(sum(r["collisions"] for r in runs)),

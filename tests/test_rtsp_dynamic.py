@@ -136,14 +136,21 @@ def test_cli_dynamic_writes_the_contract_and_refuses_bad_input(tmp_path) -> None
         "obstacle:\n  model: scripted\n  shape: {type: sphere, radius: 0.05}\n  speed: 0.3\n"
         "  waypoints: [[1.0, -0.9, 0.4], [1.0, 0.9, 0.4]]\nsensing_period_s: 0.05\n"
     )
-    out = tmp_path / "run.json"
-    code = main(["rtsp", "A", "--points", "5", "--population", "exact", "--dynamic", str(scenario), "--json", str(out)])
+    out, gif = tmp_path / "run.json", tmp_path / "run.gif"
+    args = ["rtsp", "A", "--points", "5", "--population", "exact", "--dynamic", str(scenario), "--json", str(out)]
+    code = main([*args, "--gif", str(gif), "--gif-frames", "4"])
     data = json.loads(out.read_text())
+    from PIL import Image
+
+    with Image.open(gif) as image:  # the tool path, the points by cluster and the obstacle, frame by frame
+        assert 2 <= image.n_frames <= 4
     jsonschema.validate(data, load_schema("rtsp_dynamic.schema.json"))
     assert code == (0 if data["status"] == "success" else 1)
     assert data["collisions"] == 0 and data["sequence"] == data["visited"]
     assert data["completion_time_s"] >= data["pre_execution_time_s"]
     assert main(["rtsp", "A", "--points", "5", "--dynamic", str(scenario), "--png", str(tmp_path / "a.png")]) == 2
+    assert main(["rtsp", "A", "--points", "5", "--no-motion", "--gif", str(tmp_path / "b.gif")]) == 2
+    assert main([*args, "--gif", str(tmp_path / "b.png")]) == 2
     bad = tmp_path / "bad.yaml"
     bad.write_text("obstacle: {model: scripted}\nsensing_period_s: 0\n")
     assert main(["rtsp", "A", "--points", "5", "--dynamic", str(bad)]) == 2

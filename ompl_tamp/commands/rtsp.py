@@ -117,6 +117,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         metavar="SCENARIO.yaml",
         help="d-Cluster-RTSP: execute while the scenario's obstacle flies through the cell (thesis 7.3.2)",
     )
+    from ompl_tamp.commands.rtsp_dynamic import add_gif_arguments
+
+    add_gif_arguments(p)  # --gif, --gif-frames of --dynamic
     p.add_argument("--json", type=Path, default=None, help="write the plan as JSON")
     p.add_argument("--png", type=Path, default=None, help="write a picture of the tour")
     p.add_argument("--csv", type=Path, default=None, help="write the joint trajectory sampled every --period")
@@ -155,10 +158,9 @@ def _run(args: argparse.Namespace) -> int:
         for flag, value in (("--csv", args.csv), ("--planner", args.planner), ("--time-limit", args.time_limit)):
             if value is not None:
                 raise InvalidInputError(f"{flag}: needs motion planning, which --no-motion turns off")
-    if args.dynamic is not None:
-        from ompl_tamp.commands.rtsp_dynamic import check_dynamic_flags
+    from ompl_tamp.commands.rtsp_dynamic import check_dynamic_flags
 
-        check_dynamic_flags(args)
+    check_dynamic_flags(args)  # --dynamic's flags, and --gif without it
     for flag, value in (("--workers", args.workers), ("--subtask-segments", args.subtask_segments)):
         if value is not None and not args.partial:
             raise InvalidInputError(f"{flag}: only used with --partial")

@@ -19,11 +19,42 @@ import numpy as np
 from ompl_tamp.arguments import EXIT_INCOMPLETE, EXIT_OK
 from ompl_tamp.errors import InvalidInputError
 
-__all__ = ["check_dynamic_flags", "run_dynamic"]
+__all__ = ["add_gif_arguments", "check_dynamic_flags", "run_dynamic"]
+
+
+def add_gif_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--gif`` and ``--gif-frames`` of ``rtsp --dynamic``."""
+    parser.add_argument(
+        "--gif",
+        type=Path,
+        default=None,
+        help="--dynamic: write an animation (.gif, or .mp4 with ffmpeg) of the tool path, the task points by "
+        "cluster and the obstacle over time",
+    )
+    parser.add_argument(
+        "--gif-frames", type=int, default=None, help="--gif: upper bound of the animation's frames (default 120)"
+    )
 
 
 def check_dynamic_flags(args: argparse.Namespace) -> None:
-    """Flags ``--dynamic`` does not take (checked before any work)."""
+    """Flags ``--dynamic`` does not take, and ``--gif`` without it (checked before any work)."""
+    from ompl_tamp.output import check_distinct, check_output_file
+    from robots.plot2d import ANIMATION_SUFFIXES, check_animation_path
+
+    gif, frames = getattr(args, "gif", None), getattr(args, "gif_frames", None)
+    if args.dynamic is None:
+        for flag, value in (("--gif", gif), ("--gif-frames", frames)):
+            if value is not None:
+                raise InvalidInputError(f"{flag}: only with --dynamic (the animation of its execution)")
+        return
+    if frames is not None and gif is None:
+        raise InvalidInputError("--gif-frames: only with --gif")
+    if frames is not None and frames < 2:
+        raise InvalidInputError(f"--gif-frames: expected an integer >= 2, got {frames}")
+    path = check_output_file(gif, "--gif", suffixes=ANIMATION_SUFFIXES)
+    if path is not None:
+        check_animation_path(path, "--gif")
+        check_distinct([("--json", args.json), ("--gif", path)])
     for flag, value in (
         ("--no-motion", args.no_motion or None),
         ("--csv", args.csv),
@@ -70,6 +101,8 @@ def run_dynamic(
     )
     if result.unreachable_at_end.size:
         print(f"  unreachable at the end: {result.unreachable_at_end.tolist()}")
+    if getattr(args, "gif", None) is not None:
+        _write_gif(args, cell, plan, result)
     if json_path is not None:
         breakdown = dict(plan.result.breakdown_s) if plan.result is not None else {}
         breakdown["replanning"] = result.replanning_time_s
@@ -97,6 +130,20 @@ def run_dynamic(
         write_json(json_path, data)
         print(f"  result written to {json_path}")
     return EXIT_OK if status == "success" else EXIT_INCOMPLETE
+
+
+def _write_gif(args: argparse.Namespace, cell: Any, plan: Any, result: Any) -> None:
+    import sys
+
+    from ompl_tamp.output import atomic_path
+    from tasks.rtsp.dynamic_animation import DynamicGifOptions, save_dynamic_animation
+
+    options = DynamicGifOptions() if args.gif_frames is None else DynamicGifOptions(max_frames=args.gif_frames)
+    tool = np.asarray(cell.arm.fk_batch(result.trace_q))[:, :3, 3] if result.trace_q.shape[0] else np.zeros((0, 3))
+    quiet = getattr(args, "quiet", False) or not sys.stderr.isatty()
+    with atomic_path(args.gif) as tmp:
+        save_dynamic_animation(result, plan.points, tool, tmp, options, progress=not quiet)
+    print(f"  animation written to {args.gif}")
 
 
 def _cell_box(cell: Any) -> tuple[Any, Any]:

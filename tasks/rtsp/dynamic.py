@@ -27,7 +27,8 @@ planning margin):
 - a blocked segment is halted along its own path and re-planned from where the arm stopped
   (``trajectory_replan``; velocity continuous through the stop);
 - a point with no free stored configuration, or no motion, goes to the unreachable list and is
-  retried at the end of its sub-task and, until ``final_retry_s``, at the end of the task.
+  retried at the end of its sub-task and, until ``final_retry_s``, at the end of the task (up to
+  ``final_retry_max_s`` while the obstacle only hovers near such a point).
 
 Safety (:mod:`tasks.rtsp.dynamic_guard`): every sensing also tests the arm's commitment against
 the obstacle's reachable set (its speed bound); failing that the arm stops or escapes, also when
@@ -309,7 +310,11 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         self._current_cluster = None
         self._final_phase = True
         deadline = self.t + self.options.final_retry_s
-        while self.unreachable_now and self.t < deadline:
+        cap = self.t + max(self.options.final_retry_s, self.options.final_retry_max_s)
+        # past the deadline, retries go on (to the cap) while a listed point has a stored
+        # configuration clear of the obstacle as sensed (no planning margin): the obstacle only
+        # hovers near it - a point it sits on is given up at the deadline
+        while self.unreachable_now and (self.t < deadline or (self.t < cap and self._clear_as_sensed())):
             yield from self._retry(list(self.unreachable_now))
             if self.unreachable_now:
                 yield from self._hold(self.options.retry_period_s, idle=False)
@@ -317,6 +322,11 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
             reached = yield from self._visit(-1)
             if reached:
                 break
+
+    def _clear_as_sensed(self) -> bool:
+        """True when a point of the unreachable list has a stored configuration clear of the
+        obstacle at its sensed pose (no planning margin)."""
+        return bool(self._free_now(list(self.unreachable_now), self.truth_checker, self._sensed))
 
     def _free_now(self, points: list[int], checker: Any, pose: FloatArray) -> list[int]:
         """The points with a stored IK solution free in ``checker`` with the obstacle at ``pose``."""

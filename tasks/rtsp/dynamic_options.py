@@ -44,7 +44,11 @@ class DynamicOptions:
     beat the running one's score when that one fails its re-test; ``hold_lead_s``: a still arm
     escapes when the obstacle could reach it within a sensing period plus this lead (s);
     ``final_retry_s``: how long (simulated s) the unreachable list is retried at the end of the
-    task; ``retry_period_s``: wait between two final retries (s);
+    task; ``final_retry_max_s``: the longest (simulated s from their start) they go on while a
+    listed point has a stored configuration clear of the sensed obstacle without the planning
+    margin (it only hovers near the point: in the quick drone benchmark of session 6, 3 of 6 runs
+    gave up on points the obstacle had left by the end); ``retry_period_s``: wait between two
+    final retries (s);
     ``max_segment_attempts``: tries per point before it goes to the unreachable list;
     ``recluster_share``: reserved for periodic re-clustering (must be None: not implemented);
     ``planning_delay``: ``"measured"`` (the arm holds for the wall time of each re-plan) or
@@ -67,6 +71,7 @@ class DynamicOptions:
     lookahead: bool = True
     hold_lead_s: float = 0.3
     final_retry_s: float = 30.0
+    final_retry_max_s: float = 180.0
     retry_period_s: float = 0.5
     max_segment_attempts: int = 4
     recluster_share: float | None = None
@@ -85,7 +90,7 @@ class DynamicOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InvalidInputError(f"{name} must be > 0 s, got {value}")
-        for name in ("safety_margin_m", "escape_hold_s", "hold_lead_s", "final_retry_s"):
+        for name in ("safety_margin_m", "escape_hold_s", "hold_lead_s", "final_retry_s", "final_retry_max_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
