@@ -211,7 +211,7 @@ def _scratch_remaining(
     }
 
 
-def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
+def _one_run(name: str, seed: int, points: int, recluster_share: float | None = None) -> dict[str, Any]:
     from robots.arm.cells import load_cell
     from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP
     from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -236,7 +236,7 @@ def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
     )
     full_planning = time.perf_counter() - t0
     wall = time.perf_counter()
-    run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed))
+    run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed, recluster_share=recluster_share))
     # the plan is captured as the visits pass 20 / 50 / 80 % of the points with IK solutions
     expected = int(np.count_nonzero(run.plan.has_ik))
     due = [(frac, max(1, math.ceil(frac * expected))) for frac in PROGRESS_POINTS]
@@ -259,6 +259,7 @@ def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
     return {
         "scenario": name,
         "seed": seed,
+        "recluster_share": recluster_share,
         "points": int(cell.points.shape[0]),
         "visited": int(n_visited),
         "reachable": int(result.reachable_at_end.size),
@@ -275,6 +276,15 @@ def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
         "events": {k: {"count": len(v), "durations_s": v} for k, v in events.items()},
         "remaining_vs_scratch": comparisons,
     }
+
+
+def _share(text: str) -> float | None:
+    if text.lower() == "none":
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected 'none' or a share > 0, got {text}")
+    return value
 
 
 def _median(values: list[float]) -> float | None:
@@ -324,6 +334,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=20, help="seeded runs per scenario (default 20)")
     parser.add_argument("--points", type=int, default=30, help="task points per run (default 30)")
     parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica"])
+    parser.add_argument(
+        "--recluster-share",
+        nargs="+",
+        type=_share,
+        default=[None],
+        help="periodic re-clustering settings run side by side on every seed ('none': off; a share > 0: "
+        "re-cluster when that share of the later points changed assignment); default: off",
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -340,23 +358,32 @@ def main(argv: list[str] | None = None) -> int:
     if "erica" in scenarios and locate_dataset("erica_pipe_cell") is None:
         scenarios.remove("erica")
         notes.append("erica skipped: the shared erica_pipe_cell data is absent")
-    items = [(name, seed) for name in scenarios for seed in range(runs_per)]
+    shares = list(dict.fromkeys(args.recluster_share))
+    items = [(name, seed, share) for name in scenarios for seed in range(runs_per) for share in shares]
     from tqdm import tqdm
 
     bar = tqdm(items, desc="dynamic runs", unit="run", disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
     runs: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
-    for name, seed in bar:
-        runs.append(_one_run(name, seed, args.points))
+    for name, seed, share in bar:
+        runs.append(_one_run(name, seed, args.points, share))
+        first = [r for r in runs if r["recluster_share"] == shares[0]]
         report = {
             "runs": runs,
-            "medians": summarise(runs),
+            # the first setting's runs (default: re-clustering off); every setting in per_setting
+            "medians": summarise(first),
+            "per_setting": {str(v): summarise([r for r in runs if r["recluster_share"] == v]) for v in shares},
             "per_scenario": {
-                s: summarise([r for r in runs if r["scenario"] == s])
+                s: summarise([r for r in first if r["scenario"] == s])
                 for s in scenarios
-                if any(r["scenario"] == s for r in runs)
+                if any(r["scenario"] == s for r in first)
             },
-            "settings": {"runs_per_scenario": runs_per, "points": args.points, "scenarios": scenarios},
+            "settings": {
+                "runs_per_scenario": runs_per,
+                "points": args.points,
+                "scenarios": scenarios,
+                "recluster_share": shares,
+            },
             "notes": notes,
         }
         if args.json is not None:

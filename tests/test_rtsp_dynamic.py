@@ -211,3 +211,25 @@ def test_escape_options_are_checked(field: str, value: float) -> None:
 
     with pytest.raises(InvalidInputError, match=field):
         DynamicOptions(**{field: value})  # type: ignore[arg-type]
+
+
+def test_periodic_reclustering_regroups_the_later_points_and_still_visits_each_once(cell) -> None:  # type: ignore[no-untyped-def]
+    """Beyond the thesis (8.3): once enough points changed assignment, the points of the later
+    sub-tasks are clustered again; each stays pending exactly once and the run visits them all."""
+    run = DynamicRTSP(cell, _scenario(_far_away(), 0.1), _options(recluster_share=0.1))
+    assert len(run.tour) >= 2
+    later = sorted(p for c in run.tour[1:] for p in run.pending[c])
+    first = run.tour[0]
+    run._changed_since_cluster = len(later)  # as if every later point had been reassigned
+    for _ in run._maybe_recluster(0):
+        pass
+    assert run.tour[0] == first and len(run.tour) >= 2
+    regrouped = [p for c in run.tour[1:] for p in run.pending[c]]
+    assert sorted(regrouped) == later  # the same points, each once
+    assert all(run.labels[p] == c for c in run.tour[1:] for p in run.pending[c])
+    assert [e.kind for e in run.events].count("recluster") == 1
+    result = run.run()
+    _assert_sound(result, run)
+    assert set(later) <= set(result.visited.tolist())
+    with pytest.raises(Exception, match="recluster_share"):
+        _options(recluster_share=0.0)

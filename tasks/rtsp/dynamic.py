@@ -62,6 +62,7 @@ from tasks.rtsp.dynamic_result import DynamicEvent, DynamicResult
 from tasks.rtsp.dynamic_scenario import DynamicScenario, inflated, shape_half_extents
 from tasks.rtsp.dynamic_subtask import PENDING, REMOVED, UNREACHABLE, VISITED, SubtaskRoutines
 from tasks.rtsp.motion import MotionOptions, SegmentPlanner
+from tasks.rtsp.tsp import solve_path
 
 __all__ = ["DynamicOptions", "DynamicRTSP", "replanning_motion_options"]
 
@@ -306,6 +307,7 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
                     self._mark_visited(p)
             # end of the sub-task: retry its unreachable points once
             yield from self._retry([p for p in self.unreachable_now if self.labels[p] == cluster])
+            yield from self._maybe_recluster(k)
             k += 1
         self._current_cluster = None
         self._final_phase = True
@@ -322,6 +324,56 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
             reached = yield from self._visit(-1)
             if reached:
                 break
+
+    def _maybe_recluster(self, k: int) -> Generator[None, None, None]:
+        """Periodic re-clustering (beyond the thesis, 8.3), between sub-tasks: when the
+        reassignments since the last clustering reach ``recluster_share`` of the points still
+        pending in the later sub-tasks, those points are clustered again (k-means on their
+        assigned configurations, as many clusters as sub-tasks remain), the new clusters ordered
+        as an open path from the last target through their centroids and each one's points as an
+        open path from the previous cluster's last point (joint-space distance, 2-opt); the
+        look-ahead plan is dropped.  The arm holds for the wall time (``planning_delay``)."""
+        share = self.options.recluster_share
+        later = self.tour[k + 1 :]
+        if share is None or not later:
+            return
+        points = [p for c in later for p in self.pending.get(c, []) if self.status[p] == PENDING]
+        if len(points) < 2 or self._changed_since_cluster < share * len(points):
+            return
+        from tasks.rtsp.xmeans import kmeans
+
+        t0 = time.perf_counter()
+        q = self.assigned[points]
+        found = kmeans(q, len(later), seed=self.options.seed + k)
+        labels = np.asarray(found.labels, dtype=np.intp)
+        used = [int(c) for c in np.unique(labels)]
+        centers = np.vstack([q[labels == c].mean(0) for c in used])
+        nodes = np.vstack([self.q[None, :], centers])
+        order = solve_path(np.linalg.norm(nodes[:, None] - nodes[None, :], axis=2), start=0, end=None, check=False)
+        first_id = int(max(self.labels.max(initial=-1), max(self.tour, default=-1))) + 1
+        for c in later:
+            self.pending.pop(c, None)
+        new_tour: list[int] = []
+        here = self.q
+        for rank, node in enumerate(order[1:]):
+            members = [points[i] for i in np.flatnonzero(labels == used[node - 1])]
+            cid = first_id + rank
+            if len(members) > 1:
+                pts = np.vstack([here[None, :], self.assigned[members]])
+                path = solve_path(np.linalg.norm(pts[:, None] - pts[None, :], axis=2), start=0, end=None, check=False)
+                members = [members[i - 1] for i in path[1:]]
+            self.pending[cid] = members
+            self.labels[members] = cid
+            new_tour.append(cid)
+            here = self.assigned[members[-1]]
+        self.tour = [*self.tour[: k + 1], *new_tour]
+        for p in points:
+            self.segments.pop(p, None)
+        self._lookahead = None
+        self._changed_since_cluster = 0
+        wall = time.perf_counter() - t0
+        self._event("recluster", wall, points, f"{len(points)} points into {len(new_tour)} clusters")
+        yield from self._wait_for(wall)
 
     def _clear_as_sensed(self) -> bool:
         """True when a point of the unreachable list has a stored configuration clear of the

@@ -50,7 +50,9 @@ class DynamicOptions:
     gave up on points the obstacle had left by the end); ``retry_period_s``: wait between two
     final retries (s);
     ``max_segment_attempts``: tries per point before it goes to the unreachable list;
-    ``recluster_share``: reserved for periodic re-clustering (must be None: not implemented);
+    ``recluster_share``: periodic re-clustering (beyond the thesis, 8.3): between sub-tasks, when
+    the reassignments since the last clustering reach this share of the points pending in the
+    later sub-tasks, those points are clustered again (None: never);
     ``planning_delay``: ``"measured"`` (the arm holds for the wall time of each re-plan) or
     ``"none"``; ``max_time_s``: simulated time limit of the execution (s); ``trace_period_s``:
     spacing of the recorded states (s); ``prediction_uncertainty``: how far (a fraction of the
@@ -102,8 +104,8 @@ class DynamicOptions:
             raise InvalidInputError(f"escape_switch_m must be >= 0 m, got {self.escape_switch_m}")
         if self.escape_candidates < 3 or self.max_segment_attempts < 1:
             raise InvalidInputError("escape_candidates must be >= 3 and max_segment_attempts >= 1")
-        if self.recluster_share is not None:
-            raise InvalidInputError("recluster_share: periodic re-clustering is not implemented; leave it None")
+        if self.recluster_share is not None and not (math.isfinite(self.recluster_share) and self.recluster_share > 0):
+            raise InvalidInputError(f"recluster_share must be > 0 or None, got {self.recluster_share}")
         if not 0 <= self.prediction_uncertainty <= 1:
             raise InvalidInputError(f"prediction_uncertainty must lie in [0, 1], got {self.prediction_uncertainty}")
         if self.planning_delay not in ("measured", "none"):
