@@ -93,12 +93,18 @@ def _entering_scenario(cell: Any, seed: int) -> Any:
 
 
 def _snapshot(run: Any) -> dict[str, Any]:
-    """d-Cluster-RTSP's plan now: the remaining points in the order it would visit them (the
-    rest of the current sub-task, the later sub-tasks, then the unreachable list) and their
+    """d-Cluster-RTSP's plan now: the remaining points in the order it would visit them (each
+    remaining sub-task's queue, then its points on the unreachable list, then the rest of that
+    list) and their
     assigned configurations (thesis 7.4.2.2: "the latest partial plan")."""
     from tasks.rtsp.dynamic_subtask import PENDING
 
-    order = [p for c in run._remaining_clusters() for p in run.pending.get(c, []) if run.status[p] == PENDING]
+    # a listed point is retried at the end of its sub-task (if that is still to come), the rest
+    # at the end of the task
+    order: list[int] = []
+    for c in run._remaining_clusters():
+        order += [p for p in run.pending.get(c, []) if run.status[p] == PENDING]
+        order += [p for p in run.unreachable_now if run.labels[p] == c and p not in order]
     order += [p for p in run.unreachable_now if p not in order]
     return {"visits": len(run.visits), "order": order, "assigned": run.assigned.copy(), "labels": run.labels.copy()}
 
@@ -359,7 +365,8 @@ def main(argv: list[str] | None = None) -> int:
         scenarios.remove("erica")
         notes.append("erica skipped: the shared erica_pipe_cell data is absent")
     shares = list(dict.fromkeys(args.recluster_share))
-    items = [(name, seed, share) for name in scenarios for seed in range(runs_per) for share in shares]
+    # seed-major: a run cut short still has every scenario and setting on its first seeds
+    items = [(name, seed, share) for seed in range(runs_per) for name in scenarios for share in shares]
     from tqdm import tqdm
 
     bar = tqdm(items, desc="dynamic runs", unit="run", disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)

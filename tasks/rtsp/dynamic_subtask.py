@@ -79,11 +79,30 @@ class SubtaskRoutines(ExecutorState):
         for queue in self.pending.values():
             if p in queue:
                 queue.remove(p)
-        self.pending[best].append(p)
+        self._insert_cheapest(best, p)
         self.labels[p] = best
         if best == self._current_cluster:
             self._resequence = True
         return best
+
+    def _insert_cheapest(self, cluster: int, p: int) -> None:
+        """Put p into ``cluster``'s queue where it lengthens the joint-space path least (the
+        cluster's entry is its first point; a point joining the current sub-task is re-sequenced
+        anyway).  Appending it, as before, left later sub-tasks with a detour per moved point:
+        their queues are not re-sequenced when they start."""
+        queue = self.pending[cluster]
+        members = [m for m in queue if np.all(np.isfinite(self.assigned[m]))]
+        if cluster == self._current_cluster or len(members) < 1 or not np.all(np.isfinite(self.assigned[p])):
+            queue.append(p)
+            return
+        nodes = self.assigned[members]
+        q = self.assigned[p]
+        to_p = np.linalg.norm(nodes - q, axis=1)
+        # between members k and k+1, or after the last one
+        between = to_p[:-1] + to_p[1:] - np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+        costs = np.append(between, to_p[-1])
+        after = members[int(np.argmin(costs))]
+        queue.insert(queue.index(after) + 1, p)
 
     def _validate_subtask(self) -> None:
         """Every sensing: the remaining targets of the current sub-task against the sensed obstacle;
