@@ -406,3 +406,37 @@ def test_control_period_option_is_checked() -> None:
     with pytest.raises(InvalidInputError, match="control_period"):
         MotionOptions(control_period=0.0)
     assert MotionOptions(control_period=None).control_period is None
+
+
+def test_planned_segments_pass_the_replay_where_the_arc_length_check_alone_would_not() -> None:
+    """The segment planner screens with the arc-length check and checks the trajectory it keeps
+    at the control period: a straight move grazing a small ball between arc-length samples is
+    planned again, and what it returns as verified replays without a contact."""
+    from robots.arm.executor import ExecutionSimulator
+    from robots.arm.trajectory import time_parameterize
+    from tasks.rtsp.motion import verify_trajectory
+
+    rng = np.random.default_rng(5)
+    arm = FakeArm()
+    vel, acc = arm.velocity_limits * 0.5, arm.acceleration_limits * 0.5
+    common = {"period": 0.005, "tolerance": 0.05, "resolution": 0.02}
+    cases = verified = 0
+    for _ in range(400):
+        qa, qb = rng.uniform(-1.0, 1.0, (2, 3))
+        side = np.cross(qb - qa, rng.normal(size=3))
+        centre = qa + 0.5 * (qb - qa) + side / np.linalg.norm(side) * 0.004 * rng.uniform(0.3, 0.9)
+        checker = BallChecker(centre, 0.004)
+        straight = time_parameterize(np.vstack([qa, qb]), vel, acc, scale=1.0)
+        simulator = ExecutionSimulator(arm, 0.004, checker)  # type: ignore[arg-type]
+        if simulator.run_trajectory(straight).collision_time is None:
+            continue
+        if not verify_trajectory(straight, checker, arm.lower, arm.upper, vel, acc, **common)[0]:
+            continue  # the arc-length check catches this one: not the case under test
+        seg = SegmentPlanner(arm, checker, MotionOptions(time_limit=1.0)).plan(qa, qb)
+        if seg.verified:
+            assert simulator.run_trajectory(seg.trajectory).collision_time is None
+            verified += 1
+        cases += 1
+        if cases == 3:
+            break
+    assert cases == 3 and verified >= 1

@@ -20,7 +20,7 @@ import itertools
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -317,6 +317,7 @@ class SegmentPlanner:
         self.acc = np.asarray(model.acceleration_limits, dtype=np.float64)
         self._simplifier = og.PathSimplifier(self.si)
         self._shortcuts = 0
+        self._screening = False
 
     def _straight_valid(self, qa: FloatArray, qb: FloatArray) -> bool:
         from ompl_ext.validity import check_edges
@@ -431,7 +432,8 @@ class SegmentPlanner:
         return "planned", np.vstack(parts)
 
     def _verify(self, trajectory: Any) -> tuple[bool, str]:
-        """The independent check of a timed trajectory (``verify=False``: its status only)."""
+        """The independent check of a timed trajectory (``verify=False``: its status only); at the
+        control period unless :meth:`plan` is screening candidates (arc-length samples only)."""
         opts = self.options
         if not opts.verify:
             return getattr(trajectory, "status", "ok") == "ok", ""
@@ -445,7 +447,7 @@ class SegmentPlanner:
             period=opts.verify_period,
             tolerance=opts.limit_tolerance,
             resolution=opts.resolution,
-            control_period=opts.control_period,
+            control_period=None if self._screening else opts.control_period,
         )
 
     def _time(self, path: FloatArray) -> tuple[Any, bool, str, FloatArray]:
@@ -476,7 +478,44 @@ class SegmentPlanner:
         return traj, ok, why, path
 
     def plan(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
-        """One segment from ``qa`` to ``qb`` (both assumed valid).
+        """One segment from ``qa`` to ``qb`` (both assumed valid), verified at the control period.
+
+        The candidates (attempts, re-plans, shortcuts: :meth:`_plan_candidates`) are screened with
+        the arc-length check alone; the trajectory kept is then checked once at the control
+        period (``MotionOptions.control_period``).  When that check fails the segment is planned
+        again with every check at the control period, so a segment is returned verified only when
+        every state the executor will command is collision-free.  Checking every candidate at the
+        control period instead cost 3.8x the arc-length check's CPU time per pass on the pipe
+        cell (4.6 s against 1.2 s for one plan's 143 segments) and up to four passes per planned
+        segment.
+        """
+        opts = self.options
+        qa = np.asarray(qa, dtype=np.float64)
+        qb = np.asarray(qb, dtype=np.float64)
+        if not opts.verify or opts.control_period is None:
+            return self._plan_candidates(qa, qb)
+        self._screening = True
+        try:
+            best = self._plan_candidates(qa, qb)
+        finally:
+            self._screening = False
+        if best.status == "failed" or not best.verified:
+            return best
+        t0 = time.perf_counter()
+        ok, why = self._verify(best.trajectory)
+        t_check = time.perf_counter() - t0
+        if ok:
+            return replace(best, parameterisation_time_s=best.parameterisation_time_s + t_check)
+        log.info("segment passed the arc-length check, not the control-period one (%s): planned again", why)
+        again = self._plan_candidates(qa, qb)
+        return replace(
+            again,
+            planning_time_s=again.planning_time_s + best.planning_time_s,
+            parameterisation_time_s=again.parameterisation_time_s + best.parameterisation_time_s + t_check,
+        )
+
+    def _plan_candidates(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
+        """The planning of :meth:`plan`, every check by :meth:`_verify`.
 
         Up to ``attempts`` geometric paths are tried (direct, then OMPL with ``planner`` and with
         ``fallback_planner``, then OMPL between tool retreats); the first that parameterises and
@@ -489,8 +528,6 @@ class SegmentPlanner:
         (their time counts as parameterisation).
         """
         opts = self.options
-        qa = np.asarray(qa, dtype=np.float64)
-        qb = np.asarray(qb, dtype=np.float64)
         if np.allclose(qa, qb, atol=1e-12):
             return SegmentResult("direct", np.vstack([qa, qb]), 0.0, 0.0, 0.0, True, _Stationary(qa))
         best = self._improved(qa, qb, self._plan_once(qa, qb))
