@@ -432,7 +432,7 @@ def test_planned_segments_pass_the_replay_where_the_arc_length_check_alone_would
             continue
         if not verify_trajectory(straight, checker, arm.lower, arm.upper, vel, acc, **common)[0]:
             continue  # the arc-length check catches this one: not the case under test
-        seg = SegmentPlanner(arm, checker, MotionOptions(time_limit=1.0)).plan(qa, qb)
+        seg = SegmentPlanner(arm, checker, MotionOptions(time_limit=1.0, retreat_distance=0.0)).plan(qa, qb)
         if seg.verified:
             assert simulator.run_trajectory(seg.trajectory).collision_time is None
             verified += 1

@@ -79,9 +79,10 @@ class ExecutionSimulator:
             self.checker.set_time(t)
         return not bool(self.checker.is_valid(q))
 
-    def run_trajectory(self, trajectory: Trajectory, t_start: float = 0.0) -> ExecutionLog:
-        """Sample ``trajectory`` every control period from 0 to its duration."""
-        if not trajectory.ok:
+    def run_trajectory(self, trajectory: Trajectory | Any, t_start: float = 0.0) -> ExecutionLog:
+        """Sample ``trajectory`` (a TOPP-RA ``Trajectory``, or any object with ``duration`` and
+        ``sample(t) -> (q, qd, qdd)``) every control period from 0 to its duration."""
+        if not getattr(trajectory, "ok", True):  # spliced Ruckig shortcuts have no status: always executable
             raise InvalidInputError(f"cannot execute a trajectory with status '{trajectory.status}'")
         ts = control_times(trajectory.duration, self.control_period)
         pos, vel, _acc = trajectory.sample(ts)

@@ -318,6 +318,7 @@ class SegmentPlanner:
         self._simplifier = og.PathSimplifier(self.si)
         self._shortcuts = 0
         self._screening = False
+        self._fine: SegmentPlanner | None = None
 
     def _straight_valid(self, qa: FloatArray, qb: FloatArray) -> bool:
         from ompl_ext.validity import check_edges
@@ -483,7 +484,8 @@ class SegmentPlanner:
         The candidates (attempts, re-plans, shortcuts: :meth:`_plan_candidates`) are screened with
         the arc-length check alone; the trajectory kept is then checked once at the control
         period (``MotionOptions.control_period``).  When that check fails the segment is planned
-        again with every check at the control period, so a segment is returned verified only when
+        again (edges checked 4x finer, every check at the control period), so a segment is returned
+        verified only when
         every state the executor will command is collision-free.  Checking every candidate at the
         control period instead cost 3.8x the arc-length check's CPU time per pass on the pipe
         cell (4.6 s against 1.2 s for one plan's 143 segments) and up to four passes per planned
@@ -506,8 +508,12 @@ class SegmentPlanner:
         t_check = time.perf_counter() - t0
         if ok:
             return replace(best, parameterisation_time_s=best.parameterisation_time_s + t_check)
+        # the contact lies between the planner's edge checks: plan again with edges checked 4x
+        # finer, and every check at the control period
         log.info("segment passed the arc-length check, not the control-period one (%s): planned again", why)
-        again = self._plan_candidates(qa, qb)
+        if self._fine is None:
+            self._fine = SegmentPlanner(self.model, self.checker, replace(opts, resolution=opts.resolution / 4))
+        again = self._fine._plan_candidates(qa, qb)
         return replace(
             again,
             planning_time_s=again.planning_time_s + best.planning_time_s,
