@@ -152,9 +152,9 @@ def _run_mode(item: dict[str, Any], mode: str) -> list[dict[str, Any]]:
     seed_ompl_once(seed)  # before any OMPL object: a path simplifier starts OMPL's generator
     checking = SegmentPlanner(cell.arm, cell.checker, motion)
     warm_up_planner(checking, cell.arm, cell.checker)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     serial = plan_task(cell.arm, cell.checker, pts, nrm, opts, **parts)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     serial_contacts = replay(cell.arm, cell.checker, serial.segments, period)
     base = {
         **common,
@@ -163,6 +163,8 @@ def _run_mode(item: dict[str, Any], mode: str) -> list[dict[str, Any]]:
         "points_reached": serial.points_reached,
         "k": serial.clusters,
         "planning_time_s": wall,
+        # this process's CPU time (its checker threads included): less sensitive to the load
+        "planning_cpu_s": cpu,
         "execution_time_s": serial.execution_time_s,
         "pre_execution_time_s": wall,
         "idle_time_s": 0.0,
@@ -249,6 +251,11 @@ def _finite(row: dict[str, Any]) -> dict[str, Any]:
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
 
+def _median_or_none(values: list[Any]) -> float | None:
+    known = [v for v in values if v is not None]
+    return statistics.median(known) if known else None
+
+
 def comparable(row: dict[str, Any]) -> bool:
     """Complete plans only: every segment planned and verified."""
     return row.get("status") == "success"
@@ -277,6 +284,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 },
                 "cluster_rtsp_planning_time_s": statistics.median(
                     [r["planning_time_s"] for r in sides if r["method"] == "cluster-rtsp"]
+                ),
+                "cluster_rtsp_planning_cpu_s": _median_or_none(
+                    [r.get("planning_cpu_s") for r in sides if r["method"] == "cluster-rtsp"]
                 ),
                 "cluster_rtsp_parameterisation_s": statistics.median(
                     [r["breakdown_s"].get("parameterisation", 0.0) for r in sides if r["method"] == "cluster-rtsp"]
