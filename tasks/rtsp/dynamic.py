@@ -104,14 +104,14 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         self._obstacle_radius = float(np.linalg.norm(shape_half_extents(ob.shape, ob.pose)))
         self._arm_radius = self._reach_radius()
         motion = opts.motion if opts.motion is not None else (opts.cluster.motion if opts.cluster is not None else None)
-        # every verification checks the states of this executor's control period
-        period_s = opts.control_period_s
-        self.planner = SegmentPlanner(
-            self.model, self.plan_checker, replace(motion or MotionOptions(), control_period=period_s)
-        )
-        self.replanner = SegmentPlanner(
-            self.model, self.plan_checker, replace(opts.replan_motion, control_period=period_s)
-        )
+
+        # the plans' verification checks the states of this executor's control period (unless
+        # the motion options turn the control-period check off: control_period=None)
+        def at_period(m: MotionOptions) -> MotionOptions:
+            return m if m.control_period is None else replace(m, control_period=opts.control_period_s)
+
+        self.planner = SegmentPlanner(self.model, self.plan_checker, at_period(motion or MotionOptions()))
+        self.replanner = SegmentPlanner(self.model, self.plan_checker, at_period(opts.replan_motion))
         self.vel_scale = self.planner.options.velocity_scale
         self.acc_scale = self.planner.options.acceleration_scale
         self.amax = np.asarray(self.model.acceleration_limits, dtype=np.float64) * self.acc_scale
