@@ -338,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="3 runs per scenario")
     parser.add_argument("--runs", type=int, default=20, help="seeded runs per scenario (default 20)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="these seeds instead of 0..runs-1")
     parser.add_argument("--points", type=int, default=30, help="task points per run (default 30)")
     parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica"])
     parser.add_argument(
@@ -359,6 +360,7 @@ def main(argv: list[str] | None = None) -> int:
 
     set_ompl_log_level("none")
     runs_per = 3 if args.quick else args.runs
+    seeds = list(range(runs_per)) if args.seeds is None else list(dict.fromkeys(args.seeds))
     scenarios = list(args.scenarios)
     notes = []
     if "erica" in scenarios and locate_dataset("erica_pipe_cell") is None:
@@ -366,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
         notes.append("erica skipped: the shared erica_pipe_cell data is absent")
     shares = list(dict.fromkeys(args.recluster_share))
     # seed-major: a run cut short still has every scenario and setting on its first seeds
-    items = [(name, seed, share) for seed in range(runs_per) for name in scenarios for share in shares]
+    items = [(name, seed, share) for seed in seeds for name in scenarios for share in shares]
     from tqdm import tqdm
 
     bar = tqdm(items, desc="dynamic runs", unit="run", disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
@@ -386,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
                 if any(r["scenario"] == s for r in first)
             },
             "settings": {
-                "runs_per_scenario": runs_per,
+                "runs_per_scenario": len(seeds),
+                "seeds": seeds,
                 "points": args.points,
                 "scenarios": scenarios,
                 "recluster_share": shares,

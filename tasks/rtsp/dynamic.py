@@ -313,10 +313,16 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         self._final_phase = True
         deadline = self.t + self.options.final_retry_s
         cap = self.t + max(self.options.final_retry_s, self.options.final_retry_max_s)
-        # past the deadline, retries go on (to the cap) while a listed point has a stored
-        # configuration clear of the obstacle as sensed (no planning margin): the obstacle only
-        # hovers near it - a point it sits on is given up at the deadline
-        while self.unreachable_now and (self.t < deadline or (self.t < cap and self._clear_as_sensed())):
+        # past the deadline, retries go on (to the cap) while a listed point has had a stored
+        # configuration clear of the obstacle as sensed (no planning margin) within the last
+        # final_retry_s: the obstacle only hovers near it, uncovering it now and then - a point
+        # it sits on is given up at the deadline
+        last_clear = self.t
+        while self.unreachable_now and self.t < cap:
+            if self._clear_as_sensed():
+                last_clear = self.t
+            if self.t >= deadline and self.t - last_clear > self.options.final_retry_s:
+                break
             yield from self._retry(list(self.unreachable_now))
             if self.unreachable_now:
                 yield from self._hold(self.options.retry_period_s, idle=False)

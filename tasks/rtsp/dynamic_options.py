@@ -45,9 +45,10 @@ class DynamicOptions:
     escapes when the obstacle could reach it within a sensing period plus this lead (s);
     ``final_retry_s``: how long (simulated s) the unreachable list is retried at the end of the
     task; ``final_retry_max_s``: the longest (simulated s from their start) they go on while a
-    listed point has a stored configuration clear of the sensed obstacle without the planning
-    margin (it only hovers near the point: in the quick drone benchmark of session 6, 3 of 6 runs
-    gave up on points the obstacle had left by the end); ``retry_period_s``: wait between two
+    listed point has had, within the last ``final_retry_s``, a stored configuration clear of the
+    sensed obstacle without the planning margin (it only hovers near the point: in the quick
+    drone benchmark of session 6, 3 of 6 runs gave up on points the obstacle had left by the
+    end); ``retry_period_s``: wait between two
     final retries (s);
     ``max_segment_attempts``: tries per point before it goes to the unreachable list;
     ``recluster_share``: periodic re-clustering (beyond the thesis, 8.3): between sub-tasks, when
