@@ -8,14 +8,22 @@ flying in from the side, across the pipes and out; skipped with a note when the 
 Per run (seed): every event's kind and wall duration; points visited of the points reachable at
 the end; collisions of the executed states with the obstacle's TRUE pose; simulated execution
 time; total re-planning time; pre-execution time over Cluster-RTSP's full planning time (the same
-points and seed, obstacle unknown); and the thesis's comparison: at 20 / 50 / 80 % of the visited
-points, the remaining points planned from scratch by Cluster-RTSP (from the arm's configuration
-then, the obstacle frozen at its pose then, motions planned and timed) against the simulated
-time d-Cluster-RTSP took for the same points (return home excluded on both sides), by two
-definitions: ``ratio`` execution only (d-Cluster-RTSP's span minus the time the arm idled waiting
-for a plan, against the scratch plan's trajectory durations) and ``ratio_with_idle`` (the whole
-span, against the scratch plan's wall planning time plus its trajectory durations).  Escapes,
-halts and waits for a blocked point count as execution on the dynamic side.
+points and seed, obstacle unknown); and the thesis's comparison: when the visits pass 20 / 50 /
+80 % of the points with IK solutions, the remaining points planned from scratch by Cluster-RTSP
+(from the arm's configuration then, the obstacle frozen at its pose then, motions planned and
+timed) against d-Cluster-RTSP for the same points (return home excluded on both sides), by three
+definitions:
+
+* ``plan_ratio``, the thesis's own (7.4.2.2, Fig. 7.9: "snapshots" of the task and of the latest
+  partial plan, solved as static problems): d-Cluster-RTSP's plan at that moment reused for those
+  points, configurations the frozen obstacle blocks reassigned (Algorithm 6), its motions planned
+  and timed with the same motion options in the same frozen world, over the scratch plan's
+  trajectory durations;
+* ``ratio``, execution only: the simulated time d-Cluster-RTSP took (its span minus the time the
+  arm idled waiting for a plan; escapes, halts and waits for a blocked point count as execution)
+  over the scratch plan's trajectory durations;
+* ``ratio_with_idle``: the whole span over the scratch plan's wall planning time plus its
+  trajectory durations.
 
     python scripts/bench_dynamic_rtsp.py --quick --json /tmp/dyn.json
 """
@@ -84,9 +92,73 @@ def _entering_scenario(cell: Any, seed: int) -> Any:
     )
 
 
-def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options: Any) -> dict[str, Any] | None:
+def _snapshot(run: Any) -> dict[str, Any]:
+    """d-Cluster-RTSP's plan now: the remaining points in the order it would visit them (each
+    remaining sub-task's queue, then its points on the unreachable list, then the rest of that
+    list) and their
+    assigned configurations (thesis 7.4.2.2: "the latest partial plan")."""
+    from tasks.rtsp.dynamic_subtask import PENDING
+
+    # a listed point is retried at the end of its sub-task (if that is still to come), the rest
+    # at the end of the task
+    order: list[int] = []
+    for c in run._remaining_clusters():
+        order += [p for p in run.pending.get(c, []) if run.status[p] == PENDING]
+        order += [p for p in run.unreachable_now if run.labels[p] == c and p not in order]
+    order += [p for p in run.unreachable_now if p not in order]
+    return {"visits": len(run.visits), "order": order, "assigned": run.assigned.copy(), "labels": run.labels.copy()}
+
+
+def _plan_quality(
+    cell: Any, run: Any, snapshot: dict[str, Any], remaining: list[int], q_k: Any, checker: Any, motion: Any
+) -> dict[str, Any]:
+    """The thesis's solution-quality comparison (7.4.2.2, Fig. 7.9): d-Cluster-RTSP's plan at the
+    snapshot, reused for the points ``remaining`` and repaired where the frozen obstacle blocks an
+    assigned configuration (Algorithm 6 against ``checker``), its motions planned and timed from
+    ``q_k`` with the same motion options as the scratch plan; the sum of its trajectory
+    durations (None when a configuration or a motion cannot be found)."""
+    from tasks.rtsp.motion import SegmentPlanner
+    from tasks.rtsp.reassignment import population_centroids, reassign_configurations
+
+    keep = set(remaining)
+    order = [p for p in snapshot["order"] if p in keep]
+    order += [p for p in remaining if p not in order]
+    assigned = snapshot["assigned"][order].copy()
+    valid = np.all(np.isfinite(assigned), axis=1)
+    valid[valid] = np.asarray(checker.is_valid_batch(assigned[valid]), dtype=bool)
+    repaired = int((~valid).sum())
+    if repaired:
+        ok = np.flatnonzero(valid)
+        if ok.size:
+            centers, counts = population_centroids(assigned[ok], np.maximum(snapshot["labels"][order][ok], 0))
+        else:
+            centers, counts = np.asarray(q_k, dtype=np.float64)[None, :], np.ones(1)
+        bad = np.flatnonzero(~valid)
+        res = reassign_configurations(
+            [run.plan.ik_sets[order[i]] for i in bad], checker, centers, counts, run.plan.home, run.plan.weights
+        )
+        if np.any(res.choice < 0):
+            return {"plan_execution_s": None, "plan_repaired": repaired, "plan_failed": "no free configuration"}
+        assigned[bad] = res.configurations
+    planner = SegmentPlanner(cell.arm, checker, motion)
+    here = np.asarray(q_k, dtype=np.float64)
+    total = 0.0
+    for q in assigned:
+        seg = planner.plan(here, q)
+        if seg.status == "failed" or not seg.verified:
+            return {"plan_execution_s": None, "plan_repaired": repaired, "plan_failed": "motion"}
+        total += seg.duration_s
+        here = q
+    return {"plan_execution_s": total, "plan_repaired": repaired}
+
+
+def _scratch_remaining(
+    cell: Any, run: Any, result: Any, k: int, cluster_options: Any, snapshot: dict[str, Any] | None = None
+) -> dict[str, Any] | None:
     """Cluster-RTSP from the arm's configuration at the k-th visit for the points visited after it,
-    the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took."""
+    the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took, and
+    (with the ``snapshot`` of its plan then) against that plan repaired and timed in the same
+    frozen world (:func:`_plan_quality`)."""
     from robots.arm.collision import ArmCollisionChecker
     from robots.errors import OmplTampError
     from tasks.rtsp.pipeline import plan_task
@@ -121,7 +193,13 @@ def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options
     segs = [s for s in plan.segments if s.status != "failed"]
     scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
     complete = scratch > 0 and plan.points_reached == len(remaining)
+    quality: dict[str, Any] = {}
+    if snapshot is not None:
+        quality = _plan_quality(cell, run, snapshot, remaining, q_k, checker, cluster_options.motion)
+        pe = quality["plan_execution_s"]
+        quality["plan_ratio"] = pe / scratch if complete and pe is not None else None
     return {
+        **quality,
         "progress_visits": k,
         "remaining_points": len(remaining),
         "scratch_points": int(plan.points_reached),
@@ -139,7 +217,7 @@ def _scratch_remaining(cell: Any, run: Any, result: Any, k: int, cluster_options
     }
 
 
-def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
+def _one_run(name: str, seed: int, points: int, recluster_share: float | None = None) -> dict[str, Any]:
     from robots.arm.cells import load_cell
     from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP
     from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -164,21 +242,30 @@ def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
     )
     full_planning = time.perf_counter() - t0
     wall = time.perf_counter()
-    run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed))
-    result = run.run()
+    run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed, recluster_share=recluster_share))
+    # the plan is captured as the visits pass 20 / 50 / 80 % of the points with IK solutions
+    expected = int(np.count_nonzero(run.plan.has_ik))
+    due = [(frac, max(1, math.ceil(frac * expected))) for frac in PROGRESS_POINTS]
+    snapshots: list[tuple[float, dict[str, Any]]] = []
+    while not run.finished:
+        run.step(0.1)
+        while due and len(run.visits) >= due[0][1]:
+            snapshots.append((due.pop(0)[0], _snapshot(run)))
+    result = run.result()
     wall = time.perf_counter() - wall
     events: dict[str, list[float]] = {}
     for e in result.events:
         events.setdefault(e.kind, []).append(e.duration_s)
     comparisons = []
     n_visited = result.visited.size
-    for frac in PROGRESS_POINTS:
-        k = max(1, math.ceil(frac * n_visited))
+    for frac, snap in snapshots:
+        k = snap["visits"]
         if k < n_visited:
-            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster) or {})})
+            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap) or {})})
     return {
         "scenario": name,
         "seed": seed,
+        "recluster_share": recluster_share,
         "points": int(cell.points.shape[0]),
         "visited": int(n_visited),
         "reachable": int(result.reachable_at_end.size),
@@ -197,6 +284,15 @@ def _one_run(name: str, seed: int, points: int) -> dict[str, Any]:
     }
 
 
+def _share(text: str) -> float | None:
+    if text.lower() == "none":
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected 'none' or a share > 0, got {text}")
+    return value
+
+
 def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
 
@@ -208,6 +304,7 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         return [d for r in runs for d in r["events"].get(kind, {}).get("durations_s", [])]
 
     ratios = [c["ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio") is not None]
+    plan_ratios = [c["plan_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("plan_ratio") is not None]
     with_idle = [
         c["ratio_with_idle"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio_with_idle") is not None
     ]
@@ -223,6 +320,11 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "escape_s": _median(durations("escape") + durations("escape_failed")),
         "remaining_over_scratch": _median(ratios),
         "remaining_over_scratch_worst": max(ratios) if ratios else None,
+        # the thesis's comparison (7.4.2.2): d-Cluster-RTSP's plan at the snapshot, repaired and
+        # timed with the obstacle frozen, over Cluster-RTSP from scratch in the same world
+        "plan_over_scratch": _median(plan_ratios),
+        "plan_over_scratch_worst": max(plan_ratios) if plan_ratios else None,
+        "plan_comparisons": len(plan_ratios),
         "remaining_over_scratch_with_idle": _median(with_idle),
         "remaining_over_scratch_with_idle_worst": max(with_idle) if with_idle else None,
         "collisions": int(sum(r["collisions"] for r in runs)),
@@ -236,8 +338,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="3 runs per scenario")
     parser.add_argument("--runs", type=int, default=20, help="seeded runs per scenario (default 20)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="these seeds instead of 0..runs-1")
     parser.add_argument("--points", type=int, default=30, help="task points per run (default 30)")
     parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica"])
+    parser.add_argument(
+        "--recluster-share",
+        nargs="+",
+        type=_share,
+        default=[None],
+        help="periodic re-clustering settings run side by side on every seed ('none': off; a share > 0: "
+        "re-cluster when that share of the later points changed assignment); default: off",
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -249,28 +360,40 @@ def main(argv: list[str] | None = None) -> int:
 
     set_ompl_log_level("none")
     runs_per = 3 if args.quick else args.runs
+    seeds = list(range(runs_per)) if args.seeds is None else list(dict.fromkeys(args.seeds))
     scenarios = list(args.scenarios)
     notes = []
     if "erica" in scenarios and locate_dataset("erica_pipe_cell") is None:
         scenarios.remove("erica")
         notes.append("erica skipped: the shared erica_pipe_cell data is absent")
-    items = [(name, seed) for name in scenarios for seed in range(runs_per)]
+    shares = list(dict.fromkeys(args.recluster_share))
+    # seed-major: a run cut short still has every scenario and setting on its first seeds
+    items = [(name, seed, share) for seed in seeds for name in scenarios for share in shares]
     from tqdm import tqdm
 
     bar = tqdm(items, desc="dynamic runs", unit="run", disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
     runs: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
-    for name, seed in bar:
-        runs.append(_one_run(name, seed, args.points))
+    for name, seed, share in bar:
+        runs.append(_one_run(name, seed, args.points, share))
+        first = [r for r in runs if r["recluster_share"] == shares[0]]
         report = {
             "runs": runs,
-            "medians": summarise(runs),
+            # the first setting's runs (default: re-clustering off); every setting in per_setting
+            "medians": summarise(first),
+            "per_setting": {str(v): summarise([r for r in runs if r["recluster_share"] == v]) for v in shares},
             "per_scenario": {
-                s: summarise([r for r in runs if r["scenario"] == s])
+                s: summarise([r for r in first if r["scenario"] == s])
                 for s in scenarios
-                if any(r["scenario"] == s for r in runs)
+                if any(r["scenario"] == s for r in first)
             },
-            "settings": {"runs_per_scenario": runs_per, "points": args.points, "scenarios": scenarios},
+            "settings": {
+                "runs_per_scenario": len(seeds),
+                "seeds": seeds,
+                "points": args.points,
+                "scenarios": scenarios,
+                "recluster_share": shares,
+            },
             "notes": notes,
         }
         if args.json is not None:

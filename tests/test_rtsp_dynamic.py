@@ -136,14 +136,21 @@ def test_cli_dynamic_writes_the_contract_and_refuses_bad_input(tmp_path) -> None
         "obstacle:\n  model: scripted\n  shape: {type: sphere, radius: 0.05}\n  speed: 0.3\n"
         "  waypoints: [[1.0, -0.9, 0.4], [1.0, 0.9, 0.4]]\nsensing_period_s: 0.05\n"
     )
-    out = tmp_path / "run.json"
-    code = main(["rtsp", "A", "--points", "5", "--population", "exact", "--dynamic", str(scenario), "--json", str(out)])
+    out, gif = tmp_path / "run.json", tmp_path / "run.gif"
+    args = ["rtsp", "A", "--points", "5", "--population", "exact", "--dynamic", str(scenario), "--json", str(out)]
+    code = main([*args, "--gif", str(gif), "--gif-frames", "4"])
     data = json.loads(out.read_text())
+    from PIL import Image
+
+    with Image.open(gif) as image:  # the tool path, the points by cluster and the obstacle, frame by frame
+        assert 2 <= image.n_frames <= 4
     jsonschema.validate(data, load_schema("rtsp_dynamic.schema.json"))
     assert code == (0 if data["status"] == "success" else 1)
     assert data["collisions"] == 0 and data["sequence"] == data["visited"]
     assert data["completion_time_s"] >= data["pre_execution_time_s"]
     assert main(["rtsp", "A", "--points", "5", "--dynamic", str(scenario), "--png", str(tmp_path / "a.png")]) == 2
+    assert main(["rtsp", "A", "--points", "5", "--no-motion", "--gif", str(tmp_path / "b.gif")]) == 2
+    assert main([*args, "--gif", str(tmp_path / "b.png")]) == 2
     bad = tmp_path / "bad.yaml"
     bad.write_text("obstacle: {model: scripted}\nsensing_period_s: 0\n")
     assert main(["rtsp", "A", "--points", "5", "--dynamic", str(bad)]) == 2
@@ -204,3 +211,25 @@ def test_escape_options_are_checked(field: str, value: float) -> None:
 
     with pytest.raises(InvalidInputError, match=field):
         DynamicOptions(**{field: value})  # type: ignore[arg-type]
+
+
+def test_periodic_reclustering_regroups_the_later_points_and_still_visits_each_once(cell) -> None:  # type: ignore[no-untyped-def]
+    """Beyond the thesis (8.3): once enough points changed assignment, the points of the later
+    sub-tasks are clustered again; each stays pending exactly once and the run visits them all."""
+    run = DynamicRTSP(cell, _scenario(_far_away(), 0.1), _options(recluster_share=0.1))
+    assert len(run.tour) >= 2
+    later = sorted(p for c in run.tour[1:] for p in run.pending[c])
+    first = run.tour[0]
+    run._changed_since_cluster = len(later)  # as if every later point had been reassigned
+    for _ in run._maybe_recluster(0):
+        pass
+    assert run.tour[0] == first and len(run.tour) >= 2
+    regrouped = [p for c in run.tour[1:] for p in run.pending[c]]
+    assert sorted(regrouped) == later  # the same points, each once
+    assert all(run.labels[p] == c for c in run.tour[1:] for p in run.pending[c])
+    assert [e.kind for e in run.events].count("recluster") == 1
+    result = run.run()
+    _assert_sound(result, run)
+    assert set(later) <= set(result.visited.tolist())
+    with pytest.raises(Exception, match="recluster_share"):
+        _options(recluster_share=0.0)

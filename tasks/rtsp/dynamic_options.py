@@ -44,9 +44,16 @@ class DynamicOptions:
     beat the running one's score when that one fails its re-test; ``hold_lead_s``: a still arm
     escapes when the obstacle could reach it within a sensing period plus this lead (s);
     ``final_retry_s``: how long (simulated s) the unreachable list is retried at the end of the
-    task; ``retry_period_s``: wait between two final retries (s);
+    task; ``final_retry_max_s``: the longest (simulated s from their start) they go on while a
+    listed point has had, within the last ``final_retry_s``, a stored configuration clear of the
+    sensed obstacle without the planning margin (it only hovers near the point: in the quick
+    drone benchmark of session 6, 3 of 6 runs gave up on points the obstacle had left by the
+    end); ``retry_period_s``: wait between two
+    final retries (s);
     ``max_segment_attempts``: tries per point before it goes to the unreachable list;
-    ``recluster_share``: reserved for periodic re-clustering (must be None: not implemented);
+    ``recluster_share``: periodic re-clustering (beyond the thesis, 8.3): between sub-tasks, when
+    the reassignments since the last clustering reach this share of the points pending in the
+    later sub-tasks, those points are clustered again (None: never);
     ``planning_delay``: ``"measured"`` (the arm holds for the wall time of each re-plan) or
     ``"none"``; ``max_time_s``: simulated time limit of the execution (s); ``trace_period_s``:
     spacing of the recorded states (s); ``prediction_uncertainty``: how far (a fraction of the
@@ -67,6 +74,7 @@ class DynamicOptions:
     lookahead: bool = True
     hold_lead_s: float = 0.3
     final_retry_s: float = 30.0
+    final_retry_max_s: float = 180.0
     retry_period_s: float = 0.5
     max_segment_attempts: int = 4
     recluster_share: float | None = None
@@ -85,7 +93,7 @@ class DynamicOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InvalidInputError(f"{name} must be > 0 s, got {value}")
-        for name in ("safety_margin_m", "escape_hold_s", "hold_lead_s", "final_retry_s"):
+        for name in ("safety_margin_m", "escape_hold_s", "hold_lead_s", "final_retry_s", "final_retry_max_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
@@ -97,8 +105,8 @@ class DynamicOptions:
             raise InvalidInputError(f"escape_switch_m must be >= 0 m, got {self.escape_switch_m}")
         if self.escape_candidates < 3 or self.max_segment_attempts < 1:
             raise InvalidInputError("escape_candidates must be >= 3 and max_segment_attempts >= 1")
-        if self.recluster_share is not None:
-            raise InvalidInputError("recluster_share: periodic re-clustering is not implemented; leave it None")
+        if self.recluster_share is not None and not (math.isfinite(self.recluster_share) and self.recluster_share > 0):
+            raise InvalidInputError(f"recluster_share must be > 0 or None, got {self.recluster_share}")
         if not 0 <= self.prediction_uncertainty <= 1:
             raise InvalidInputError(f"prediction_uncertainty must lie in [0, 1], got {self.prediction_uncertainty}")
         if self.planning_delay not in ("measured", "none"):

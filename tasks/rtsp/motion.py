@@ -20,7 +20,7 @@ import itertools
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,7 @@ from ompl_ext.ompl_planners import OMPL_GEOMETRIC_PLANNERS, make_ompl_planner
 from robots.arm.shortcut import SplicedTrajectory
 from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.result import SegmentResult
+from tasks.rtsp.verification import verify_trajectory
 
 __all__ = ["PLANNERS", "MotionOptions", "SegmentPlanner", "densify", "verify_trajectory"]
 
@@ -74,7 +75,10 @@ class MotionOptions:
     disables shortening); ``resolution``: collision-checking step along edges (rad);
     ``velocity_scale`` / ``acceleration_scale``: fraction of the rated limits used by TOPP-RA
     (thesis: 0.5); ``verify``: run the independent re-check; ``verify_period``: its sampling period
-    (s); ``limit_tolerance``: relative slack of the speed/acceleration check; ``range``: the
+    (s); ``control_period``: the executor's control period (s): the collision check covers every
+    state the execution simulator commands at this period (None: arc-length samples only, the
+    session-6 check that missed grazing contacts the 4 ms replay found); ``limit_tolerance``:
+    relative slack of the speed/acceleration check; ``range``: the
     planner's maximum extension step (rad; None keeps OMPL's default of 20% of the space extent).
     Task configurations touch the workpiece (the stand-off is ~0), so only short first steps stay
     free: 0.5 rad made RRT-Connect solve pipe-cell segments it failed with the default range;
@@ -104,6 +108,7 @@ class MotionOptions:
     acceleration_scale: float = 0.5
     verify: bool = True
     verify_period: float = 0.005
+    control_period: float | None = 0.004
     limit_tolerance: float = 0.05
     range: float | None = 0.5
     retreat_distance: float = 0.03
@@ -126,6 +131,8 @@ class MotionOptions:
         for name in ("time_limit", "resolution", "verify_period"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.control_period is not None and not (math.isfinite(self.control_period) and self.control_period > 0):
+            raise InvalidInputError(f"control_period must be > 0 s or None, got {self.control_period}")
         if self.improve_time_limit is not None and not self.improve_time_limit > 0:
             raise InvalidInputError(f"improve_time_limit must be > 0 s or None, got {self.improve_time_limit}")
         if self.first_time_limit is not None and not self.first_time_limit > 0:
@@ -194,80 +201,6 @@ def _parameterize(path: FloatArray, vel: FloatArray, acc: FloatArray, scale_v: f
         algo_log.setLevel(previous)
 
 
-def _sample(traj: Any, t: FloatArray) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
-    """Positions (and velocities, accelerations when the trajectory gives them) at times ``t``."""
-    out = traj.sample(t)
-    if isinstance(out, tuple):
-        q, qd, qdd = (np.asarray(o, dtype=np.float64).reshape(t.size, -1) for o in out[:3])
-        return q, qd, qdd
-    return np.asarray(out, dtype=np.float64).reshape(t.size, -1), None, None
-
-
-def verify_trajectory(
-    traj: Any,
-    checker: Any,
-    lower: FloatArray,
-    upper: FloatArray,
-    vel: FloatArray,
-    acc: FloatArray,
-    *,
-    period: float,
-    tolerance: float,
-    resolution: float | None = None,
-) -> tuple[bool, str]:
-    """Independent re-check of a time-parameterised trajectory: collisions, position, speed and
-    acceleration limits (``vel``/``acc`` already scaled), on samples ``period`` apart.
-
-    Speeds and accelerations are the trajectory's own derivatives when it gives them, else
-    finite differences of the sampled positions.  With a ``resolution`` (rad) the collision test
-    runs on samples spaced by arc length instead of time: at most ``resolution`` apart along the
-    trajectory (as the planner's edge checks), so slow stretches are not checked 100 times over -
-    on the ERICA cell this cut the check's collision queries ~5x.
-    """
-    status = getattr(traj, "status", "ok")
-    if status != "ok":
-        return False, f"time parameterisation {status}"
-    duration = float(traj.duration)
-    if not math.isfinite(duration) or duration < 0:
-        return False, f"bad duration {duration}"
-    if duration == 0.0:
-        return True, ""
-    step = period
-    if resolution is not None:
-        # dense enough that no joint-space step exceeds resolution / 2 at the (tolerated) limits
-        top_speed = float(np.linalg.norm(vel)) * (1.0 + tolerance)
-        step = min(period, 0.5 * resolution / top_speed) if top_speed > 0 else period
-    n = max(3, math.ceil(duration / step) + 1)
-    t = np.linspace(0.0, duration, n)
-    q, qd, qdd = _sample(traj, t)
-    if np.any(q < lower - 1e-6) or np.any(q > upper + 1e-6):
-        return False, "position limits exceeded"
-    test = np.arange(n)
-    if resolution is not None:
-        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))))
-        # the first sample past every multiple of resolution / 2, and the end: consecutive tested
-        # samples are at most resolution / 2 + one dense step <= resolution apart
-        bins = np.floor(arc / (0.5 * resolution)).astype(np.int64)
-        test = np.flatnonzero(np.concatenate(([True], bins[1:] != bins[:-1])))
-        test = np.union1d(test, [n - 1])
-    valid = np.asarray(checker.is_valid_batch(q[test]), dtype=bool)
-    if not np.all(valid):
-        return False, f"collision at t = {float(t[test][np.argmin(valid)]):.3f} s"
-    h = t[1] - t[0]
-    v = np.diff(q, axis=0) / h if qd is None else qd
-    if np.any(np.abs(v) > vel * (1.0 + tolerance) + 1e-6):
-        return False, "speed limits exceeded"
-    if qdd is not None:
-        if np.any(np.abs(qdd) > acc * (1.0 + tolerance) + 1e-6):
-            return False, "acceleration limits exceeded"
-    else:
-        a = np.diff(q, 2, axis=0) / (h * h)
-        # finite differences of a piecewise-constant acceleration profile blur over one step
-        if np.any(np.abs(a) > acc * (1.0 + tolerance) * 1.5 + 1e-3):
-            return False, "acceleration limits exceeded"
-    return True, ""
-
-
 class SegmentPlanner:
     """Plans, shortens, time-parameterises and verifies pose-to-pose motions of one arm.
 
@@ -286,6 +219,8 @@ class SegmentPlanner:
         self.acc = np.asarray(model.acceleration_limits, dtype=np.float64)
         self._simplifier = og.PathSimplifier(self.si)
         self._shortcuts = 0
+        self._screening = False
+        self._fine: SegmentPlanner | None = None
 
     def _straight_valid(self, qa: FloatArray, qb: FloatArray) -> bool:
         from ompl_ext.validity import check_edges
@@ -400,7 +335,8 @@ class SegmentPlanner:
         return "planned", np.vstack(parts)
 
     def _verify(self, trajectory: Any) -> tuple[bool, str]:
-        """The independent check of a timed trajectory (``verify=False``: its status only)."""
+        """The independent check of a timed trajectory (``verify=False``: its status only); at the
+        control period unless :meth:`plan` is screening candidates (arc-length samples only)."""
         opts = self.options
         if not opts.verify:
             return getattr(trajectory, "status", "ok") == "ok", ""
@@ -414,6 +350,7 @@ class SegmentPlanner:
             period=opts.verify_period,
             tolerance=opts.limit_tolerance,
             resolution=opts.resolution,
+            control_period=None if self._screening else opts.control_period,
         )
 
     def _time(self, path: FloatArray) -> tuple[Any, bool, str, FloatArray]:
@@ -444,7 +381,49 @@ class SegmentPlanner:
         return traj, ok, why, path
 
     def plan(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
-        """One segment from ``qa`` to ``qb`` (both assumed valid).
+        """One segment from ``qa`` to ``qb`` (both assumed valid), verified at the control period.
+
+        The candidates (attempts, re-plans, shortcuts: :meth:`_plan_candidates`) are screened with
+        the arc-length check alone; the trajectory kept is then checked once at the control
+        period (``MotionOptions.control_period``).  When that check fails the segment is planned
+        again (edges checked 4x finer, every check at the control period), so a segment is returned
+        verified only when
+        every state the executor will command is collision-free.  Checking every candidate at the
+        control period instead cost 3.8x the arc-length check's CPU time per pass on the pipe
+        cell (4.6 s against 1.2 s for one plan's 143 segments) and up to four passes per planned
+        segment.
+        """
+        opts = self.options
+        qa = np.asarray(qa, dtype=np.float64)
+        qb = np.asarray(qb, dtype=np.float64)
+        if not opts.verify or opts.control_period is None:
+            return self._plan_candidates(qa, qb)
+        self._screening = True
+        try:
+            best = self._plan_candidates(qa, qb)
+        finally:
+            self._screening = False
+        if best.status == "failed" or not best.verified:
+            return best
+        t0 = time.perf_counter()
+        ok, why = self._verify(best.trajectory)
+        t_check = time.perf_counter() - t0
+        if ok:
+            return replace(best, parameterisation_time_s=best.parameterisation_time_s + t_check)
+        # the contact lies between the planner's edge checks: plan again with edges checked 4x
+        # finer, and every check at the control period
+        log.info("segment passed the arc-length check, not the control-period one (%s): planned again", why)
+        if self._fine is None:
+            self._fine = SegmentPlanner(self.model, self.checker, replace(opts, resolution=opts.resolution / 4))
+        again = self._fine._plan_candidates(qa, qb)
+        return replace(
+            again,
+            planning_time_s=again.planning_time_s + best.planning_time_s,
+            parameterisation_time_s=again.parameterisation_time_s + best.parameterisation_time_s + t_check,
+        )
+
+    def _plan_candidates(self, qa: FloatArray, qb: FloatArray) -> SegmentResult:
+        """The planning of :meth:`plan`, every check by :meth:`_verify`.
 
         Up to ``attempts`` geometric paths are tried (direct, then OMPL with ``planner`` and with
         ``fallback_planner``, then OMPL between tool retreats); the first that parameterises and
@@ -457,8 +436,6 @@ class SegmentPlanner:
         (their time counts as parameterisation).
         """
         opts = self.options
-        qa = np.asarray(qa, dtype=np.float64)
-        qb = np.asarray(qb, dtype=np.float64)
         if np.allclose(qa, qb, atol=1e-12):
             return SegmentResult("direct", np.vstack([qa, qb]), 0.0, 0.0, 0.0, True, _Stationary(qa))
         best = self._improved(qa, qb, self._plan_once(qa, qb))
