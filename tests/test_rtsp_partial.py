@@ -144,6 +144,12 @@ def test_partial_refuses_whole_sequence_options(free_pool: Any) -> None:
     ):
         with pytest.raises(InvalidInputError):
             plan_partial(arm, checker, pts, nrm, bad, pool=free_pool, ik=fake_ik)
+    with pytest.raises(InvalidInputError, match="control_period"):
+        # verified at one period, executed at another: refused before any work
+        opts = ClusterRTSP(seed=3, motion=MOTION)
+        plan_partial(
+            arm, checker, pts, nrm, opts, pool=free_pool, ik=fake_ik, partial=PartialOptions(control_period_s=0.008)
+        )
     with pytest.raises(InvalidInputError, match="workers"):
         PartialOptions(workers=0)
 

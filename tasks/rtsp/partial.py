@@ -270,6 +270,13 @@ def plan_partial(
         raise InvalidInputError("partial planning plans each cluster on its own: drop refine and edge_rounds")
     if not opts.plan_motion:
         raise InvalidInputError("partial planning executes motions: plan_motion must be True")
+    verified_period = opts.motion.control_period
+    if verified_period is not None and verified_period != part.control_period_s:
+        # trajectories verified at one period and executed at another could touch between checks
+        raise InvalidInputError(
+            f"partial planning executes at control_period_s = {part.control_period_s} s: expected the "
+            f"motion options to verify at the same period, got control_period = {verified_period} s"
+        )
     if pool.options.seed != opts.seed or pool.options.motion != opts.motion:
         raise InvalidInputError("the sub-task pool was built for other options (seed, motion)")
     t_start = time.perf_counter()
