@@ -102,11 +102,12 @@ class DrmOptions:
     speed_scale: float = 0.5
     """Fraction of the limits the trajectory may use (the thesis executes at 50 %)."""
     check_resolution: float | None = None
-    """Joint-space spacing (rad) of the independent dense check; None: half the space's edge
-    resolution, at most :data:`SPLINE_CHECK_SPACING` (the spacing ``scripts/bench_drm.py``
-    accepts paths at; a path checked only at the planner's own spacing can graze an obstacle
-    between its samples: seen on the fallback's paths).  Session 6 used a quarter: profiled, the
-    dense checks of shortcuts and roadmap edges were then a third of a bridged query."""
+    """Joint-space spacing (rad) of the independent dense check; None: a quarter of the space's
+    edge resolution (a path checked only at the planner's own spacing can graze an obstacle
+    between its samples: seen on the fallback's paths).  Half the resolution, capped at
+    :data:`SPLINE_CHECK_SPACING`, was tried in session 7 (the dense checks of shortcuts and
+    roadmap edges were a third of a bridged query) and let through a path that an independent
+    0.005 rad check finds in collision (``tests/test_drm.py``), so the quarter stays."""
     inflate: float = 0.0
     """Growth of every obstacle before its voxels are looked up (m)."""
     topp_gridpoints_per_segment: int = 10
@@ -402,7 +403,7 @@ class DRM(TampPlanner):
         opts = self.options
         checker = self._checker()
         res = self._resolution()
-        dense = opts.check_resolution or min(res / 2.0, SPLINE_CHECK_SPACING)
+        dense = opts.check_resolution or res / 4.0
         breakdown = dict.fromkeys(BREAKDOWN_KEYS, 0.0)
         breakdown["check"] = 0.0
         breakdown["update"] = self._update_time
