@@ -45,11 +45,10 @@ from _bench_common import check_output_path, write_json_atomic
 ETAS = (0.80, 0.85, 0.90, 0.93, 0.95, 0.97)
 
 
-def run_trial(item: dict[str, Any]) -> dict[str, Any]:
-    """One (seed, eta_a) trial; module level so that Dask workers can run it."""
+def _initial_plan(item: dict[str, Any]) -> tuple[Any, Any, float]:
+    """The motion layer of a trial after its initial plan: ``(motion, result, seconds)``."""
     from ompl_ext.logs import set_ompl_log_level
     from robots.generators import thesis_world
-    from tasks.tpp.anytime import AnytimeOptions, AnytimeTaskPlanner
     from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
 
     set_ompl_log_level("error")
@@ -64,6 +63,13 @@ def run_trial(item: dict[str, Any]) -> dict[str, Any]:
     initial_s = time.perf_counter() - started
     if item["max_nodes"]:
         motion.set_max_nodes(item["max_nodes"])
+    return motion, result, initial_s
+
+
+def _anytime_phase(item: dict[str, Any], motion: Any, result: Any, initial_s: float) -> dict[str, Any]:
+    """The anytime phase of one trial on ``motion``'s trees, as the trial's row."""
+    from tasks.tpp.anytime import AnytimeOptions, AnytimeTaskPlanner
+
     planner = AnytimeTaskPlanner(motion, AnytimeOptions(eta_a=item["eta_a"], engine=item["engine"], seed=item["seed"]))
     initial = planner.query(result)
     clock = time.perf_counter()
@@ -82,26 +88,18 @@ def run_trial(item: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def run_trial(item: dict[str, Any]) -> dict[str, Any]:
+    """One (seed, eta_a) trial; module level so that Dask workers can run it."""
+    motion, result, initial_s = _initial_plan(item)
+    return _anytime_phase(item, motion, result, initial_s)
+
+
 def run_seed(group: dict[str, Any]) -> list[dict[str, Any]]:
     """The trials of one seed (``group["trials"]``, equal but for eta_a) from ONE initial plan:
     after it the process forks once per trial, one child at a time; a child runs the anytime
     phase and sends its row back through a pipe (module level for the Dask workers)."""
-    from ompl_ext.logs import set_ompl_log_level
-    from robots.generators import thesis_world
-    from tasks.tpp.anytime import AnytimeOptions, AnytimeTaskPlanner
-    from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
-
-    set_ompl_log_level("error")
-    _enable_faulthandler()
     trials = group["trials"]
-    first = trials[0]
-    world = thesis_world(first["world"], landmarks=first["landmarks"], seed=first["world_seed"])
-    motion = ScratchMotionLayer(world, first["seed"], MotionOptions(connect_time_s=first["connect_cap_s"]))
-    started = time.perf_counter()
-    result = motion.plan()
-    initial_s = time.perf_counter() - started
-    if first["max_nodes"]:
-        motion.set_max_nodes(first["max_nodes"])
+    motion, result, initial_s = _initial_plan(trials[0])
     rows = []
     for item in trials:
         read_end, write_end = os.pipe()
@@ -110,25 +108,7 @@ def run_seed(group: dict[str, Any]) -> list[dict[str, Any]]:
             code = 1
             try:
                 os.close(read_end)
-                planner = AnytimeTaskPlanner(
-                    motion, AnytimeOptions(eta_a=item["eta_a"], engine=item["engine"], seed=item["seed"])
-                )
-                initial = planner.query(result)
-                clock = time.perf_counter()
-                while time.perf_counter() - clock < item["budget_s"]:
-                    planner.improve(item["slice_s"])
-                row = {
-                    **item,
-                    "initial_planning_s": initial_s,
-                    "initial_all_connected": bool(result.all_connected),
-                    "initial_cost": _finite(initial.cost),
-                    "final_cost": _finite(planner.plan.cost),
-                    "replans": planner.replans,
-                    "task_time_s": planner.task_time_total_s,
-                    "nodes": motion.nodes,
-                    "curve": [[round(h.time_s, 3), _finite(h.cost)] for h in planner.history],
-                }
-                data = json.dumps(row).encode("utf-8")
+                data = json.dumps(_anytime_phase(item, motion, result, initial_s)).encode("utf-8")
                 with os.fdopen(write_end, "wb") as pipe:
                     pipe.write(data)
                 code = 0
