@@ -21,6 +21,7 @@ __all__ = [
     "draw_paths",
     "draw_tree_edges",
     "draw_world",
+    "frames_at_rate",
     "new_figure",
     "save_figure",
     "write_animation",
@@ -156,6 +157,16 @@ def check_animation_path(path: Path, flag: str) -> None:
             f"{flag}: writing '{path}' (MP4) needs ffmpeg, found neither on the PATH nor from imageio-ffmpeg; "
             "install ffmpeg or name a .gif file"
         )
+
+
+def frames_at_rate(times: FloatArray, fps: int, max_frames: int, start: float = 0.0) -> NDArray[np.intp]:
+    """Indices into the increasing ``times`` (s, not empty) of the states drawn as frames: one
+    per 1/``fps`` s of ``[start, times[-1]]``, at least 2 and at most ``max_frames`` before
+    duplicates are dropped."""
+    t = np.asarray(times, dtype=np.float64)
+    count = min(max_frames, max(2, int(np.ceil(float(t[-1]) * fps)) + 1))
+    wanted = np.linspace(start, float(t[-1]), count)
+    return np.unique(np.clip(np.searchsorted(t, wanted), 0, t.size - 1))
 
 
 def write_animation(

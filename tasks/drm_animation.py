@@ -9,7 +9,6 @@ rendered frame (a tqdm bar's ``update``).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ from numpy.typing import NDArray
 
 from robots.arm.pick_place import PickPlaceScene
 from robots.errors import InvalidInputError
+from robots.plot2d import frames_at_rate
 from robots.world import Box
 from tasks.drm_pick_place import PickPlaceResult
 
@@ -55,9 +55,7 @@ def frame_indices(times: FloatArray, options: GifOptions) -> NDArray[np.intp]:
     t = np.asarray(times, dtype=np.float64)
     if t.size == 0:
         raise InvalidInputError("the run has no states")
-    count = min(options.max_frames, max(2, math.ceil(float(t[-1]) * options.fps) + 1))
-    wanted = np.linspace(0.0, float(t[-1]), count)
-    return np.unique(np.clip(np.searchsorted(t, wanted), 0, t.size - 1))
+    return frames_at_rate(t, options.fps, options.max_frames)
 
 
 def _box_edges(centre: FloatArray, half: FloatArray) -> list[FloatArray]:

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
+from robots.plot2d import frames_at_rate
 
 FloatArray = NDArray[np.float64]
 
@@ -52,9 +53,7 @@ def animation_frames(trace_t: FloatArray, options: DynamicGifOptions) -> NDArray
     t = np.asarray(trace_t, dtype=np.float64)
     if t.size == 0:
         raise InvalidInputError("the run recorded no states (nothing to animate)")
-    count = min(options.max_frames, max(2, math.ceil(float(t[-1]) * options.fps) + 1))
-    wanted = np.linspace(float(t[0]), float(t[-1]), count)
-    return np.unique(np.clip(np.searchsorted(t, wanted), 0, t.size - 1))
+    return frames_at_rate(t, options.fps, options.max_frames, start=float(t[0]))
 
 
 def save_dynamic_animation(
