@@ -80,25 +80,35 @@ def forest_rrt_connect(
 ) -> tuple[FloatArray, int, int] | None:
     """A collision-free path (K, dof) from one of ``roots_a`` to one of ``roots_b`` and the
     indices of its end roots, by RRT-Connect over two forests; None within ``max_iterations``."""
-    trees = [
-        {"q": [r for r in roots_a], "parent": [-1] * len(roots_a)},
-        {"q": [r for r in roots_b], "parent": [-1] * len(roots_b)},
-    ]
-    arrays = [np.asarray(roots_a, dtype=np.float64), np.asarray(roots_b, dtype=np.float64)]
+    parents: list[list[int]] = [[-1] * len(roots_a), [-1] * len(roots_b)]
+    # node buffers grown by doubling (a copy of the whole forest per added node was quadratic in
+    # the bridge's size, and the online bridge runs inside a query); rows [:size[k]] are the nodes
+    roots = [np.asarray(roots_a, dtype=np.float64), np.asarray(roots_b, dtype=np.float64)]
+    buffers = [np.empty((max(16, 2 * len(r)), r.shape[1])) for r in roots]
+    for buffer, r in zip(buffers, roots, strict=True):
+        buffer[: len(r)] = r
+    size = [len(roots_a), len(roots_b)]
+
+    def nodes(k: int) -> FloatArray:
+        return buffers[k][: size[k]]
 
     def add(k: int, q: FloatArray, parent: int) -> int:
-        trees[k]["q"].append(q)
-        trees[k]["parent"].append(parent)
-        arrays[k] = np.vstack([arrays[k], q[None]])
-        return len(trees[k]["q"]) - 1
+        if size[k] == buffers[k].shape[0]:
+            grown = np.empty((2 * size[k], buffers[k].shape[1]))
+            grown[: size[k]] = buffers[k]
+            buffers[k] = grown
+        buffers[k][size[k]] = q
+        parents[k].append(parent)
+        size[k] += 1
+        return size[k] - 1
 
     def nearest(k: int, q: FloatArray) -> int:
-        return int(np.argmin(np.sum((arrays[k] - q) ** 2, axis=1)))
+        return int(np.argmin(np.sum((nodes(k) - q) ** 2, axis=1)))
 
     def steer(k: int, target: FloatArray) -> tuple[int, bool, bool]:
         """One step of tree ``k`` towards ``target``: (node index, a node was added, target reached)."""
         i = nearest(k, target)
-        q = arrays[k][i]
+        q = buffers[k][i].copy()
         d = float(np.linalg.norm(target - q))
         if d < 1e-12:
             return i, False, True
@@ -109,21 +119,21 @@ def forest_rrt_connect(
 
     def branch(k: int, i: int) -> list[int]:
         out = [i]
-        while trees[k]["parent"][out[-1]] != -1:
-            out.append(int(trees[k]["parent"][out[-1]]))
+        while parents[k][out[-1]] != -1:
+            out.append(int(parents[k][out[-1]]))
         return out  # from i to its root
 
     a, b = 0, 1
     for _ in range(options.max_iterations):
         i, added, _reached = steer(a, rng.uniform(lower, upper))
         if added:
-            target = arrays[a][i]
+            target = buffers[a][i].copy()
             while True:  # connect: tree b steps towards the new node until blocked or there
                 j, grew, reached = steer(b, target)
                 if reached:
                     ends = {a: branch(a, i), b: branch(b, j)}
-                    first = [arrays[0][m] for m in ends[0]][::-1]  # root of tree 0 ... meeting point
-                    second = [arrays[1][m] for m in ends[1]]  # meeting point ... root of tree 1
+                    first = [buffers[0][m] for m in ends[0]][::-1]  # root of tree 0 ... meeting point
+                    second = [buffers[1][m] for m in ends[1]]  # meeting point ... root of tree 1
                     return np.asarray(first + second[1:], dtype=np.float64), ends[0][-1], ends[1][-1]
                 if not grew:
                     break
