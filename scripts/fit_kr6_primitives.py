@@ -157,7 +157,7 @@ def compare(erica: Path, points: int, samples: int, seed: int) -> dict[str, Any]
     from robots.arm.cells import _obstacles_abcd, _plane_points, _reach
     from robots.arm.collision import ArmCollisionChecker
     from robots.arm.ik import solve_task_points
-    from robots.arm.model import ArmOverrides, load_arm
+    from robots.arm.loading import ArmOverrides, load_arm
     from robots.arm.scenario import load_scenario_robot
 
     arms = {"builtin": load_arm("kr6"), "meshes": load_scenario_robot(erica, ArmOverrides(base_pose=np.eye(4)))}

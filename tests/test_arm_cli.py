@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ompl_tamp.cli import main
-from robots.arm.model import load_arm
+from robots.arm.loading import load_arm
 
 REPO = Path(__file__).resolve().parents[1]
 

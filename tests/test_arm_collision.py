@@ -12,7 +12,7 @@ import pytest
 from robots.arm.cells import Cell, load_cell
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
 from robots.arm.ik import solve_task_points
-from robots.arm.model import load_arm
+from robots.arm.loading import load_arm
 from robots.arm.moving_obstacle import random_walk_obstacle, scripted_obstacle
 from robots.protocols import BatchCollisionChecker
 from robots.world import Sphere

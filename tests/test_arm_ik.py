@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from ompl_tamp.errors import InvalidInputError
 from robots.arm.ik import THESIS_IK, IKOptions, solve_ik, solve_ik_batch, solve_task_points
 from robots.arm.ik_numeric import NumericIKOptions
-from robots.arm.model import ArmModel, load_arm
+from robots.arm.loading import load_arm
+from robots.arm.model import ArmModel
 from robots.arm.targets import poses_for_target, poses_for_targets
 
 
@@ -281,7 +282,8 @@ def test_solver_single_pose_branches_match_batch(name: str, ur5: ArmModel, kr6: 
 
 
 def test_chain_fk_matches_model_fk(ur5: ArmModel, kr6: ArmModel) -> None:
-    from robots.arm.ik import _chain, _chain_fk
+    from robots.arm.ik_branches import chain_fk as _chain_fk
+    from robots.arm.ik_branches import kinematic_chain as _chain
 
     for arm in (ur5, kr6, load_arm("panda")):
         Q = np.random.default_rng(13).uniform(arm.lower, arm.upper, (50, arm.dof))

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ompl_tamp.errors import InvalidInputError, RobotModelError, UnknownNameError
-from robots.arm.model import ArmModel, ToolSpec, load_arm
+from robots.arm.loading import load_arm
+from robots.arm.model import ArmModel, ToolSpec
 
 
 @pytest.fixture(scope="module")

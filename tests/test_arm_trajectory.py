@@ -7,7 +7,8 @@ import pytest
 
 from ompl_tamp.errors import InvalidInputError
 from robots.arm.executor import ExecutionSimulator
-from robots.arm.model import ArmModel, load_arm
+from robots.arm.loading import load_arm
+from robots.arm.model import ArmModel
 from robots.arm.online import OnlineTrajectoryGenerator, point_to_point
 from robots.arm.trajectory import time_parameterize
 

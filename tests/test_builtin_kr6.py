@@ -9,7 +9,8 @@ import pytest
 
 from robots.arm.ik import solve_ik_batch
 from robots.arm.ik_opw import derive_opw_parameters
-from robots.arm.model import KR6_SRDF, KR6_URDF, ArmModel, ToolSpec, load_arm
+from robots.arm.loading import KR6_SRDF, KR6_URDF, load_arm
+from robots.arm.model import ArmModel, ToolSpec
 
 
 def _erica_arm() -> ArmModel:

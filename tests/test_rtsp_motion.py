@@ -330,7 +330,7 @@ def test_retreat_detours_follow_the_checked_retreat_steps() -> None:
     from ompl_ext.validity import check_edges
     from robots.arm.cells import _box, _reach
     from robots.arm.collision import ArmCollisionChecker
-    from robots.arm.model import ArmOverrides
+    from robots.arm.loading import ArmOverrides
     from robots.arm.scenario import find_erica_folder, load_scenario_robot
     from robots.world import Cylinder, Obstacle, pose_from_xyz_rpy
 

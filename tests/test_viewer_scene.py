@@ -11,7 +11,7 @@ import pytest
 from ompl_tamp.errors import InvalidInputError
 from ompl_tamp.viewer import ArmScene, ViewerOptions, draw_scene, scene_from_json
 from ompl_tamp.viewer.export import _RecordingWindow
-from robots.arm.model import load_arm
+from robots.arm.loading import load_arm
 from robots.arm.moving_obstacle import scripted_obstacle
 from robots.world import Box, Obstacle, Sphere, pose_from_xyz_rpy
 

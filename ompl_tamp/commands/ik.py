@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     from ompl_tamp.output import check_output_file, write_json
     from robots.arm.collision import ArmCollisionChecker
     from robots.arm.ik import IKOptions, solve_ik_batch
-    from robots.arm.model import load_arm
+    from robots.arm.loading import load_arm
     from robots.arm.targets import poses_for_target
 
     json_path = check_output_file(args.json, "--json", suffixes=(".json",))

@@ -41,7 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.arm.collision import ArmCollisionChecker
-from robots.arm.model import ArmModel, load_arm
+from robots.arm.loading import load_arm
+from robots.arm.model import ArmModel
 from robots.arm.scenario import DEFAULT_YAW_STEP, find_erica_folder, load_scenario
 from robots.errors import HomeInCollisionError, InvalidInputError, UnknownNameError
 from robots.world import Box, Cylinder, Obstacle, pose_from_xyz_rpy
@@ -268,7 +269,7 @@ def load_cell(
 ) -> Cell:
     """Load a work cell by name (``A``, ``B``, ``C``, ``D``, ``pipe``, ``erica``) or scenario folder path.
 
-    ``robot`` is a name or URDF for :func:`~robots.arm.model.load_arm` (default ``kr6`` for A-D,
+    ``robot`` is a name or URDF for :func:`~robots.arm.loading.load_arm` (default ``kr6`` for A-D,
     ``ur5`` for ``pipe``, the folder's own robot for a scenario), ``points`` the number of task
     points (default 224 for generated cells, all for a scenario folder), ``seed`` the seed,
     ``home`` a start and end configuration (rad; default the arm's).

@@ -11,10 +11,10 @@ collision-free solution of many (point, normal) task targets with a discretised 
    whose range exceeds 2 pi (``q + 2 pi k`` inside the limits);
 3. every candidate is verified by the model's FK against its target (position and rotation
    errors below :class:`IKOptions` tolerances; the model's chain evaluated with its joint
-   placements folded in, :class:`_Chain`) and near-duplicates are merged; a pose for which
+   placements folded in, :class:`KinematicChain`) and near-duplicates are merged; a pose for which
    a closed form yields nothing verified (an exact wrist singularity, where the closed forms
    divide by ``sin(theta5) = 0``) is retried tilted by 1 mrad and pulled back by damped Newton
-   steps (:func:`_singular_retry`);
+   steps (:func:`_singular_retry`); the array code of steps 2 and 3 is :mod:`robots.arm.ik_branches`;
 4. :func:`solve_task_points` then keeps the collision-free ones (batch checker).
 
 :func:`solve_ik` runs the same steps on one pose without the batch machinery
@@ -26,16 +26,26 @@ input (wrong shape, NaN, non-rotation) raises :class:`~ompl_tamp.errors.InvalidI
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
 import weakref
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from robots.arm.ik_branches import (
+    chain_fk,
+    dedup_order,
+    expand_turns,
+    kinematic_chain,
+    pose_errors,
+    principal_values,
+    turn_copies,
+    wrap_into_limits,
+    wrap_to_limits,
+)
 from robots.arm.ik_numeric import NumericIKOptions, NumericSolver
 from robots.arm.model import ArmModel
 from robots.arm.targets import poses_for_targets
@@ -148,14 +158,6 @@ principal joint values - "up to 96 IK solutions" per point for the KR6 at pi/6 (
 no extra turns of the joints spanning more than 2 pi (a6 of the KR6: +-350 deg)."""
 
 
-def _principal(rows: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
-    """Each value's representative modulo 2 pi nearest to 0 where that lies within the limits, else
-    the value itself (rows come from :func:`_wrap`, so they are within the limits)."""
-    near = rows - _TWO_PI * np.round(rows / _TWO_PI)
-    inside = (near >= lower - 1e-9) & (near <= upper + 1e-9)
-    return np.where(inside, np.minimum(np.maximum(near, lower), upper), rows)
-
-
 _SOLVERS: weakref.WeakKeyDictionary[ArmModel, dict[str, Any]] = weakref.WeakKeyDictionary()
 
 
@@ -207,68 +209,6 @@ def _check_poses(poses: object) -> FloatArray:
     return T
 
 
-def _wrap(
-    Q: FloatArray, lower: FloatArray, upper: FloatArray, span: FloatArray | None = None
-) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Each row's smallest representative modulo 2 pi that is >= lower, and which rows have one <= upper.
-
-    NaN rows stay NaN (and are not ok); rows not ok are returned too, for the caller to drop.
-    ``span`` is ``upper - lower + 1e-9`` when the caller has it precomputed.
-    """
-    rel = np.mod(Q - lower, _TWO_PI)
-    # A value a hair below ``lower`` (modulo 2 pi) wraps to almost lower + 2 pi: keep it at lower.
-    np.subtract(rel, _TWO_PI, out=rel, where=rel > _TWO_PI - 1e-9)
-    # logical_and.reduce is ndarray.all without its Python-level wrapper.
-    ok = cast(NDArray[np.bool_], np.logical_and.reduce(rel <= (upper - lower + 1e-9 if span is None else span), axis=1))
-    # minimum(maximum()) is np.clip without its Python-level dispatch (a few us per call).
-    return np.minimum(np.maximum(rel + lower, lower), upper), ok
-
-
-def _wrap_into_limits(
-    Q: FloatArray, idx: IntArray, lower: FloatArray, upper: FloatArray
-) -> tuple[FloatArray, IntArray]:
-    """The rows of ``Q`` that fit the limits (:func:`_wrap`), with their pose index ``idx``."""
-    rows, ok = _wrap(Q, lower, upper)
-    return rows[ok], idx[ok]
-
-
-def _expand_turns(
-    rows: FloatArray, ids: IntArray, upper: FloatArray, lower: FloatArray, *extra: FloatArray
-) -> tuple[FloatArray, IntArray, list[FloatArray]]:
-    """One copy ``q + 2 pi k`` of each row per admissible extra turn of joints spanning > 2 pi.
-
-    ``extra`` arrays (one value per row) are repeated along with the rows.
-    """
-    carried = list(extra)
-    for j in range(rows.shape[1]):
-        if upper[j] - lower[j] < _TWO_PI - 1e-12 or rows.shape[0] == 0:
-            continue
-        turns = np.floor((upper[j] + 1e-9 - rows[:, j]) / _TWO_PI).astype(np.int64) + 1
-        if np.all(turns == 1):
-            continue
-        reps = np.repeat(np.arange(rows.shape[0]), turns)
-        offsets = np.arange(reps.shape[0]) - np.repeat(np.cumsum(turns) - turns, turns)
-        rows = rows[reps].copy()
-        rows[:, j] = np.minimum(rows[:, j] + _TWO_PI * offsets, upper[j])
-        ids = ids[reps]
-        carried = [c[reps] for c in carried]
-    return rows, ids, carried
-
-
-def _pose_errors(got: FloatArray, want: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Position (m) and rotation angle (rad) errors of poses ``got`` (N, 4, 4) against ``want``.
-
-    ``want`` is (N, 4, 4) or one (4, 4) pose.  The angle comes from the chordal distance,
-    ``|Ra - Rb|_F = 2 sqrt(2) sin(angle / 2)``: precise near 0, where the tolerances act, and
-    a handful of numpy calls (trace and skew-part formulas cost twice as many).
-    """
-    d = got[:, :3, :] - want[..., :3, :]  # (N, 3, 4): rotation columns, then position
-    d *= d
-    pos = np.sqrt(np.add.reduce(d[:, :, 3], axis=1))
-    chord = np.sqrt(np.add.reduce(d[:, :, :3], axis=(1, 2)) / 8.0)
-    return pos, 2.0 * np.arcsin(np.minimum(chord, 1.0))
-
-
 def _candidates(
     model: ArmModel, poses: FloatArray, options: IKOptions
 ) -> tuple[FloatArray, IntArray, FloatArray, FloatArray, IKSolver]:
@@ -279,11 +219,11 @@ def _candidates(
     flat = raw.reshape(P * B, dof)
     idx = np.repeat(np.arange(P, dtype=np.int64), B)
     keep = np.all(np.isfinite(flat), axis=1)
-    rows, ids = _wrap_into_limits(flat[keep], idx[keep], model.lower, model.upper)
+    rows, ids = wrap_into_limits(flat[keep], idx[keep], model.lower, model.upper)
     if options.principal_angles:
-        rows = _principal(rows, model.lower, model.upper)
+        rows = principal_values(rows, model.lower, model.upper)
     # Verify once per branch: FK is 2 pi periodic, so the extra turns inherit the errors.
-    pos_err, rot_err = _pose_errors(_chain_fk(_chain(model), rows), poses[ids])
+    pos_err, rot_err = pose_errors(chain_fk(kinematic_chain(model), rows), poses[ids])
     good = (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance)
     rows, ids, pos_err, rot_err = rows[good], ids[good], pos_err[good], rot_err[good]
     # No early exit when nothing is left: a singular pose whose finite branches all lie outside
@@ -301,7 +241,7 @@ def _candidates(
         empty = np.zeros(0)
         return np.zeros((0, dof)), np.zeros(0, dtype=np.int64), empty, empty, solver
     if options.extra_turns:
-        rows, ids, (pos_err, rot_err) = _expand_turns(rows, ids, model.upper, model.lower, pos_err, rot_err)
+        rows, ids, (pos_err, rot_err) = expand_turns(rows, ids, model.upper, model.lower, pos_err, rot_err)
     if rows.shape[0] > 1:
         # Merge near-duplicates of one pose (coincident branches at singular poses).
         key = np.round(rows / options.dedup_distance).astype(np.int64)
@@ -375,74 +315,14 @@ def _singular_retry(
         err, jac = _pose_error(model, rows, targets)
         jjt = jac @ jac.transpose(0, 2, 1) + 1e-10 * np.eye(6)
         rows = rows + np.einsum("nji,nj->ni", jac, np.linalg.solve(jjt, err[..., None])[..., 0])
-    rows, ids = _wrap_into_limits(rows, ids, model.lower, model.upper)
+    rows, ids = wrap_into_limits(rows, ids, model.lower, model.upper)
     if options.principal_angles:
-        rows = _principal(rows, model.lower, model.upper)
+        rows = principal_values(rows, model.lower, model.upper)
     if rows.shape[0] == 0:
         return np.zeros((0, dof)), np.zeros(0, dtype=np.int64), empty, empty
-    pos_err, rot_err = _pose_errors(_chain_fk(_chain(model), rows), poses[ids])
+    pos_err, rot_err = pose_errors(chain_fk(kinematic_chain(model), rows), poses[ids])
     good = (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance)
     return rows[good], ids[good], pos_err[good], rot_err[good]
-
-
-@dataclass(frozen=True, eq=False)
-class _Chain:
-    """Per-model constants of the verification and turn steps, derived once per model.
-
-    The model's kinematic chain (:meth:`ArmModel.joint_frames_batch`: joint placement ``P_i``
-    then Rodrigues' rotation ``I + sin q K_i + (1 - cos q) K_i^2`` about the joint axis) with
-    the placement folded in, joint ``i`` being ``P_i + sin q (P_i K_i) + (1 - cos q) (P_i K_i^2)``
-    (the TCP folded into the last joint the same way): FK of N rows is three broadcasts and
-    ``dof - 1`` batched 4 x 4 products instead of about ten numpy calls per joint.  Agrees with
-    ``fk_batch`` to rounding (tested).  Models are frozen (``with_limits`` returns a copy), so
-    the constants stay valid; like the solver cache they are keyed weakly by the model.
-    """
-
-    fixed: FloatArray
-    """(dof, 4, 4) joint placements ``P_i`` (the last one times the TCP)."""
-    sin_term: FloatArray
-    """(dof, 4, 4) ``P_i K_i`` (the last one times the TCP)."""
-    cos_term: FloatArray
-    """(dof, 4, 4) ``P_i K_i^2`` (the last one times the TCP)."""
-    span: FloatArray
-    """``upper - lower + 1e-9``, the test of :func:`_wrap`."""
-    wide: IntArray
-    """Joints spanning at least 2 pi, those :func:`_expand_turns` copies."""
-    wide_slack: FloatArray
-    """Upper limits of the ``wide`` joints plus the 1e-9 slack of :func:`_expand_turns`."""
-    turn_patterns: dict[tuple[float, ...], list[tuple[float, ...]]] = field(default_factory=dict)
-    """Cache of :func:`_turn_pattern` by extra-turn counts of the wide joints (a few keys per arm)."""
-
-
-_CHAINS: weakref.WeakKeyDictionary[ArmModel, _Chain] = weakref.WeakKeyDictionary()
-
-
-def _chain(model: ArmModel) -> _Chain:
-    chain = _CHAINS.get(model)
-    if chain is None:
-        k = np.zeros((model.dof, 4, 4))
-        for i, (ax, ay, az) in enumerate(model.joint_axes.tolist()):
-            k[i, :3, :3] = [[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]]
-        fixed = np.array(model.joint_placements, dtype=np.float64)
-        sin_term, cos_term = fixed @ k, fixed @ k @ k
-        for term in (fixed, sin_term, cos_term):
-            term[-1] = term[-1] @ model.tcp_in_last_joint
-        wide = np.flatnonzero(model.upper - model.lower >= _TWO_PI - 1e-12).astype(np.int64)
-        span = model.upper - model.lower + 1e-9
-        chain = _Chain(fixed, sin_term, cos_term, span, wide, model.upper[wide] + 1e-9)
-        _CHAINS[model] = chain
-    return chain
-
-
-def _chain_fk(chain: _Chain, rows: FloatArray) -> FloatArray:
-    """TCP poses (N, 4, 4) of ``rows`` (N, dof) through the model's chain (:class:`_Chain`)."""
-    sin = np.sin(rows)[:, :, None, None]
-    vers = (1.0 - np.cos(rows))[:, :, None, None]
-    joints = chain.fixed + sin * chain.sin_term + vers * chain.cos_term  # (N, dof, 4, 4)
-    acc = joints[:, 0]
-    for i in range(1, rows.shape[1]):
-        acc = acc @ joints[:, i]
-    return np.asarray(acc, dtype=np.float64)
 
 
 def _check_pose(pose: object) -> FloatArray:
@@ -474,68 +354,11 @@ def _check_pose(pose: object) -> FloatArray:
     return T
 
 
-def _turn_copies(rows: FloatArray, chain: _Chain, upper: FloatArray) -> tuple[FloatArray, list[int]] | None:
-    """:func:`_expand_turns` for the few rows of one pose, or None when no row has an extra turn.
-
-    The same copies in the same order (rows in order; of a row's copies, the earlier wide joint's
-    turn varies slowest), built by one gather and one broadcast instead of a loop of numpy calls
-    per joint; the turn patterns of each combination of extra-turn counts are cached on the
-    chain.  Returns the rows and the source row of each.
-    """
-    counts = np.floor((chain.wide_slack - rows[:, chain.wide]) / _TWO_PI).tolist()
-    if not any(map(any, counts)):
-        return None
-    src: list[int] = []
-    turns: list[tuple[float, ...]] = []
-    patterns = chain.turn_patterns
-    for r, extra in enumerate(counts):
-        key = tuple(extra)
-        shifts = patterns.get(key)
-        if shifts is None:
-            shifts = patterns[key] = _turn_pattern(chain, rows.shape[1], key)
-        src.extend([r] * len(shifts))
-        turns.extend(shifts)
-    # Columns without a turn get + 0 and min(q, upper) = q: the rows are within the limits.
-    return np.minimum(rows[src] + np.array(turns), upper), src
-
-
-def _turn_pattern(chain: _Chain, dof: int, counts: tuple[float, ...]) -> list[tuple[float, ...]]:
-    """The shifts ``2 pi k`` (one per joint) of every combination of 0..count turns of the wide joints."""
-    out = []
-    for ks in itertools.product(*(range(int(n) + 1) for n in counts)):
-        shift = [0.0] * dof
-        for j, k in zip(chain.wide.tolist(), ks, strict=True):
-            shift[j] = _TWO_PI * k
-        out.append(tuple(shift))
-    return out
-
-
-_SMALL_DEDUP = 64
-"""Up to this many solutions the single-pose merge sorts in Python (cheaper than lexsort and gathers)."""
-
-
-def _dedup_order(rows: FloatArray, distance: float) -> list[int] | IntArray:
-    """Indices of the rows kept by the batch path's merge, in its order (lexicographic in the rounded rows).
-
-    The rounded rows compare as floats (integral, exact); Python's stable sort of them keeps,
-    like ``lexsort``, the first of equal keys in row order.
-    """
-    key = np.round(rows / distance)
-    if rows.shape[0] <= _SMALL_DEDUP:
-        keys = key.tolist()
-        order = sorted(range(len(keys)), key=keys.__getitem__)
-        return [order[0]] + [b for a, b in itertools.pairwise(order) if keys[a] != keys[b]]
-    order_a = np.lexsort(key.T[::-1])
-    first = np.ones(rows.shape[0], dtype=bool)
-    first[1:] = np.any(key[order_a[1:]] != key[order_a[:-1]], axis=1)
-    return np.asarray(order_a[first], dtype=np.int64)
-
-
 def _solve_one(model: ArmModel, T: FloatArray, options: IKOptions) -> IKResult:
     """:func:`solve_ik_batch` for one checked pose (4, 4): the same steps and the same solutions.
 
     The batch pipeline costs ~70 numpy calls whatever the batch size (0.3-1 ms for one pose);
-    here each step runs on the few rows of one pose with per-model constants (:class:`_Chain`),
+    here each step runs on the few rows of one pose with per-model constants (:class:`KinematicChain`),
     and the errors are gathered once at the end.  A pose with finite branches none of which is
     kept (outside the limits or failing verification: near an exact singularity) goes through
     the batch pipeline, which owns the singular retry; a pose without finite branches is
@@ -546,11 +369,11 @@ def _solve_one(model: ArmModel, T: FloatArray, options: IKOptions) -> IKResult:
     raw = one(T) if one is not None else solver.solve(T[None])[0]
     # All branches at once: NaN rows (missing branches) fail every test below, which is cheaper
     # than dropping them first (boolean row selections cost more than the FK of a few rows).
-    chain = _chain(model)
-    rows, ok = _wrap(raw, model.lower, model.upper, chain.span)
+    chain = kinematic_chain(model)
+    rows, ok = wrap_to_limits(raw, model.lower, model.upper, chain.span)
     if options.principal_angles:
-        rows = _principal(rows, model.lower, model.upper)
-    pos_err, rot_err = _pose_errors(_chain_fk(chain, rows), T)
+        rows = principal_values(rows, model.lower, model.upper)
+    pos_err, rot_err = pose_errors(chain_fk(chain, rows), T)
     good = np.flatnonzero(ok & (pos_err <= options.position_tolerance) & (rot_err <= options.orientation_tolerance))
     if good.size == 0:
         if solver.complete and np.isfinite(raw).all(axis=1).any():
@@ -559,12 +382,12 @@ def _solve_one(model: ArmModel, T: FloatArray, options: IKOptions) -> IKResult:
         return IKResult(np.zeros((0, raw.shape[1])), solver.complete, solver.method, empty, empty.copy())
     rows = rows[good]
     src: IntArray | list[int] = good
-    copies = _turn_copies(rows, chain, model.upper) if options.extra_turns and chain.wide.size else None
+    copies = turn_copies(rows, chain, model.upper) if options.extra_turns and chain.wide.size else None
     if copies is not None:
         rows, turn_src = copies
         src = good[turn_src]
     if rows.shape[0] > 1:
-        keep = _dedup_order(rows, options.dedup_distance)
+        keep = dedup_order(rows, options.dedup_distance)
         rows, src = rows[keep], np.asarray(src)[keep]
     return IKResult(rows, solver.complete, solver.method, pos_err[src], rot_err[src])
 

@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 from robots.arm.cells import Cell
 from robots.arm.collision import ArmCollisionChecker
 from robots.arm.ik import solve_ik
-from robots.arm.model import ArmModel, load_arm
+from robots.arm.loading import load_arm
+from robots.arm.model import ArmModel
 from robots.arm.moving_obstacle import random_walk_obstacle
 from robots.errors import InvalidInputError
 from robots.world import Box, Obstacle, pose_from_xyz_rpy

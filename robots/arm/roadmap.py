@@ -24,7 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.arm.cells import Cell
-from robots.arm.model import ArmModel, load_arm
+from robots.arm.loading import load_arm
+from robots.arm.model import ArmModel
 from robots.arm.roadmap_store import Roadmap, cell_hash, robot_hash
 from robots.arm.voxels import (
     LinkPointCloud,

@@ -55,7 +55,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.arm.model import ArmModel, ArmOverrides, ToolSpec, build_arm, load_arm
+from robots.arm.loading import ArmOverrides, build_arm, load_arm
+from robots.arm.model import ArmModel, ToolSpec
 from robots.errors import RobotModelError, ScenarioError
 from robots.shared_data import find_dataset
 from robots.world import Box, Cylinder, Mesh, Obstacle, Sphere, pose_from_xyz_rpy
@@ -280,7 +281,7 @@ def load_scenario(folder: str | Path, robot: str | None = None, **arm_overrides:
     """Load a scenario folder (robot, obstacles, task points); see the module doc for the schema.
 
     ``robot`` replaces the folder's robot by another one (a name or URDF for
-    :func:`~robots.arm.model.load_arm`), mounted at the folder's robot base pose;
+    :func:`~robots.arm.loading.load_arm`), mounted at the folder's robot base pose;
     ``arm_overrides`` go to the robot loader.
     """
     folder = Path(folder).expanduser().resolve()
