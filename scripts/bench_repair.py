@@ -85,7 +85,7 @@ def _make_planner(problem: Any, seed: int, n_max: int, overrides: dict[str, Any]
 
 def _event_obstacles(rng: np.random.Generator, world: Any, result: Any, count: int, known: list[Any]) -> list[Any]:
     """``count`` obstacles on or near current best paths, clear of every landmark."""
-    from robots.world import world_from_dict
+    from robots.world_file import world_from_dict
 
     extent = float(np.max(world.high - world.low))
     pairs = [p for p in result.pairs if result.path(*p) is not None]

@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 
 from robots.disc_robot import signed_distance_2d
 from robots.errors import InvalidInputError, WorldFileError
-from robots.world import Box, Obstacle, World, world_from_dict, world_to_dict
+from robots.world import Box, Obstacle, World
+from robots.world_file import world_from_dict, world_to_dict
 
 FloatArray = NDArray[np.float64]
 

@@ -444,7 +444,7 @@ def test_no_leak_report_for_a_plain_script() -> None:
         from ompl_ext.world_setup import setup_for_world
         from ompl_tamp.commands.demo import default_world_path
         from planners.registry import allocate_planner
-        from robots.world import load_world
+        from robots.world_file import load_world
 
         world = load_world(default_world_path())
         single = setup_for_world(world)

@@ -7,7 +7,8 @@ import pytest
 
 from robots.disc_robot import DiscRobotChecker, signed_distance_2d
 from robots.generators import thesis_world
-from robots.world import Box, Obstacle, pose_from_xyz_rpy, world_from_dict
+from robots.world import Box, Obstacle, pose_from_xyz_rpy
+from robots.world_file import world_from_dict
 
 
 def test_clearance_matches_analytic_values(box_world_dict: dict) -> None:

@@ -15,7 +15,7 @@ from robots.generators import (
     thesis_world,
     thesis_world_names,
 )
-from robots.world import world_from_dict, world_to_dict
+from robots.world_file import world_from_dict, world_to_dict
 
 
 @pytest.mark.parametrize("size", [50, 100])

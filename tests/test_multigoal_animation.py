@@ -48,7 +48,7 @@ def test_gif_has_bounded_frames_and_does_not_change_the_result(tmp_path: Path) -
 
 
 def test_gif_with_events_shows_the_obstacles_and_the_repair(tmp_path: Path) -> None:
-    from robots.world import load_world
+    from robots.world_file import load_world
     from tasks.multigoal_animation import FrameOptions, FrameRecorder
 
     world_file = _world_file(tmp_path)

@@ -17,7 +17,7 @@ from planners.shortcut import RefineOptions, ShortcutOptions, refine_path, short
 from planners.transition_test import TransitionOptions, TransitionTest
 from planners.tree_store import Forest, ForestOptions
 from robots.disc_robot import DiscRobotChecker, signed_distance_2d
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 
 # ----------------------------------------------------------------------------- tree store
 

@@ -16,7 +16,7 @@ from ompl_ext.spaces import array_to_state, path_to_array
 from planners.multi_trrt_star import MultiTrrtOptions, MultiTrrtStar, best_parent_exhaustive
 from planners.registry import allocate_planner, planner_names
 from robots.disc_robot import signed_distance_2d
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 
 
 def _world(obstacles: list[dict[str, Any]], landmarks: list[list[float]], size: tuple[float, float] = (20, 20)) -> Any:

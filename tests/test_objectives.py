@@ -15,7 +15,8 @@ from ompl_ext.validity import install_validity
 from ompl_ext.world_setup import setup_for_world
 from ompl_tamp.errors import InvalidInputError
 from robots.disc_robot import DiscRobotChecker
-from robots.world import HeightMap, world_from_dict
+from robots.world import HeightMap
+from robots.world_file import world_from_dict
 
 
 def test_uniform_cost_is_weighted_length() -> None:

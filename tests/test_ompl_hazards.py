@@ -17,7 +17,7 @@ from ompl import base as ob
 from ompl_ext.spaces import array_to_state, ensure_setup, make_real_vector_space, state_to_array
 from ompl_ext.validity import install_validity
 from robots.disc_robot import DiscRobotChecker
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 
 PLANNER_SCRIPT = textwrap.dedent(
     """

@@ -14,7 +14,7 @@ from ompl_ext.planner_base import TampPlanner, planner_status
 from ompl_ext.spaces import array_to_path, array_to_state
 from ompl_ext.world_setup import setup_for_world
 from ompl_tamp.errors import InvalidInputError, UnknownNameError
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 
 
 class StraightLine(TampPlanner):

@@ -20,7 +20,7 @@ from ompl_ext.validity import check_edges
 from planners.grid_reference import grid_connectivity
 from planners.multi_trrt_star import MultiTrrtStar
 from robots.disc_robot import signed_distance_2d
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 from tasks.world_events import obstacle_region
 
 BOUNDS = {"low": [0, 0], "high": [20, 20]}

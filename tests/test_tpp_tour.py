@@ -12,7 +12,8 @@ import pytest
 from ompl_tamp.cli import main
 from robots.errors import InvalidInputError, UnknownNameError, WorldFileError
 from robots.office_world import all_connected, office_world
-from robots.world import Box, Obstacle, Sphere, World, pose_from_xyz_rpy, save_world
+from robots.world import Box, Obstacle, Sphere, World, pose_from_xyz_rpy
+from robots.world_file import save_world
 from tasks.tpp.motion import MotionOptions, ScratchMotionLayer
 from tasks.tpp.repairing import MotionLayerUnavailableError, RepairingMotionLayer, repair_available
 from tasks.tpp.sensing import RangeSensor

@@ -18,7 +18,7 @@ from planners.multi_trrt_star import MultiTrrtStar
 from planners.pruning import make_room, usefulness
 from planners.transition_test import TransitionTest
 from planners.tree_store import Forest, ForestOptions
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 
 CLUTTER = [
     {"type": "box", "center": [6, 6], "size": [3, 3]},

@@ -18,7 +18,7 @@ from ompl_tamp.errors import InvalidInputError, OmplTampError
 from planners.local_correction import merge_pair_trees
 from planners.multi_trrt_star import MultiTrrtStar
 from robots.disc_robot import signed_distance_2d
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 from tasks.world_events import events_from_dict, obstacle_region
 
 BOUNDS = {"low": [0, 0], "high": [20, 20]}

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ompl_tamp.errors import OmplTampError, WorldFileError
-from robots.world import Box, Cylinder, Polygon, Sphere, load_world, save_world, world_from_dict
+from robots.world import Box, Cylinder, Polygon, Sphere
+from robots.world_file import load_world, save_world, world_from_dict
 
 
 def test_load_json_and_yaml_round_trip(tmp_path: Path, box_world_dict: dict) -> None:

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     from planners.registry import MULTIGOAL_PLANNERS, allocate_planner
     from robots.disc_robot import check_landmarks_clear
     from robots.plot2d import draw_paths, draw_world, new_figure
-    from robots.world import load_world
+    from robots.world_file import load_world
 
     # every check before any work: inputs, then the output folder
     if args.max_time < args.time:

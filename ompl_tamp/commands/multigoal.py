@@ -132,7 +132,7 @@ def load_named_world(spec: str, seed: int = 0, landmarks: int = 5) -> Any:
     """A world from a file path, a thesis world name or a generator kind."""
     from ompl_tamp.errors import UnknownNameError
     from robots.generators import WORLD_KINDS, generate_world, thesis_world, thesis_world_names
-    from robots.world import load_world
+    from robots.world_file import load_world
 
     if _is_world_file(spec):
         return load_world(Path(spec))

@@ -87,7 +87,7 @@ def load_unknown(path: str, world: Any) -> tuple[Any, ...]:
     import yaml
 
     from ompl_tamp.errors import WorldFileError
-    from robots.world import world_from_dict
+    from robots.world_file import world_from_dict
 
     file_path = Path(path)
     if not file_path.is_file():

@@ -58,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def _generate(args: argparse.Namespace) -> int:
     from robots.generators import generate_world, occupancy_fraction
-    from robots.world import save_world
+    from robots.world_file import save_world
 
     out = check_output_file(args.out, "--out", suffixes=WORLD_SUFFIXES)
     assert out is not None
@@ -88,7 +88,7 @@ def _generate(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     from ompl_tamp.output import save_figure
     from robots.plot2d import draw_world, new_figure
-    from robots.world import load_world
+    from robots.world_file import load_world
 
     png = check_output_file(args.png, "--png", suffixes=IMAGE_SUFFIXES)
     assert png is not None
@@ -105,7 +105,7 @@ def _show(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     from robots.disc_robot import check_landmarks_clear
-    from robots.world import load_world
+    from robots.world_file import load_world
 
     world = load_world(Path(args.file))
     check_landmarks_clear(world, args.file)

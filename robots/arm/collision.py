@@ -164,7 +164,8 @@ class ArmCollisionChecker:
         """A checker for the obstacles of a 3-D :class:`robots.world.World` or world file path."""
         from pathlib import Path
 
-        from robots.world import World, load_world
+        from robots.world import World
+        from robots.world_file import load_world
 
         loaded = load_world(world) if isinstance(world, str | Path) else world
         if not isinstance(loaded, World) or loaded.dimension != 3:

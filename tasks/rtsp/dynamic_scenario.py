@@ -33,7 +33,8 @@ from numpy.typing import NDArray
 
 from robots.arm.moving_obstacle import random_walk_obstacle, scripted_obstacle
 from robots.errors import DynamicScenarioError, InvalidInputError, WorldFileError
-from robots.world import Box, Cylinder, Obstacle, Polygon, Shape, Sphere, world_from_dict
+from robots.world import Box, Cylinder, Obstacle, Polygon, Shape, Sphere
+from robots.world_file import world_from_dict
 
 __all__ = [
     "DynamicScenario",
