@@ -180,5 +180,16 @@ class ConnectionSet:
         np.fill_diagonal(out, True)
         return out
 
+    def fit_slots(self, slots: int) -> None:
+        """Size the per-slot reference counts to ``slots`` forest slots (never below the highest
+        slot in use); they grow again on demand."""
+        used = np.flatnonzero(self._per_slot)
+        new = max(int(slots), int(used[-1]) + 1 if used.size else 1)
+        grown = np.zeros(new, dtype=np.int32)
+        keep = min(new, len(self._per_slot))
+        grown[:keep] = self._per_slot[:keep]
+        self._per_slot = grown
+
     def memory_bytes(self) -> int:
+        """Bytes of the connection records (allocated) and the per-slot reference counts."""
         return int(sum(x.nbytes for x in (self._a, self._b, self._ta, self._tb, self._alive, self._per_slot)))

@@ -195,6 +195,15 @@ class MultiTrrtStar(TampPlanner):
             return 0
         return self.context.forest.memory_bytes() + self.context.connections.memory_bytes()
 
+    def memory_breakdown(self) -> dict[str, int]:
+        """:meth:`memory_bytes` per component (the forest's slot arrays, free list and index
+        parts, and the connection records); the values sum to :meth:`memory_bytes`."""
+        if self.context is None:
+            return {}
+        out = self.context.forest.memory_breakdown()
+        out["connections"] = self.context.connections.memory_bytes()
+        return out
+
     def invariant_violations(self) -> list[str]:
         """Broken tree invariants in words (empty when consistent), see ``Forest.invariant_violations``."""
         return self.context.forest.invariant_violations() if self.context is not None else []
@@ -374,6 +383,11 @@ class MultiTrrtStar(TampPlanner):
                     break
             if opts.max_nodes and iterations_here % opts.prune_refresh == 0:
                 ctx.best_pair_cost = self._pair_tree_costs()
+                if ctx.at_cap() and ctx.forest.capacity > max(ctx.forest.used, opts.max_nodes):
+                    # at the cap the slots in use never exceed it (removed slots are reused):
+                    # storage sized to the cap instead of the last doubling (thesis 5.4.3's memory bound)
+                    ctx.forest.fit_capacity(opts.max_nodes)
+                    ctx.connections.fit_slots(ctx.forest.capacity)
             tree = expanding[self.iterations % len(expanding)]  # Alg. 1 line 6, round robin
             self.iterations += 1
             iterations_here += 1

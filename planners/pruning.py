@@ -69,8 +69,8 @@ def _protected(ctx: SearchContext, slots: IntArray, parent: int) -> NDArray[np.b
     """Roots, connection nodes and the new node's parent (orphans may go: usefulness inf)."""
     forest = ctx.forest
     out = ctx.connections.connection_mask(slots) | (slots == parent)
-    roots = np.asarray(forest.roots, dtype=np.intp)
-    out |= np.isin(slots, roots)
+    # a root is the one alive node without a parent that is not an orphan (O(1) per slot)
+    out |= (forest.parents[slots] < 0) & ~forest.orphaned[slots]
     return out
 
 

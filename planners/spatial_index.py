@@ -54,8 +54,6 @@ class SpatialIndex:
         self._kd_dead: NDArray[np.bool_] = np.zeros(len(slots), dtype=bool)
         self._kd_nodes = (lo, hi, dim, split, left, right)
         self._kd_live = len(slots)
-        self._where: dict[int, int] | None = None
-        """slot -> row in the kd arrays, built on the first removal (removals are rare)."""
 
     def __len__(self) -> int:
         return self._kd_live + self._n_pending
@@ -71,11 +69,16 @@ class SpatialIndex:
             self.rebuild(positions)
 
     def remove(self, slot: int) -> None:
-        if self._where is None:
-            self._where = {int(s): i for i, s in enumerate(self._kd_slots.tolist())}
-        where = self._where.pop(slot, None)
-        if where is not None:
-            self._kd_dead[where] = True
+        """Mask ``slot`` out (a kd entry) or drop it (a pending one); a slot not indexed is ignored.
+
+        The kd row is found by one vectorised scan of the slot column (a few microseconds at the
+        sizes of these trees) rather than a slot -> row map: a map costs memory proportional to
+        the index (a Python dict: ~100 bytes per entry, more than the kd-tree itself), which
+        is what a node cap (tree pruning, thesis 5.4.3) is there to bound.
+        """
+        rows = np.flatnonzero((self._kd_slots == slot) & ~self._kd_dead)
+        if rows.size:
+            self._kd_dead[int(rows[0])] = True
             self._kd_live -= 1
             return
         pending = self._pending[: self._n_pending]
@@ -86,6 +89,27 @@ class SpatialIndex:
             self._pending_pos[k] = self._pending_pos[self._n_pending - 1]
             self._n_pending -= 1
 
+    def remove_many(self, slots: IntArray) -> None:
+        """:meth:`remove` for many slots at once (a repair orphans whole subtrees)."""
+        slots = np.asarray(slots, dtype=np.intp)
+        if slots.size == 0:
+            return
+        if slots.size < 8:
+            for s in slots.tolist():
+                self.remove(int(s))
+            return
+        hit = np.isin(self._kd_slots, slots) & ~self._kd_dead
+        self._kd_dead |= hit
+        self._kd_live -= int(np.count_nonzero(hit))
+        n = self._n_pending
+        if n:
+            keep = ~np.isin(self._pending[:n], slots)
+            k = int(np.count_nonzero(keep))
+            if k < n:
+                self._pending[:k] = self._pending[:n][keep]
+                self._pending_pos[:k] = self._pending_pos[:n][keep]
+                self._n_pending = k
+
     def bulk_load(self, slots: IntArray, positions: FloatArray) -> None:
         """Index ``slots`` at once (one kd-tree build), replacing the current content."""
         slots = np.asarray(slots, dtype=np.intp).copy()
@@ -95,11 +119,16 @@ class SpatialIndex:
 
     def memory_bytes(self) -> int:
         """Bytes held: slot buffers, the kd-tree's point copy, order, dead mask and node arrays."""
-        total = self._kd_slots.nbytes + self._kd_dead.nbytes + self._pending.nbytes + self._pending_pos.nbytes
-        total += self._kd_order.nbytes + self._kd_pos.nbytes + sum(int(a.nbytes) for a in self._kd_nodes)
-        if self._where is not None:
-            total += 3 * 8 * len(self._where)  # dict entries: key, value, hash (a lower bound)
-        return int(total)
+        return int(sum(self.memory_breakdown().values()))
+
+    def memory_breakdown(self) -> dict[str, int]:
+        """:meth:`memory_bytes` per component (allocated sizes)."""
+        return {
+            "kd_points": int(self._kd_pos.nbytes),
+            "kd_slots_order_dead": int(self._kd_slots.nbytes + self._kd_order.nbytes + self._kd_dead.nbytes),
+            "kd_nodes": int(sum(int(a.nbytes) for a in self._kd_nodes)),
+            "pending_buffer": int(self._pending.nbytes + self._pending_pos.nbytes),
+        }
 
     def slots(self) -> IntArray:
         """Every indexed slot (kd live ones in build order, then pending)."""

@@ -170,28 +170,48 @@ class Forest:
 
     # ------------------------------------------------------------------ growth
 
+    def _arrays(self) -> dict[str, np.ndarray]:
+        """The per-slot arrays by attribute name, with the fill value of an unused slot."""
+        return {
+            "_pos": self._pos,
+            "_tree": self._tree,
+            "_parent": self._parent,
+            "_cost": self._cost,
+            "_edge_cost": self._edge_cost,
+            "_state_cost": self._state_cost,
+            "_alive": self._alive,
+            "_first_child": self._first_child,
+            "_next_sib": self._next_sib,
+            "_prev_sib": self._prev_sib,
+            "_child_count": self._child_count,
+            "_orphan": self._orphan,
+        }
+
+    _FILL = {"_tree": _NONE, "_parent": _NONE, "_first_child": _NONE, "_next_sib": _NONE, "_prev_sib": _NONE}
+
+    def _resize(self, new: int) -> None:
+        keep = min(new, len(self._alive))
+        for name, arr in self._arrays().items():
+            out = np.full((new, *arr.shape[1:]), self._FILL.get(name, 0), dtype=arr.dtype)
+            out[:keep] = arr[:keep]
+            setattr(self, name, out)
+
     def _grow(self) -> None:
         cap = len(self._alive)
-        new = 2 * cap
+        self._resize(2 * cap)
+        logger.debug("forest capacity %d -> %d", cap, 2 * cap)
 
-        def grow(arr: np.ndarray, fill: float | int) -> np.ndarray:
-            out = np.full((new, *arr.shape[1:]), fill, dtype=arr.dtype)
-            out[:cap] = arr
-            return out
+    def fit_capacity(self, capacity: int) -> int:
+        """Reallocate the slot arrays to ``max(capacity, used)`` slots; returns the new capacity.
 
-        self._pos = grow(self._pos, 0.0)
-        self._tree = grow(self._tree, _NONE)
-        self._parent = grow(self._parent, _NONE)
-        self._cost = grow(self._cost, 0.0)
-        self._edge_cost = grow(self._edge_cost, 0.0)
-        self._state_cost = grow(self._state_cost, 0.0)
-        self._alive = grow(self._alive, False)
-        self._first_child = grow(self._first_child, _NONE)
-        self._next_sib = grow(self._next_sib, _NONE)
-        self._prev_sib = grow(self._prev_sib, _NONE)
-        self._child_count = grow(self._child_count, 0)
-        self._orphan = grow(self._orphan, False)
-        logger.debug("forest capacity %d -> %d", cap, new)
+        Doubling leaves up to half the slots unused; under a node cap (tree pruning, thesis
+        5.4.3) the slots in use never exceed the cap (removed slots are reused), so the planner
+        sizes its storage to the cap once it is reached.  A later growth doubles again.
+        """
+        new = max(int(capacity), self._used, 1)
+        if new != len(self._alive):
+            self._resize(new)
+        return new
 
     def _alloc(self) -> int:
         if self._free:
@@ -471,10 +491,7 @@ class Forest:
     def _orphan_subtree(self, slot: int) -> None:
         self._orphans_of.clear()
         sub = self.subtree(slot)
-        index = self._index[int(self._tree[slot])]
-        for s in sub.tolist():
-            if not self._orphan[s]:
-                index.remove(s)
+        self._index[int(self._tree[slot])].remove_many(sub[~self._orphan[sub]])
         self._orphan[sub] = True
         self._cost[sub] = np.inf
 
@@ -558,22 +575,16 @@ class Forest:
 
     def memory_bytes(self) -> int:
         """Bytes of every array and spatial index this forest holds (allocated capacity)."""
-        arrays = (
-            self._pos,
-            self._tree,
-            self._parent,
-            self._cost,
-            self._edge_cost,
-            self._state_cost,
-            self._alive,
-            self._first_child,
-            self._next_sib,
-            self._prev_sib,
-            self._child_count,
-            self._orphan,
-        )
-        total = sum(int(a.nbytes) for a in arrays) + 8 * len(self._free)
-        return total + sum(index.memory_bytes() for index in self._index)
+        return int(sum(self.memory_breakdown().values()))
+
+    def memory_breakdown(self) -> dict[str, int]:
+        """:meth:`memory_bytes` per component: the per-slot arrays (allocated capacity), the
+        free-slot list and each part of the spatial indexes summed over the trees."""
+        out = {"slot_arrays": int(sum(int(a.nbytes) for a in self._arrays().values())), "free_list": 8 * len(self._free)}
+        for index in self._index:
+            for key, value in index.memory_breakdown().items():
+                out[f"index_{key}"] = out.get(f"index_{key}", 0) + value
+        return out
 
     def tree_arrays(self, tree: int, label: str = "") -> TreeArrays:
         """One tree as :class:`TreeArrays` with local indices (root first)."""
