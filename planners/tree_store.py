@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -187,7 +188,13 @@ class Forest:
             "_orphan": self._orphan,
         }
 
-    _FILL = {"_tree": _NONE, "_parent": _NONE, "_first_child": _NONE, "_next_sib": _NONE, "_prev_sib": _NONE}
+    _FILL: ClassVar[dict[str, int]] = {
+        "_tree": _NONE,
+        "_parent": _NONE,
+        "_first_child": _NONE,
+        "_next_sib": _NONE,
+        "_prev_sib": _NONE,
+    }
 
     def _resize(self, new: int) -> None:
         keep = min(new, len(self._alive))
@@ -580,7 +587,8 @@ class Forest:
     def memory_breakdown(self) -> dict[str, int]:
         """:meth:`memory_bytes` per component: the per-slot arrays (allocated capacity), the
         free-slot list and each part of the spatial indexes summed over the trees."""
-        out = {"slot_arrays": int(sum(int(a.nbytes) for a in self._arrays().values())), "free_list": 8 * len(self._free)}
+        slot_arrays = int(sum(int(a.nbytes) for a in self._arrays().values()))
+        out = {"slot_arrays": slot_arrays, "free_list": 8 * len(self._free)}
         for index in self._index:
             for key, value in index.memory_breakdown().items():
                 out[f"index_{key}"] = out.get(f"index_{key}", 0) + value

@@ -79,6 +79,7 @@ def _initial(planner: Any, n_a: int, cap_s: float) -> dict[str, Any]:
     return {
         "mean_pair_cost": result.mean_pair_cost() if result.all_connected else None,
         "memory_bytes": planner.memory_bytes(),
+        "memory_breakdown": planner.memory_breakdown(),
         "nodes": result.nodes,
         "iterations": planner.iterations,
     }
@@ -125,6 +126,7 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
         standard[n_b] = {
             "mean_pair_cost": result.mean_pair_cost(),
             "memory_bytes": planner.memory_bytes(),
+            "memory_breakdown": planner.memory_breakdown(),
             "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
             "nodes": result.nodes,
             "cpu_s": elapsed,
@@ -159,6 +161,7 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
         pruned[n_b] = {
             "mean_pair_cost": result.mean_pair_cost(),
             "memory_bytes": planner.memory_bytes(),
+            "memory_breakdown": planner.memory_breakdown(),
             "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
             "nodes": result.nodes,
             "cpu_s": elapsed,
@@ -187,6 +190,12 @@ def _flatness(chunks: list[dict[str, Any]]) -> float | None:
     return float(last / first) if first > 0 else None
 
 
+def _breakdown(records: list[dict[str, Any]]) -> dict[str, float | None]:
+    """Median bytes of each memory component over the seeds."""
+    keys = sorted({k for r in records for k in r.get("memory_breakdown", {})})
+    return {k: _median([r["memory_breakdown"].get(k) for r in records if "memory_breakdown" in r]) for k in keys}
+
+
 def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str, Any]:
     settings = []
     for n_b in n_bs:
@@ -212,6 +221,7 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "mean_pair_cost": _median(init_cost),
                     "memory_bytes": _median([r["initial"]["memory_bytes"] for r in ok]),
                     "nodes": _median([r["initial"]["nodes"] for r in ok]),
+                    "memory_breakdown": _breakdown([r["initial"] for r in ok]),
                     "per_seed": {"mean_pair_cost": init_cost},
                 },
                 "standard": {
@@ -220,6 +230,8 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "tracemalloc_peak_bytes": _median([r["standard"][key]["tracemalloc_peak_bytes"] for r in ok]),
                     "nodes": _median([r["standard"][key]["nodes"] for r in ok]),
                     "cpu_s": _median([r["standard"][key]["cpu_s"] for r in ok]),
+                    "iterations": _median([r["standard"][key]["iterations"] for r in ok]),
+                    "memory_breakdown": _breakdown([r["standard"][key] for r in ok]),
                     "per_seed": {"mean_pair_cost": std_cost, "memory_bytes": std_mem},
                 },
                 "pruned": {
@@ -228,10 +240,15 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "tracemalloc_peak_bytes": _median([r["pruned"][key]["tracemalloc_peak_bytes"] for r in ok]),
                     "nodes": _median([r["pruned"][key]["nodes"] for r in ok]),
                     "cpu_s": _median([r["pruned"][key]["cpu_s"] for r in ok]),
+                    "iterations": _median([r["pruned"][key]["iterations"] for r in ok]),
+                    "memory_breakdown": _breakdown([r["pruned"][key] for r in ok]),
                     "per_seed": {"mean_pair_cost": pr_cost, "memory_bytes": pr_mem},
                 },
                 "pruned_over_standard": {
                     "memory": _median(memory_ratio),
+                    # storage linear in the nodes cannot go below the node ratio (N_max / nodes of
+                    # standard expansion): what a per-node cost alone would give
+                    "nodes": _median([r["pruned"][key]["nodes"] / r["standard"][key]["nodes"] for r in ok]),
                     "mean_pair_cost": _median(cost_ratio),
                     "per_seed": {"memory": memory_ratio, "mean_pair_cost": cost_ratio},
                 },
