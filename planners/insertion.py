@@ -52,6 +52,9 @@ class SearchContext:
     """Trees whose root became invalid (a landmark covered by an obstacle): never expanded."""
     virtual: set[int] = field(default_factory=set)
     """Trees rooted at virtual landmarks (the robot's configuration, thesis 5.4.2)."""
+    usefulness_cache: dict[object, object] = field(default_factory=dict)
+    """Eq. 5.3's per-tree reference data (:func:`planners.pruning.usefulness`), valid for one
+    ``best_pair_cost`` array."""
     regrowing: bool = False
     """True during the re-growth after a repair (:mod:`planners.regrowth`): at the node cap,
     pruning condition 3 then deletes the tree's least useful childless node even when it is

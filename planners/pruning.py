@@ -46,23 +46,38 @@ def usefulness(ctx: SearchContext, tree: int, positions: FloatArray, costs_to_ro
     """Eq. 5.3 for states of ``tree`` with the given costs-to-root (shape (n,))."""
     forest = ctx.forest
     m = forest.tree_count
-    others = [k for k in range(m) if k != tree]
-    if not others:
-        return np.zeros(len(positions))
-    roots = forest.positions[np.array([forest.roots[k] for k in others], dtype=np.intp)]
     best = ctx.best_pair_cost
-    if best.shape != (m, m):
+    if m < 2 or best.shape != (m, m):
         return np.zeros(len(positions))
+    roots, best_k = _reference(ctx, tree)
     to_go = ctx.cost.cost_to_go(positions[:, None, :], roots[None, :, :])  # (n, m-1)
-    best_k = best[tree, others].copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (costs_to_root[:, None] + to_go) / best_k[None, :]
+    return np.asarray(np.min(ratio, axis=1), dtype=np.float64)
+
+
+def _reference(ctx: SearchContext, tree: int) -> tuple[FloatArray, FloatArray]:
+    """The other trees' roots and the best costs of ``tree``'s pairs (Eq. 5.3's denominators),
+    cached until the planner refreshes ``best_pair_cost`` (every ``prune_refresh`` iterations)."""
+    forest = ctx.forest
+    cache = ctx.usefulness_cache
+    if cache.get("best") is not ctx.best_pair_cost or cache.get("roots") != forest.roots:
+        cache.clear()
+        cache["best"], cache["roots"] = ctx.best_pair_cost, list(forest.roots)
+    hit = cache.get(tree)
+    if hit is not None:
+        return hit  # type: ignore[return-value]
+    m = forest.tree_count
+    others = [k for k in range(m) if k != tree]
+    roots = forest.positions[np.array([forest.roots[k] for k in others], dtype=np.intp)]
+    best_k = ctx.best_pair_cost[tree, others].copy()
     # a pair without a path has no best cost (Eq. 5.3 would give mu = 0 for every node, and at
     # the cap the tree could never grow toward it again, e.g. after a repair cut the pair):
     # its admissible straight-line lower bound stands in for it (our extension)
     bound = ctx.cost.cost_to_go(forest.positions[forest.roots[tree]][None, :], roots)
     best_k = np.where(np.isfinite(best_k) & (best_k > 0), best_k, np.maximum(bound, 1e-12))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = (costs_to_root[:, None] + to_go) / best_k[None, :]
-    return np.asarray(np.min(ratio, axis=1), dtype=np.float64)
+    cache[tree] = (roots, best_k)
+    return roots, best_k
 
 
 def _protected(ctx: SearchContext, slots: IntArray, parent: int) -> NDArray[np.bool_]:
@@ -119,13 +134,16 @@ def make_room(
             _delete(ctx, int(costly[np.argmax(forest.state_costs[costly])]), 2)
             return -1
     # condition 3: the childless node of the tree with the lowest usefulness, if below q_new's
-    mu_new = float(usefulness(ctx, tree, q_new[None], np.array([cost_new]))[0])
     slots = forest.tree_slots(tree)
     slots = slots[(forest.child_counts[slots] == 0)]
     slots = slots[~_protected(ctx, slots, parent)]
     if slots.size == 0:
         return None
-    mu = usefulness(ctx, tree, forest.positions[slots], forest.costs[slots])
+    # q_new and the candidates in one evaluation (row 0: q_new; the rows are independent)
+    mu_all = usefulness(
+        ctx, tree, np.vstack([q_new[None], forest.positions[slots]]), np.concatenate([[cost_new], forest.costs[slots]])
+    )
+    mu_new, mu = float(mu_all[0]), mu_all[1:]
     k = int(np.argmax(mu))
     # during the re-growth after a repair the new node goes in regardless: a detour around a
     # new obstacle is costly by nature (its mu is high) but the only way to reconnect a cut pair;

@@ -16,8 +16,12 @@ Both sides play by the same rules: the same world, seeds, initial solution and p
 (cost-aware shortcutting of the final paths), the same success definition (the mean over the
 landmark pairs of the shortcut path cost, Eq. 4.1) and the same CPU time of the worker process
 (the thesis says wall time; on a shared machine a wall-time budget hands each side whatever the
-other jobs leave it, so both budgets and the time per iteration are CPU seconds); both run under
-``tracemalloc`` (its overhead applies to both alike).  Measured: mean pair cost, tree memory
+other jobs leave it, so both budgets and the time per iteration are CPU seconds).  The timed
+phases run without ``tracemalloc``: it slows every Python allocation, and the pruned side does
+more Python work per iteration than standard expansion (whose growing cost is in compiled
+kernels), so a traced budget buys the pruned side fewer iterations (docs/repair.md, session 8).
+The ``tracemalloc`` peak comes from a replay of each phase afterwards (same seed and chunk
+sizes, so the same trees; ``replay_matches`` checks it).  Measured: mean pair cost, tree memory
 (bytes of every array and spatial index the planner holds for its trees and connections, and
 the ``tracemalloc`` peak of the phase), node count, and the time per iteration along the run
 (chunks of ``--chunk`` iterations).
@@ -98,84 +102,139 @@ def _chunk(planner: Any, iterations: int, seconds: float) -> float:
     return time.process_time() - started
 
 
+def _replay_peak(item: dict[str, Any], n_a: int, marks: list[tuple[int, list[int]]], max_nodes: bool) -> dict[int, Any]:
+    """Replay a phase (same seed, initial solution and chunk sizes) under ``tracemalloc``.
+
+    The search is deterministic for a seed and an iteration count, so the replay builds the same
+    trees; returns per n_b the peak of traced memory and the node count and mean pair cost the
+    replay reached (they must equal the timed phase's: checked by the caller)."""
+    planner, _problem = _planner(item["world"], item["seed"])
+    _initial(planner, n_a, item["cap_s"])
+    if max_nodes:
+        planner.set_param("max_nodes", planner.forest.node_count)
+    out: dict[int, Any] = {}
+    tracemalloc.start()
+    for n_b, sizes in marks:
+        for size in sizes:
+            _chunk(planner, size, 1e9)
+        result = planner.result()
+        out[n_b] = {
+            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
+            "nodes": result.nodes,
+            "mean_pair_cost": result.mean_pair_cost(),
+        }
+    tracemalloc.stop()
+    return out
+
+
 def run_seed(item: dict[str, Any]) -> dict[str, Any]:
-    """One seed: initial solution, standard expansion to every n_b, pruned expansion for the same times."""
+    """One seed: initial solution, standard expansion to every n_b, pruned expansion for the same times.
+
+    The timed phases run without ``tracemalloc`` (it slows every Python allocation, and the
+    pruned side does more Python work per iteration than standard expansion, whose growing
+    cost is in compiled kernels: a traced budget would not be the same budget for both); with
+    ``item["tracemalloc"] == "replay"`` each phase is replayed afterwards under ``tracemalloc``
+    (same seed and chunk sizes: the same trees) for its peak, ``"timed"`` traces the timed
+    phases as before, ``"off"`` skips the peak."""
     import faulthandler
 
     faulthandler.enable()
     seed, n_a, n_bs, chunk, cap_s = item["seed"], item["n_a"], sorted(item["n_b"]), item["chunk"], item["cap_s"]
-    out: dict[str, Any] = {"seed": seed}
+    trace = item.get("tracemalloc", "replay")
+    out: dict[str, Any] = {"seed": seed, "tracemalloc": trace}
     # standard expansion
     planner, problem = _planner(item["world"], seed)
     out["initial"] = _initial(planner, n_a, cap_s)
     if out["initial"]["mean_pair_cost"] is None:
         out["error"] = "the initial solution does not connect every pair"
         return out
-    tracemalloc.start()
+    if trace == "timed":
+        tracemalloc.start()
     elapsed, per_iter = 0.0, []
     standard: dict[int, dict[str, Any]] = {}
+    standard_marks: list[tuple[int, list[int]]] = []
     for n_b in n_bs:
+        sizes: list[int] = []
         while planner.forest.node_count < n_b and elapsed < cap_s:
             before = planner.iterations
             dt = _chunk(planner, chunk, 1e9)
+            sizes.append(chunk)
             elapsed += dt
             per_iter.append(
                 {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
             )
+        standard_marks.append((n_b, sizes))
         result = planner.result()
         standard[n_b] = {
             "mean_pair_cost": result.mean_pair_cost(),
             "memory_bytes": planner.memory_bytes(),
             "memory_breakdown": planner.memory_breakdown(),
-            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
+            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
             "nodes": result.nodes,
             "cpu_s": elapsed,
             "iterations": planner.iterations - out["initial"]["iterations"],
         }
-    tracemalloc.stop()
+    if trace == "timed":
+        tracemalloc.stop()
     standard_iter = per_iter
     del planner, problem
-    # expansion with pruning, from the same initial solution, for the same wall times
+    # expansion with pruning, from the same initial solution, for the same CPU times
     planner, _problem = _planner(item["world"], seed)
     again = _initial(planner, n_a, cap_s)
     if again["mean_pair_cost"] != out["initial"]["mean_pair_cost"]:
         out["error"] = f"the initial solution is not reproducible ({again['mean_pair_cost']} != {out['initial']})"
         return out
     planner.set_param("max_nodes", planner.forest.node_count)
-    tracemalloc.start()
+    if trace == "timed":
+        tracemalloc.start()
     elapsed, per_iter = 0.0, []
     pruned: dict[int, dict[str, Any]] = {}
+    pruned_marks: list[tuple[int, list[int]]] = []
     for n_b in n_bs:
         budget = standard[n_b]["cpu_s"]
+        sizes = []
         while elapsed < budget - 1e-3:
             before = planner.iterations
             rate = per_iter[-1]["s_per_iteration"] if per_iter else None
             # the last chunk only as long as the CPU budget left (no overshoot in favour of pruning)
             size = chunk if rate is None else max(16, min(chunk, int((budget - elapsed) / max(rate, 1e-9))))
             dt = _chunk(planner, size, 1e9)
+            sizes.append(size)
             elapsed += dt
             per_iter.append(
                 {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
             )
+        pruned_marks.append((n_b, sizes))
         result = planner.result()
         pruned[n_b] = {
             "mean_pair_cost": result.mean_pair_cost(),
             "memory_bytes": planner.memory_bytes(),
             "memory_breakdown": planner.memory_breakdown(),
-            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1],
+            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
             "nodes": result.nodes,
             "cpu_s": elapsed,
             "iterations": planner.iterations - again["iterations"],
             "statistics": planner.planner_statistics(),
         }
-    tracemalloc.stop()
+    if trace == "timed":
+        tracemalloc.stop()
+    del planner, _problem
+    if trace == "replay":
+        for phase, marks, capped in (("standard", standard_marks, False), ("pruned", pruned_marks, True)):
+            target = standard if phase == "standard" else pruned
+            for n_b, replay in _replay_peak(item, n_a, marks, capped).items():
+                target[n_b]["tracemalloc_peak_bytes"] = replay["tracemalloc_peak_bytes"]
+                target[n_b]["replay_matches"] = (
+                    replay["nodes"] == target[n_b]["nodes"]
+                    and replay["mean_pair_cost"] == target[n_b]["mean_pair_cost"]
+                )
     out["standard"] = {str(k): v for k, v in standard.items()}
     out["pruned"] = {str(k): v for k, v in pruned.items()}
     out["iteration_time_s"] = {"standard": standard_iter, "pruned": per_iter}
     return out
 
 
-def _median(values: list[float]) -> float | None:
+def _median(values: list[float] | list[float | None]) -> float | None:
     finite = [v for v in values if v is not None]
     return float(statistics.median(finite)) if finite else None
 
@@ -252,6 +311,9 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "mean_pair_cost": _median(cost_ratio),
                     "per_seed": {"memory": memory_ratio, "mean_pair_cost": cost_ratio},
                 },
+                "tracemalloc_replay_matches_every_seed": all(
+                    r[phase][key].get("replay_matches", True) for r in ok for phase in ("standard", "pruned")
+                ),
                 "pruned_not_above_initial_every_seed": all(
                     p <= i + 1e-9 for p, i in zip(pr_cost, init_cost, strict=True)
                 ),
@@ -290,6 +352,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--world", default=WORLD, help="thesis world name")
     parser.add_argument("--chunk", type=int, default=1000, help="iterations per timing chunk")
     parser.add_argument("--cap", type=float, default=1800.0, help="seconds cap per phase")
+    parser.add_argument(
+        "--tracemalloc",
+        choices=("replay", "timed", "off"),
+        default="replay",
+        help="peak of traced memory: replay each phase under tracemalloc after the timed runs (default), "
+        "trace the timed runs themselves (slows the pruned side more), or skip it",
+    )
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run the seeds in this process")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -300,7 +369,15 @@ def main(argv: list[str] | None = None) -> int:
     seeds = args.seeds if args.seeds is not None else (3 if args.quick else 20)
     n_bs = args.n_b if args.n_b is not None else ([10000] if args.quick else [10000, 20000, 30000])
     items = [
-        {"seed": s, "n_a": args.n_a, "n_b": [n_b], "chunk": args.chunk, "cap_s": args.cap, "world": args.world}
+        {
+            "seed": s,
+            "n_a": args.n_a,
+            "n_b": [n_b],
+            "chunk": args.chunk,
+            "cap_s": args.cap,
+            "world": args.world,
+            "tracemalloc": args.tracemalloc,
+        }
         for n_b in sorted(n_bs)
         for s in range(seeds)
     ]
@@ -322,7 +399,9 @@ def main(argv: list[str] | None = None) -> int:
             seeds_planned_per_setting=seeds,
             wall_s=time.perf_counter() - started,
             machine="2 cores shared with other processes",
-            rules="same world, seed, initial solution, shortcut post-processing and wall time for both sides",
+            rules="same world, seed, initial solution, shortcut post-processing and CPU time for both sides; "
+            "timed phases without tracemalloc unless --tracemalloc timed",
+            tracemalloc=args.tracemalloc,
         )
         report["targets"] = targets(report)
         if args.json_out:
