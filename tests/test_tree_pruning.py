@@ -279,3 +279,49 @@ def test_pruning_caps_nodes_keeps_connections_and_never_raises_a_cost() -> None:
     assert np.all(ctx.forest.alive[a0]) and np.all(ctx.forest.alive[b0])
     assert np.all(ctx.connections.connection_mask(a0)) and np.all(ctx.connections.connection_mask(b0))
     np.testing.assert_array_equal(ctx.forest.positions[a0], kept)
+    # under the cap the storage is sized to it, and every byte counted is in the breakdown
+    assert ctx.forest.capacity == max(cap, ctx.forest.used)
+    assert sum(planner.memory_breakdown().values()) == planner.memory_bytes()
+
+
+def test_fit_capacity_keeps_every_tree_and_grows_again() -> None:
+    rng = np.random.default_rng(7)
+    forest = _random_forest(rng, 200)
+    forest.remove_nodes(forest.tree_slots(0)[1:6])
+    before = {name: getattr(forest, name).copy() for name in ("positions", "parents", "costs", "alive", "orphaned")}
+    queries = rng.uniform(0, 10, (30, 2))
+    near_before = [np.sort(forest.near(1, q, 2.0)) for q in queries]
+    memory = forest.memory_bytes()
+    assert forest.fit_capacity(0) == forest.used < 256
+    assert forest.memory_bytes() < memory
+    for name, value in before.items():
+        np.testing.assert_array_equal(getattr(forest, name), value)
+    for q, expected in zip(queries, near_before, strict=True):
+        np.testing.assert_array_equal(np.sort(forest.near(1, q, 2.0)), expected)
+    assert forest.invariant_violations() == []
+    for _ in range(100):  # the freed slots first, then doubling again
+        parent = int(forest.roots[1])
+        forest.add_node(1, forest.positions[parent] + rng.normal(0, 0.5, 2), parent, 0.5, 0.0)
+    assert forest.invariant_violations() == []
+    assert forest.capacity >= forest.used
+
+
+def test_index_removal_without_a_slot_map_matches_one_by_one() -> None:
+    rng = np.random.default_rng(11)
+    points = rng.uniform(0, 10, (500, 2))
+    one, many = (ForestOptions(rebuild_min=16, rebuild_ratio=0.1) for _ in range(2))
+    a, b = Forest(2, one), Forest(2, many)
+    for f in (a, b):
+        f.add_tree(points[0])
+    for k in range(1, 500):
+        for f in (a, b):
+            f.add_node(0, points[k], k - 1 if k % 3 else 0, 1.0, 0.0)
+    doomed = rng.choice(np.arange(1, 500), 120, replace=False)
+    index_a, index_b = a.index_of(0), b.index_of(0)
+    for s in doomed.tolist():
+        index_a.remove(int(s))
+    index_b.remove_many(doomed)
+    index_b.remove_many(doomed)  # removing twice is a no-op
+    expected = sorted(set(range(500)) - set(doomed.tolist()))
+    assert sorted(index_a.slots().tolist()) == expected == sorted(index_b.slots().tolist())
+    assert len(index_a) == len(index_b) == len(expected)
