@@ -68,6 +68,23 @@ class SpatialIndex:
         if self._n_pending > max(self._rebuild_min, self._rebuild_ratio * self._kd_live):
             self.rebuild(positions)
 
+    def insert_many(self, slots: IntArray, positions: FloatArray) -> None:
+        """:meth:`insert` for many slots at once (one copy, at most one rebuild)."""
+        slots = np.asarray(slots, dtype=np.intp)
+        n = self._n_pending + len(slots)
+        if n > len(self._pending):
+            size = max(n, 2 * len(self._pending))
+            pending = np.zeros(size, dtype=np.intp)
+            pending_pos = np.zeros((size, self._dim), dtype=np.float64)
+            pending[: self._n_pending] = self._pending[: self._n_pending]
+            pending_pos[: self._n_pending] = self._pending_pos[: self._n_pending]
+            self._pending, self._pending_pos = pending, pending_pos
+        self._pending[self._n_pending : n] = slots
+        self._pending_pos[self._n_pending : n] = positions[slots]
+        self._n_pending = n
+        if self._n_pending > max(self._rebuild_min, self._rebuild_ratio * self._kd_live):
+            self.rebuild(positions)
+
     def remove(self, slot: int) -> None:
         """Mask ``slot`` out (a kd entry) or drop it (a pending one); a slot not indexed is ignored.
 

@@ -327,22 +327,81 @@ class Forest:
         par = np.where(parents >= 0, slots[np.maximum(parents, 0)], _NONE)
         self._parent[slots] = par
         self._sizes[tree] += n - 1
-        # children lists: group the children by parent; siblings in row order
+        self._first_child[slots] = _NONE
+        self._child_count[slots] = 0
         child = np.flatnonzero(parents >= 0)
-        order = child[np.argsort(par[child], kind="stable")]
-        grouped = par[order]
+        self._link_new(slots[child], par[child])
+        self._index[tree].bulk_load(slots, self._pos)
+        return slots
+
+    def _link_new(self, children: IntArray, parents: IntArray) -> None:
+        """Children lists of new ``children`` (slots) under ``parents`` (slots without children
+        yet): grouped by parent, siblings in the given order."""
+        order = np.argsort(parents, kind="stable")
+        grouped = parents[order]
         first = np.ones(len(order), dtype=bool)
         first[1:] = grouped[1:] != grouped[:-1]
         last = np.ones(len(order), dtype=bool)
         last[:-1] = grouped[:-1] != grouped[1:]
-        cs = slots[order]
+        cs = children[order]
         self._next_sib[cs] = np.where(last, _NONE, np.roll(cs, -1))
         self._prev_sib[cs] = np.where(first, _NONE, np.roll(cs, 1))
-        self._first_child[slots] = _NONE
         self._first_child[grouped[first]] = cs[first]
-        self._child_count[slots] = 0
         np.add.at(self._child_count, grouped, 1)
-        self._index[tree].bulk_load(slots, self._pos)
+
+    def add_subtree_bulk(
+        self,
+        tree: int,
+        parent: int,
+        positions: FloatArray,
+        parents: IntArray,
+        edge_costs: FloatArray,
+        state_costs: FloatArray,
+        costs: FloatArray,
+    ) -> IntArray:
+        """Hang a whole subtree below ``parent`` (a rooted node of ``tree``) in one go.
+
+        ``parents`` are local row indices, -1 for the rows that hang from ``parent`` itself;
+        ``edge_costs`` the cost of each row's edge from its parent and ``costs`` its cost-to-root,
+        which must satisfy the tree invariant (they are stored).  The rows enter the spatial index
+        as one batch.  Returns the slots of the rows (a local correction's growth absorbs a cut-off
+        component of the trees this way, :mod:`planners.correction_growth`)."""
+        if not self._alive[parent] or self._tree[parent] != tree or self._orphan[parent]:
+            raise InvalidInputError(f"add_subtree_bulk: parent slot {parent} is not a rooted node of tree {tree}")
+        n = len(positions)
+        parents = np.asarray(parents, dtype=np.intp)
+        if not (len(parents) == len(edge_costs) == len(state_costs) == len(costs) == n):
+            raise InvalidInputError(f"add_subtree_bulk: expected {n} rows in every array")
+        if n == 0:
+            return np.zeros(0, dtype=np.intp)
+        slots = np.empty(n, dtype=np.intp)
+        if not self._free:
+            while self._used + n > len(self._alive):
+                self._grow()
+            slots[:] = np.arange(self._used, self._used + n)
+            self._used += n
+        else:
+            for k in range(n):
+                slots[k] = self._alloc()
+        self._pos[slots] = positions
+        self._tree[slots] = tree
+        self._edge_cost[slots] = edge_costs
+        self._state_cost[slots] = state_costs
+        self._cost[slots] = costs
+        self._alive[slots] = True
+        self._orphan[slots] = False
+        self._first_child[slots] = _NONE
+        self._next_sib[slots] = _NONE
+        self._prev_sib[slots] = _NONE
+        self._child_count[slots] = 0
+        self._parent[slots] = np.where(parents >= 0, slots[np.maximum(parents, 0)], parent)
+        self._sizes[tree] += n
+        inner = np.flatnonzero(parents >= 0)
+        self._link_new(slots[inner], self._parent[slots[inner]])
+        for r in np.flatnonzero(parents < 0).tolist():
+            self._parent[slots[r]] = _NONE
+            self._link(int(slots[r]), parent)
+        self._index[tree].insert_many(slots, self._pos)
         return slots
 
     # ------------------------------------------------------------------ structure
