@@ -325,3 +325,32 @@ def test_index_removal_without_a_slot_map_matches_one_by_one() -> None:
     expected = sorted(set(range(500)) - set(doomed.tolist()))
     assert sorted(index_a.slots().tolist()) == expected == sorted(index_b.slots().tolist())
     assert len(index_a) == len(index_b) == len(expected)
+
+
+def test_add_subtree_bulk_equals_adding_the_nodes_one_by_one() -> None:
+    rng = np.random.default_rng(5)
+    bulk, single = _random_forest(np.random.default_rng(9), 80), _random_forest(np.random.default_rng(9), 80)
+    bulk.remove_nodes(bulk.tree_slots(1)[3:6])  # freed slots are reused
+    single.remove_nodes(single.tree_slots(1)[3:6])
+    at = int(bulk.tree_slots(1)[10])
+    n = 40
+    parents = np.array([-1, -1] + [int(rng.integers(k)) for k in range(2, n)])
+    positions = bulk.positions[at] + rng.normal(0, 1.0, (n, 2))
+    edges = rng.uniform(0.1, 1.0, n)
+    costs = np.empty(n)
+    for k in range(n):
+        costs[k] = (bulk.costs[at] if parents[k] < 0 else costs[parents[k]]) + edges[k]
+    slots = bulk.add_subtree_bulk(1, at, positions, parents, edges, np.zeros(n), costs)
+    ones = []
+    for k in range(n):
+        parent = at if parents[k] < 0 else ones[parents[k]]
+        ones.append(single.add_node(1, positions[k], parent, float(edges[k]), 0.0))
+    np.testing.assert_array_equal(slots, ones)
+    assert bulk.invariant_violations() == [] == single.invariant_violations()
+    for name in ("parents", "costs", "child_counts", "alive"):
+        np.testing.assert_array_equal(getattr(bulk, name), getattr(single, name))
+    for s in [at, *slots.tolist()]:
+        assert sorted(bulk.children(s).tolist()) == sorted(single.children(s).tolist())
+        assert sorted(bulk.subtree(s).tolist()) == sorted(single.subtree(s).tolist())
+    for q in rng.uniform(0, 10, (20, 2)):
+        assert np.array_equal(np.sort(bulk.near(1, q, 2.0)), np.sort(single.near(1, q, 2.0)))
