@@ -17,11 +17,12 @@ Both sides play by the same rules: the same world, seeds, initial solution and p
 landmark pairs of the shortcut path cost, Eq. 4.1) and the same CPU time of the worker process
 (the thesis says wall time; on a shared machine a wall-time budget hands each side whatever the
 other jobs leave it, so both budgets and the time per iteration are CPU seconds).  The timed
-phases run without ``tracemalloc``: it slows every Python allocation, and the pruned side does
-more Python work per iteration than standard expansion (whose growing cost is in compiled
-kernels), so a traced budget buys the pruned side fewer iterations (docs/repair.md, session 8).
-The ``tracemalloc`` peak comes from a replay of each phase afterwards (same seed and chunk
-sizes, so the same trees; ``replay_matches`` checks it).  Measured: mean pair cost, tree memory
+phases run without ``tracemalloc``: tracing every Python allocation made each phase about 5x
+longer in CPU time (standard expansion reached 30 000 nodes in 20.5 CPU-s traced against 3.9
+untraced, session 8, docs/repair.md), a budget spent mostly on the tracer, and taxes the side
+with more Python work per iteration (the pruned one) more.  The ``tracemalloc`` peak comes from a replay of each
+phase afterwards (same seed and chunk sizes, so the same trees; ``replay_matches`` checks it).
+Measured: mean pair cost, tree memory
 (bytes of every array and spatial index the planner holds for its trees and connections, and
 the ``tracemalloc`` peak of the phase), node count, and the time per iteration along the run
 (chunks of ``--chunk`` iterations).
@@ -130,9 +131,8 @@ def _replay_peak(item: dict[str, Any], n_a: int, marks: list[tuple[int, list[int
 def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     """One seed: initial solution, standard expansion to every n_b, pruned expansion for the same times.
 
-    The timed phases run without ``tracemalloc`` (it slows every Python allocation, and the
-    pruned side does more Python work per iteration than standard expansion, whose growing
-    cost is in compiled kernels: a traced budget would not be the same budget for both); with
+    The timed phases run without ``tracemalloc`` (it slows every Python allocation, about 5x in
+    CPU time here, and the side with more Python work per iteration more: see the module docstring); with
     ``item["tracemalloc"] == "replay"`` each phase is replayed afterwards under ``tracemalloc``
     (same seed and chunk sizes: the same trees) for its peak, ``"timed"`` traces the timed
     phases as before, ``"off"`` skips the peak."""
@@ -357,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=("replay", "timed", "off"),
         default="replay",
         help="peak of traced memory: replay each phase under tracemalloc after the timed runs (default), "
-        "trace the timed runs themselves (slows the pruned side more), or skip it",
+        "trace the timed runs themselves (about 5x slower, the pruned side a little more), or skip it",
     )
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run the seeds in this process")
