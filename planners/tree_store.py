@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -170,28 +171,54 @@ class Forest:
 
     # ------------------------------------------------------------------ growth
 
+    def _arrays(self) -> dict[str, np.ndarray]:
+        """The per-slot arrays by attribute name, with the fill value of an unused slot."""
+        return {
+            "_pos": self._pos,
+            "_tree": self._tree,
+            "_parent": self._parent,
+            "_cost": self._cost,
+            "_edge_cost": self._edge_cost,
+            "_state_cost": self._state_cost,
+            "_alive": self._alive,
+            "_first_child": self._first_child,
+            "_next_sib": self._next_sib,
+            "_prev_sib": self._prev_sib,
+            "_child_count": self._child_count,
+            "_orphan": self._orphan,
+        }
+
+    _FILL: ClassVar[dict[str, int]] = {
+        "_tree": _NONE,
+        "_parent": _NONE,
+        "_first_child": _NONE,
+        "_next_sib": _NONE,
+        "_prev_sib": _NONE,
+    }
+
+    def _resize(self, new: int) -> None:
+        keep = min(new, len(self._alive))
+        for name, arr in self._arrays().items():
+            out = np.full((new, *arr.shape[1:]), self._FILL.get(name, 0), dtype=arr.dtype)
+            out[:keep] = arr[:keep]
+            setattr(self, name, out)
+
     def _grow(self) -> None:
         cap = len(self._alive)
-        new = 2 * cap
+        self._resize(2 * cap)
+        logger.debug("forest capacity %d -> %d", cap, 2 * cap)
 
-        def grow(arr: np.ndarray, fill: float | int) -> np.ndarray:
-            out = np.full((new, *arr.shape[1:]), fill, dtype=arr.dtype)
-            out[:cap] = arr
-            return out
+    def fit_capacity(self, capacity: int) -> int:
+        """Reallocate the slot arrays to ``max(capacity, used)`` slots; returns the new capacity.
 
-        self._pos = grow(self._pos, 0.0)
-        self._tree = grow(self._tree, _NONE)
-        self._parent = grow(self._parent, _NONE)
-        self._cost = grow(self._cost, 0.0)
-        self._edge_cost = grow(self._edge_cost, 0.0)
-        self._state_cost = grow(self._state_cost, 0.0)
-        self._alive = grow(self._alive, False)
-        self._first_child = grow(self._first_child, _NONE)
-        self._next_sib = grow(self._next_sib, _NONE)
-        self._prev_sib = grow(self._prev_sib, _NONE)
-        self._child_count = grow(self._child_count, 0)
-        self._orphan = grow(self._orphan, False)
-        logger.debug("forest capacity %d -> %d", cap, new)
+        Doubling leaves up to half the slots unused; under a node cap (tree pruning, thesis
+        5.4.3) the slots in use never exceed the cap (removed slots are reused), so the planner
+        sizes its storage to the cap once it is reached.  A later growth doubles again.
+        """
+        new = max(int(capacity), self._used, 1)
+        if new != len(self._alive):
+            self._resize(new)
+        return new
 
     def _alloc(self) -> int:
         if self._free:
@@ -300,22 +327,81 @@ class Forest:
         par = np.where(parents >= 0, slots[np.maximum(parents, 0)], _NONE)
         self._parent[slots] = par
         self._sizes[tree] += n - 1
-        # children lists: group the children by parent; siblings in row order
+        self._first_child[slots] = _NONE
+        self._child_count[slots] = 0
         child = np.flatnonzero(parents >= 0)
-        order = child[np.argsort(par[child], kind="stable")]
-        grouped = par[order]
+        self._link_new(slots[child], par[child])
+        self._index[tree].bulk_load(slots, self._pos)
+        return slots
+
+    def _link_new(self, children: IntArray, parents: IntArray) -> None:
+        """Children lists of new ``children`` (slots) under ``parents`` (slots without children
+        yet): grouped by parent, siblings in the given order."""
+        order = np.argsort(parents, kind="stable")
+        grouped = parents[order]
         first = np.ones(len(order), dtype=bool)
         first[1:] = grouped[1:] != grouped[:-1]
         last = np.ones(len(order), dtype=bool)
         last[:-1] = grouped[:-1] != grouped[1:]
-        cs = slots[order]
+        cs = children[order]
         self._next_sib[cs] = np.where(last, _NONE, np.roll(cs, -1))
         self._prev_sib[cs] = np.where(first, _NONE, np.roll(cs, 1))
-        self._first_child[slots] = _NONE
         self._first_child[grouped[first]] = cs[first]
-        self._child_count[slots] = 0
         np.add.at(self._child_count, grouped, 1)
-        self._index[tree].bulk_load(slots, self._pos)
+
+    def add_subtree_bulk(
+        self,
+        tree: int,
+        parent: int,
+        positions: FloatArray,
+        parents: IntArray,
+        edge_costs: FloatArray,
+        state_costs: FloatArray,
+        costs: FloatArray,
+    ) -> IntArray:
+        """Hang a whole subtree below ``parent`` (a rooted node of ``tree``) in one go.
+
+        ``parents`` are local row indices, -1 for the rows that hang from ``parent`` itself;
+        ``edge_costs`` the cost of each row's edge from its parent and ``costs`` its cost-to-root,
+        which must satisfy the tree invariant (they are stored).  The rows enter the spatial index
+        as one batch.  Returns the slots of the rows (a local correction's growth absorbs a cut-off
+        component of the trees this way, :mod:`planners.correction_growth`)."""
+        if not self._alive[parent] or self._tree[parent] != tree or self._orphan[parent]:
+            raise InvalidInputError(f"add_subtree_bulk: parent slot {parent} is not a rooted node of tree {tree}")
+        n = len(positions)
+        parents = np.asarray(parents, dtype=np.intp)
+        if not (len(parents) == len(edge_costs) == len(state_costs) == len(costs) == n):
+            raise InvalidInputError(f"add_subtree_bulk: expected {n} rows in every array")
+        if n == 0:
+            return np.zeros(0, dtype=np.intp)
+        slots = np.empty(n, dtype=np.intp)
+        if not self._free:
+            while self._used + n > len(self._alive):
+                self._grow()
+            slots[:] = np.arange(self._used, self._used + n)
+            self._used += n
+        else:
+            for k in range(n):
+                slots[k] = self._alloc()
+        self._pos[slots] = positions
+        self._tree[slots] = tree
+        self._edge_cost[slots] = edge_costs
+        self._state_cost[slots] = state_costs
+        self._cost[slots] = costs
+        self._alive[slots] = True
+        self._orphan[slots] = False
+        self._first_child[slots] = _NONE
+        self._next_sib[slots] = _NONE
+        self._prev_sib[slots] = _NONE
+        self._child_count[slots] = 0
+        self._parent[slots] = np.where(parents >= 0, slots[np.maximum(parents, 0)], parent)
+        self._sizes[tree] += n
+        inner = np.flatnonzero(parents >= 0)
+        self._link_new(slots[inner], self._parent[slots[inner]])
+        for r in np.flatnonzero(parents < 0).tolist():
+            self._parent[slots[r]] = _NONE
+            self._link(int(slots[r]), parent)
+        self._index[tree].insert_many(slots, self._pos)
         return slots
 
     # ------------------------------------------------------------------ structure
@@ -471,10 +557,7 @@ class Forest:
     def _orphan_subtree(self, slot: int) -> None:
         self._orphans_of.clear()
         sub = self.subtree(slot)
-        index = self._index[int(self._tree[slot])]
-        for s in sub.tolist():
-            if not self._orphan[s]:
-                index.remove(s)
+        self._index[int(self._tree[slot])].remove_many(sub[~self._orphan[sub]])
         self._orphan[sub] = True
         self._cost[sub] = np.inf
 
@@ -558,22 +641,17 @@ class Forest:
 
     def memory_bytes(self) -> int:
         """Bytes of every array and spatial index this forest holds (allocated capacity)."""
-        arrays = (
-            self._pos,
-            self._tree,
-            self._parent,
-            self._cost,
-            self._edge_cost,
-            self._state_cost,
-            self._alive,
-            self._first_child,
-            self._next_sib,
-            self._prev_sib,
-            self._child_count,
-            self._orphan,
-        )
-        total = sum(int(a.nbytes) for a in arrays) + 8 * len(self._free)
-        return total + sum(index.memory_bytes() for index in self._index)
+        return int(sum(self.memory_breakdown().values()))
+
+    def memory_breakdown(self) -> dict[str, int]:
+        """:meth:`memory_bytes` per component: the per-slot arrays (allocated capacity), the
+        free-slot list and each part of the spatial indexes summed over the trees."""
+        slot_arrays = int(sum(int(a.nbytes) for a in self._arrays().values()))
+        out = {"slot_arrays": slot_arrays, "free_list": 8 * len(self._free)}
+        for index in self._index:
+            for key, value in index.memory_breakdown().items():
+                out[f"index_{key}"] = out.get(f"index_{key}", 0) + value
+        return out
 
     def tree_arrays(self, tree: int, label: str = "") -> TreeArrays:
         """One tree as :class:`TreeArrays` with local indices (root first)."""
