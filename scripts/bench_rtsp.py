@@ -26,6 +26,13 @@ pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 11
 evenly over the pipes by ``tasks.rtsp.points.even_subset``, no seed).  IK: the thesis's sampling
 (``--ik-sampling thesis``, the default: 8 branches per yaw sample) or ours (``extended``).  Every
 run records ``home_substituted`` (false unless --home-fallback replaced a colliding home).
+
+Clocks (``--clock``): ``wall`` (default) times planning by the wall clock; ``cpu`` by the process
+CPU time (:func:`cpu_seconds`: every thread of the process - the batch collision queries use
+several - plus its child processes, live or ended), so planning ratios stay honest on a loaded
+machine, where the wall clock also counts the time other jobs held the cores.  Both are recorded
+in every row (``planning_wall_s``, ``planning_cpu_s``); ``planning_time_s`` is the chosen one
+(``planning_clock``).
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import math
+import os
 import statistics
 import sys
 import time
@@ -68,6 +76,26 @@ VARIANTS: dict[str, dict[str, Any]] = {
     # layered-graph configuration choice, blocked straight moves made dearer
     "alternating": {"method": "alternating", "solver": "lkh"},
 }
+
+
+CLOCKS = ("wall", "cpu")
+
+
+def cpu_seconds() -> float:
+    """CPU time (s) used so far by this process (all its threads, user and system) and its
+    children: the ended ones the process waited for (``os.times``) and the live ones
+    (``psutil``, recursively), so planning that spawns processes is charged for them."""
+    import psutil
+
+    t = os.times()
+    total = t.user + t.system + t.children_user + t.children_system
+    for child in psutil.Process().children(recursive=True):
+        try:
+            c = child.cpu_times()
+        except psutil.Error:  # ended between the listing and the query: os.times has it once waited
+            continue
+        total += c.user + c.system
+    return total
 
 
 def _cases(args: argparse.Namespace) -> list[tuple[str, str | None, int | None]]:
@@ -147,7 +175,8 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
 
     cell, pts, nrm = _load(cell_name, robot, n, args.seed, getattr(args, "home_fallback", False))
     sampling = getattr(args, "ik_sampling", "thesis")
-    t0 = time.perf_counter()
+    clock = getattr(args, "clock", "wall")
+    t0, c0 = time.perf_counter(), cpu_seconds()
     sets = solve_task_points(
         cell.arm,
         cell.checker,
@@ -157,7 +186,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
         standoff=cell.standoff,
         options=THESIS_IK if sampling == "thesis" else None,
     )
-    t_ik = time.perf_counter() - t0
+    t_ik, cpu_ik = time.perf_counter() - t0, cpu_seconds() - c0
     bound = _lower_bound(cell, sets, args)
 
     def cached(*_a: Any, **_k: Any) -> list[Any]:
@@ -178,6 +207,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
         opts = ClusterRTSP(
             plan_motion=not args.no_motion, motion=motion, seed=args.seed, ik_sampling=sampling, **settings
         )
+        c0 = cpu_seconds()
         try:
             res: RTSPResult = plan_task(
                 cell.arm,
@@ -190,6 +220,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
                 standoff=float(cell.standoff),
                 ik=cached,
             )
+            cpu_plan = cpu_seconds() - c0
         except Exception as exc:  # a benchmark reports every case, failed or not
             print(f"  {label} {method}: error {exc}", flush=True)
             rows.append(
@@ -206,7 +237,9 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
                 }
             )
             continue
-        planning = res.planning_time_s + t_ik
+        wall_plan = res.planning_time_s + t_ik
+        cpu_total = cpu_plan + cpu_ik
+        planning = cpu_total if clock == "cpu" else wall_plan
         recovery = res.extra.get("posture_recovery") or {}
         breakdown = dict(res.breakdown_s)
         breakdown["ik"] = t_ik
@@ -218,7 +251,12 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "status": res.status,
             "execution_time_s": None if math.isnan(res.execution_time_s) else res.execution_time_s,
             "planning_time_s": planning,
-            "planning_time_excl_ik_s": res.planning_time_s,
+            "planning_time_excl_ik_s": cpu_plan if clock == "cpu" else res.planning_time_s,
+            "planning_clock": clock,
+            "planning_wall_s": wall_plan,
+            "planning_cpu_s": cpu_total,
+            "ik_time_s": t_ik,
+            "ik_cpu_s": cpu_ik,
             "points_requested": res.points_requested,
             "points_reached": res.points_reached,
             "clusters": res.clusters,
@@ -238,7 +276,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
         exe = "-" if row["execution_time_s"] is None else f"{row['execution_time_s']:.2f}"
         print(
             f"  {label:>16} {cell.arm.name:>6} n={pts.shape[0]:<5} {method:>12}: exec {exe:>8} s  "
-            f"(est {res.estimated_cost:6.2f})  plan {planning:7.2f} s  reached {res.points_reached:5d}  "
+            f"(est {res.estimated_cost:6.2f})  plan {planning:7.2f} s {clock}  reached {res.points_reached:5d}  "
             f"k {res.clusters:2d}  {res.status} {row['segments']}"
             + (
                 f"  recovered {recovery.get('recovered', 0)}/{recovery.get('failed_moves', 0)} moves, "
@@ -352,6 +390,12 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=MotionOptions().shortcut_iterations,
         help="Ruckig shortcuts tried per planned segment (0: off, TOPP-RA along the planner's path)",
+    )
+    ap.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="wall",
+        help="planning time by the wall clock or by the process CPU time (threads and child processes included)",
     )
     ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
     ap.add_argument(

@@ -17,6 +17,12 @@ computed with the thesis's sampling (``--ik thesis``: 8 branches x pi/6 yaw, no 
   thesis author's example code, sum of distances and farthest-point splits; ``author-pc`` and
   ``dist-2means-pc``: the same variance with pyclustering's per-cluster penalty), beside Table 6.4's.
 
+``--tours`` also sequences every case (no motion planning) with Cluster-RTSP (thesis settings)
+and RoboTSP on the same IK sets and reports where their tours differ: the straight-move time
+estimate (the trapezoid duration of every move under the motion stage's scaled limits, what the
+executed plans reach when the moves are free), the elbow-branch changes along the tour, the
+moves between clusters, and the share of that time in the longest moves.
+
 ``--pose-update`` also times the arm collision checker's obstacle pose update (in place) against a
 rebuilt broadphase pool on cell D.  No motion planning is run.
 
@@ -45,6 +51,7 @@ from robots.arm.cells import elbow_up, load_cell
 from robots.arm.collision import ArmCollisionChecker
 from robots.arm.ik import THESIS_IK, IKOptions, solve_task_points
 from tasks.rtsp.assignment import AssignmentOptions, assign_configurations
+from tasks.rtsp.motion import MotionOptions
 from tasks.rtsp.pipeline import joint_weights
 from tasks.rtsp.xmeans import XMeansOptions, xmeans
 
@@ -151,6 +158,95 @@ def measure(
     return rows
 
 
+def _move_durations(path: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    """Rest-to-rest time-optimal durations (s) of the straight joint moves along ``path`` (the
+    ``"trapezoid"`` metric of ``tasks.rtsp.metrics``, per move)."""
+    from tasks.rtsp.metrics import configuration_distances
+
+    return np.array(
+        [
+            float(
+                configuration_distances(
+                    path[i], path[i + 1], metric="trapezoid", velocity_limits=vel, acceleration_limits=acc
+                )[0, 0]
+            )
+            for i in range(len(path) - 1)
+        ]
+    )
+
+
+def tour_rows(cells: list[str], sizes: list[int], ik: IKOptions, seed: int) -> list[dict[str, Any]]:
+    """Cluster-RTSP (thesis settings) and RoboTSP sequenced on the same IK sets, no motion: where
+    the tours differ (see the module doc)."""
+    from tasks.rtsp.options import ClusterRTSP
+    from tasks.rtsp.pipeline import plan_task
+
+    motion = MotionOptions()
+    rows: list[dict[str, Any]] = []
+    for n in sizes:
+        for name in cells:
+            cell = load_cell(name, points=n, seed=seed)
+            sets = solve_task_points(
+                cell.arm, cell.checker, cell.points, cell.normals, cell.yaw_step, cell.standoff, ik
+            )
+            vel = np.asarray(cell.arm.velocity_limits) * motion.velocity_scale
+            acc = np.asarray(cell.arm.acceleration_limits) * motion.acceleration_scale
+            for method in ("cluster-rtsp", "robotsp"):
+                opts = ClusterRTSP(method=method, plan_motion=False, seed=seed, ik_sampling="thesis")
+                res = plan_task(
+                    cell.arm,
+                    cell.checker,
+                    cell.points,
+                    cell.normals,
+                    opts,
+                    home=cell.home,
+                    yaw_step=cell.yaw_step,
+                    standoff=cell.standoff,
+                    ik=lambda *_a, _sets=sets, **_k: _sets,
+                )
+                path = res.path_configurations()
+                moves = _move_durations(path, vel, acc)
+                up = elbow_up(cell.arm, path)
+                labels = np.concatenate([[-1], res.labels, [-1]])
+                inter = labels[1:] != labels[:-1]
+                longest = np.sort(moves)[::-1][:10]
+                rows.append(
+                    {
+                        "cell": name,
+                        "points": n,
+                        "method": method,
+                        "k": res.clusters,
+                        "visited": int(res.sequence.shape[0]),
+                        "estimate_s": float(moves.sum()),
+                        "elbow_up_share": float(up[1:-1].mean()),
+                        "elbow_switches": int((up[1:] != up[:-1]).sum()),
+                        "switch_moves_s": float(moves[up[1:] != up[:-1]].sum()),
+                        "inter_cluster_moves": int(inter.sum()),
+                        "inter_cluster_s": float(moves[inter].sum()),
+                        "longest_10_s": [float(v) for v in longest],
+                    }
+                )
+                logging.getLogger(__name__).info("tours %s", rows[-1])
+    return rows
+
+
+def _tours_markdown(rows: list[dict[str, Any]]) -> str:
+    head = (
+        "| cell | n | method | k | visited | est (s) | vs RoboTSP | elbow-up share | elbow switches | "
+        "switch moves (s) | inter-cluster (s, moves) | 5 longest moves (s) |"
+    )
+    lines = [head, "|" + "---|" * 12]
+    base = {(r["cell"], r["points"]): r["estimate_s"] for r in rows if r["method"] == "robotsp"}
+    for r in rows:
+        lines.append(
+            f"| {r['cell']} | {r['points']} | {r['method']} | {r['k']} | {r['visited']} | {r['estimate_s']:.1f} | "
+            f"{r['estimate_s'] / base[(r['cell'], r['points'])]:.3f} | {r['elbow_up_share']:.2f} | "
+            f"{r['elbow_switches']} | {r['switch_moves_s']:.1f} | {r['inter_cluster_s']:.1f}, "
+            f"{r['inter_cluster_moves']} | {' '.join(f'{v:.2f}' for v in r['longest_10_s'][:5])} |"
+        )
+    return "\n".join(lines)
+
+
 def pose_update_timing(repeats: int) -> dict[str, float]:
     """Per-update time of ``set_obstacle_pose`` (in place) and of a rebuilt pool, cell D."""
     cell = load_cell("D", points=4)
@@ -211,6 +307,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--pose-update", action="store_true", help="also time the obstacle pose update")
+    parser.add_argument(
+        "--tours", action="store_true", help="also sequence Cluster-RTSP and RoboTSP (no motion) and compare the tours"
+    )
     parser.add_argument("--quick", action="store_true", help="224 and 561 points only")
     parser.add_argument("--json", type=Path, help="write the rows as JSON here")
     parser.add_argument("--quiet", action="store_true")
@@ -227,6 +326,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.pose_update:
         out["pose_update"] = pose_update_timing(200)
     print(_markdown(rows, list(args.bic)))
+    if args.tours:
+        out["tours"] = tour_rows(list(args.cells), sizes, ik, args.seed)
+        print()
+        print(_tours_markdown(out["tours"]))
     if "pose_update" in out:
         p = out["pose_update"]
         print(

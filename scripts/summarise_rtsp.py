@@ -88,6 +88,10 @@ def case_ratios(runs: list[dict[str, Any]], metric: str) -> dict[tuple[str, str,
 def summarise(files: list[Path]) -> dict[str, Any]:
     """Medians over the files (seeds) per case, then per cell; the worst case per method."""
     result: dict[str, Any] = {"files": [str(f) for f in files], "compared_statuses": list(COMPARABLE_STATUSES)}
+    # planning times are wall clock unless the run used bench_rtsp.py --clock cpu (older runs: wall)
+    result["planning_clock"] = sorted(
+        {str(r.get("planning_clock", "wall")) for f in files for r in json.loads(f.read_text())["runs"]}
+    )
     result["left_out"] = [
         {
             "file": str(f),
@@ -194,6 +198,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: no such file: {', '.join(missing)}", file=sys.stderr)
         return 2
     summary = summarise(args.files)
+    clocks = summary["planning_clock"]
+    print(f"planning clock: {', '.join(clocks) or '-'}")
+    if len(clocks) > 1:
+        print("warning: the runs used different planning clocks; each ratio is within one run", file=sys.stderr)
     for metric in ("execution_time_s", "planning_time_s"):
         block = summary[metric]
         print(f"== {metric}: ratio to RoboTSP (per case: median [min-max] over the runs holding it)")

@@ -169,6 +169,22 @@ def _shoulder_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
     return _box(name, (shoulder[0] + 0.08 * r, 0.0, shoulder[2] + 0.342 * r), (0.0245 * r, 0.8 * r, 0.0245 * r))
 
 
+def _side_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
+    """The bar of cell C: along x (front to back), beside and above joint 2 on the robot's right
+    (0.34 r to the side, 0.15 r above axis 2 for the KR6), from 0.3 r behind the shoulder to
+    0.9 r in front of it.
+
+    It limits joint 2 whenever joint 1 turns the arm to the right: there it meets the upper arm
+    of the elbow-up configurations of the right-hand points, so those points are reached
+    elbow-down, from the other shoulder branch, or not at all, while every posture on the left
+    and the home (upper arm in the x-z plane) stay free.  Placed against Table 6.4's reached
+    fraction (~80 %) and Table 6.2's solutions per reached point (0.92-0.95 of A's): see
+    docs/rtsp.md, scripts/measure_cells.py.
+    """
+    center = (shoulder[0] + 0.3 * r, shoulder[1] - 0.34 * r, shoulder[2] + 0.15 * r)
+    return _box(name, center, (0.6 * r, 0.0245 * r, 0.0245 * r))
+
+
 def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle, ...]:
     """Obstacles of cells A-D (thesis Fig. 6.3), sized by the reach ``r`` and placed about the shoulder.
 
@@ -191,8 +207,9 @@ def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle
             _box("plate_table", (0.45 * r, 0.0, h - 0.32 * r), (0.10 * r, t, 0.03 * r)),
         )
     if name == "C":
-        # One bar close to joint 2: elbow-up is ruled out for most upper points (tested).
-        return (_shoulder_bar("bar", r, shoulder),)
+        # One bar beside joint 2 (see _side_bar; the reached fraction and the IK solutions per
+        # reached point are tested against Tables 6.2 and 6.4).
+        return (_side_bar("bar", r, shoulder),)
     if name == "D":
         # Clutter all around: C's bar over the shoulder, a ceiling slab, back and side walls,
         # three pillars, a low block under the table points and a bar above the front panel.
