@@ -36,26 +36,41 @@ def test_generated_cells_share_points_and_have_free_homes(robot: str) -> None:
     assert reach["D"] < reach["A"]
 
 
-def test_cell_c_bar_rules_out_elbow_up_for_upper_points() -> None:
-    a, c = load_cell("A", points=80, seed=4), load_cell("C", points=80, seed=4)
+def test_cell_c_matches_tables_6_2_and_6_4_and_its_bar_takes_elbow_up_on_its_side() -> None:
+    """Cell C as the thesis measured it (KR6, thesis IK): about 80 % of the points reached (Table
+    6.4) and 0.92-0.95 of cell A's collision-free IK solutions per reached point (Table 6.2);
+    the bar beside joint 2 takes the elbow-up solutions of upper points on its side only."""
+    a, c = load_cell("A", points=64, seed=0), load_cell("C", points=64, seed=0)
     args = (a.points, a.normals, a.yaw_step, a.standoff, THESIS_IK)
     free = solve_task_points(a.arm, a.checker, *args)
     in_c = solve_task_points(c.arm, c.checker, *args)
-    upper = a.points[:, 2] > np.median(a.points[:, 2])
-    had = np.array([bool(elbow_up(a.arm, s).any()) for s in free])
-    has = np.array([bool(elbow_up(c.arm, s).any()) for s in in_c])
-    # independent check: every C solution really is collision-free and reaches its point
+    # independent check: every C solution really is collision-free and a solution of A too
     rows = np.vstack([s for s in in_c if s.shape[0]])
     assert np.all(c.checker.is_valid_batch(rows))
+    assert all(
+        np.all(np.min(np.linalg.norm(s[:, None, :] - f[None, :, :], axis=2), axis=1) < 1e-9)
+        for s, f in zip(in_c, free, strict=True)
+        if s.shape[0]
+    )
+    count_a = np.array([s.shape[0] for s in free])
+    count_c = np.array([s.shape[0] for s in in_c])
+    reached = count_c > 0
+    assert 0.774 <= reached.mean() <= 0.834  # Table 6.4: 80.4 % at 224 points, within 3 points
+    assert 0.92 <= count_c[reached].mean() / count_a.mean() <= 0.95  # Table 6.2: 8324/180 over 11206/224
+    upper = a.points[:, 2] > np.median(a.points[:, 2])
+    bar_side = a.points[:, 1] < 0.0  # the bar runs beside joint 2 on the robot's right
+    had = np.array([bool(elbow_up(a.arm, s).any()) for s in free])
+    has = np.array([s.shape[0] > 0 and bool(elbow_up(c.arm, s).any()) for s in in_c])
     assert had[upper].mean() > 0.9  # without the bar nearly every upper point has an elbow-up solution
-    assert (had & upper & ~has).sum() > 0.8 * (had & upper).sum()  # the bar takes most of them
-    assert elbow_up(a.arm, a.home[None])[0] and c.checker.is_valid(c.home)  # but not the home's
-    lower = ~upper
-    assert has[lower].mean() > 0.5  # lower points keep elbow-up solutions
+    assert (had & upper & bar_side & ~has).sum() > 0.3 * (had & upper & bar_side).sum()
+    assert not (had & upper & ~bar_side & ~has).any()  # on the other side the bar takes none
+    assert reached[~bar_side].all()  # and every point there stays reached
+    assert elbow_up(a.arm, a.home[None])[0] and c.checker.is_valid(c.home)  # nor the home's
+    assert has[~upper].mean() > 0.5  # lower points keep elbow-up solutions
 
 
 def test_home_in_collision_is_an_error_unless_a_fallback_is_asked() -> None:
-    bad = np.array([0.0, -1.5708, 1.5708, 0.0, 0.0, 0.0])  # upper arm vertical: through C's bar
+    bad = np.array([1.5708, -0.4, 1.5708, 0.0, 0.0, 0.0])  # upper arm turned right, 23 deg up: through C's bar
     with pytest.raises(HomeInCollisionError, match=r"link_2.* - bar"):
         load_cell("C", points=5, home=bad)
     with pytest.raises(HomeInCollisionError, match="outside the joint limits"):

@@ -160,15 +160,6 @@ def _plane_points(count: int, r: float, shoulder: FloatArray, seed: int) -> tupl
     return np.concatenate(pts), np.concatenate(nrm)
 
 
-def _shoulder_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
-    """The bar of cell C (and D): along y, 0.35 m above and 8 cm in front of axis 2 for the KR6.
-
-    There it meets the upper arm of the elbow-up configurations of the upper points (elbow
-    elevations of 60-95 deg) but not the home's (60 deg); the elbow-down ones pass below it.
-    """
-    return _box(name, (shoulder[0] + 0.08 * r, 0.0, shoulder[2] + 0.342 * r), (0.0245 * r, 0.8 * r, 0.0245 * r))
-
-
 def _side_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
     """The bar of cell C: along x (front to back), beside and above joint 2 on the robot's right
     (0.34 r to the side, 0.15 r above axis 2 for the KR6), from 0.3 r behind the shoulder to
@@ -211,19 +202,20 @@ def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle
         # reached point are tested against Tables 6.2 and 6.4).
         return (_side_bar("bar", r, shoulder),)
     if name == "D":
-        # Clutter all around: C's bar over the shoulder, a ceiling slab, back and side walls,
-        # three pillars, a low block under the table points and a bar above the front panel.
+        # Clutter all around: C's bar beside the shoulder, a ceiling slab, back and side walls,
+        # three pillars, a low block under the table points and a bar above the front panel
+        # (pillars and the upper bar set against Tables 6.2 and 6.4 with C's rebuilt bar).
         return (
-            _shoulder_bar("bar_shoulder", r, shoulder),
+            _side_bar("bar_shoulder", r, shoulder),
             _box("ceiling", (0.35 * r, 0.0, h + 0.75 * r), (0.55 * r, 0.8 * r, 0.02 * r)),
             _box("back_wall", (-0.45 * r, 0.0, h), (0.02 * r, 0.8 * r, 0.8 * r)),
             _box("side_wall_left", (0.1 * r, 0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
             _box("side_wall_right", (0.1 * r, -0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
-            Obstacle("pillar_left", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, 0.42 * r, h))),
-            Obstacle("pillar_right", Cylinder(0.037 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
-            Obstacle("pillar_back", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
+            Obstacle("pillar_left", Cylinder(0.06 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, 0.42 * r, h))),
+            Obstacle("pillar_right", Cylinder(0.06 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
+            Obstacle("pillar_back", Cylinder(0.06 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
             _box("low_block", (0.42 * r, 0.0, h - 0.45 * r), (0.08 * r, 0.25 * r, 0.06 * r)),
-            _box("bar_upper", (0.50 * r, 0.0, h + 0.41 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
+            _box("bar_upper", (0.50 * r, 0.0, h + 0.40 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
         )
     raise UnknownNameError("cell", name, CELL_NAMES)
 
