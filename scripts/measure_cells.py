@@ -21,7 +21,8 @@ computed with the thesis's sampling (``--ik thesis``: 8 branches x pi/6 yaw, no 
 and RoboTSP on the same IK sets and reports where their tours differ: the straight-move time
 estimate (the trapezoid duration of every move under the motion stage's scaled limits, what the
 executed plans reach when the moves are free), the elbow-branch changes along the tour, the
-moves between clusters, and the share of that time in the longest moves.
+moves that swing joint 1 by more than 90 deg (shoulder-branch changes), the moves between
+clusters, and the longest moves.
 
 ``--pose-update`` also times the arm collision checker's obstacle pose update (in place) against a
 rebuilt broadphase pool on cell D.  No motion planning is run.
@@ -221,6 +222,9 @@ def tour_rows(cells: list[str], sizes: list[int], ik: IKOptions, seed: int) -> l
                         "elbow_up_share": float(up[1:-1].mean()),
                         "elbow_switches": int((up[1:] != up[:-1]).sum()),
                         "switch_moves_s": float(moves[up[1:] != up[:-1]].sum()),
+                        # moves that swing joint 1 by more than 90 deg: a change of shoulder branch
+                        "shoulder_swings": int((np.abs(np.diff(path[:, 0])) > math.pi / 2).sum()),
+                        "shoulder_swing_moves_s": float(moves[np.abs(np.diff(path[:, 0])) > math.pi / 2].sum()),
                         "inter_cluster_moves": int(inter.sum()),
                         "inter_cluster_s": float(moves[inter].sum()),
                         "longest_10_s": [float(v) for v in longest],
@@ -233,15 +237,16 @@ def tour_rows(cells: list[str], sizes: list[int], ik: IKOptions, seed: int) -> l
 def _tours_markdown(rows: list[dict[str, Any]]) -> str:
     head = (
         "| cell | n | method | k | visited | est (s) | vs RoboTSP | elbow-up share | elbow switches | "
-        "switch moves (s) | inter-cluster (s, moves) | 5 longest moves (s) |"
+        "switch moves (s) | joint-1 swings > 90 deg (moves, s) | inter-cluster (s, moves) | 5 longest moves (s) |"
     )
-    lines = [head, "|" + "---|" * 12]
+    lines = [head, "|" + "---|" * 13]
     base = {(r["cell"], r["points"]): r["estimate_s"] for r in rows if r["method"] == "robotsp"}
     for r in rows:
         lines.append(
             f"| {r['cell']} | {r['points']} | {r['method']} | {r['k']} | {r['visited']} | {r['estimate_s']:.1f} | "
             f"{r['estimate_s'] / base[(r['cell'], r['points'])]:.3f} | {r['elbow_up_share']:.2f} | "
-            f"{r['elbow_switches']} | {r['switch_moves_s']:.1f} | {r['inter_cluster_s']:.1f}, "
+            f"{r['elbow_switches']} | {r['switch_moves_s']:.1f} | {r['shoulder_swings']}, "
+            f"{r['shoulder_swing_moves_s']:.1f} | {r['inter_cluster_s']:.1f}, "
             f"{r['inter_cluster_moves']} | {' '.join(f'{v:.2f}' for v in r['longest_10_s'][:5])} |"
         )
     return "\n".join(lines)

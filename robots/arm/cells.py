@@ -8,14 +8,16 @@
   "the same sets of task points were used in each environment"): jittered grids on four planar
   patches in front of the robot (a vertical panel, a table, two side panels), normals facing the
   robot.  A is clutter-free; B has three thin fins between groups of points (they take few IK
-  solutions but block the moves between the groups); C one bar close to joint 2 that rules out
-  elbow-up configurations for most of the upper half of the points; D clutter around the robot
-  (C's bar, a ceiling slab, back and side walls, three pillars, a low block, a bar above the
-  panel).  With the thesis's IK sampling (:data:`robots.arm.ik.THESIS_IK`) the KR6 reaches, of
-  224 / 561 / 1844 points, the fractions of Table 6.4 within 3 percentage points (A 100 %, B
-  95.5 %, C 80-81 %, D 59 %; scripts/measure_cells.py, docs/rtsp.md), and D keeps 0.64-0.67 of A's
-  collision-free IK solutions per reached point (Table 6.2: 0.77).  The homes are collision-free
-  (UR arms use :data:`_UR_CELL_HOME` here: their own home passes through C's bar).
+  solutions but block the moves between the groups); C one bar beside joint 2 that limits joint 2
+  when the arm turns to its side (elbow-up is taken from the upper points there; points on that
+  side are reached elbow-down, from the other shoulder branch, or not at all); D clutter around
+  the robot (C's bar, a ceiling slab, back and side walls, three pillars, a low block, a bar
+  above the panel).  With the thesis's IK sampling (:data:`robots.arm.ik.THESIS_IK`) the KR6
+  reaches, at every size of Table 6.4 (224-1844 points), its fractions within 3 percentage
+  points (A 100 %, B 95-96 %, C 80-81 %, D 58-59 %) and keeps Table 6.2's collision-free IK
+  solutions per reached point: C 0.94 of A's (thesis 0.92-0.95), D 0.79-0.80 (thesis 0.77-0.80)
+  (scripts/measure_cells.py, docs/rtsp.md).  The homes are collision-free (UR arms use
+  :data:`_UR_CELL_HOME` here, an elbow-at-120-deg home like the KR6's).
 - ``pipe``: our own pipe-inspection cell (floor, four walls, four vertical pipes, points on the
   pipe surfaces facing the robot), default robot UR5; for robots other than the KR6 of ERICA.
 - a scenario folder path, or ``erica``: the ERICA pipe cell with its own KR6 URDF and meshes, read in
@@ -256,8 +258,8 @@ def _pipe_cell(
 
 _UR_CELL_HOME = (0.0, -math.pi / 3, 2 * math.pi / 3, -5 * math.pi / 6, -math.pi / 2, 0.0)
 """Home of UR arms in cells A-D: the upper arm 60 deg above horizontal and the elbow at 120 deg,
-like the KR6's home, tool pointing down.  The UR's own home (upper arm vertical) passes through
-the bar of cells C and D."""
+like the KR6's home, tool pointing down.  The UR's own home (upper arm vertical) meets the bar
+above the front panel of cell D (and met the earlier shoulder bar of C)."""
 
 
 def _ur_limits(robot: str) -> dict[str, object]:
