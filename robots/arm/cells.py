@@ -8,14 +8,16 @@
   "the same sets of task points were used in each environment"): jittered grids on four planar
   patches in front of the robot (a vertical panel, a table, two side panels), normals facing the
   robot.  A is clutter-free; B has three thin fins between groups of points (they take few IK
-  solutions but block the moves between the groups); C one bar close to joint 2 that rules out
-  elbow-up configurations for most of the upper half of the points; D clutter around the robot
-  (C's bar, a ceiling slab, back and side walls, three pillars, a low block, a bar above the
-  panel).  With the thesis's IK sampling (:data:`robots.arm.ik.THESIS_IK`) the KR6 reaches, of
-  224 / 561 / 1844 points, the fractions of Table 6.4 within 3 percentage points (A 100 %, B
-  95.5 %, C 80-81 %, D 59 %; scripts/measure_cells.py, docs/rtsp.md), and D keeps 0.64-0.67 of A's
-  collision-free IK solutions per reached point (Table 6.2: 0.77).  The homes are collision-free
-  (UR arms use :data:`_UR_CELL_HOME` here: their own home passes through C's bar).
+  solutions but block the moves between the groups); C one bar beside joint 2 that limits joint 2
+  when the arm turns to its side (elbow-up is taken from the upper points there; points on that
+  side are reached elbow-down, from the other shoulder branch, or not at all); D clutter around
+  the robot (C's bar, a ceiling slab, back and side walls, three pillars, a low block, a bar
+  above the panel).  With the thesis's IK sampling (:data:`robots.arm.ik.THESIS_IK`) the KR6
+  reaches, at every size of Table 6.4 (224-1844 points), its fractions within 3 percentage
+  points (A 100 %, B 95-96 %, C 80-81 %, D 58-59 %) and keeps Table 6.2's collision-free IK
+  solutions per reached point: C 0.94 of A's (thesis 0.92-0.95), D 0.79-0.80 (thesis 0.77-0.80)
+  (scripts/measure_cells.py, docs/rtsp.md).  The homes are collision-free (UR arms use
+  :data:`_UR_CELL_HOME` here, an elbow-at-120-deg home like the KR6's).
 - ``pipe``: our own pipe-inspection cell (floor, four walls, four vertical pipes, points on the
   pipe surfaces facing the robot), default robot UR5; for robots other than the KR6 of ERICA.
 - a scenario folder path, or ``erica``: the ERICA pipe cell with its own KR6 URDF and meshes, read in
@@ -161,13 +163,20 @@ def _plane_points(count: int, r: float, shoulder: FloatArray, seed: int) -> tupl
     return np.concatenate(pts), np.concatenate(nrm)
 
 
-def _shoulder_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
-    """The bar of cell C (and D): along y, 0.35 m above and 8 cm in front of axis 2 for the KR6.
+def _side_bar(name: str, r: float, shoulder: FloatArray) -> Obstacle:
+    """The bar of cell C: along x (front to back), beside and above joint 2 on the robot's right
+    (0.34 r to the side, 0.15 r above axis 2 for the KR6), from 0.3 r behind the shoulder to
+    0.9 r in front of it.
 
-    There it meets the upper arm of the elbow-up configurations of the upper points (elbow
-    elevations of 60-95 deg) but not the home's (60 deg); the elbow-down ones pass below it.
+    It limits joint 2 whenever joint 1 turns the arm to the right: there it meets the upper arm
+    of the elbow-up configurations of the right-hand points, so those points are reached
+    elbow-down, from the other shoulder branch, or not at all, while every posture on the left
+    and the home (upper arm in the x-z plane) stay free.  Placed against Table 6.4's reached
+    fraction (~80 %) and Table 6.2's solutions per reached point (0.92-0.95 of A's): see
+    docs/rtsp.md, scripts/measure_cells.py.
     """
-    return _box(name, (shoulder[0] + 0.08 * r, 0.0, shoulder[2] + 0.342 * r), (0.0245 * r, 0.8 * r, 0.0245 * r))
+    center = (shoulder[0] + 0.3 * r, shoulder[1] - 0.34 * r, shoulder[2] + 0.15 * r)
+    return _box(name, center, (0.6 * r, 0.0245 * r, 0.0245 * r))
 
 
 def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle, ...]:
@@ -192,22 +201,24 @@ def _obstacles_abcd(name: str, r: float, shoulder: FloatArray) -> tuple[Obstacle
             _box("plate_table", (0.45 * r, 0.0, h - 0.32 * r), (0.10 * r, t, 0.03 * r)),
         )
     if name == "C":
-        # One bar close to joint 2: elbow-up is ruled out for most upper points (tested).
-        return (_shoulder_bar("bar", r, shoulder),)
+        # One bar beside joint 2 (see _side_bar; the reached fraction and the IK solutions per
+        # reached point are tested against Tables 6.2 and 6.4).
+        return (_side_bar("bar", r, shoulder),)
     if name == "D":
-        # Clutter all around: C's bar over the shoulder, a ceiling slab, back and side walls,
-        # three pillars, a low block under the table points and a bar above the front panel.
+        # Clutter all around: C's bar beside the shoulder, a ceiling slab, back and side walls,
+        # three pillars, a low block under the table points and a bar above the front panel
+        # (pillars and the upper bar set against Tables 6.2 and 6.4 with C's rebuilt bar).
         return (
-            _shoulder_bar("bar_shoulder", r, shoulder),
+            _side_bar("bar_shoulder", r, shoulder),
             _box("ceiling", (0.35 * r, 0.0, h + 0.75 * r), (0.55 * r, 0.8 * r, 0.02 * r)),
             _box("back_wall", (-0.45 * r, 0.0, h), (0.02 * r, 0.8 * r, 0.8 * r)),
             _box("side_wall_left", (0.1 * r, 0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
             _box("side_wall_right", (0.1 * r, -0.72 * r, h), (0.6 * r, 0.02 * r, 0.8 * r)),
-            Obstacle("pillar_left", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, 0.42 * r, h))),
-            Obstacle("pillar_right", Cylinder(0.037 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
-            Obstacle("pillar_back", Cylinder(0.04 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
+            Obstacle("pillar_left", Cylinder(0.06 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, 0.42 * r, h))),
+            Obstacle("pillar_right", Cylinder(0.06 * r, 0.6 * r), pose_from_xyz_rpy((0.35 * r, -0.42 * r, h))),
+            Obstacle("pillar_back", Cylinder(0.06 * r, 0.6 * r), pose_from_xyz_rpy((-0.25 * r, 0.35 * r, h))),
             _box("low_block", (0.42 * r, 0.0, h - 0.45 * r), (0.08 * r, 0.25 * r, 0.06 * r)),
-            _box("bar_upper", (0.50 * r, 0.0, h + 0.41 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
+            _box("bar_upper", (0.50 * r, 0.0, h + 0.40 * r), (0.03 * r, 0.6 * r, 0.03 * r)),
         )
     raise UnknownNameError("cell", name, CELL_NAMES)
 
@@ -248,8 +259,8 @@ def _pipe_cell(
 
 _UR_CELL_HOME = (0.0, -math.pi / 3, 2 * math.pi / 3, -5 * math.pi / 6, -math.pi / 2, 0.0)
 """Home of UR arms in cells A-D: the upper arm 60 deg above horizontal and the elbow at 120 deg,
-like the KR6's home, tool pointing down.  The UR's own home (upper arm vertical) passes through
-the bar of cells C and D."""
+like the KR6's home, tool pointing down.  The UR's own home (upper arm vertical) meets the bar
+above the front panel of cell D (and met the earlier shoulder bar of C)."""
 
 
 def _ur_limits(robot: str) -> dict[str, object]:
