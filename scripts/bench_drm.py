@@ -313,7 +313,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
     reactions: list[float] = []
     compute: list[float] = []
     completions: list[float] = []
-    collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = 0
+    collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = late_starts = 0
+    per_run: list[dict[str, Any]] = []
     statuses: dict[str, int] = {}
     collision_seeds: list[int] = []
     unfinished_seeds: list[int] = []
@@ -332,11 +333,14 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
             "collisions_while_stopped": stopped_collisions,
             "escapes": escapes,
             "unescaped_cycles": unescaped,
+            "late_starts": late_starts,
+            "delay_aware": pp_options.delay_aware,
             "runs_with_collisions": runs_with_collisions,
             "collision_seeds": list(collision_seeds),
             "unfinished_seeds": list(unfinished_seeds),
             "median_completion_s": float(np.median(completions)) if completions else None,
             "box_speed_m_s": args.box_speed,
+            "per_run": list(per_run),
         }
 
     bar = _progress(args.runs, "pick-and-place", args.quiet)
@@ -355,6 +359,17 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         replans += out.replans
         escapes += out.escapes
         unescaped += out.unescaped
+        late_starts += out.late_starts
+        per_run.append(
+            {
+                "seed": seed,
+                "status": out.status,
+                "collisions": out.collisions,
+                "replans": out.replans,
+                "late_starts": out.late_starts,
+                "completion_time_s": out.completion_time_s,
+            }
+        )
         statuses[out.status] = statuses.get(out.status, 0) + 1
         if out.status == "done":
             completions.append(out.completion_time_s)

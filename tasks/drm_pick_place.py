@@ -48,7 +48,7 @@ from ompl_ext.switchable import SwitchableChecker
 from planners.drm import DRM, DrmOptions
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
 from robots.arm.moving_obstacle import predicted_box, speed_envelope
-from robots.arm.online import OnlineTrajectoryGenerator
+from robots.arm.online import MotionState, OnlineTrajectoryGenerator
 from robots.arm.pick_place import PickPlaceScene
 from robots.arm.roadmap_store import Roadmap
 from robots.errors import InvalidInputError
@@ -116,6 +116,22 @@ class PickPlaceOptions:
     reaction_allowance: float = 0.1
     """Time (s) before an escape move starts (computation, switching), during which the box
     keeps moving: added to each escape check's time."""
+    delay_aware: bool = True
+    """Check a new path from where the arm will be when it starts: the arm is rolled out along
+    its old commanded motion for the computation's time (:meth:`OnlineTrajectoryGenerator.predict`),
+    the query starts there, and the new path is checked against the box predicted from that time
+    on.  False: the session-7 checks (from the current state, the box shifted by
+    ``reaction_allowance``), kept for replays side by side."""
+    check_slack: float = 0.01
+    """With a measured clock (``compute_time`` unset), the time (s) a check may still take after
+    it has read the clock: a new path is checked as starting at the elapsed computation time plus
+    this, rounded up to the control period, and is held until then when found sooner."""
+    box_acceleration: float = 0.5
+    """Bound (m/s^2) on how fast the box speeds up: the predicted volumes of the timed checks
+    grow by half this times the square of the predicted time, on every side, up to the travel
+    that takes the box from its speed bound (``speed_memory``) back to the fastest speed it has
+    shown in the run (a box that dawdled next to the arm for longer than ``speed_memory`` and
+    then sped at it, session 7b; a box at its usual speed adds nothing)."""
     speed_memory: float = 2.0
     """How long (s) a sensed speed bounds the box's next one: the growth of the predicted volumes
     (``turn_allowance``, ``danger_allowance``) uses the largest speed sensed over this time
@@ -143,6 +159,8 @@ class PickPlaceOptions:
             "danger_allowance",
             "reaction_allowance",
             "speed_memory",
+            "check_slack",
+            "box_acceleration",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -181,6 +199,9 @@ class PickPlaceResult:
     """Camera cycles in which the box threatened the arm and no escape was found."""
     waits: int = 0
     """Camera cycles spent waiting (at rest, clear of the box's predicted volume) for a path."""
+    late_starts: int = 0
+    """Re-plans whose computation outlasted the start time their check assumed, and whose check
+    at the real start time was not clear either (the path is still taken; with ``delay_aware``)."""
     positions: FloatArray | None = None
     times: FloatArray | None = None
     box_centres: FloatArray | None = None
@@ -198,6 +219,7 @@ class PickPlaceResult:
             "waits": self.waits,
             "escapes": self.escapes,
             "unescaped": self.unescaped,
+            "late_starts": self.late_starts,
         }
 
 
@@ -214,6 +236,10 @@ def make_drm(scene: PickPlaceScene, roadmap: Roadmap, speed_scale: float = 0.5) 
         fallback_time=0.5,
     )
     return DRM(si, roadmap, options), switch, si
+
+
+def _median(values: list[float], default: float) -> float:
+    return float(np.median(values)) if values else default
 
 
 def _polyline_blocked(checker: ArmCollisionChecker, q: FloatArray, waypoints: FloatArray, step: float) -> bool:
@@ -299,17 +325,31 @@ def run_pick_place(
         assert isinstance(swept.shape, Box)
         return checkers.get(np.asarray(swept.shape.half_extents), swept.pose, full=True)[0]
 
-    def first_hit(points: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray) -> float:
-        """When (s from now) following ``points`` (the current configuration first) from the
-        current state first touches the box along its predicted motion; inf when it stays clear
-        for ``check_horizon`` s.  The executor's own generator is rolled out
+    def first_hit(
+        points: FloatArray,
+        centre: FloatArray,
+        velocity: FloatArray,
+        bound: FloatArray,
+        lead: int | None = None,
+        hits: list[float] | None = None,
+    ) -> float:
+        """When (s after the path starts) following ``points`` (its first row: where it starts)
+        first touches the box along its predicted motion; inf when it stays clear for
+        ``check_horizon`` s.  The executor's own generator is rolled out
         (:meth:`OnlineTrajectoryGenerator.rollout`; a single point: the arm stays there) and each
-        predicted state checked against the box where it will be then (the time before a new
-        path starts added), grown by ``time_margin`` and ``turn_allowance`` x its travel at the
-        speed bound ``bound`` (3,)."""
+        predicted state checked against the box where it will be then, grown by ``time_margin``,
+        ``turn_allowance`` x its travel at the speed bound ``bound`` (3,) and the
+        ``box_acceleration`` term.  ``lead`` (control periods): the path starts then, from the
+        state the old motion reaches (:meth:`OnlineTrajectoryGenerator.predict`), and the box
+        has moved on by then; None: the path starts now and the box is shifted by
+        ``reaction_allowance`` (the path being executed, and the session-7 checks).  ``hits``,
+        when given, collects every hit time (not only the first)."""
+        start = None if lead is None else predicted_state(lead)
+        offset = opts.reaction_allowance if lead is None else lead * opts.control_period
+        grow_offset = max(offset, opts.reaction_allowance) if opts.delay_aware else offset
         if len(points) > 1:
-            ts, qs = gen.rollout(points[1:], opts.switch_distance, opts.check_horizon, opts.rollout_period)
-            ts, qs = ts[1:], qs[1:]  # the current state is what it is
+            ts, qs = gen.rollout(points[1:], opts.switch_distance, opts.check_horizon, opts.rollout_period, start)
+            ts, qs = ts[1:], qs[1:]  # the starting state is what it is (the old motion's)
             if ts.size and ts[-1] < opts.check_horizon:  # at rest at the end for the rest of the horizon
                 tail = np.arange(ts[-1] + opts.rollout_period, opts.check_horizon + 1e-9, opts.rollout_period)
                 ts, qs = np.concatenate([ts, tail]), np.vstack([qs, np.repeat(qs[-1:], tail.size, axis=0)])
@@ -318,17 +358,37 @@ def run_pick_place(
             ts = np.arange(1, steps + 1, dtype=np.float64) * opts.rollout_period
             qs = np.repeat(points[:1], ts.size, axis=0)
         checker, held = checkers.get(half + opts.time_margin, box.pose, full=True)
+        first = math.inf
         for tau, q in zip(ts, qs, strict=True):
-            growth = opts.time_margin + opts.turn_allowance * bound * (tau + opts.reaction_allowance)
+            growth = opts.time_margin + opts.turn_allowance * bound * (tau + grow_offset)
+            if opts.delay_aware:
+                # a box slower now than it has been may speed up again, at most at
+                # ``box_acceleration``, to the fastest speed it has shown
+                ahead = tau + offset
+                growth = growth + np.minimum(0.5 * opts.box_acceleration * ahead**2, (fastest - bound) * ahead)
             if np.any(half + growth > held + 1e-9):
                 checker, held = checkers.get(half + growth, box.pose, full=True)
-            checker.set_obstacle_pose(box.name, pose_at_centre(centre + velocity * (tau + opts.reaction_allowance)))
+            checker.set_obstacle_pose(box.name, pose_at_centre(centre + velocity * (tau + offset)))
             if not checker.is_valid(q):
-                return float(tau)
-        return math.inf
+                first = min(first, float(tau))
+                if hits is None:
+                    return first
+                hits.append(float(tau))
+        return first
 
-    def timed_clear(points: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray) -> bool:
-        return math.isinf(first_hit(points, centre, velocity, bound))
+    def timed_clear(
+        points: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray, lead: int | None = None
+    ) -> bool:
+        return math.isinf(first_hit(points, centre, velocity, bound, lead))
+
+    prediction: dict[int, MotionState] = {}  # lead (control periods) -> state, this camera cycle
+
+    def predicted_state(lead: int) -> MotionState:
+        """The state the arm reaches in ``lead`` control periods on its old commanded motion (it
+        keeps its current target until a pending path starts; cached per camera cycle)."""
+        if lead not in prediction:
+            prediction[lead] = gen.predict(lead)
+        return prediction[lead]
 
     def lifts(q: FloatArray, centre: FloatArray) -> FloatArray:
         """Configurations with the tool raised by ``escape_lift`` (straight up, and up while moving
@@ -353,13 +413,19 @@ def run_pick_place(
         return np.asarray(Q, dtype=np.float64)
 
     def escape(
-        q: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray, in_danger: bool
+        q: FloatArray,
+        centre: FloatArray,
+        velocity: FloatArray,
+        bound: FloatArray,
+        in_danger: bool,
+        lead: int | None = None,
     ) -> FloatArray | None:
         """A configuration reached by a straight move that stays clear of the box along its
         predicted motion, and stays clear at rest there, for ``check_horizon`` s; candidates:
         home, tool lifts (:func:`lifts`), the nearest roadmap nodes outside the volume the box
         sweeps over ``horizon`` s and seeded local moves.  None when no move is hit later than
-        staying put."""
+        staying put.  ``q``: where the move starts, ``lead`` control periods from now
+        (:func:`first_hit`)."""
         margin = opts.time_margin + opts.turn_allowance * bound * opts.horizon
         swept = predicted_box(box.name, half, centre, velocity, opts.horizon, margin)
         off = np.zeros(len(nodes), dtype=bool)
@@ -388,20 +454,54 @@ def run_pick_place(
         )
         # a move clear over the check horizon; else the one that is hit last, when that is later
         # than the box reaches the arm where it stands (the next camera cycle tries again)
-        best, best_hit = None, 0.0 if in_danger else first_hit(q[None], centre, velocity, bound)
+        best, best_hit = None, 0.0 if in_danger else first_hit(q[None], centre, velocity, bound, lead)
         clear_inside: FloatArray | None = None
+        # when every move is hit at the first predicted state, the first hit ranks nothing (the
+        # first of the pool won: a KR6 whose tool was already inside the box's predicted volume
+        # took such moves for 0.4 s and was hit, seeds 20 and 35, session 7b); then the move that
+        # leaves the predicted volume soonest (its last hit earliest, then the fewest hit states)
+        leave, leave_key = None, (math.inf, math.inf)
         for target, leaves in zip(pool, outside, strict=True):
-            hit = first_hit(np.vstack([q, target]), centre, velocity, bound)
+            hit_at: list[float] = []
+            hit = first_hit(np.vstack([q, target]), centre, velocity, bound, lead, hit_at if opts.delay_aware else None)
             if math.isinf(hit) and leaves:
                 return np.asarray(target, dtype=np.float64)
             if math.isinf(hit):
                 clear_inside = target if clear_inside is None else clear_inside
-            elif hit > best_hit + 1e-9:
+                continue
+            if hit > best_hit + 1e-9:
                 best, best_hit = target, hit
+            if hit_at and (hit_at[-1], len(hit_at)) < leave_key:
+                leave, leave_key = target, (hit_at[-1], float(len(hit_at)))
         if clear_inside is not None:
             return np.asarray(clear_inside, dtype=np.float64)
-        _log.debug("no clear escape at %s (%d moves tried); the latest hit %.3f s", q.tolist(), len(pool), best_hit)
+        immediate = opts.delay_aware and best is not None and best_hit <= opts.rollout_period + 1e-9
+        _log.debug(
+            "no clear escape at %s (%d moves tried); the latest hit %.3f s%s",
+            q.tolist(),
+            len(pool),
+            best_hit,
+            f", leaving after {leave_key[0]:.3f} s ({leave_key[1]:.0f} states hit)" if immediate else "",
+        )
+        if immediate and leave is not None:
+            return np.asarray(leave, dtype=np.float64)
         return None if best is None else np.asarray(best, dtype=np.float64)
+
+    fastest = np.zeros(3)  # the largest speed bound sensed so far (per axis, m/s)
+    query_costs: list[float] = []  # recent query and escape search times (clock), for the leads
+    escape_costs: list[float] = []
+
+    def remember(costs: list[float], cost: float) -> None:
+        costs.append(cost)
+        del costs[:-10]
+
+    def lead_now(extra: float) -> int | None:
+        """The start of a path checked now (control periods from the sensing): the charged
+        computation time, or the elapsed one plus ``extra`` s; None without ``delay_aware``."""
+        if not opts.delay_aware:
+            return None
+        spent = opts.compute_time if opts.compute_time is not None else clock() - t0 + extra
+        return max(1, math.ceil(spent / opts.control_period - 1e-9))
 
     goals = [scene.place, scene.pick]
     goal_index = 0
@@ -430,6 +530,7 @@ def run_pick_place(
             next_camera += opts.camera_period
             q = gen.state.position
             t0 = clock()
+            prediction.clear()
             centre = box.pose_at(t)[:3, 3].copy()  # the camera: the box at its true position
             velocity = np.zeros(3) if previous is None else (centre - previous[1]) / max(t - previous[0], 1e-9)
             previous = (t, centre)
@@ -437,6 +538,7 @@ def run_pick_place(
             while sensed_velocities[0][0] < t - opts.speed_memory - 1e-9:
                 sensed_velocities.pop(0)
             bound = speed_envelope([v for _t, v in sensed_velocities])
+            fastest = np.maximum(fastest, bound)
             for checker in (sensed_full, sensed_dynamic):
                 checker.set_obstacle_pose(box.name, pose_at_centre(centre))
             in_danger = not swept_checker(centre, velocity, bound, 0.0, opts.horizon).is_valid(q)
@@ -454,21 +556,46 @@ def run_pick_place(
                 is_escape = False
                 if in_danger:  # no time for the fallback planner: the roadmap, else escape
                     drm.options = replace(roadmap_only, fallback=False)
-                new = drm.query(q, goals[goal_index])
+                # delay-aware: the new path starts where the old motion has taken the arm by the
+                # time the computation ends (the query from there, its check from that state)
+                lead = lead_now(opts.check_slack + _median(query_costs, 0.01))
+                q_start = q if lead is None else predicted_state(lead).position
+                started = clock()
+                new = drm.query(q_start, goals[goal_index])
+                remember(query_costs, clock() - started)
                 drm.options = roadmap_only
-                if new.ok and timed_clear(new.path, centre, velocity, bound):
+                lead = lead_now(opts.check_slack)
+                if new.ok and timed_clear(new.path, centre, velocity, bound, lead):
                     out.fallbacks += int(new.fallback)
                     path = new.path[1:] if len(new.path) > 1 else new.path
+                    checked = new.path
                 elif in_danger or not waiting:
                     # the goal is out of reach now and the box is coming (or the arm is moving
                     # and would have to stop in its way): escape, do not wait
-                    target = escape(q, centre, velocity, bound, in_danger)
+                    started = clock()
+                    lead = lead_now(opts.check_slack + _median(escape_costs, 0.02))
+                    q_start = q if lead is None else predicted_state(lead).position
+                    target = escape(q_start, centre, velocity, bound, in_danger, lead)
+                    remember(escape_costs, clock() - started)
                     if target is not None:
                         path, is_escape = target[None], True
+                        checked = np.vstack([q_start, target])
                         out.escapes += 1
                     elif in_danger:
                         out.unescaped += 1
                 wall = clock() - t0 if opts.compute_time is None else opts.compute_time
+                delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
+                if path is not None and lead is not None:
+                    if delay > lead:
+                        # the computation outlasted the start its check assumed: check again
+                        # from where the arm will really be
+                        lead = lead_now(opts.check_slack)
+                        assert lead is not None
+                        if not timed_clear(checked, centre, velocity, bound, lead):
+                            out.late_starts += 1
+                        wall = clock() - t0
+                        delay = max(lead, math.ceil(wall / opts.control_period - 1e-9))
+                    delay = max(delay, lead)
                 if _log.isEnabledFor(logging.DEBUG):
                     _log.debug(
                         "t=%.3f danger=%s waiting=%s drm=%s escape=%s box=%s v=%s",
@@ -481,7 +608,6 @@ def run_pick_place(
                         np.round(velocity, 2).tolist(),
                     )
                 if path is not None:
-                    delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
                     if not leg_start or is_escape:
                         out.replans += 1
                         out.compute_ms.append(1000.0 * wall)

@@ -45,9 +45,42 @@ def test_moving_box_is_sensed_and_replanned(ur5_roadmap) -> None:  # type: ignor
         assert result.status in ("done", "timeout")
         replans += result.replans
         for reaction, compute in zip(result.reaction_ms, result.compute_ms, strict=True):
+            # a path starts after its computation, at a control period (at the start its
+            # delay-aware check assumed, which may be later)
             assert reaction >= compute - 1e-9 and reaction >= 4.0 - 1e-9
-            assert reaction - compute < 4.0 + 1e-9
+            assert abs(reaction / 4.0 - round(reaction / 4.0)) < 1e-6
     assert replans > 0
+
+
+def test_charged_replans_start_when_their_check_assumed(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # with a fixed charge every new path starts exactly the charge (rounded up to the control
+    # period) after its sensing: the start its delay-aware check rolled the old motion out to
+    scene = load_pick_place_scene("ur5", seed=1)
+    result = run_pick_place(scene, ur5_roadmap, PickPlaceOptions(compute_time=0.07, max_time=15.0))
+    assert result.replans > 0
+    assert np.allclose(result.reaction_ms, 72.0) and np.allclose(result.compute_ms, 70.0)
+    assert result.late_starts == 0
+
+
+def test_predicted_state_is_where_the_generator_gets() -> None:
+    from robots.arm.online import OnlineTrajectoryGenerator
+
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    gen = OnlineTrajectoryGenerator(scene.cell.arm, 0.004, 0.5)
+    gen.reset(scene.pick)
+    gen.set_target(scene.place)
+    for _ in range(30):  # mid-motion: velocity and acceleration nonzero
+        gen.step()
+    before = gen.state.position
+    predicted = gen.predict(20)
+    assert np.allclose(gen.state.position, before)  # predicting does not advance the generator
+    for _ in range(20):
+        state = gen.step()
+    assert np.allclose(predicted.position, state.position, atol=1e-6)
+    assert np.allclose(predicted.velocity, state.velocity, atol=1e-5)
+    # a rollout from the predicted state starts there
+    ts, qs = gen.rollout(scene.pick[None], 0.05, 0.2, 0.024, start=predicted)
+    assert ts[0] == 0.0 and np.allclose(qs[0], predicted.position)
 
 
 def test_bad_pick_place_options() -> None:
@@ -55,6 +88,8 @@ def test_bad_pick_place_options() -> None:
 
     with pytest.raises(InvalidInputError, match="camera_period"):
         PickPlaceOptions(camera_period=0.0)
+    with pytest.raises(InvalidInputError, match="box_acceleration"):
+        PickPlaceOptions(box_acceleration=-1.0)
 
 
 def test_kr6_scene_loads() -> None:

@@ -96,23 +96,53 @@ class OnlineTrajectoryGenerator:
         """True once the current target is reached."""
         return self._finished
 
+    @property
+    def target(self) -> FloatArray:
+        """The current target position (rad)."""
+        return np.array(self._inp.target_position, dtype=np.float64)
+
+    def _copy_from(self, state: MotionState, period: float) -> OnlineTrajectoryGenerator:
+        gen = OnlineTrajectoryGenerator(self.model, period, self.scale)
+        # round-off residues of a finished motion (1e-16 rad/s) make Ruckig fail its own check
+        velocity = np.where(np.abs(state.velocity) < 1e-9, 0.0, state.velocity)
+        acceleration = np.where(np.abs(state.acceleration) < 1e-7, 0.0, state.acceleration)
+        gen.reset(state.position, velocity, acceleration)
+        return gen
+
+    def predict(self, steps: int) -> MotionState:
+        """The state after ``steps`` control periods towards the current target (no target
+        switch in between), as :meth:`step` would reach it; the generator itself is not advanced.
+        A re-planner uses it for where the arm will be when a new path computed now starts."""
+        if steps < 0:
+            raise InvalidInputError(f"steps must be >= 0, got {steps}")
+        now = self.state
+        if steps == 0 or self._finished:
+            return now
+        gen = self._copy_from(now, self.control_period)
+        gen.set_target(self.target)
+        state = now
+        for _ in range(steps):
+            state = gen.step()
+        return state
+
     def rollout(
-        self, waypoints: object, switch_distance: float, duration: float, period: float | None = None
+        self,
+        waypoints: object,
+        switch_distance: float,
+        duration: float,
+        period: float | None = None,
+        start: MotionState | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """Predict the motion from the current state through ``waypoints`` (K, dof) for up to
-        ``duration`` s, with the switching rule of the executors (next waypoint once the current
-        one is within ``switch_distance`` rad, max-norm): (times (T,) s from now, positions (T, dof)),
-        the current state first.  ``period`` (default: the control period) trades accuracy for
-        speed; the generator itself is not advanced."""
+        """Predict the motion from the current state (or from ``start``) through ``waypoints``
+        (K, dof) for up to ``duration`` s, with the switching rule of the executors (next waypoint
+        once the current one is within ``switch_distance`` rad, max-norm): (times (T,) s from
+        that state, positions (T, dof)), that state first.  ``period`` (default: the control
+        period) trades accuracy for speed; the generator itself is not advanced."""
         W = np.atleast_2d(np.asarray(waypoints, dtype=np.float64))
         if W.shape[0] == 0 or W.shape[1] != self.model.dof:
             raise InvalidInputError(f"waypoints must have shape (K, {self.model.dof}), got {W.shape}")
-        gen = OnlineTrajectoryGenerator(self.model, period or self.control_period, self.scale)
-        now = self.state
-        # round-off residues of a finished motion (1e-16 rad/s) make Ruckig fail its own check
-        velocity = np.where(np.abs(now.velocity) < 1e-9, 0.0, now.velocity)
-        acceleration = np.where(np.abs(now.acceleration) < 1e-7, 0.0, now.acceleration)
-        gen.reset(now.position, velocity, acceleration)
+        now = self.state if start is None else start
+        gen = self._copy_from(now, period or self.control_period)
         gen.set_target(W[0])
         times, positions = [0.0], [now.position]
         index, t = 0, 0.0
