@@ -314,6 +314,7 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
     compute: list[float] = []
     completions: list[float] = []
     collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = late_starts = 0
+    pending_collisions = late_collisions = 0
     per_run: list[dict[str, Any]] = []
     statuses: dict[str, int] = {}
     collision_seeds: list[int] = []
@@ -334,6 +335,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
             "escapes": escapes,
             "unescaped_cycles": unescaped,
             "late_starts": late_starts,
+            "collisions_while_pending": pending_collisions,
+            "collisions_on_late_paths": late_collisions,
             "delay_aware": pp_options.delay_aware,
             "runs_with_collisions": runs_with_collisions,
             "collision_seeds": list(collision_seeds),
@@ -360,6 +363,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         escapes += out.escapes
         unescaped += out.unescaped
         late_starts += out.late_starts
+        pending_collisions += out.collisions_while_pending
+        late_collisions += out.collisions_on_late_paths
         per_run.append(
             {
                 "seed": seed,
@@ -367,6 +372,7 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
                 "collisions": out.collisions,
                 "replans": out.replans,
                 "late_starts": out.late_starts,
+                "collisions_while_pending": out.collisions_while_pending,
                 "completion_time_s": out.completion_time_s,
             }
         )

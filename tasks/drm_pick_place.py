@@ -199,6 +199,10 @@ class PickPlaceResult:
     """Camera cycles in which the box threatened the arm and no escape was found."""
     waits: int = 0
     """Camera cycles spent waiting (at rest, clear of the box's predicted volume) for a path."""
+    collisions_while_pending: int = 0
+    """Of these, states on the old motion while a new path's computation ran (no check can help)."""
+    collisions_on_late_paths: int = 0
+    """Of these, states on a path that failed its check at its real (late) start."""
     late_starts: int = 0
     """Re-plans whose computation outlasted the start time their check assumed, and whose check
     at the real start time was not clear either (the path is still taken; with ``delay_aware``)."""
@@ -220,6 +224,8 @@ class PickPlaceResult:
             "escapes": self.escapes,
             "unescaped": self.unescaped,
             "late_starts": self.late_starts,
+            "collisions_while_pending": self.collisions_while_pending,
+            "collisions_on_late_paths": self.collisions_on_late_paths,
         }
 
 
@@ -518,12 +524,14 @@ def run_pick_place(
     previous: tuple[float, FloatArray] | None = None  # last sensing: time, box centre
     sensed_velocities: list[tuple[float, FloatArray]] = []  # (time, velocity) over speed_memory
     pending: tuple[int, FloatArray, bool] | None = None  # (step of the first command, path, escape)
+    late, on_late_path = False, False  # this cycle's path failed its check at the real start; the one executed
     step = 0
     steps = math.ceil(opts.max_time / opts.control_period)
     positions, times, centres = [gen.state.position], [0.0], [box.pose_at(0.0)[:3, 3]]
     while step < steps:
         if pending is not None and step >= pending[0]:
             waypoints, index, escaping, pending = pending[1], 0, pending[2], None
+            on_late_path = late
             gen.set_target(waypoints[0])
             waiting = False
         if t >= next_camera - 1e-12:
@@ -531,6 +539,7 @@ def run_pick_place(
             q = gen.state.position
             t0 = clock()
             prediction.clear()
+            late = False if pending is None else late
             centre = box.pose_at(t)[:3, 3].copy()  # the camera: the box at its true position
             velocity = np.zeros(3) if previous is None else (centre - previous[1]) / max(t - previous[0], 1e-9)
             previous = (t, centre)
@@ -593,6 +602,7 @@ def run_pick_place(
                         assert lead is not None
                         if not timed_clear(checked, centre, velocity, bound, lead):
                             out.late_starts += 1
+                            late = True
                         wall = clock() - t0
                         delay = max(lead, math.ceil(wall / opts.control_period - 1e-9))
                     delay = max(delay, lead)
@@ -617,7 +627,7 @@ def run_pick_place(
                 elif not waiting:
                     # nothing clear to go to and not threatened here: stop and try again next frame
                     out.waits += 1
-                    waiting = True
+                    waiting, on_late_path = True, False
                     waypoints, index = np.asarray([q]), 0
                     gen.set_target(q)
                 else:
@@ -630,6 +640,8 @@ def run_pick_place(
             _log.debug("collision at t=%.3f (waiting %s, escaping %s)", t, waiting, escaping)
             out.collisions += 1
             out.collisions_while_stopped += int(waiting)
+            out.collisions_while_pending += int(pending is not None)
+            out.collisions_on_late_paths += int(on_late_path and pending is None)
         if keep_states:
             positions.append(state.position)
             times.append(t)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -104,7 +107,6 @@ def test_box_driven_at_a_waiting_arm_is_escaped(ur5_roadmap) -> None:  # type: i
     # the box starts on the place pose (the goal is blocked: the arm waits at the pick) and then
     # drives straight at the tool at the pick: the arm must move out of its way, not wait;
     # every executed state is checked against the box at its true position
-    from dataclasses import replace
 
     from robots.arm.moving_obstacle import scripted_obstacle
     from robots.world import Box
@@ -183,3 +185,55 @@ def test_speed_envelope_remembers_a_stalled_box() -> None:
     assert np.allclose(swept.shape.half_extents, [0.4, 0.4, 0.11])
     with pytest.raises(Exception, match="margin"):
         predicted_box("b", (0.1, 0.1, 0.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0, margin=(-1.0, 0.0, 0.0))
+
+
+def _independent_collisions(scene, result) -> int:  # type: ignore[no-untyped-def]
+    """Executed states in collision with the box at its true pose (or the table), by a coal
+    checker of the test's own."""
+    from robots.arm.collision import ArmCollisionChecker
+
+    assert result.positions is not None and result.times is not None
+    truth = ArmCollisionChecker(scene.cell.arm, (*scene.cell.obstacles, scene.box))
+    hits = 0
+    for t, q in zip(result.times, result.positions, strict=True):
+        truth.set_obstacle_pose(scene.box.name, scene.box.pose_at(float(t)))
+        hits += int(not truth.is_valid(q))
+    return hits
+
+
+def test_late_start_replans_complete_and_stay_clear(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # a 120 ms charge per camera cycle (more than two 45 ms cycles): with the session-7 checks
+    # (every new path checked as if it started at the sensing) seed 6 on this roadmap escapes
+    # until the 25 s limit; checked from where the old motion takes the arm by the time the
+    # computation ends, it completes, and no executed state touches the box at its true pose
+    scene = load_pick_place_scene("ur5", seed=6)
+    options = PickPlaceOptions(compute_time=0.12, max_time=25.0)
+    old = run_pick_place(scene, ur5_roadmap, replace(options, delay_aware=False))
+    assert old.status == "timeout"
+    new = run_pick_place(scene, ur5_roadmap, options, keep_states=True)
+    assert new.status == "done" and new.late_starts == 0
+    assert _independent_collisions(scene, new) == 0 and new.collisions == 0
+
+
+KR6_ROADMAP_ENV = "OMPL_TAMP_DRM_KR6_ROADMAP"
+
+
+@pytest.mark.skipif(
+    not os.environ.get(KR6_ROADMAP_ENV),
+    reason=f"needs the session-7 KR6 roadmap (2000 nodes, 8 cm voxels, 12 min to build): set ${KR6_ROADMAP_ENV}",
+)
+@pytest.mark.parametrize("seed", [20, 35])
+def test_kr6_seeds_that_collided_with_a_late_start_are_clear(seed: int) -> None:
+    # session 7: KR6 seeds 20 and 35 collided (87 and 130 states) when a camera cycle's
+    # computation (charged 80 ms) outlasted the 45 ms cycle: the checks assumed the new path
+    # started at the sensing.  The same replay with the session-7 checks still collides; with
+    # the delay-aware checks every executed state is clear of the box at its true pose.
+    from robots.arm.roadmap_store import load_roadmap
+
+    scene = load_pick_place_scene("kr6", seed=seed, box_speed=0.3)
+    roadmap = load_roadmap(os.environ[KR6_ROADMAP_ENV], scene.cell.arm, scene.cell.obstacles, scene.cell.name)
+    old = run_pick_place(scene, roadmap, PickPlaceOptions(compute_time=0.08, delay_aware=False), keep_states=True)
+    assert _independent_collisions(scene, old) > 0
+    new = run_pick_place(scene, roadmap, PickPlaceOptions(compute_time=0.08), keep_states=True)
+    assert new.status == "done"
+    assert _independent_collisions(scene, new) == 0 and new.collisions == 0
