@@ -22,7 +22,12 @@ arm that waits next to it, so here the prediction is added):
   **escapes**: a straight move (home, the nearest roadmap nodes outside the swept volume, seeded
   local moves; ranked by room from the box's predicted position) whose rollout stays clear of
   the predicted box, and at rest there, for ``check_horizon``; failing that, the move hit last,
-  when later than staying put.  Only an arm out of the box's predicted way waits.
+  when later than staying put (when every move is hit at once: the one that leaves the
+  predicted volume soonest).  Only an arm out of the box's predicted way waits;
+- delay-aware (``delay_aware``): a new path starts when its computation ends, not at the
+  sensing; its query and its timed check start from the state the old commanded motion
+  reaches by then (:meth:`OnlineTrajectoryGenerator.predict`), and the box is predicted from
+  then on (with ``box_acceleration``: a box slower than it has been may speed up again).
 
 Reaction time = from the sensing of the blocking obstacle to the first command of the new
 path: the time of the blocking check, roadmap update, query (and escape search), rounded up to
