@@ -66,6 +66,26 @@ def _drone_scenario(seed: int) -> Any:
     )
 
 
+def _control_scenario() -> Any:
+    """The comparison's own check: the drone scenario's cell with the obstacle parked 30 m away
+    (it never comes near the arm, so d-Cluster-RTSP executes Cluster-RTSP's plan unchanged and
+    every ratio should be 1 up to the planners' random draws and the 8 ms control steps)."""
+    from tasks.rtsp.dynamic_scenario import scenario_from_dict
+
+    return scenario_from_dict(
+        {
+            "obstacle": {
+                "model": "scripted",
+                "shape": {"type": "box", "size": [0.3, 0.3, 0.1]},
+                "speed": 0.25,
+                "waypoints": [[30.0, 0.0, 0.5], [30.0, 0.5, 0.5]],
+            },
+            "sensing_period_s": 0.05,
+        },
+        "control-far",
+    )
+
+
 def _entering_scenario(cell: Any, seed: int) -> Any:
     """A ball crossing in front of the task points: in from one side, out at the other."""
     from tasks.rtsp.dynamic_scenario import scenario_from_dict
@@ -172,6 +192,14 @@ def _scratch_remaining(
     span = float(result.visit_times_s[-1]) - t_k
     idle = float(result.visit_idle_s[-1] - result.visit_idle_s[k - 1]) if result.visit_idle_s.size else 0.0
     executed = span - idle
+    # what that span was spent on (tasks.rtsp.dynamic_result.ACTIVITIES): the segments followed
+    # to their end are what the scratch plan's durations compare with; the rest is the reaction
+    # to the moving obstacle (halts, stops, escapes, holds) and the idle time
+    from tasks.rtsp.dynamic_result import ACTIVITIES
+
+    acts = result.visit_activity_s
+    breakdown = {a: float(acts[-1, i] - acts[k - 1, i]) for i, a in enumerate(ACTIVITIES)} if acts.size else {}
+    motion_only = breakdown.get("motion_planned", 0.0) + breakdown.get("motion_replanned", 0.0)
     frozen = run.scenario.obstacle
     from dataclasses import replace
 
@@ -210,6 +238,10 @@ def _scratch_remaining(
         # execution only: simulated time minus the time the arm idled waiting for a plan,
         # against the scratch plan's trajectory durations
         "ratio": executed / scratch if complete else None,
+        "dynamic_breakdown_s": breakdown,
+        # the segments followed to their end only (no halts, stops, escapes, holds, idle): the
+        # executed paths' quality against the scratch plan's
+        "motion_ratio": motion_only / scratch if complete and breakdown else None,
         # execution + idle: the whole span, against the scratch plan's wall planning time (the
         # arm idles while it is computed) plus its trajectory durations
         "ratio_with_idle": span / (scratch + scratch_planning) if complete else None,
@@ -226,6 +258,9 @@ def _one_run(name: str, seed: int, points: int, recluster_share: float | None = 
     if name == "drone":
         cell = load_cell("A", points=points, seed=seed)
         scenario = _drone_scenario(seed)
+    elif name == "control":
+        cell = load_cell("A", points=points, seed=seed)
+        scenario = _control_scenario()
     else:
         cell = load_cell("erica", points=points, seed=seed)
         scenario = _entering_scenario(cell, seed)
@@ -309,6 +344,18 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         c["ratio_with_idle"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio_with_idle") is not None
     ]
     replans = durations("subtask_replan")
+    motion_ratios = [
+        c["motion_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("motion_ratio") is not None
+    ]
+    # the executed time of every compared window, summed per activity, as shares of the total
+    totals: dict[str, float] = {}
+    for r in runs:
+        for c in r["remaining_vs_scratch"]:
+            if c.get("ratio") is None:
+                continue
+            for a, v in c.get("dynamic_breakdown_s", {}).items():
+                totals[a] = totals.get(a, 0.0) + v
+    whole = sum(totals.values())
     return {
         "pre_execution_over_planning": _median([r["pre_execution_time_s"] / r["full_planning_time_s"] for r in runs]),
         "idle_time_s": _median([r["idle_time_s"] for r in runs]),
@@ -322,6 +369,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "remaining_over_scratch_worst": max(ratios) if ratios else None,
         # the thesis's comparison (7.4.2.2): d-Cluster-RTSP's plan at the snapshot, repaired and
         # timed with the obstacle frozen, over Cluster-RTSP from scratch in the same world
+        "remaining_motion_over_scratch": _median(motion_ratios),
+        "remaining_motion_over_scratch_worst": max(motion_ratios) if motion_ratios else None,
+        "executed_time_shares": {a: v / whole for a, v in totals.items()} if whole > 0 else {},
         "plan_over_scratch": _median(plan_ratios),
         "plan_over_scratch_worst": max(plan_ratios) if plan_ratios else None,
         "plan_comparisons": len(plan_ratios),
@@ -340,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=20, help="seeded runs per scenario (default 20)")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="these seeds instead of 0..runs-1")
     parser.add_argument("--points", type=int, default=30, help="task points per run (default 30)")
-    parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica"])
+    parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica", "control"])
     parser.add_argument(
         "--recluster-share",
         nargs="+",

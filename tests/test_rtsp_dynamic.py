@@ -50,6 +50,11 @@ def _assert_sound(result, run) -> None:  # type: ignore[no-untyped-def]
     for p, q in zip(visited, result.visit_configurations, strict=True):
         assert np.min(np.abs(run.plan.ik_sets[p] - q).max(axis=1)) < 1e-6
     assert np.allclose(run.q, run.plan.home, atol=1e-6)  # back home
+    # every simulated control period is booked to exactly one activity, up to each visit too
+    assert sum(result.activity_s.values()) == pytest.approx(result.execution_time_s, abs=1e-6)
+    assert result.visit_activity_s.shape == (len(visited), len(result.activity_s))
+    assert np.all(np.diff(result.visit_activity_s, axis=0) >= -1e-9)
+    assert np.all(result.visit_activity_s.sum(axis=1) <= result.visit_times_s + 1e-6)
 
 
 def test_parked_obstacle_puts_its_point_on_the_unreachable_list_until_it_leaves(cell) -> None:  # type: ignore[no-untyped-def]

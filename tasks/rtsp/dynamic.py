@@ -56,9 +56,9 @@ from robots.arm.obstacle_distance import ObstacleDistance
 from robots.errors import InvalidInputError
 from tasks.rtsp.dynamic_execute import GuardedExecution
 from tasks.rtsp.dynamic_guard import EscapePlanner, Motion
-from tasks.rtsp.dynamic_options import DynamicOptions, replanning_motion_options
+from tasks.rtsp.dynamic_options import DynamicOptions, check_same_limits, replanning_motion_options
 from tasks.rtsp.dynamic_plan import TaskPlan, initial_plan
-from tasks.rtsp.dynamic_result import DynamicEvent, DynamicResult
+from tasks.rtsp.dynamic_result import ACTIVITIES, DynamicEvent, DynamicResult
 from tasks.rtsp.dynamic_scenario import DynamicScenario, inflated, shape_half_extents
 from tasks.rtsp.dynamic_subtask import PENDING, REMOVED, UNREACHABLE, VISITED, SubtaskRoutines
 from tasks.rtsp.motion import MotionOptions, SegmentPlanner
@@ -110,8 +110,11 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         def at_period(m: MotionOptions) -> MotionOptions:
             return m if m.control_period is None else replace(m, control_period=opts.control_period_s)
 
-        self.planner = SegmentPlanner(self.model, self.plan_checker, at_period(motion or MotionOptions()))
-        self.replanner = SegmentPlanner(self.model, self.plan_checker, at_period(opts.replan_motion))
+        motion = motion or MotionOptions()
+        replan = opts.replan_motion if opts.replan_motion is not None else replanning_motion_options(motion)
+        check_same_limits(motion, replan)
+        self.planner = SegmentPlanner(self.model, self.plan_checker, at_period(motion))
+        self.replanner = SegmentPlanner(self.model, self.plan_checker, at_period(replan))
         self.vel_scale = self.planner.options.velocity_scale
         self.acc_scale = self.planner.options.acceleration_scale
         self.amax = np.asarray(self.model.acceleration_limits, dtype=np.float64) * self.acc_scale
@@ -146,6 +149,8 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
         self.events: list[DynamicEvent] = []
         self.visits: list[tuple[int, float, FloatArray]] = []
         self._visit_idle: list[float] = []
+        self._activity: dict[str, float] = dict.fromkeys(ACTIVITIES, 0.0)
+        self._visit_activity: list[list[float]] = []
         # the next sub-task's motions, planned while the current one executes:
         # (cluster, simulated time the planning started, its wall time)
         self._lookahead: tuple[int, float, float] | None = None
@@ -284,6 +289,8 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
             labels=self.labels.copy(),
             home=np.asarray(self.plan.home, dtype=np.float64).copy(),
             visit_idle_s=np.array(self._visit_idle, dtype=np.float64),
+            visit_activity_s=np.array(self._visit_activity, dtype=np.float64).reshape(-1, len(ACTIVITIES)),
+            activity_s=dict(self._activity),
         )
 
     def _main(self) -> Generator[None, None, None]:

@@ -88,9 +88,11 @@ class GuardedExecution(ExecutorState):
         self.guard.set_sensed(self._sensed, velocity)
         self._next_sense = t + self.scenario.sensing_period_s
 
-    def _advance(self, q: FloatArray, qd: FloatArray) -> None:
-        """One control period to state (q, qd), checked against the TRUE obstacle pose."""
+    def _advance(self, q: FloatArray, qd: FloatArray, activity: str) -> None:
+        """One control period to state (q, qd), checked against the TRUE obstacle pose; the period
+        is booked to ``activity`` (:data:`~tasks.rtsp.dynamic_result.ACTIVITIES`)."""
         self.t += self.options.control_period_s
+        self._activity[activity] += self.options.control_period_s
         self.q, self.qd = np.asarray(q, dtype=np.float64), np.asarray(qd, dtype=np.float64)
         pose = self._true_pose(self.t)
         self.truth_checker.set_obstacle_pose(self.scenario.obstacle.name, pose)
@@ -114,7 +116,7 @@ class GuardedExecution(ExecutorState):
         """Stand still for ``duration`` s (a plan being computed), escaping when threatened."""
         end = self.t + duration
         while self.t < end - 1e-12:
-            self._advance(self.q, np.zeros_like(self.q))
+            self._advance(self.q, np.zeros_like(self.q), "idle" if idle else "hold")
             if idle:
                 self._idle += self.options.control_period_s
             yield
@@ -153,7 +155,7 @@ class GuardedExecution(ExecutorState):
         while tau < motion.duration - 1e-12:
             tau = min(tau + self.options.control_period_s, motion.duration)
             q, qd = motion.sample(tau)
-            self._advance(q, qd)
+            self._advance(q, qd, "escape")
             yield
             if not self._due():
                 continue
@@ -181,7 +183,7 @@ class GuardedExecution(ExecutorState):
         while tau < motion.duration - 1e-12:
             tau = min(tau + self.options.control_period_s, motion.duration)
             q, qd = motion.sample(tau)
-            self._advance(q, qd)
+            self._advance(q, qd, "stop")
             yield
         self.qd = np.zeros_like(self.q)
 
@@ -204,12 +206,17 @@ class GuardedExecution(ExecutorState):
 
     def _follow(self, motion: TimedMotion, target: FloatArray) -> Steps:
         """Execute a planned segment, re-validating it every sensing; raises :class:`HaltedError`
-        (after stopping or escaping) when it stops before its end."""
+        (after stopping or escaping) when it stops before its end.  The periods along it are
+        booked to ``motion_<origin>`` (planned ahead or re-planned), moved to ``halted`` when it
+        stops before its end."""
         tau = 0.0
+        activity = f"motion_{motion.origin}"
+        followed = 0.0
         while tau < motion.duration - 1e-12:
             tau = min(tau + self.options.control_period_s, motion.duration)
             q, qd = motion.sample(tau)
-            self._advance(q, qd)
+            self._advance(q, qd, activity)
+            followed += self.options.control_period_s
             yield
             if not self._due() or tau >= motion.duration:
                 continue
@@ -224,6 +231,8 @@ class GuardedExecution(ExecutorState):
             )
             if go and not blocked:
                 continue
+            self._activity[activity] -= followed
+            self._activity["halted"] += followed
             if stop:
                 self._event("halt", 0.0, (), "target blocked" if blocked else "obstacle approaching")
                 yield from self._play(BrakedMotion(motion, tau, brake_time(self.qd, self.amax)))

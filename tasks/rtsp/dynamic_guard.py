@@ -48,9 +48,12 @@ class Motion(Protocol):
 class TimedMotion:
     """A planned trajectory (TOPP-RA, spliced or stationary) seen as a :class:`Motion`."""
 
-    def __init__(self, trajectory: Any) -> None:
+    def __init__(self, trajectory: Any, origin: str = "planned") -> None:
         self.trajectory = trajectory
         self.duration = float(trajectory.duration)
+        # "planned": a sub-task's plan (the motion options); "replanned": a re-plan (the
+        # re-planner's short budgets), booked apart in the executed-time breakdown
+        self.origin = origin
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
         tt = min(max(float(t), 0.0), self.duration)

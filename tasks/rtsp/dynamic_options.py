@@ -3,20 +3,27 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from robots.errors import InvalidInputError
 from tasks.rtsp.motion import MotionOptions
 from tasks.rtsp.reassignment import ReassignmentOptions
 
-__all__ = ["DynamicOptions", "replanning_motion_options"]
+__all__ = ["DynamicOptions", "check_same_limits", "replanning_motion_options"]
 
 
-def replanning_motion_options() -> MotionOptions:
+def replanning_motion_options(motion: MotionOptions | None = None) -> MotionOptions:
     """Motion options of the re-planning routines: one short RRT-Connect try, then LBKPIECE1 and
-    one retreat attempt; no extra queries; a short shortcut budget (they run while the arm waits)."""
-    return MotionOptions(
+    one retreat attempt; no extra queries; a short shortcut budget (they run while the arm waits).
+
+    ``motion``: the sub-tasks' motion options, whose joint limits (``velocity_scale``,
+    ``acceleration_scale``), edge resolution and verification the re-plans keep (None: the
+    defaults); the executed trajectories then obey one set of TOPP-RA limits, the ones the
+    from-scratch comparison plans with."""
+    base = motion if motion is not None else MotionOptions()
+    return replace(
+        base,
         time_limit=0.5,
         first_time_limit=0.2,
         attempts=1,
@@ -26,6 +33,18 @@ def replanning_motion_options() -> MotionOptions:
         shortcut_time=0.08,
         simplify_time=0.05,
     )
+
+
+def check_same_limits(motion: MotionOptions, replan: MotionOptions) -> None:
+    """Raise :class:`InvalidInputError` when the re-planner's TOPP-RA limits differ from the
+    sub-tasks': a re-planned segment would then run at other joint speeds than the plan's."""
+    for name in ("velocity_scale", "acceleration_scale"):
+        a, b = getattr(motion, name), getattr(replan, name)
+        if a != b:
+            raise InvalidInputError(
+                f"replan_motion.{name} must equal the motion options' ({a}), got {b}: every executed "
+                "trajectory obeys the same joint limits"
+            )
 
 
 @dataclass(frozen=True)
@@ -84,7 +103,7 @@ class DynamicOptions:
     prediction_uncertainty: float = 0.6
     cluster: Any = None
     motion: MotionOptions | None = None
-    replan_motion: MotionOptions = field(default_factory=replanning_motion_options)
+    replan_motion: MotionOptions | None = None
     reassignment: ReassignmentOptions = field(default_factory=ReassignmentOptions)
     seed: int = 0
 

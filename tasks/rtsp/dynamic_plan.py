@@ -1,9 +1,14 @@
 """The plan d-Cluster-RTSP executes: Cluster-RTSP up to the global cluster tour, IK sets kept.
 
-:func:`initial_plan` runs :func:`tasks.rtsp.pipeline.plan_task` without motion planning (IK,
-assignment, clustering, the clustered tour) and keeps what re-planning needs: every task point's
-stored IK solutions (Algorithm 6 reads them instead of solving IK again), its assigned
-configuration and cluster, the cluster tour and each cluster's visiting order.
+:func:`initial_plan` runs Cluster-RTSP's stages without motion planning
+(:func:`tasks.rtsp.pipeline.plan_stages`: IK, assignment, clustering, the global tour and the
+cluster tours) and keeps the staged :class:`~tasks.rtsp.plan.RTSPPlan` (``TaskPlan.staged``)
+with what re-planning needs: every task point's stored IK solutions (Algorithm 6 reads them
+instead of solving IK again), its assigned configuration and cluster, the cluster tour and each
+cluster's visiting order.  The executor plans every sub-task's motions into that RTSPPlan with
+Cluster-RTSP's own stage (:meth:`TaskPlan.plan_subtask`, i.e.
+:func:`tasks.rtsp.stages.plan_cluster_motions`), so what it executes went through the same
+motion planning and post-processing as the Cluster-RTSP plan it is compared with.
 """
 
 from __future__ import annotations
@@ -29,7 +34,9 @@ class TaskPlan:
     assigned (NaN rows: unreachable); ``labels`` (N,) cluster (-1: none); ``tour``: cluster
     labels in visiting order; ``sequence``: point indices in Cluster-RTSP's visiting order;
     ``home`` (d,); ``weights``: Eq. 6.1 w_j; ``planning_time_s``: wall time of the plan;
-    ``result``: the sequencing :class:`~tasks.rtsp.result.RTSPResult`."""
+    ``result``: the sequencing :class:`~tasks.rtsp.result.RTSPResult`; ``staged``: the
+    :class:`~tasks.rtsp.plan.RTSPPlan` of the stages, which the executor plans every sub-task
+    into (:meth:`plan_subtask`; :func:`initial_plan` makes it)."""
 
     points: FloatArray
     normals: FloatArray
@@ -44,6 +51,7 @@ class TaskPlan:
     yaw_step: float
     standoff: float
     result: Any = field(default=None, repr=False)
+    staged: Any = field(default=None, repr=False)
 
     @property
     def has_ik(self) -> NDArray[np.bool_]:
@@ -71,7 +79,69 @@ class TaskPlan:
         self.ik_sets.extend(np.asarray(s, dtype=np.float64).reshape(-1, d) for s in sets)
         self.configurations = np.vstack([self.configurations, np.full((p.shape[0], d), np.nan)])
         self.labels = np.concatenate([self.labels, np.full(p.shape[0], -1, dtype=np.intp)])
+        if self.staged is not None:  # the stages read the IK sets of the requested points
+            self.staged.points = self.points.copy()
+            self.staged.normals = self.normals.copy()
+            self.staged.ik_sets = list(self.ik_sets)
         return np.arange(first, first + p.shape[0], dtype=np.intp)
+
+    def row_of(self, point: int, configuration: FloatArray) -> int:
+        """The row of ``configuration`` in ``point``'s stored IK set (reassignment picks stored
+        solutions only); raises :class:`InvalidInputError` when it is not one of them."""
+        sols = self.ik_sets[point]
+        if sols.shape[0] == 0:
+            raise InvalidInputError(f"task point {point} has no stored IK solution")
+        gap = np.max(np.abs(sols - np.asarray(configuration, dtype=np.float64)), axis=1)
+        row = int(np.argmin(gap))
+        if gap[row] > 1e-9:
+            raise InvalidInputError(
+                f"configuration of task point {point} is not one of its stored IK solutions "
+                f"(nearest off by {gap[row]:.3g} rad)"
+            )
+        return row
+
+    def plan_subtask(
+        self,
+        cluster: int,
+        order: list[int],
+        configurations: FloatArray,
+        start: FloatArray,
+        planner: Any,
+        tour: list[int],
+    ) -> Any:
+        """Plan the motions of sub-task ``cluster`` (its points ``order`` at ``configurations``,
+        from ``start``) with Cluster-RTSP's stage :func:`tasks.rtsp.stages.plan_cluster_motions`
+        on :attr:`staged`, the sub-task written as the cluster's tour first; ``tour``: the
+        executor's cluster order (the staged global tour follows it after a re-clustering).
+        Returns the :class:`~tasks.rtsp.plan.ClusterMotion` (``segments[i]`` the move to
+        ``order[i]`` from the previous target; a failed one stays in the list)."""
+        from tasks.rtsp.plan import ClusterTour, GlobalTour
+        from tasks.rtsp.stages import plan_cluster_motions
+
+        staged = self.staged
+        if staged is None:
+            raise InvalidInputError("the plan has no staged RTSPPlan (build it with initial_plan)")
+        old = staged.visit_order()
+        if old != [int(c) for c in tour]:
+            # re-clustered (beyond the thesis): the new clusters have no entry / exit point (-1);
+            # the moves start from the given configuration, so none is needed
+            gt = staged.global_tour
+            entry = {c: int(gt.entry_points[i]) for i, c in enumerate(old)}
+            exit_ = {c: int(gt.exit_points[i]) for i, c in enumerate(old)}
+            staged.global_tour = GlobalTour(
+                np.asarray(tour, dtype=np.intp),
+                np.array([entry.get(int(c), -1) for c in tour], dtype=np.intp),
+                np.array([exit_.get(int(c), -1) for c in tour], dtype=np.intp),
+            )
+        rows = np.array([self.row_of(p, q) for p, q in zip(order, configurations, strict=True)], dtype=np.intp)
+        staged.cluster_tours[cluster] = ClusterTour(
+            cluster,
+            np.asarray(order, dtype=np.intp),
+            rows,
+            np.asarray(configurations, dtype=np.float64).reshape(len(order), -1).copy(),
+            np.asarray(start, dtype=np.float64).copy(),
+        )
+        return plan_cluster_motions(staged, cluster, planner, start_configuration=start)
 
 
 def initial_plan(cell: Any, options: Any = None, *, seed: int = 0) -> TaskPlan:
@@ -79,22 +149,14 @@ def initial_plan(cell: Any, options: Any = None, *, seed: int = 0) -> TaskPlan:
 
     ``options``: a :class:`tasks.rtsp.pipeline.ClusterRTSP` (None: the thesis defaults with
     ``seed``); its ``plan_motion`` is set to False (motions are planned per sub-task)."""
-    from robots.arm.ik import solve_task_points
-    from tasks.rtsp.pipeline import ClusterRTSP, plan_task
+    from tasks.rtsp.pipeline import ClusterRTSP, plan_stages
 
     opts = options if options is not None else ClusterRTSP(seed=seed)
     opts = replace(opts, plan_motion=False)
-    captured: list[FloatArray] = []
-
-    def ik(*args: Any, **kwargs: Any) -> list[FloatArray]:
-        sets = solve_task_points(*args, **kwargs)
-        captured.extend(sets)
-        return sets
-
     t0 = time.perf_counter()
     yaw = float(cell.yaw_step) if opts.yaw_step is None else float(opts.yaw_step)
     off = float(cell.standoff) if opts.standoff is None else float(opts.standoff)
-    result = plan_task(
+    staged = plan_stages(
         cell.arm,
         cell.checker,
         cell.points,
@@ -103,13 +165,17 @@ def initial_plan(cell: Any, options: Any = None, *, seed: int = 0) -> TaskPlan:
         home=np.asarray(cell.home, dtype=np.float64),
         yaw_step=yaw,
         standoff=off,
-        ik=ik,
     )
     wall = time.perf_counter() - t0
+    result = staged.to_result(wall)
+    # the executor recovers a failed move itself (Algorithms 6 / 7, the unreachable list and its
+    # retries, the obstacle having moved on): no posture recovery inside its sub-task plans
+    staged.options = replace(staged.options, recovery_postures=0)
     n = np.asarray(cell.points).shape[0]
     d = int(cell.arm.dof)
-    if len(captured) != n:
-        raise InvalidInputError(f"IK returned {len(captured)} sets for {n} points")
+    sets = staged.ik_sets
+    if sets is None or len(sets) != n:
+        raise InvalidInputError(f"IK returned {0 if sets is None else len(sets)} sets for {n} points")
     configurations = np.full((n, d), np.nan)
     labels = np.full(n, -1, dtype=np.intp)
     configurations[result.sequence] = result.configurations
@@ -121,7 +187,7 @@ def initial_plan(cell: Any, options: Any = None, *, seed: int = 0) -> TaskPlan:
     return TaskPlan(
         points=np.asarray(cell.points, dtype=np.float64).copy(),
         normals=np.asarray(cell.normals, dtype=np.float64).copy(),
-        ik_sets=[np.asarray(s, dtype=np.float64).reshape(-1, d) for s in captured],
+        ik_sets=[np.asarray(s, dtype=np.float64).reshape(-1, d) for s in sets],
         configurations=configurations,
         labels=labels,
         tour=tour,
@@ -132,4 +198,5 @@ def initial_plan(cell: Any, options: Any = None, *, seed: int = 0) -> TaskPlan:
         yaw_step=yaw,
         standoff=off,
         result=result,
+        staged=staged,
     )

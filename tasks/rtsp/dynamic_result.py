@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["EVENT_KINDS", "DynamicEvent", "DynamicResult"]
+__all__ = ["ACTIVITIES", "EVENT_KINDS", "DynamicEvent", "DynamicResult"]
 
 FloatArray = NDArray[np.float64]
 
@@ -33,6 +33,21 @@ blocked segment planned again (``trajectory_replan``); a stop along the path (``
 away from the obstacle (``escape``; ``escape_failed``: no candidate passed the test);
 a point put on the unreachable list; a retry of that list; a point moved to another cluster
 (Algorithm 7, line 14); points added or removed by the user; re-clustering of the remaining points."""
+
+
+ACTIVITIES: tuple[str, ...] = (
+    "motion_planned",
+    "motion_replanned",
+    "halted",
+    "stop",
+    "escape",
+    "hold",
+    "idle",
+)
+"""What every simulated control period of a run was spent on: following a segment to its end
+(planned with the sub-task, or re-planned with the re-planner's short budgets), the part of a
+segment followed before it was halted, a stop along a path, an escape move, holding still
+(waiting for a blocked point, a retry) and idling while a plan is computed (``idle_time_s``)."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +89,8 @@ class DynamicResult:
     ``trace_qd``: the executed states (every ``trace_period_s``); ``obstacle_t`` / ``obstacle_xyz`` its true
     positions then; ``labels``: final cluster of every task point (-1: none); ``visit_idle_s``:
     the idle time (s) accumulated up to each visit (so a window's execution-only time is its
-    span minus its idle time)."""
+    span minus its idle time); ``visit_activity_s`` (n, len(ACTIVITIES)): the simulated time per
+    :data:`ACTIVITIES` accumulated up to each visit; ``activity_s``: those totals over the run."""
 
     status: str
     visited: NDArray[np.intp]
@@ -97,6 +113,8 @@ class DynamicResult:
     labels: NDArray[np.intp] = field(repr=False)
     home: FloatArray = field(repr=False)
     visit_idle_s: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
+    visit_activity_s: FloatArray = field(default_factory=lambda: np.zeros((0, len(ACTIVITIES))), repr=False)
+    activity_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def completion_time_s(self) -> float:
@@ -122,6 +140,7 @@ class DynamicResult:
             "visited": self.visited.tolist(),
             "visit_times_s": self.visit_times_s.tolist(),
             "visit_idle_s": self.visit_idle_s.tolist(),
+            "activity_s": dict(self.activity_s),
             "unreachable_at_end": self.unreachable_at_end.tolist(),
             "reachable_at_end": int(self.reachable_at_end.size),
             "removed": self.removed.tolist(),

@@ -57,6 +57,8 @@ class ExecutorState:
         segments: dict[int, tuple[FloatArray, Motion]]
         visits: list[tuple[int, float, FloatArray]]
         _visit_idle: list[float]
+        _activity: dict[str, float]
+        _visit_activity: list[list[float]]
         _lookahead: tuple[int, float, float] | None
         _stored: FloatArray
         _history: list[FloatArray]

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from tasks.rtsp.dynamic_execute import HaltedError
 from tasks.rtsp.dynamic_guard import Motion, TimedMotion
+from tasks.rtsp.dynamic_result import ACTIVITIES
 from tasks.rtsp.dynamic_state import ExecutorState
 from tasks.rtsp.reassignment import population_centroids, reassign_configurations
 from tasks.rtsp.tsp import solve_path
@@ -153,12 +154,18 @@ class SubtaskRoutines(ExecutorState):
         # a re-plan keeps the arm waiting: the re-planner's short budgets; a sub-task's plan
         # (ahead of its execution, or the first one) the motion options'
         planner = self.replanner if resequence else self.planner
+        if not queue:
+            return queue, time.perf_counter() - t0
+        # Cluster-RTSP's own stage on the run's RTSPPlan (tasks.rtsp.stages.plan_cluster_motions):
+        # the same segment planning and post-processing as the plan it is compared with
+        motion = self.plan.plan_subtask(cluster, queue, self.assigned[queue], start, planner, self.tour)
         here = start.copy()
-        for p in queue:
-            seg = planner.plan(here, self.assigned[p])
-            if seg.status == "failed" or not seg.verified:
-                break  # the rest is planned when reached
-            self.segments[p] = (here.copy(), TimedMotion(seg.trajectory))
+        origin = "replanned" if resequence else "planned"
+        for p, seg in zip(queue, motion.segments, strict=True):
+            # a failed move is planned again when the arm gets there (the obstacle moved on);
+            # the next one starts at its target, so it stays usable
+            if seg.status != "failed" and seg.verified:
+                self.segments[p] = (here.copy(), TimedMotion(seg.trajectory, origin))
             here = self.assigned[p]
         return queue, time.perf_counter() - t0
 
@@ -226,7 +233,7 @@ class SubtaskRoutines(ExecutorState):
             return None
         if not np.allclose(self.q, seg.waypoints[0], atol=1e-6):
             return None  # the arm escaped while the plan was computed: plan again
-        motion = TimedMotion(seg.trajectory)
+        motion = TimedMotion(seg.trajectory, "replanned")
         self.segments[p] = (self.q.copy(), motion)
         return motion
 
@@ -274,6 +281,7 @@ class SubtaskRoutines(ExecutorState):
             self.unreachable_now.remove(p)
         self.visits.append((p, self.t, self.q.copy()))
         self._visit_idle.append(self._idle)
+        self._visit_activity.append([self._activity[a] for a in ACTIVITIES])
 
     def _retry(self, points: list[int]) -> Steps:
         """One retry of unreachable points: those with a free stored configuration now are visited."""
