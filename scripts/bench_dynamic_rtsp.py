@@ -3,7 +3,10 @@
 Scenarios: ``drone`` (the thesis' setup, Fig. 7.7: the KR6 of cell A visiting task points on
 planes at 50 % of its rated limits, a quadrotor-sized box, 0.3 x 0.3 x 0.1 m at 0.25 m/s, on a
 seeded random walk in front of it) and ``erica`` (the ERICA pipe cell, shared data: a ball
-flying in from the side, across the pipes and out; skipped with a note when the data is absent).
+flying in from the side, across the pipes and out; skipped with a note when the data is absent);
+``control`` (not in the default set) is the drone's cell with the obstacle parked 30 m away: the
+comparison's own check (d-Cluster-RTSP then executes Cluster-RTSP's plan unchanged, every ratio
+should be 1 up to the OMPL planners' random draws).
 
 Per run (seed): every event's kind and wall duration; points visited of the points reachable at
 the end; collisions of the executed states with the obstacle's TRUE pose; simulated execution
@@ -21,9 +24,16 @@ definitions:
   trajectory durations;
 * ``ratio``, execution only: the simulated time d-Cluster-RTSP took (its span minus the time the
   arm idled waiting for a plan; escapes, halts and waits for a blocked point count as execution)
-  over the scratch plan's trajectory durations;
+  over the scratch plan executed at the same control period (each segment whole periods, as the
+  executor runs it: ``scratch_executed_s``; ``scratch_execution_s`` is the raw sum of durations);
+  ``dynamic_breakdown_s`` splits that span by activity (:data:`tasks.rtsp.dynamic_result.ACTIVITIES`)
+  and ``motion_ratio`` keeps only the segments followed to their end (the executed paths against
+  the scratch plan's, without halts, stops, escapes and holds);
 * ``ratio_with_idle``: the whole span over the scratch plan's wall planning time plus its
   trajectory durations.
+
+``--scratch-repeat`` plans every scratch problem a second time (``scratch_repeat_ratio``: the
+spread of Cluster-RTSP against itself on the same problem, the floor of the ratios above).
 
     python scripts/bench_dynamic_rtsp.py --quick --json /tmp/dyn.json
 """
@@ -173,13 +183,20 @@ def _plan_quality(
 
 
 def _scratch_remaining(
-    cell: Any, run: Any, result: Any, k: int, cluster_options: Any, snapshot: dict[str, Any] | None = None
+    cell: Any,
+    run: Any,
+    result: Any,
+    k: int,
+    cluster_options: Any,
+    snapshot: dict[str, Any] | None = None,
+    repeats: bool = False,
 ) -> dict[str, Any] | None:
     """Cluster-RTSP from the arm's configuration at the k-th visit for the points visited after it,
     the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took, and
     (with the ``snapshot`` of its plan then) against that plan repaired and timed in the same
     frozen world (:func:`_plan_quality`)."""
     from robots.arm.collision import ArmCollisionChecker
+    from robots.arm.executor import executed_duration
     from robots.errors import OmplTampError
     from tasks.rtsp.pipeline import plan_task
 
@@ -220,7 +237,23 @@ def _scratch_remaining(
     scratch_planning = time.perf_counter() - t0
     segs = [s for s in plan.segments if s.status != "failed"]
     scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
+    # the scratch plan executed at d-Cluster-RTSP's control period (each segment whole periods,
+    # as the executor runs it): the time definition of the executed side
+    period = run.options.control_period_s
+    scratch_executed = float(
+        sum(executed_duration(s.duration_s, period) for s in plan.segments[:-1] if s.status != "failed")
+    )
     complete = scratch > 0 and plan.points_reached == len(remaining)
+    repeat: dict[str, Any] = {}
+    if repeats:
+        # the same scratch problem planned again (other random draws of the OMPL planners): the
+        # spread of Cluster-RTSP against itself, the floor of every ratio here
+        again = plan_task(
+            cell.arm, checker, run.plan.points[remaining], run.plan.normals[remaining], cluster_options, home=q_k, ik=ik
+        )
+        second = float(sum(s.duration_s for s in again.segments[:-1] if s.status != "failed"))
+        ok = complete and second > 0 and again.points_reached == len(remaining)
+        repeat = {"scratch_repeat_execution_s": second, "scratch_repeat_ratio": second / scratch if ok else None}
     quality: dict[str, Any] = {}
     if snapshot is not None:
         quality = _plan_quality(cell, run, snapshot, remaining, q_k, checker, cluster_options.motion)
@@ -237,11 +270,13 @@ def _scratch_remaining(
         "scratch_planning_s": scratch_planning,
         # execution only: simulated time minus the time the arm idled waiting for a plan,
         # against the scratch plan's trajectory durations
-        "ratio": executed / scratch if complete else None,
+        "scratch_executed_s": scratch_executed,
+        "ratio": executed / scratch_executed if complete else None,
         "dynamic_breakdown_s": breakdown,
         # the segments followed to their end only (no halts, stops, escapes, holds, idle): the
         # executed paths' quality against the scratch plan's
-        "motion_ratio": motion_only / scratch if complete and breakdown else None,
+        "motion_ratio": motion_only / scratch_executed if complete and breakdown else None,
+        **repeat,
         # execution + idle: the whole span, against the scratch plan's wall planning time (the
         # arm idles while it is computed) plus its trajectory durations
         "ratio_with_idle": span / (scratch + scratch_planning) if complete else None,
@@ -249,7 +284,9 @@ def _scratch_remaining(
     }
 
 
-def _one_run(name: str, seed: int, points: int, recluster_share: float | None = None) -> dict[str, Any]:
+def _one_run(
+    name: str, seed: int, points: int, recluster_share: float | None = None, repeats: bool = False
+) -> dict[str, Any]:
     from robots.arm.cells import load_cell
     from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP
     from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -296,7 +333,9 @@ def _one_run(name: str, seed: int, points: int, recluster_share: float | None = 
     for frac, snap in snapshots:
         k = snap["visits"]
         if k < n_visited:
-            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap) or {})})
+            comparisons.append(
+                {"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap, repeats) or {})}
+            )
     return {
         "scenario": name,
         "seed": seed,
@@ -340,6 +379,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
     ratios = [c["ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio") is not None]
     plan_ratios = [c["plan_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("plan_ratio") is not None]
+    repeat = [
+        c["scratch_repeat_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("scratch_repeat_ratio")
+    ]
     with_idle = [
         c["ratio_with_idle"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio_with_idle") is not None
     ]
@@ -372,6 +414,10 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "remaining_motion_over_scratch": _median(motion_ratios),
         "remaining_motion_over_scratch_worst": max(motion_ratios) if motion_ratios else None,
         "executed_time_shares": {a: v / whole for a, v in totals.items()} if whole > 0 else {},
+        # Cluster-RTSP against itself on the same scratch problems (--scratch-repeat)
+        "scratch_repeat_ratio": _median(repeat),
+        "scratch_repeat_spread": _median([abs(math.log(x)) for x in repeat]),
+        "scratch_repeat_worst": max(repeat, key=lambda x: abs(math.log(x))) if repeat else None,
         "plan_over_scratch": _median(plan_ratios),
         "plan_over_scratch_worst": max(plan_ratios) if plan_ratios else None,
         "plan_comparisons": len(plan_ratios),
@@ -399,6 +445,11 @@ def main(argv: list[str] | None = None) -> int:
         help="periodic re-clustering settings run side by side on every seed ('none': off; a share > 0: "
         "re-cluster when that share of the later points changed assignment); default: off",
     )
+    parser.add_argument(
+        "--scratch-repeat",
+        action="store_true",
+        help="plan every scratch problem twice: the spread of Cluster-RTSP against itself (the noise floor)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -425,7 +476,7 @@ def main(argv: list[str] | None = None) -> int:
     runs: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
     for name, seed, share in bar:
-        runs.append(_one_run(name, seed, args.points, share))
+        runs.append(_one_run(name, seed, args.points, share, args.scratch_repeat))
         first = [r for r in runs if r["recluster_share"] == shares[0]]
         report = {
             "runs": runs,
@@ -443,6 +494,7 @@ def main(argv: list[str] | None = None) -> int:
                 "points": args.points,
                 "scenarios": scenarios,
                 "recluster_share": shares,
+                "scratch_repeat": args.scratch_repeat,
             },
             "notes": notes,
         }

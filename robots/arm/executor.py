@@ -32,7 +32,7 @@ from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ExecutionLog", "ExecutionSimulator", "control_times"]
+__all__ = ["ExecutionLog", "ExecutionSimulator", "control_times", "executed_duration"]
 
 _log = logging.getLogger(__name__)
 
@@ -46,6 +46,18 @@ def control_times(duration: float, period: float) -> FloatArray:
         raise InvalidInputError(f"control period must be > 0 s, got {period}")
     count = max(1, math.ceil(duration / period - 1e-9)) + 1
     return np.asarray(np.minimum(np.arange(count) * period, duration), dtype=np.float64)
+
+
+def executed_duration(duration: float, period: float) -> float:
+    """The simulated time (s) a trajectory lasting ``duration`` takes when commanded every
+    ``period``: whole control periods, the last one holding the final state until the next tick
+    (what :meth:`ExecutionSimulator.run_trajectory` and d-Cluster-RTSP's executor spend; 0 for a
+    motion of zero length)."""
+    if not period > 0:
+        raise InvalidInputError(f"control period must be > 0 s, got {period}")
+    if not duration > 0:
+        return 0.0
+    return math.ceil(duration / period - 1e-9) * period
 
 
 @dataclass(frozen=True, eq=False)
