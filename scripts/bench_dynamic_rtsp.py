@@ -477,12 +477,15 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {}
     for name, seed, share in bar:
         runs.append(_one_run(name, seed, args.points, share, args.scratch_repeat))
+        # the control scenario checks the comparison itself: in per_scenario only, never in the
+        # medians of the task scenarios
+        tasks_runs = [r for r in runs if r["scenario"] != "control"]
         first = [r for r in runs if r["recluster_share"] == shares[0]]
         report = {
             "runs": runs,
             # the first setting's runs (default: re-clustering off); every setting in per_setting
-            "medians": summarise(first),
-            "per_setting": {str(v): summarise([r for r in runs if r["recluster_share"] == v]) for v in shares},
+            "medians": summarise([r for r in first if r["scenario"] != "control"]),
+            "per_setting": {str(v): summarise([r for r in tasks_runs if r["recluster_share"] == v]) for v in shares},
             "per_scenario": {
                 s: summarise([r for r in first if r["scenario"] == s])
                 for s in scenarios

@@ -78,3 +78,17 @@ def test_plan_subtask_refuses_a_configuration_that_is_not_stored(cell) -> None: 
     with pytest.raises(InvalidInputError, match="not one of its stored IK solutions"):
         plan.row_of(p, off)
     assert plan.row_of(p, plan.configurations[p]) >= 0
+
+
+def test_executed_duration_counts_the_control_ticks_of_the_simulator() -> None:
+    from robots.arm.executor import control_times, executed_duration
+
+    rng = np.random.default_rng(8)
+    for duration in [*rng.uniform(0.001, 3.0, 40).tolist(), 0.008, 0.016, 1.0]:
+        for period in (0.004, 0.008):
+            ticks = control_times(duration, period).size - 1  # commands after the start
+            assert executed_duration(duration, period) == pytest.approx(ticks * period)
+            assert duration - 1e-9 <= executed_duration(duration, period) < duration + period
+    assert executed_duration(0.0, 0.008) == 0.0
+    with pytest.raises(InvalidInputError):
+        executed_duration(1.0, 0.0)
