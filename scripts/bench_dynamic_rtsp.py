@@ -3,7 +3,10 @@
 Scenarios: ``drone`` (the thesis' setup, Fig. 7.7: the KR6 of cell A visiting task points on
 planes at 50 % of its rated limits, a quadrotor-sized box, 0.3 x 0.3 x 0.1 m at 0.25 m/s, on a
 seeded random walk in front of it) and ``erica`` (the ERICA pipe cell, shared data: a ball
-flying in from the side, across the pipes and out; skipped with a note when the data is absent).
+flying in from the side, across the pipes and out; skipped with a note when the data is absent);
+``control`` (not in the default set) is the drone's cell with the obstacle parked 30 m away: the
+comparison's own check (d-Cluster-RTSP then executes Cluster-RTSP's plan unchanged, every ratio
+should be 1 up to the OMPL planners' random draws).
 
 Per run (seed): every event's kind and wall duration; points visited of the points reachable at
 the end; collisions of the executed states with the obstacle's TRUE pose; simulated execution
@@ -21,9 +24,16 @@ definitions:
   trajectory durations;
 * ``ratio``, execution only: the simulated time d-Cluster-RTSP took (its span minus the time the
   arm idled waiting for a plan; escapes, halts and waits for a blocked point count as execution)
-  over the scratch plan's trajectory durations;
+  over the scratch plan executed at the same control period (each segment whole periods, as the
+  executor runs it: ``scratch_executed_s``; ``scratch_execution_s`` is the raw sum of durations);
+  ``dynamic_breakdown_s`` splits that span by activity (:data:`tasks.rtsp.dynamic_result.ACTIVITIES`)
+  and ``motion_ratio`` keeps only the segments followed to their end (the executed paths against
+  the scratch plan's, without halts, stops, escapes and holds);
 * ``ratio_with_idle``: the whole span over the scratch plan's wall planning time plus its
   trajectory durations.
+
+``--scratch-repeat`` plans every scratch problem a second time (``scratch_repeat_ratio``: the
+spread of Cluster-RTSP against itself on the same problem, the floor of the ratios above).
 
     python scripts/bench_dynamic_rtsp.py --quick --json /tmp/dyn.json
 """
@@ -63,6 +73,26 @@ def _drone_scenario(seed: int) -> Any:
             "sensing_period_s": 0.05,
         },
         "drone",
+    )
+
+
+def _control_scenario() -> Any:
+    """The comparison's own check: the drone scenario's cell with the obstacle parked 30 m away
+    (it never comes near the arm, so d-Cluster-RTSP executes Cluster-RTSP's plan unchanged and
+    every ratio should be 1 up to the planners' random draws and the 8 ms control steps)."""
+    from tasks.rtsp.dynamic_scenario import scenario_from_dict
+
+    return scenario_from_dict(
+        {
+            "obstacle": {
+                "model": "scripted",
+                "shape": {"type": "box", "size": [0.3, 0.3, 0.1]},
+                "speed": 0.25,
+                "waypoints": [[30.0, 0.0, 0.5], [30.0, 0.5, 0.5]],
+            },
+            "sensing_period_s": 0.05,
+        },
+        "control-far",
     )
 
 
@@ -153,13 +183,20 @@ def _plan_quality(
 
 
 def _scratch_remaining(
-    cell: Any, run: Any, result: Any, k: int, cluster_options: Any, snapshot: dict[str, Any] | None = None
+    cell: Any,
+    run: Any,
+    result: Any,
+    k: int,
+    cluster_options: Any,
+    snapshot: dict[str, Any] | None = None,
+    repeats: bool = False,
 ) -> dict[str, Any] | None:
     """Cluster-RTSP from the arm's configuration at the k-th visit for the points visited after it,
     the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took, and
     (with the ``snapshot`` of its plan then) against that plan repaired and timed in the same
     frozen world (:func:`_plan_quality`)."""
     from robots.arm.collision import ArmCollisionChecker
+    from robots.arm.executor import executed_duration
     from robots.errors import OmplTampError
     from tasks.rtsp.pipeline import plan_task
 
@@ -172,6 +209,14 @@ def _scratch_remaining(
     span = float(result.visit_times_s[-1]) - t_k
     idle = float(result.visit_idle_s[-1] - result.visit_idle_s[k - 1]) if result.visit_idle_s.size else 0.0
     executed = span - idle
+    # what that span was spent on (tasks.rtsp.dynamic_result.ACTIVITIES): the segments followed
+    # to their end are what the scratch plan's durations compare with; the rest is the reaction
+    # to the moving obstacle (halts, stops, escapes, holds) and the idle time
+    from tasks.rtsp.dynamic_result import ACTIVITIES
+
+    acts = result.visit_activity_s
+    breakdown = {a: float(acts[-1, i] - acts[k - 1, i]) for i, a in enumerate(ACTIVITIES)} if acts.size else {}
+    motion_only = breakdown.get("motion_planned", 0.0) + breakdown.get("motion_replanned", 0.0)
     frozen = run.scenario.obstacle
     from dataclasses import replace
 
@@ -192,7 +237,23 @@ def _scratch_remaining(
     scratch_planning = time.perf_counter() - t0
     segs = [s for s in plan.segments if s.status != "failed"]
     scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
+    # the scratch plan executed at d-Cluster-RTSP's control period (each segment whole periods,
+    # as the executor runs it): the time definition of the executed side
+    period = run.options.control_period_s
+    scratch_executed = float(
+        sum(executed_duration(s.duration_s, period) for s in plan.segments[:-1] if s.status != "failed")
+    )
     complete = scratch > 0 and plan.points_reached == len(remaining)
+    repeat: dict[str, Any] = {}
+    if repeats:
+        # the same scratch problem planned again (other random draws of the OMPL planners): the
+        # spread of Cluster-RTSP against itself, the floor of every ratio here
+        again = plan_task(
+            cell.arm, checker, run.plan.points[remaining], run.plan.normals[remaining], cluster_options, home=q_k, ik=ik
+        )
+        second = float(sum(s.duration_s for s in again.segments[:-1] if s.status != "failed"))
+        ok = complete and second > 0 and again.points_reached == len(remaining)
+        repeat = {"scratch_repeat_execution_s": second, "scratch_repeat_ratio": second / scratch if ok else None}
     quality: dict[str, Any] = {}
     if snapshot is not None:
         quality = _plan_quality(cell, run, snapshot, remaining, q_k, checker, cluster_options.motion)
@@ -209,7 +270,13 @@ def _scratch_remaining(
         "scratch_planning_s": scratch_planning,
         # execution only: simulated time minus the time the arm idled waiting for a plan,
         # against the scratch plan's trajectory durations
-        "ratio": executed / scratch if complete else None,
+        "scratch_executed_s": scratch_executed,
+        "ratio": executed / scratch_executed if complete else None,
+        "dynamic_breakdown_s": breakdown,
+        # the segments followed to their end only (no halts, stops, escapes, holds, idle): the
+        # executed paths' quality against the scratch plan's
+        "motion_ratio": motion_only / scratch_executed if complete and breakdown else None,
+        **repeat,
         # execution + idle: the whole span, against the scratch plan's wall planning time (the
         # arm idles while it is computed) plus its trajectory durations
         "ratio_with_idle": span / (scratch + scratch_planning) if complete else None,
@@ -217,7 +284,9 @@ def _scratch_remaining(
     }
 
 
-def _one_run(name: str, seed: int, points: int, recluster_share: float | None = None) -> dict[str, Any]:
+def _one_run(
+    name: str, seed: int, points: int, recluster_share: float | None = None, repeats: bool = False
+) -> dict[str, Any]:
     from robots.arm.cells import load_cell
     from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP
     from tasks.rtsp.pipeline import ClusterRTSP, plan_task
@@ -226,6 +295,9 @@ def _one_run(name: str, seed: int, points: int, recluster_share: float | None = 
     if name == "drone":
         cell = load_cell("A", points=points, seed=seed)
         scenario = _drone_scenario(seed)
+    elif name == "control":
+        cell = load_cell("A", points=points, seed=seed)
+        scenario = _control_scenario()
     else:
         cell = load_cell("erica", points=points, seed=seed)
         scenario = _entering_scenario(cell, seed)
@@ -261,7 +333,9 @@ def _one_run(name: str, seed: int, points: int, recluster_share: float | None = 
     for frac, snap in snapshots:
         k = snap["visits"]
         if k < n_visited:
-            comparisons.append({"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap) or {})})
+            comparisons.append(
+                {"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap, repeats) or {})}
+            )
     return {
         "scenario": name,
         "seed": seed,
@@ -305,10 +379,25 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
     ratios = [c["ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio") is not None]
     plan_ratios = [c["plan_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("plan_ratio") is not None]
+    repeat = [
+        c["scratch_repeat_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("scratch_repeat_ratio")
+    ]
     with_idle = [
         c["ratio_with_idle"] for r in runs for c in r["remaining_vs_scratch"] if c.get("ratio_with_idle") is not None
     ]
     replans = durations("subtask_replan")
+    motion_ratios = [
+        c["motion_ratio"] for r in runs for c in r["remaining_vs_scratch"] if c.get("motion_ratio") is not None
+    ]
+    # the executed time of every compared window, summed per activity, as shares of the total
+    totals: dict[str, float] = {}
+    for r in runs:
+        for c in r["remaining_vs_scratch"]:
+            if c.get("ratio") is None:
+                continue
+            for a, v in c.get("dynamic_breakdown_s", {}).items():
+                totals[a] = totals.get(a, 0.0) + v
+    whole = sum(totals.values())
     return {
         "pre_execution_over_planning": _median([r["pre_execution_time_s"] / r["full_planning_time_s"] for r in runs]),
         "idle_time_s": _median([r["idle_time_s"] for r in runs]),
@@ -322,6 +411,13 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "remaining_over_scratch_worst": max(ratios) if ratios else None,
         # the thesis's comparison (7.4.2.2): d-Cluster-RTSP's plan at the snapshot, repaired and
         # timed with the obstacle frozen, over Cluster-RTSP from scratch in the same world
+        "remaining_motion_over_scratch": _median(motion_ratios),
+        "remaining_motion_over_scratch_worst": max(motion_ratios) if motion_ratios else None,
+        "executed_time_shares": {a: v / whole for a, v in totals.items()} if whole > 0 else {},
+        # Cluster-RTSP against itself on the same scratch problems (--scratch-repeat)
+        "scratch_repeat_ratio": _median(repeat),
+        "scratch_repeat_spread": _median([abs(math.log(x)) for x in repeat]),
+        "scratch_repeat_worst": max(repeat, key=lambda x: abs(math.log(x))) if repeat else None,
         "plan_over_scratch": _median(plan_ratios),
         "plan_over_scratch_worst": max(plan_ratios) if plan_ratios else None,
         "plan_comparisons": len(plan_ratios),
@@ -340,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=20, help="seeded runs per scenario (default 20)")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="these seeds instead of 0..runs-1")
     parser.add_argument("--points", type=int, default=30, help="task points per run (default 30)")
-    parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica"])
+    parser.add_argument("--scenarios", nargs="+", default=["drone", "erica"], choices=["drone", "erica", "control"])
     parser.add_argument(
         "--recluster-share",
         nargs="+",
@@ -348,6 +444,11 @@ def main(argv: list[str] | None = None) -> int:
         default=[None],
         help="periodic re-clustering settings run side by side on every seed ('none': off; a share > 0: "
         "re-cluster when that share of the later points changed assignment); default: off",
+    )
+    parser.add_argument(
+        "--scratch-repeat",
+        action="store_true",
+        help="plan every scratch problem twice: the spread of Cluster-RTSP against itself (the noise floor)",
     )
     parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -375,13 +476,16 @@ def main(argv: list[str] | None = None) -> int:
     runs: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
     for name, seed, share in bar:
-        runs.append(_one_run(name, seed, args.points, share))
+        runs.append(_one_run(name, seed, args.points, share, args.scratch_repeat))
+        # the control scenario checks the comparison itself: in per_scenario only, never in the
+        # medians of the task scenarios
+        tasks_runs = [r for r in runs if r["scenario"] != "control"]
         first = [r for r in runs if r["recluster_share"] == shares[0]]
         report = {
             "runs": runs,
             # the first setting's runs (default: re-clustering off); every setting in per_setting
-            "medians": summarise(first),
-            "per_setting": {str(v): summarise([r for r in runs if r["recluster_share"] == v]) for v in shares},
+            "medians": summarise([r for r in first if r["scenario"] != "control"]),
+            "per_setting": {str(v): summarise([r for r in tasks_runs if r["recluster_share"] == v]) for v in shares},
             "per_scenario": {
                 s: summarise([r for r in first if r["scenario"] == s])
                 for s in scenarios
@@ -393,6 +497,7 @@ def main(argv: list[str] | None = None) -> int:
                 "points": args.points,
                 "scenarios": scenarios,
                 "recluster_share": shares,
+                "scratch_repeat": args.scratch_repeat,
             },
             "notes": notes,
         }
