@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,15 +68,17 @@ def grow_to_robot(
     bounds: tuple[FloatArray, FloatArray],
     rng: np.random.Generator,
     deadline: float = math.inf,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> GrowthOutcome:
     """Grow ``merged`` (the context ``sub``) until it reaches the robot (see the module docstring).
 
     ``ctx`` is the planner's context (its forest holds the merged ``trees``, start and goal
     among them); ``removed`` = (invalid nodes, invalid edges, bypass edges) of the local repair.
-    ``deadline``: a ``time.perf_counter()`` instant the growth stops at too (a robot that stands
-    still while it corrects; the budget ``correction_grow_time_s`` holds in any case).
+    ``deadline``: a ``clock()`` instant the growth stops at too (the robot waits for the
+    correction, or drives on its free prefix meanwhile; the budget ``correction_grow_time_s``,
+    in the same clock, holds in any case).
     """
-    started = time.perf_counter()
+    started = clock()
     opts = ctx.options
     forest = ctx.forest
     mforest = merged.forest
@@ -124,7 +127,7 @@ def grow_to_robot(
         )
     iterations = 0
     while iterations < opts.correction_grow_iterations or not opts.correction_grow_iterations:
-        now = time.perf_counter()
+        now = clock()
         if now - started >= opts.correction_grow_time_s or now >= deadline:
             break
         iterations += 1
@@ -180,6 +183,6 @@ def grow_to_robot(
             np.asarray(states[keep], dtype=np.float64),
             iterations,
             mforest.node_count - nodes_before,
-            time.perf_counter() - started,
+            clock() - started,
         )
-    return GrowthOutcome(None, iterations, mforest.node_count - nodes_before, time.perf_counter() - started)
+    return GrowthOutcome(None, iterations, mforest.node_count - nodes_before, clock() - started)

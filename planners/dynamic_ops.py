@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -138,6 +139,7 @@ def local_path_correction(
     regions: ArrayLike | None = None,
     old_path: ArrayLike | None = None,
     deadline_s: float | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> PathCorrection:
     """Algorithm 2: merge the pair's trees into one rooted at the goal, insert the robot, new path.
 
@@ -146,10 +148,12 @@ def local_path_correction(
     they are.  None: the trees are taken as valid for the current checker (e.g. right
     after :meth:`repair`).  ``old_path`` (N, d): the path being executed (default: the
     pair's current best path); its cost from the robot's configuration is ``old_cost``.
-    ``deadline_s``: seconds from now the short growth of the merged tree (when it does not reach
-    the robot) stops at, besides its ``correction_grow_time_s`` (None: that budget only).
+    ``deadline_s``: seconds (of ``clock``; e.g. ``time.process_time`` for CPU time) from now the
+    whole correction stops at: local repair, bypass, the short growth of the merged tree and the
+    final shortcut (:func:`planners.local_correction.correct_path`); None: no deadline (the
+    growth's own ``correction_grow_time_s`` holds in any case).
     """
-    deadline = time.perf_counter() + deadline_s if deadline_s is not None else float("inf")
+    deadline = clock() + deadline_s if deadline_s is not None else float("inf")
     ctx = self._require_context("local_path_correction")
     i = self._check_landmark(start_landmark, "start_landmark")
     j = self._check_landmark(goal_landmark, "goal_landmark")
@@ -171,7 +175,7 @@ def local_path_correction(
             return states
         return shortcut_path(states, self._cost.segments, self._edges_valid, ShortcutOptions()).states
 
-    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng, deadline)
+    return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng, deadline, clock)
 
 
 def add_virtual_landmark(self: MultiTrrtStar, state: ArrayLike) -> int:

@@ -8,6 +8,13 @@ edges plus their shared connection states, which are one state held by both tree
 original trees are not touched (other pairs use them).  Rooting at the goal means the root
 never moves while the robot does (thesis 2.1.2).
 
+The WHOLE correction is bounded by a deadline when one is given (the robot waits for it, or
+drives on the known-free part of its route meanwhile): the local repair's and the bypass step's
+collision checks run in chunks of :data:`CHECK_CHUNK` edges with the deadline checked between
+them, the growth checks it every iteration, and the final shortcut is skipped past it.  A
+correction stopped by its deadline says so (``deadline_hit``, ``message``): the robot's wait is
+never longer than the deadline plus one chunk's checks, and never hidden.
+
 Then, when changed regions are given, Algorithm 2 lines 5-7 run on the merge, vectorised
 (:func:`_local_repair`: invalid nodes and edges left out, bypass edges between valid neighbours
 around the regions added, the best-first merge as the rewire queue), the robot's configuration
@@ -21,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -35,7 +43,13 @@ from planners.tree_store import Forest
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-__all__ = ["MergedTree", "PathCorrection", "correct_path", "merge_pair_trees", "remaining_path"]
+Clock = Callable[[], float]
+
+__all__ = ["CHECK_CHUNK", "MergedTree", "PathCorrection", "correct_path", "merge_pair_trees", "remaining_path"]
+
+CHECK_CHUNK = 256
+"""Edges checked between two looks at the deadline (one chunk of a disc robot's checks takes a
+few milliseconds: the granularity of a correction's deadline)."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +76,9 @@ class PathCorrection:
     see :mod:`planners.correction_growth`)."""
     grow_iterations: int = 0
     """Iterations of that growth (0: none was needed or allowed)."""
+    deadline_hit: str = ""
+    """The step the deadline stopped (``local_repair``, ``bypass``, ``growth``, ``shortcut``;
+    empty: the correction ran to its end).  A ``bypass`` stop keeps the edges checked so far."""
 
     @property
     def exceeds(self) -> float:
@@ -175,9 +192,32 @@ def merge_pair_trees(
     return MergedTree(merged, source)
 
 
+def _edges_valid_until(
+    ctx: SearchContext, a: FloatArray, b: FloatArray, deadline: float, clock: Clock
+) -> tuple[NDArray[np.bool_], int]:
+    """``ctx.edges_valid`` in chunks of :data:`CHECK_CHUNK`, stopping at ``deadline``: (the
+    validity of the first ``n`` edges, ``n``); ``n < len(a)`` only when the deadline came."""
+    n = len(a)
+    if not math.isfinite(deadline) or n <= CHECK_CHUNK:
+        return (ctx.edges_valid(a, b) if n else np.zeros(0, dtype=bool)), n
+    ok = np.zeros(n, dtype=bool)
+    done = 0
+    while done < n:
+        if clock() >= deadline:
+            break
+        end = min(n, done + CHECK_CHUNK)
+        ok[done:end] = ctx.edges_valid(a[done:end], b[done:end])
+        done = end
+    return ok[:done], done
+
+
 def _local_repair(
-    ctx: SearchContext, trees: tuple[int, ...], regions: FloatArray
-) -> tuple[IntArray, IntArray, ForestRepair]:
+    ctx: SearchContext,
+    trees: tuple[int, ...],
+    regions: FloatArray,
+    deadline: float = math.inf,
+    clock: Clock = time.perf_counter,
+) -> tuple[IntArray, IntArray, ForestRepair, bool]:
     """Algorithm 2 lines 5-7 for the merge, vectorised, without touching the planner's trees.
 
     invalidateNodes: the pair's nodes inside a region are re-checked (one batch) and the edges
@@ -188,6 +228,8 @@ def _local_repair(
     correction's collision checks).  The merge's best-first expansion (lowest cost to the goal
     first, relaxing every edge) then is the rewire queue ordered by cost-to-root of RRTX's
     reduceInconsistency, over the tree edges plus these new ones.
+
+    The last value is False when ``deadline`` stopped the edge checks (the merge would not be safe).
     """
     forest = ctx.forest
     out = ForestRepair()
@@ -202,18 +244,27 @@ def _local_repair(
     child = members[(forest.parents[members] >= 0) & ~is_bad[members]]
     child = child[~is_bad[forest.parents[child]]]
     swept = child[segments_meet_boxes(pos[forest.parents[child]], pos[child], regions)]
-    bad_edges = swept[~ctx.edges_valid(pos[forest.parents[swept]], pos[swept])] if swept.size else swept
+    ok, done = _edges_valid_until(ctx, pos[forest.parents[swept]], pos[swept], deadline, clock)
+    bad_edges = swept[:done][~ok]
     out.invalidated_nodes = len(bad_nodes)
     out.invalidated_edges = len(bad_edges)
-    out.checked_edges += len(swept)
-    return bad_nodes, bad_edges, out
+    out.checked_edges += done
+    return bad_nodes, bad_edges, out, done == len(swept)
 
 
 def _bypass_edges(
-    ctx: SearchContext, trees: tuple[int, ...], regions: FloatArray, bad_nodes: IntArray, out: ForestRepair
-) -> tuple[IntArray, IntArray, FloatArray]:
+    ctx: SearchContext,
+    trees: tuple[int, ...],
+    regions: FloatArray,
+    bad_nodes: IntArray,
+    out: ForestRepair,
+    deadline: float = math.inf,
+    clock: Clock = time.perf_counter,
+) -> tuple[tuple[IntArray, IntArray, FloatArray], bool]:
     """rewireTree's new edges: every pair of valid nodes of ``trees`` within the neighbour radius
-    around the regions, checked and costed in one batch (counted in ``out``)."""
+    around the regions, checked (in chunks up to ``deadline``) and costed (counted in ``out``).
+    The flag is False when the deadline stopped the checks: the edges checked so far are kept
+    (each one is collision-free), the rest are not tried."""
     from scipy.spatial import cKDTree
 
     forest = ctx.forest
@@ -225,18 +276,20 @@ def _bypass_edges(
     grown = np.stack([regions[:, 0] - radius, regions[:, 1] + radius], axis=1)
     around = members[points_in_boxes(pos[members], grown) & ~is_bad[members]]
     bypass = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0))
+    complete = True
     if len(around) > 1:
         pairs = cKDTree(pos[around]).query_pairs(radius, output_type="ndarray")
         if len(pairs):
             a, b = around[pairs[:, 0]], around[pairs[:, 1]]
             apart = np.linalg.norm(pos[a] - pos[b], axis=1) > 1e-12
             a, b = a[apart], b[apart]
-            ok = ctx.edges_valid(pos[a], pos[b]) if len(a) else np.zeros(0, dtype=bool)
-            out.checked_edges += len(a)
-            a, b = a[ok], b[ok]
+            ok, done = _edges_valid_until(ctx, pos[a], pos[b], deadline, clock)
+            complete = done == len(a)
+            out.checked_edges += done
+            a, b = a[:done][ok], b[:done][ok]
             bypass = (a, b, ctx.cost.segments(pos[a], pos[b]))
     out.bypass_edges = len(bypass[0])
-    return bypass
+    return bypass, complete
 
 
 def _merge(
@@ -316,99 +369,114 @@ def correct_path(
     bounds: tuple[FloatArray, FloatArray] | None = None,
     rng: np.random.Generator | None = None,
     deadline: float = math.inf,
+    clock: Clock = time.perf_counter,
 ) -> PathCorrection:
     """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring).
 
     ``bounds`` (low, high) and ``rng``: for the short growth of the merged tree when it does
     not reach the robot (:mod:`planners.correction_growth`; without them, no growth).
-    ``deadline``: a ``time.perf_counter()`` instant the growth stops at (none past it).
+    ``deadline``: a ``clock()`` instant the whole correction stops at (local repair, bypass,
+    growth and the final shortcut; ``clock`` is ``time.perf_counter`` unless given, e.g.
+    ``time.process_time`` for a CPU-time budget).
     """
-    started = time.perf_counter()
+    started = clock()
+    d = ctx.forest.dimension
+    none = np.zeros((0, d))
     # the trees merged: the pair's two, plus, when paths may chain trees (graph_paths), every
     # other tree that can carry a path (not blocked, not virtual: thesis 4.4's joined trees)
     via: tuple[int, ...] = ()
     if ctx.options.graph_paths and ctx.options.correction_merge_all_trees:
         via = tuple(t for t in range(ctx.forest.tree_count) if t not in ctx.blocked and t not in ctx.virtual)
     trees = tuple(sorted({start_tree, goal_tree, *via}))
+    old_cost = float("inf")
+    if old_path is not None and len(old_path) >= 2:
+        rest = remaining_path(old_path, robot_state)
+        old_cost = float(np.sum(ctx.cost.segments(rest[:-1], rest[1:]))) if len(rest) > 1 else 0.0
+
+    def stopped(
+        step: str, message: str, nodes: int, fixed: ForestRepair | None, grown: int = 0, it: int = 0
+    ) -> PathCorrection:
+        return PathCorrection(
+            "TIMEOUT", none, float("inf"), old_cost, clock() - started, nodes, fixed, message, grown, it, step
+        )
+
     fixed = None
     removed: tuple[IntArray | None, IntArray | None, tuple[IntArray, IntArray, FloatArray] | None] = (None, None, None)
     if regions is not None and len(regions):
-        bad_nodes, bad_edges, fixed = _local_repair(ctx, trees, regions)
+        bad_nodes, bad_edges, fixed, complete = _local_repair(ctx, trees, regions, deadline, clock)
+        if not complete:
+            return stopped(
+                "local_repair",
+                f"deadline reached in the local repair ({fixed.checked_edges} edges checked): re-plan globally",
+                0,
+                fixed,
+            )
         removed = (bad_nodes, bad_edges, None)
     merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
     states = _attach(ctx, sub, robot_state)
-    if states is None and fixed is not None:
+    bypass_complete = True
+    if states is None and fixed is not None and clock() < deadline:
         # the trees alone do not reach the robot any more: add the bypass edges (rewireTree)
         assert regions is not None and removed[0] is not None
-        bypass = _bypass_edges(ctx, trees, regions, removed[0], fixed)
+        bypass, bypass_complete = _bypass_edges(ctx, trees, regions, removed[0], fixed, deadline, clock)
         removed = (removed[0], removed[1], bypass)
         merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
         states = _attach(ctx, sub, robot_state)
     if fixed is not None:
         members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, list(trees))))
         fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)
-    d = ctx.forest.dimension
-    old_cost = float("inf")
-    if old_path is not None and len(old_path) >= 2:
-        rest = remaining_path(old_path, robot_state)
-        old_cost = float(np.sum(ctx.cost.segments(rest[:-1], rest[1:]))) if len(rest) > 1 else 0.0
     forest = merged.forest
-    none = np.zeros((0, d))
     if forest.node_count == 0:
         return PathCorrection(
-            "TIMEOUT", none, float("inf"), old_cost, time.perf_counter() - started, 0, fixed, "the merged tree is empty"
+            "TIMEOUT", none, float("inf"), old_cost, clock() - started, 0, fixed, "the merged tree is empty"
         )
+    grown_nodes = grown_iterations = 0
+    message = ""
     if states is None:
         # the merge does not reach the robot: a short growth of the merged tree, in budget
         message = "no collision-free edge from the robot's configuration to the merged tree"
-        if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0 or time.perf_counter() >= deadline:
-            return PathCorrection(
-                "TIMEOUT",
-                none,
-                float("inf"),
-                old_cost,
-                time.perf_counter() - started,
-                forest.node_count,
-                fixed,
-                message,
+        if clock() >= deadline:
+            step = "bypass" if not bypass_complete or fixed is not None else "local_repair"
+            return stopped(
+                step, f"{message}; deadline reached before the growth: re-plan globally", forest.node_count, fixed
             )
+        if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0:
+            return stopped("", message, forest.node_count, fixed)
         from planners.correction_growth import grow_to_robot
 
-        grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng, deadline)
+        grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng, deadline, clock)
+        grown_nodes, grown_iterations = grown.nodes_added, grown.iterations
         if grown.states is None:
-            return PathCorrection(
-                "TIMEOUT",
-                none,
-                float("inf"),
-                old_cost,
-                time.perf_counter() - started,
-                forest.node_count,
-                fixed,
+            return stopped(
+                "growth" if clock() >= deadline else "",
                 f"{message}, nor after a short growth ({grown.iterations} iterations, "
                 f"{grown.nodes_added} nodes, {grown.time_s:.3f} s): re-plan globally",
+                forest.node_count,
+                fixed,
                 grown.nodes_added,
                 grown.iterations,
             )
-        states = np.asarray(grown.states, dtype=np.float64)
-        if callable(post_process) and len(states) > 2:
-            states = post_process(states)
-        cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
-        return PathCorrection(
-            "EXACT_SOLUTION",
-            states,
-            cost,
-            old_cost,
-            time.perf_counter() - started,
-            forest.node_count,
-            fixed,
-            f"reached by a short growth of the merged tree ({grown.nodes_added} nodes)",
-            grown.nodes_added,
-            grown.iterations,
-        )
+        states = grown.states
+        message = f"reached by a short growth of the merged tree ({grown.nodes_added} nodes)"
     states = np.asarray(states, dtype=np.float64)
+    hit = ""
     if callable(post_process) and len(states) > 2:
-        states = post_process(states)
+        if clock() < deadline:
+            states = post_process(states)
+        else:
+            hit = "shortcut"
+            message = (message + "; " if message else "") + "not shortcut: deadline reached"
     cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
     return PathCorrection(
-        "EXACT_SOLUTION", states, cost, old_cost, time.perf_counter() - started, forest.node_count, fixed, ""
+        "EXACT_SOLUTION",
+        states,
+        cost,
+        old_cost,
+        clock() - started,
+        forest.node_count,
+        fixed,
+        message,
+        grown_nodes,
+        grown_iterations,
+        hit,
     )

@@ -7,6 +7,12 @@ version no pair's cost ever rises (anytime planning, thesis 5.3).  When the worl
 (:meth:`ResultAssembler.world_changed`, after a tree repair) every kept path is re-checked
 against the current validity checker and re-costed under the current cost field; a path
 that became invalid is dropped, never returned.
+
+Only the pairs a change touched are post-processed (shortcut) again: those whose kept path was
+dropped or re-costed to a different cost, and those whose tree path changed (its tree cost is
+the key of the last post-processing).  An untouched pair keeps its path; re-shortcutting every
+pair after every repair (``world_changed(full=True)``, the earlier behaviour) cost 0.13 s per
+task query in the dynamic tour.
 """
 
 from __future__ import annotations
@@ -51,6 +57,10 @@ class ResultAssembler:
         self._final_key: dict[tuple[int, int], float] = {}
         self.dropped_invalid = 0
         """Kept final paths dropped because a world change made them invalid (since creation)."""
+        self.post_processed = 0
+        """Pairs post-processed (shortcut) since creation: what :meth:`assemble` re-did."""
+        self.last_post_processed: list[tuple[int, int]] = []
+        """The pairs the last :meth:`assemble` post-processed."""
 
     def clear(self) -> None:
         self._final.clear()
@@ -65,9 +75,17 @@ class ResultAssembler:
         self._final = {(shift(i), shift(j)): v for (i, j), v in self._final.items() if index not in (i, j)}
         self._final_key = {(shift(i), shift(j)): v for (i, j), v in self._final_key.items() if index not in (i, j)}
 
-    def world_changed(self, segments: SegmentCosts, edges_valid: EdgesValid) -> list[tuple[int, int]]:
-        """Re-check and re-cost every kept path under the current world; returns the pairs dropped."""
+    def world_changed(
+        self, segments: SegmentCosts, edges_valid: EdgesValid, full: bool = False
+    ) -> list[tuple[int, int]]:
+        """Re-check and re-cost every kept path under the current world; returns the pairs dropped.
+
+        The pairs the change touched (dropped, or re-costed to another cost) are post-processed
+        again at the next :meth:`assemble`; so are pairs whose tree path changed.  ``full``:
+        every pair is post-processed again (the behaviour before; for comparison)."""
         dropped: list[tuple[int, int]] = []
+        if full:
+            self._final_key.clear()
         if not self._final:
             return dropped
         keys = sorted(self._final)
@@ -78,14 +96,17 @@ class ResultAssembler:
         at = 0
         for k in keys:
             n = len(self._final[k][1]) - 1
-            states = self._final[k][1]
+            old_cost, states = self._final[k]
             if bool(np.all(ok[at : at + n])):
-                self._final[k] = (float(np.sum(cost[at : at + n])), states)
+                new_cost = float(np.sum(cost[at : at + n]))
+                self._final[k] = (new_cost, states)
+                if abs(new_cost - old_cost) > 1e-9 * max(1.0, abs(old_cost)):
+                    self._final_key.pop(k, None)  # the cost field changed along it: touched
             else:
                 del self._final[k]
+                self._final_key.pop(k, None)
                 dropped.append(k)
             at += n
-        self._final_key.clear()  # tree costs moved too: post-process every pair again
         self.dropped_invalid += len(dropped)
         return dropped
 
@@ -108,10 +129,13 @@ class ResultAssembler:
         np.fill_diagonal(matrix, 0.0)
         tree_costs = matrix.copy()
         paths: dict[tuple[int, int], FloatArray] = {}
+        self.last_post_processed = []
         for (i, j), (tree_cost, make_states) in sorted(tree_paths.items()):
             tree_costs[i, j] = tree_costs[j, i] = tree_cost
             if self._final_key.get((i, j)) != tree_cost:
                 self._final_key[(i, j)] = tree_cost
+                self.last_post_processed.append((i, j))
+                self.post_processed += 1
                 states, cost = self._post_process(make_states(), i, j, segments, edges_valid, options)
                 previous = self._final.get((i, j))
                 if previous is None or cost < previous[0]:

@@ -17,7 +17,10 @@ Speed and sensor scale with the world (speed 1.5 % of the extent per second: the
 correction median <= 50 ms; global re-plan mean <= 0.3 x the initial planning time and <= 0.3 x
 re-planning from scratch; executed length <= 1.10 x hindsight (median) and shorter than (a)'s
 (median); zero collisions; every reachable landmark visited; the robot never waits longer than
-the local-correction budget.  Times are wall clock on a shared machine: compare within a run.
+the local-correction budget.  Planner times are CPU time of the worker process
+(``time.process_time``: the simulated waits are charged from it, and the machine is shared);
+compare within a run.  ``--office-runs N --clutter-runs M`` interleaves N office and M clutter
+variants (the issue's "office world AND generated worlds").
 
 A DA-TPP global re-plan has a deadline (the robot drives to its virtual landmark meanwhile,
 ``--replan-deadline``) and may leave landmarks it has not connected yet to the growth while the
@@ -237,6 +240,19 @@ def main(argv: list[str] | None = None) -> int:
         default=0.5,
         help="longest deadline (s) of a DA-TPP global re-plan while the robot drives (TourOptions.replan_deadline_s)",
     )
+    parser.add_argument(
+        "--office-runs",
+        type=int,
+        default=None,
+        help="office variants (seeds 0..N-1); with --clutter-runs instead of --runs/--worlds, interleaved",
+    )
+    parser.add_argument(
+        "--clutter-runs",
+        type=int,
+        default=None,
+        help="clutter variants (seeds 0..N-1, clutter25_100 and clutter20_50 alternating), "
+        "interleaved with the office ones",
+    )
     parser.add_argument("--max-nodes", type=int, default=0, help="Multi-T-RRT* max_nodes (pruning N_max)")
     parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run in this process")
@@ -260,12 +276,24 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     count = args.runs or (2 if args.quick else 50)
+    worlds: list[tuple[str, int]] = []
+    if args.office_runs is not None or args.clutter_runs is not None:
+        office_n, clutter_n = args.office_runs or 0, args.clutter_runs or 0
+        office_list = [("office", k) for k in range(office_n)]
+        clutter_list = [("clutter20_50" if k % 2 else "clutter25_100", k) for k in range(clutter_n)]
+        # interleaved in proportion, so that a run stopped early still covers both kinds
+        keyed = [(k / max(1, office_n), 0, w) for k, w in enumerate(office_list)]
+        keyed += [(k / max(1, clutter_n), 1, w) for k, w in enumerate(clutter_list)]
+        worlds = [w for _, _, w in sorted(keyed)]
+    else:
+        for k in range(count):
+            office = args.worlds == "office" or k % 10 < 7
+            worlds.append(("office" if office else ("clutter20_50" if k % 2 else "clutter25_100"), k))
     items = []
-    for k in range(count):
-        office = args.worlds == "office" or k % 10 < 7
+    for name, k in worlds:
         items.append(
             {
-                "world": "office" if office else ("clutter20_50" if k % 2 else "clutter25_100"),
+                "world": name,
                 "world_seed": k,
                 "seed": k + 1,
                 "landmarks": args.landmarks,

@@ -195,11 +195,11 @@ def test_repairing_layer_completes_the_blocked_tour() -> None:
     assert result.status == "COMPLETED", result.events
     assert result.local_corrections >= 1 and result.global_replans >= 1
     assert sorted(result.executed_order[1:-1]) == [1, 2, 3] and result.collisions == 0
-    # every wait is recorded with its cause; the longest is max_wait_s
+    # every wait is recorded with its cause (the robot drives on while it corrects: maybe none);
+    # the longest is max_wait_s
     causes = {"local_correction", "global_replan_standing", "virtual_landmark", "replan", "final_connect"}
-    assert result.waits and {w["cause"] for w in result.waits} <= causes
-    assert result.max_wait_s == max(w["duration_s"] for w in result.waits)
-    assert sum(w["cause"] == "local_correction" for w in result.waits) == result.local_corrections
+    assert all(set(w["cause"].split("+")) <= causes and w["duration_s"] > 0 for w in result.waits)
+    assert result.max_wait_s == max([0.0, *(w["duration_s"] for w in result.waits)])
     replans = [e.duration_s for e in result.events if e.kind == "global_replan"]
     assert len(result.global_replan_total_s) == len(replans)
     assert all(total >= d for total, d in zip(result.global_replan_total_s, replans, strict=True))

@@ -76,6 +76,12 @@ class Correction:
     new_cost: float = math.inf
     old_cost: float = math.inf
     time_s: float = 0.0
+    """CPU time (s) of the correction (``time.process_time``: what the robot's wait is charged from)."""
+    message: str = ""
+    """Why it failed, or how it was found (the planner's message)."""
+    deadline_hit: str = ""
+    """The step its deadline stopped (empty: it ran to its end; see
+    :attr:`planners.local_correction.PathCorrection.deadline_hit`)."""
 
 
 class MotionLayer(Protocol):
@@ -108,7 +114,8 @@ class MotionLayer(Protocol):
         ``origin``) to landmark ``goal`` avoiding
         ``obstacles`` (sensed; forgotten afterwards unless :meth:`replan` makes them permanent).
         ``path`` is the remaining current path (its cost is ``old_cost``).  ``deadline_s``:
-        seconds the robot, standing still meanwhile, can wait (None: the layer's own budget)."""
+        CPU seconds the whole correction may take (the robot drives on its free prefix and then
+        waits meanwhile; None: the layer's own budget)."""
         ...
 
     def prepare_replan(self, obstacles: Sequence[Obstacle]) -> None:
@@ -262,14 +269,14 @@ class ScratchMotionLayer:
     ) -> Correction:
         # ``deadline_s`` is not used: a new T-RRT* (the scratch layer) needs its whole budget
         del deadline_s
-        started = time.perf_counter()
+        started = time.process_time()
         old_cost = self.path_cost(path)
         world = known_world(self.world, [*self.sensed, *obstacles])
         pair = np.vstack([np.asarray(robot_state, dtype=np.float64)[None], self.landmarks[goal][None]])
         opts = replace(self.options, connect_time_s=self.options.correction_time_s, extra_time_s=0.0, max_nodes=0)
         problem, _planner, result = plan_all_pairs(world, pair, self._next_seed(), opts, "trrt-star")
         states = result.path(0, 1)
-        elapsed = time.perf_counter() - started
+        elapsed = time.process_time() - started
         if states is None:
             return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
         return Correction("CORRECTED", states, float(problem.objective.path_cost(states)), old_cost, elapsed)

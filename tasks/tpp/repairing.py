@@ -117,7 +117,8 @@ class RepairingMotionLayer:
         self._regrow_left_s = 0.0
         self._prepared_s = 0.0
         self.replan_phases: list[dict[str, Any]] = []
-        """Where the time of every :meth:`replan` went (s): ``repair``, ``virtual_landmark``,
+        """Where the CPU time (``time.process_time``, like every duration and deadline of this
+        layer: the machine may be shared) of every :meth:`replan` went (s): ``repair``, ``virtual_landmark``,
         ``growth`` (re-growth and expansion slices), ``checks`` (connectivity between slices), and
         how it ended (``all_connected``, ``deadline_s``)."""
 
@@ -128,9 +129,9 @@ class RepairingMotionLayer:
         return result
 
     def improve(self, seconds: float) -> MultiGoalResult:
-        started = time.perf_counter()
+        started = time.process_time()
         self._repair_pending()  # obstacles kept after a local correction: repair before growing on
-        self._expand(seconds - (time.perf_counter() - started))
+        self._expand(seconds - (time.process_time() - started))
         return self.result()
 
     def _expand(self, seconds: float) -> None:
@@ -198,12 +199,13 @@ class RepairingMotionLayer:
         obstacles: Sequence[Obstacle],
         deadline_s: float | None = None,
     ) -> Correction:
-        started = time.perf_counter()
+        clock = time.process_time  # the deadline is CPU time (the machine may be shared)
+        started = clock()
         old_cost = self.path_cost(path)  # in the world before the new obstacles (their clearance cost)
         self._add(obstacles)
         # Algorithm 2 on the pair's merged tree, repaired inside the new obstacles' regions only;
-        # its short growth (when the merged tree does not reach the robot) stops at the deadline
-        left = None if deadline_s is None else deadline_s - (time.perf_counter() - started)
+        # the whole correction (repair, bypass, growth, shortcut) stops at the deadline
+        left = None if deadline_s is None else deadline_s - (clock() - started)
         fix = self._planner.local_path_correction(
             origin,
             goal,
@@ -211,18 +213,21 @@ class RepairingMotionLayer:
             regions=self._regions(),
             old_path=path,
             deadline_s=left,
+            clock=clock,
         )
-        elapsed = time.perf_counter() - started
+        elapsed = clock() - started
         states = np.asarray(fix.path, dtype=np.float64)
         if fix.status != "EXACT_SOLUTION" or len(states) < 2:
-            return Correction("FAILED", old_cost=old_cost, time_s=elapsed)
-        return Correction("CORRECTED", states, float(fix.new_cost), old_cost, elapsed)
+            return Correction(
+                "FAILED", old_cost=old_cost, time_s=elapsed, message=fix.message, deadline_hit=fix.deadline_hit
+            )
+        return Correction("CORRECTED", states, float(fix.new_cost), old_cost, elapsed, fix.message, fix.deadline_hit)
 
     def prepare_replan(self, obstacles: Sequence[Obstacle]) -> None:
-        started = time.perf_counter()
+        started = time.process_time()
         self._add(obstacles)
         self._repair_pending()  # Algorithm 3 lines 1-5 (re-growth in replan, for the needed pairs only)
-        self._prepared_s += time.perf_counter() - started
+        self._prepared_s += time.process_time() - started
 
     def replan(
         self,
@@ -231,11 +236,11 @@ class RepairingMotionLayer:
         remaining: Sequence[int],
         deadline_s: float | None = None,
     ) -> int:
-        started = time.perf_counter()
+        started = time.process_time()
         soon = math.inf if deadline_s is None else started + max(0.0, deadline_s)
         self._add(obstacles)
         self._repair_pending()  # Algorithm 3 lines 1-5 (re-growth below, for the needed pairs only)
-        repaired = time.perf_counter()
+        repaired = time.process_time()
         # the robot may stand on any landmark of the trees (visited ones too): then no virtual one
         standing = coinciding_landmark(
             self.landmarks, robot_state, [k for k in range(len(self.landmarks)) if k != self._virtual]
@@ -249,7 +254,7 @@ class RepairingMotionLayer:
         phases: dict[str, Any] = {
             "deadline_s": deadline_s,
             "repair": repaired - started + self._prepared_s,
-            "virtual_landmark": time.perf_counter() - repaired,
+            "virtual_landmark": time.process_time() - repaired,
             "growth": 0.0,
             "checks": 0.0,
         }
@@ -268,11 +273,11 @@ class RepairingMotionLayer:
         # tour ends: going home first would only mean coming back), or the base when none is left
         goals = [int(k) for k in (remaining[:-1] if len(remaining) > 1 else remaining) if k != start]
         others = np.isin(needed, goals)
-        cap = time.perf_counter() + self.options.connect_time_s
+        cap = time.process_time() + self.options.connect_time_s
         connected = False
-        while (now := time.perf_counter()) < cap:
+        while (now := time.process_time()) < cap:
             costs = tree_pair_costs(self._planner)[np.ix_(needed, needed)]
-            phases["checks"] += time.perf_counter() - now
+            phases["checks"] += time.process_time() - now
             if np.all(np.isfinite(costs)):
                 connected = True
                 break
@@ -285,11 +290,11 @@ class RepairingMotionLayer:
                 )
                 break
             # up to the deadline exactly; past it (nowhere to go yet) in slices of 0.05 s
-            grow_started = time.perf_counter()
+            grow_started = time.process_time()
             self._expand(min(0.25, cap - now, soon - now if soon - now > 1e-3 else 0.05))
-            phases["growth"] += time.perf_counter() - grow_started
+            phases["growth"] += time.process_time() - grow_started
         phases["all_connected"] = connected
-        phases["total"] = time.perf_counter() - started + self._prepared_s
+        phases["total"] = time.process_time() - started + self._prepared_s
         self._prepared_s = 0.0
         self.replan_phases.append(phases)
         return start

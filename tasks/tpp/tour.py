@@ -5,10 +5,17 @@ the range sensor scans the TRUE world (:mod:`tasks.tpp.sensing`); the planner kn
 world's known obstacles and what the robot has reported.  When a seen obstacle the planner does
 not know meets the remaining current path (an *event*):
 
-1. local path correction (Algorithm 2) to the current goal; the robot stands still meanwhile
-   (its wait is the correction's CPU time);
+1. local path correction (Algorithm 2) to the current goal.  The robot does not stop for it: it
+   drives on along the part of its route known to be free (up to a robot diameter short of the
+   new obstacle), and the correction is planned from the point ``2 * wait_budget_s`` of driving
+   ahead (nearer when the free part is shorter).  The WHOLE correction (its local repair, bypass
+   edges, growth and shortcut: :func:`planners.local_correction.correct_path`) stops at
+   ``wait_budget_s`` of CPU time; the robot waits at the correction's start only for what the
+   correction took beyond the drive there (and when the free part is too short to drive at all:
+   it stops safely and waits).  Every such wait is recorded with its cause and why;
 2. if the corrected cost exceeds ``eta_d`` times the old one (Eq. 5.2) - or no correction was
-   found - global re-planning (Algorithm 3): the obstacle becomes permanent, all paths needed for
+   found within the budget - global re-planning (Algorithm 3), starting when the correction
+   ends: the obstacle becomes permanent, all paths needed for
    the remaining landmarks are repaired or re-planned with the robot as a virtual landmark, and
    the remaining tasks get a new task plan.  The virtual landmark is placed ahead of the robot on
    its corrected path, as far as it drives in a conservative prediction of the re-plan's
@@ -17,19 +24,18 @@ not know meets the remaining current path (an *event*):
    go, so the deadline is the longest it takes; a mean of earlier re-plans, used before, was
    0.07 s before one of 7 s) and by 80 % of the corrected path, so the robot keeps driving while
    the planner works.  The re-plan has a deadline: the time the robot needs to reach the virtual
-   landmark, or ``wait_budget_s`` when the robot stands still; the repair's re-growth of cut
-   pairs is bounded by it too (:mod:`tasks.tpp.repairing`).  When no correction was found
-   (the correction's growth stops at ``wait_budget_s``: the robot stands while it corrects), the
-   virtual landmark is placed the same way on the current route, which is still free up to
-   near the obstacle (a robot diameter short of the first contact); the robot stands only when
-   the obstacle is that close.  Past
+   landmark, or what is left of ``wait_budget_s`` when the robot stands still; the repair's
+   re-growth of cut pairs is bounded by it too (:mod:`tasks.tpp.repairing`).  When no correction
+   was found, the virtual landmark is placed the same way on the current route, which is still
+   free up to near the obstacle (a robot diameter short of the first contact); the robot stands
+   only when the obstacle is that close.  Past
    it the planner returns as soon as the robot has a path to some remaining landmark; the
    landmarks it could not connect yet stay tasks (``AnytimeTaskPlanner.pending``), the trees
    keep growing for them at ``pending_share`` planner seconds per simulated second while the
    robot drives, and the anytime task layer puts them back into the plan once connected (the
    thesis's robot stands still for the whole re-plan; this one only waits when it has nowhere
    to go, and at the end for landmarks still unconnected; every wait is recorded in ``waits``
-   with its cause, the longest in ``max_wait_s``);
+   with its cause and, in ``detail``, the planner times behind it; the longest in ``max_wait_s``);
 3. otherwise the robot follows the corrected path and the obstacle is forgotten (as in the
    thesis).
 
@@ -37,6 +43,12 @@ Between events the trees keep improving (anytime, Eq. 5.1): ``anytime_share`` se
 planner time per simulated second; when the robot reaches a landmark it takes the latest plan
 for the rest.  Policy ``from-scratch`` (baseline (a)) answers every event with a global re-plan
 at the robot's position, the robot stopped until it is done.
+
+Planner time is CPU time of this process (:data:`CLOCK`), charged in simulated time as it is
+spent: a job (a correction, a re-plan) that starts while an earlier one still runs in simulated
+time starts when that one ends.  Consecutive waits with no driving between them are one
+standstill (one record, its causes joined by ``+``).  Simulated time is exactly the driving
+time plus the waits.
 
 Every executed state and the segments between them are checked against the true world.
 """
@@ -68,6 +80,10 @@ __all__ = ["POLICIES", "TourEvent", "TourOptions", "TourResult", "collisions_in"
 
 POLICIES = ("da-tpp", "from-scratch")
 
+CLOCK = time.process_time
+"""The planner's time is CPU time of this process: what the robot's waits are charged from (the
+machine may be shared; wall-clock time would charge other processes' work to the planner)."""
+
 
 @dataclass(frozen=True)
 class TourOptions:
@@ -91,8 +107,9 @@ class TourOptions:
     anytime_share: float = 0.05
     """Planner seconds of tree expansion per simulated second of driving."""
     wait_budget_s: float = 0.5
-    """Deadline (s) of a global re-plan when the robot stands still (no local correction found);
-    past it the re-plan returns once the robot can go somewhere (see the module doc)."""
+    """The local-correction budget (CPU s): the whole correction stops at it, and the robot (which
+    drives on meanwhile) should never wait longer; also the deadline of a global re-plan when the
+    robot stands still (past it the re-plan returns once the robot can go somewhere)."""
     replan_deadline_s: float = 0.5
     """Longest deadline (s) of a global re-plan while the robot drives on its corrected path: the
     virtual landmark is placed at most this far ahead in driving time (see the module doc)."""
@@ -137,7 +154,7 @@ class TourEvent:
     ``pending_connected`` (landmarks left out by a deadline-limited re-plan back in the plan) or
     ``final_connect`` (the robot at the end of its plan, waiting for landmarks still unconnected)."""
     duration_s: float
-    """Planner CPU (wall-clock) time."""
+    """Planner CPU time (s, :data:`CLOCK`)."""
     detail: str = ""
 
 
@@ -162,9 +179,11 @@ class TourResult:
     """Longest time the robot stood still waiting for the planner."""
     waits: list[dict[str, Any]] = field(default_factory=list)
     """Every wait for the planner: ``time_s`` (simulated, when it began), ``duration_s``, ``cause``
-    (``local_correction``; ``global_replan_standing``: no correction, the robot stood during the
+    (``local_correction``: it reached the correction's start before the correction ended;
+    ``global_replan_standing``: no correction and no free route ahead, the robot stood during the
     re-plan; ``replan_from_scratch``; ``virtual_landmark``: it reached the virtual landmark before
-    the re-plan had finished; ``final_connect``)."""
+    the re-plan had finished; ``final_connect``; several joined by ``+`` for one standstill) and
+    ``detail`` (the planner times behind it: CPU, budget, deadline, why past it)."""
     replan_phases: list[dict[str, Any]] = field(default_factory=list)
     """Where the time of every global re-plan went, when the motion layer records it
     (:attr:`tasks.tpp.repairing.RepairingMotionLayer.replan_phases`)."""
@@ -261,7 +280,15 @@ class _Run:
         self.result = TourResult("RUNNING")
         self.sim_t = 0.0
         self.record_frames = frames
-        self.replan_done_at = -math.inf
+        self.busy_until = -math.inf
+        """Simulated time the planner's current job (a correction, a re-plan) ends at."""
+        self.busy_detail = ""
+        self.hold_left = math.inf
+        """Arc length along the current route to the point where the robot must wait until
+        ``hold_release`` (the start of a local correction still running; inf: no hold)."""
+        self.hold_release = -math.inf
+        self.hold_cause = ""
+        self.hold_detail = ""
         self.trees: list[Any] = []
         self.origin = 0
         """The landmark the current move started from (a virtual landmark after a re-plan)."""
@@ -275,10 +302,24 @@ class _Run:
     def _event(self, kind: str, duration: float, detail: str = "") -> None:
         self.result.events.append(TourEvent(self.sim_t, kind, duration, detail))
 
-    def _wait(self, seconds: float, cause: str) -> None:
-        self.result.waits.append({"time_s": self.sim_t, "duration_s": seconds, "cause": cause})
+    def _wait(self, seconds: float, cause: str, detail: str = "") -> None:
+        """The robot stands for ``seconds``; a wait right after another (no driving between) is
+        one standstill: it extends the previous record (its causes joined by ``+``)."""
+        if seconds <= 0:
+            return
+        waits = self.result.waits
+        last = waits[-1] if waits else None
+        if last is not None and abs(last["time_s"] + last["duration_s"] - self.sim_t) <= 1e-9:
+            last["duration_s"] += seconds
+            if last["cause"].split("+")[-1] != cause:
+                last["cause"] += "+" + cause
+            if detail:
+                last["detail"] = (last["detail"] + "; " if last["detail"] else "") + detail
+        else:
+            last = {"time_s": self.sim_t, "duration_s": seconds, "cause": cause, "detail": detail}
+            waits.append(last)
         self.sim_t += seconds
-        self.result.max_wait_s = max(self.result.max_wait_s, seconds)
+        self.result.max_wait_s = max(self.result.max_wait_s, last["duration_s"])
 
     def _frame(self, pos: FloatArray, route: FloatArray, plan: TourPlan, scan_ends: FloatArray | None) -> None:
         if not self.record_frames:
@@ -310,11 +351,11 @@ class _Run:
         """At the end of the plan with tasks still unconnected: expand (the robot waits) until
         they have paths or the motion layer's connect cap; the wait is recorded."""
         cap = float(getattr(getattr(self.motion, "options", None), "connect_time_s", 30.0))
-        started = time.perf_counter()
+        started = CLOCK()
         pending = anytime.pending
-        while anytime.pending and time.perf_counter() - started < cap:
-            anytime.improve(min(0.25, cap - (time.perf_counter() - started)))
-        took = time.perf_counter() - started
+        while anytime.pending and CLOCK() - started < cap:
+            anytime.improve(min(0.25, cap - (CLOCK() - started)))
+        took = CLOCK() - started
         self._wait(took, "final_connect")
         self._add_pending_time(took, anytime)
         self._event("final_connect", took, f"landmarks {pending}: {'connected' if not anytime.pending else 'none'}")
@@ -337,13 +378,13 @@ class _Run:
 
     def run(self) -> TourResult:
         opts = self.options
-        started = time.perf_counter()
+        started = CLOCK()
         first = self.motion.plan()
         anytime = AnytimeTaskPlanner(
             self.motion, AnytimeOptions(opts.eta_a, opts.engine, opts.task_time_s, opts.seed), base=0
         )
         plan = anytime.query(first)
-        self.result.initial_planning_time_s = time.perf_counter() - started
+        self.result.initial_planning_time_s = CLOCK() - started
         self.longest_query_s = float(plan.time_s)
         self._snapshot_trees()
         res = self.result
@@ -367,8 +408,10 @@ class _Run:
                 break
             at_goal = len(route) < 2 or float(np.linalg.norm(route[-1] - pos)) <= 1e-9
             if at_goal:
-                if self.sim_t < self.replan_done_at:
-                    self._wait(self.replan_done_at - self.sim_t, "virtual_landmark" if virtual_goal else "replan")
+                if self.sim_t < self.busy_until:
+                    cause = "virtual_landmark" if virtual_goal else "replan"
+                    self._wait(self.busy_until - self.sim_t, cause, self.busy_detail)
+                self.hold_left = math.inf
                 self.motion.finish_visit(goal)
                 if not virtual_goal:
                     res.executed_order.append(goal)
@@ -403,20 +446,27 @@ class _Run:
                 route, goal, virtual_goal = outcome
                 continue
             self._frame(pos, route, anytime.plan, scan.ends)
+            if self.hold_left <= 1e-9:
+                # at the start of a local correction still running (in simulated time): wait for it
+                if self.sim_t < self.hold_release:
+                    self._wait(self.hold_release - self.sim_t, self.hold_cause, self.hold_detail)
+                self.hold_left = math.inf
             before_pos = pos
-            pos, route, passed = _advance(route, self.step)
+            pos, route, passed = _advance(route, min(self.step, self.hold_left))
             executed.extend(p.copy() for p in passed)
+            if math.isfinite(self.hold_left):
+                self.hold_left -= path_length(np.vstack([before_pos[None], passed]))
             # the time actually driven (less than a step when the goal is reached): a wait at the
             # goal is not hidden in a full step
             dt = path_length(np.vstack([before_pos[None], passed])) / opts.speed
             self.sim_t += dt
             pending = anytime.pending
             share = opts.pending_share if pending else (opts.anytime_share if opts.anytime else 0.0)
-            if share > 0 and self.sim_t >= self.replan_done_at:
+            if share > 0 and self.sim_t >= self.busy_until:
                 before = anytime.replans
-                anytime_start = time.perf_counter()
+                anytime_start = CLOCK()
                 anytime.improve(share * dt)
-                took = time.perf_counter() - anytime_start
+                took = CLOCK() - anytime_start
                 if anytime.replans > before:
                     res.anytime_replans += 1
                     self._event("anytime_replan", took)
@@ -453,18 +503,50 @@ class _Run:
         indices: list[int],
         anytime: AnytimeTaskPlanner,
     ) -> tuple[FloatArray, int, bool] | None:
-        """One event: Eq. 5.2 between local correction and global re-planning; the new route."""
+        """One event: Eq. 5.2 between local correction and global re-planning; the new route.
+
+        The planner's work is charged in simulated time from its CPU time, and the robot drives
+        on meanwhile on the part of its route known to be free (up to a robot diameter short of
+        the new obstacles): the correction is planned from a point ``2 * wait_budget_s`` of
+        driving ahead (the robot waits there if the correction is not done by then) and stops at
+        its deadline, ``wait_budget_s`` of CPU; a global re-plan after it starts when it ends,
+        while the robot drives on to its virtual landmark.  When the free part is shorter, the
+        robot stands still at its end: the wait is recorded with its cause."""
         opts = self.options
         names = ",".join(o.name for o in obstacles)
         remaining = sorted(set(anytime.tasks or []) | ({goal} if goal < len(self.world.landmarks) else set()))
         corrected: FloatArray | None = None
+        delay = max(0.0, self.busy_until - self.sim_t)  # the planner still works on an earlier job
+        free = max(0.0, _free_prefix(route, obstacles, self.radius, self.spacing) - 2.0 * self.radius)
+        lead = 0.0  # arc length the robot drives ahead while the correction runs
+        spent = delay  # planner time (from now) until the global re-plan can start
+        correction_detail = ""
         if opts.policy == "da-tpp":
-            # the robot stands still while it corrects: at most the wait budget
-            correction = self.motion.correct(pos, self.origin, goal, route, obstacles, deadline_s=opts.wait_budget_s)
-            self._wait(correction.time_s, "local_correction")
+            lead = min(free, opts.speed * (delay + 2.0 * opts.wait_budget_s))
+            if lead <= 1e-9:
+                lead = 0.0
+            start_point, to_start = _point_at(route, lead) if lead > 0 else (pos.copy(), pos[None].copy())
+            rest = route_from(route, lead) if lead > 0 else route
+            correction = self.motion.correct(
+                start_point, self.origin, goal, rest, obstacles, deadline_s=opts.wait_budget_s
+            )
+            spent = delay + correction.time_s
             self._event("local_correction", correction.time_s, f"{names}: {correction.status}")
+            correction_detail = (
+                f"correction {correction.status} in {correction.time_s:.3f} s CPU "
+                f"(budget {opts.wait_budget_s:.3f} s; planner busy {delay:.3f} s before it; "
+                f"{lead / opts.speed if lead else 0.0:.3f} s of free route to drive)"
+                + (f"; deadline stopped its {correction.deadline_hit}" if correction.deadline_hit else "")
+            )
+            # the robot reaches the correction's start at lead / speed and waits there until it ends
+            self.hold_left = lead
+            self.hold_release = self.sim_t + spent
+            self.hold_cause = "local_correction"
+            self.hold_detail = correction_detail
+            self.busy_until = self.sim_t + spent
+            self.busy_detail = correction_detail
             if correction.status == "CORRECTED":
-                corrected = np.vstack([pos[None], correction.path[1:]])
+                corrected = np.vstack([to_start, correction.path[1:]])
                 if correction.new_cost <= opts.eta_d * correction.old_cost:
                     return corrected, goal, goal >= len(self.world.landmarks)  # the obstacle is forgotten
         # global re-planning (Algorithm 3) from a virtual landmark ahead of the robot: first the
@@ -472,34 +554,39 @@ class _Run:
         # ahead as the robot gets in the repair's time plus the predicted rest of the re-plan
         self.permanent.update(indices)
         tasks = [t for t in remaining if t != 0]
-        started = time.perf_counter()
+        started = CLOCK()
         self.motion.prepare_replan(obstacles)
-        repaired = time.perf_counter() - started
-        reach = opts.speed * (repaired + self._predicted_replan_s())
+        repaired = CLOCK() - started
+        # the robot leaves the correction's start (arc length ``lead``) when the correction ends
+        leaves_start = max(lead / opts.speed, spent)
+        target_t = spent + repaired + self._predicted_replan_s()
+        reach = lead + opts.speed * max(0.0, target_t - leaves_start)
         if corrected is not None:
-            ahead = min(reach, 0.8 * path_length(corrected))
+            ahead = min(reach, lead + 0.8 * (path_length(corrected) - lead))
             virtual, drive = _point_at(corrected, ahead)
         elif opts.policy == "da-tpp":
             # no correction: the current route is still free up to near the obstacle, so the
             # robot drives on along it (a robot diameter short of the first contact) meanwhile
-            ahead = min(reach, _free_prefix(route, obstacles, self.radius, self.spacing) - 2.0 * self.radius)
+            ahead = min(reach, free)
             virtual, drive = _point_at(route, ahead) if ahead > 1e-6 else (pos.copy(), pos[None].copy())
         else:  # baseline (a): the robot stops for the re-plan
+            ahead = 0.0
             virtual, drive = pos.copy(), pos[None].copy()
         moving = len(drive) >= 2 and float(np.linalg.norm(virtual - pos)) > 1e-9
-        # the robot drives to the virtual landmark meanwhile, or stands still for wait_budget_s
-        deadline = path_length(drive) / opts.speed if moving else opts.wait_budget_s
+        # the robot reaches the virtual landmark (time from now), or stands still for wait_budget_s
+        arrives = leaves_start + max(0.0, ahead - lead) / opts.speed
+        deadline = arrives - spent if moving else max(0.0, opts.wait_budget_s - spent)
         # the motion layer's share of the deadline: the task query after it needs time too, and
         # a slice of growth overruns its budget by up to ~50 ms (a connectivity check at its end)
         reserve = min(0.25 * deadline, 0.05 + 2.0 * self.longest_query_s)
         v = self.motion.replan(
             virtual, [], [*tasks, 0], deadline_s=deadline - repaired - reserve if opts.policy == "da-tpp" else None
         )
-        query_started = time.perf_counter()
+        query_started = CLOCK()
         anytime.start, anytime.tasks = v, [t for t in tasks if t != v]
         plan = anytime.query(self.motion.result())
-        self.longest_query_s = max(self.longest_query_s, time.perf_counter() - query_started)
-        duration = time.perf_counter() - started
+        self.longest_query_s = max(self.longest_query_s, CLOCK() - query_started)
+        duration = CLOCK() - started
         kind = "global_replan" if opts.policy == "da-tpp" else "replan_from_scratch"
         self._event(kind, duration, names)
         self.result.global_replan_total_s.append(duration)
@@ -508,9 +595,20 @@ class _Run:
         self.result.unreachable = sorted(set(self.result.unreachable) | set(plan.unreachable))
         if not plan.solved:
             return None
-        self.replan_done_at = self.sim_t + duration
+        phases = getattr(self.motion, "replan_phases", None)
+        connected = bool(phases[-1].get("all_connected", True)) if phases else True
+        self.busy_until = self.sim_t + spent + duration
+        self.busy_detail = (
+            f"global re-plan {duration:.3f} s CPU (deadline {max(0.0, deadline):.3f} s"
+            f"{'' if connected else '; past it until the robot had a path to a remaining task'})"
+            + (f" after {correction_detail}" if correction_detail else "")
+        )
         if not moving:
-            self._wait(duration, "global_replan_standing" if opts.policy == "da-tpp" else "replan_from_scratch")
+            # one standstill: the correction (and any earlier job still running), then the re-plan
+            self._wait(spent, "local_correction" if correction_detail else "replan", correction_detail)
+            cause = "global_replan_standing" if opts.policy == "da-tpp" else "replan_from_scratch"
+            self._wait(duration, cause, self.busy_detail)
+            self.hold_left = math.inf
             self.motion.finish_visit(v)
             self.origin = v
             nxt = plan.order[1]
@@ -518,6 +616,12 @@ class _Run:
             route = np.vstack([pos[None], plan.paths[(v, nxt)][1:]])
             return route, nxt, False
         return drive, v, True
+
+
+def route_from(route: FloatArray, distance: float) -> FloatArray:
+    """The rest of ``route`` from arc length ``distance`` (starting at that point)."""
+    _, rest, _ = _advance(route, distance)
+    return rest
 
 
 def run_tour(world: World, motion: MotionLayer, options: TourOptions | None = None, frames: bool = False) -> TourResult:
