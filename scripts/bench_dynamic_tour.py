@@ -210,8 +210,32 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
             for c in causes
         },
         "from_scratch_collisions": sum(r["from_scratch"]["collisions"] for r in runs),
+        "local_corrections_failed": sum(
+            e["kind"] == "local_correction" and e["detail"].endswith("FAILED") for r in runs for e in r["events"]
+        ),
+        "waits": len(waits),
+        "waits_over_budget": sum(w["duration_s"] > correction_budget for w in waits),
+        "waits_over_budget_without_detail": sum(
+            w["duration_s"] > correction_budget and not w.get("detail") for w in waits
+        ),
+        "longest_waits": [
+            {"world": r["world"], "seed": r["seed"], **w}
+            for r, w in sorted(((r, w) for r in runs for w in r.get("waits", [])), key=lambda rw: -rw[1]["duration_s"])[
+                :5
+            ]
+        ],
     }
     return {"medians": med, "targets": targets, "numbers": numbers}
+
+
+def summarise_by_world(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[str, Any]:
+    """:func:`summarise` over all runs, plus its targets and numbers per kind of world (office, clutter)."""
+    out = summarise(all_runs, correction_budget)
+    kinds: dict[str, list[dict[str, Any]]] = {}
+    for run in all_runs:
+        kinds.setdefault("office" if str(run["world"]).startswith("office") else "clutter", []).append(run)
+    out["by_world"] = {kind: summarise(rows, correction_budget) for kind, rows in sorted(kinds.items())}
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -270,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.summarise:
         path = Path(args.summarise)
         data = json.loads(path.read_text(encoding="utf-8"))
-        data.update(summarise(data["runs"], args.correction_budget))
+        data.update(summarise_by_world(data["runs"], args.correction_budget))
         path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         _print_summary(data)
         return 0
@@ -319,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         runs.append(row)
         if args.json:  # a crash loses one run at most
             Path(args.json).write_text(json.dumps(out) + "\n", encoding="utf-8")
-    out.update(summarise(runs, args.correction_budget))
+    out.update(summarise_by_world(runs, args.correction_budget))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     _print_summary(out)
@@ -338,6 +362,8 @@ def _print_summary(out: dict[str, Any]) -> None:
         {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out["medians"].items() if k != "from_scratch"},
     )
     print("targets:", out["targets"])
+    for kind, part in out.get("by_world", {}).items():
+        print(f"{kind}: {part['numbers'].get('runs')} runs; targets: {part['targets']}")
 
 
 if __name__ == "__main__":
