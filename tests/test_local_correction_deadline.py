@@ -15,7 +15,7 @@ from ompl_ext.multigoal import make_disc_problem
 from planners.local_correction import CHECK_CHUNK, _edges_valid_until
 from planners.multi_trrt_star import MultiTrrtStar
 from robots.disc_robot import signed_distance_2d
-from robots.world import world_from_dict
+from robots.world_file import world_from_dict
 from tasks.world_events import obstacle_region
 
 MARKS = [[2, 2], [18, 18], [2, 18], [18, 2]]
@@ -82,13 +82,11 @@ def _free(obstacles: list[Any], states: np.ndarray, radius: float = 0.3) -> bool
 
 @pytest.mark.parametrize("seed", [3, 4])
 def test_a_correction_past_its_deadline_says_which_step_it_stopped(seed: int) -> None:
-    from robots.world import world_from_dict as wfd
-
     planner, problem, world = _planner(seed)
     old = planner.result().path(0, 1)
     robot = old[max(1, len(old) // 5)]
     middle = old[len(old) // 2]
-    blocker = wfd(
+    blocker = world_from_dict(
         {
             "bounds": {"low": [0, 0], "high": [20, 20]},
             "obstacles": [{"type": "box", "center": middle.tolist(), "size": [3.0, 3.0], "name": "blocker"}],
