@@ -277,6 +277,11 @@ def main(argv: list[str] | None = None) -> int:
         help="clutter variants (seeds 0..N-1, clutter25_100 and clutter20_50 alternating), "
         "interleaved with the office ones",
     )
+    parser.add_argument(
+        "--office-first",
+        action="store_true",
+        help="with --office-runs/--clutter-runs: every office variant before the clutter ones (not interleaved)",
+    )
     parser.add_argument("--max-nodes", type=int, default=0, help="Multi-T-RRT* max_nodes (pruning N_max)")
     parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run in this process")
@@ -305,10 +310,11 @@ def main(argv: list[str] | None = None) -> int:
         office_n, clutter_n = args.office_runs or 0, args.clutter_runs or 0
         office_list = [("office", k) for k in range(office_n)]
         clutter_list = [("clutter20_50" if k % 2 else "clutter25_100", k) for k in range(clutter_n)]
-        # interleaved in proportion, so that a run stopped early still covers both kinds
-        keyed = [(k / max(1, office_n), 0, w) for k, w in enumerate(office_list)]
-        keyed += [(k / max(1, clutter_n), 1, w) for k, w in enumerate(clutter_list)]
-        worlds = [w for _, _, w in sorted(keyed)]
+        # interleaved in proportion (so that a run stopped early still covers both kinds), or
+        # every office variant first
+        keyed = [(0.0 if args.office_first else k / max(1, office_n), 0, k, w) for k, w in enumerate(office_list)]
+        keyed += [(1.0 if args.office_first else k / max(1, clutter_n), 1, k, w) for k, w in enumerate(clutter_list)]
+        worlds = [w for *_, w in sorted(keyed)]
     else:
         for k in range(count):
             office = args.worlds == "office" or k % 10 < 7
