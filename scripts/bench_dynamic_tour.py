@@ -17,7 +17,10 @@ Speed and sensor scale with the world (speed 1.5 % of the extent per second: the
 correction median <= 50 ms; global re-plan mean <= 0.3 x the initial planning time and <= 0.3 x
 re-planning from scratch; executed length <= 1.10 x hindsight (median) and shorter than (a)'s
 (median); zero collisions; every reachable landmark visited; the robot never waits longer than
-the local-correction budget.  Times are wall clock on a shared machine: compare within a run.
+the local-correction budget.  Planner times are CPU time of the worker process
+(``time.process_time``: the simulated waits are charged from it, and the machine is shared);
+compare within a run.  ``--office-runs N --clutter-runs M`` interleaves N office and M clutter
+variants (the issue's "office world AND generated worlds").
 
 A DA-TPP global re-plan has a deadline (the robot drives to its virtual landmark meanwhile,
 ``--replan-deadline``) and may leave landmarks it has not connected yet to the growth while the
@@ -207,8 +210,32 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
             for c in causes
         },
         "from_scratch_collisions": sum(r["from_scratch"]["collisions"] for r in runs),
+        "local_corrections_failed": sum(
+            e["kind"] == "local_correction" and e["detail"].endswith("FAILED") for r in runs for e in r["events"]
+        ),
+        "waits": len(waits),
+        "waits_over_budget": sum(w["duration_s"] > correction_budget for w in waits),
+        "waits_over_budget_without_detail": sum(
+            w["duration_s"] > correction_budget and not w.get("detail") for w in waits
+        ),
+        "longest_waits": [
+            {"world": r["world"], "seed": r["seed"], **w}
+            for r, w in sorted(((r, w) for r in runs for w in r.get("waits", [])), key=lambda rw: -rw[1]["duration_s"])[
+                :5
+            ]
+        ],
     }
     return {"medians": med, "targets": targets, "numbers": numbers}
+
+
+def summarise_by_world(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[str, Any]:
+    """:func:`summarise` over all runs, plus its targets and numbers per kind of world (office, clutter)."""
+    out = summarise(all_runs, correction_budget)
+    kinds: dict[str, list[dict[str, Any]]] = {}
+    for run in all_runs:
+        kinds.setdefault("office" if str(run["world"]).startswith("office") else "clutter", []).append(run)
+    out["by_world"] = {kind: summarise(rows, correction_budget) for kind, rows in sorted(kinds.items())}
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -237,6 +264,24 @@ def main(argv: list[str] | None = None) -> int:
         default=0.5,
         help="longest deadline (s) of a DA-TPP global re-plan while the robot drives (TourOptions.replan_deadline_s)",
     )
+    parser.add_argument(
+        "--office-runs",
+        type=int,
+        default=None,
+        help="office variants (seeds 0..N-1); with --clutter-runs instead of --runs/--worlds, interleaved",
+    )
+    parser.add_argument(
+        "--clutter-runs",
+        type=int,
+        default=None,
+        help="clutter variants (seeds 0..N-1, clutter25_100 and clutter20_50 alternating), "
+        "interleaved with the office ones",
+    )
+    parser.add_argument(
+        "--office-first",
+        action="store_true",
+        help="with --office-runs/--clutter-runs: every office variant before the clutter ones (not interleaved)",
+    )
     parser.add_argument("--max-nodes", type=int, default=0, help="Multi-T-RRT* max_nodes (pruning N_max)")
     parser.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run in this process")
@@ -254,18 +299,31 @@ def main(argv: list[str] | None = None) -> int:
     if args.summarise:
         path = Path(args.summarise)
         data = json.loads(path.read_text(encoding="utf-8"))
-        data.update(summarise(data["runs"], args.correction_budget))
+        data.update(summarise_by_world(data["runs"], args.correction_budget))
         path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         _print_summary(data)
         return 0
 
     count = args.runs or (2 if args.quick else 50)
+    worlds: list[tuple[str, int]] = []
+    if args.office_runs is not None or args.clutter_runs is not None:
+        office_n, clutter_n = args.office_runs or 0, args.clutter_runs or 0
+        office_list = [("office", k) for k in range(office_n)]
+        clutter_list = [("clutter20_50" if k % 2 else "clutter25_100", k) for k in range(clutter_n)]
+        # interleaved in proportion (so that a run stopped early still covers both kinds), or
+        # every office variant first
+        keyed = [(0.0 if args.office_first else k / max(1, office_n), 0, k, w) for k, w in enumerate(office_list)]
+        keyed += [(1.0 if args.office_first else k / max(1, clutter_n), 1, k, w) for k, w in enumerate(clutter_list)]
+        worlds = [w for *_, w in sorted(keyed)]
+    else:
+        for k in range(count):
+            office = args.worlds == "office" or k % 10 < 7
+            worlds.append(("office" if office else ("clutter20_50" if k % 2 else "clutter25_100"), k))
     items = []
-    for k in range(count):
-        office = args.worlds == "office" or k % 10 < 7
+    for name, k in worlds:
         items.append(
             {
-                "world": "office" if office else ("clutter20_50" if k % 2 else "clutter25_100"),
+                "world": name,
                 "world_seed": k,
                 "seed": k + 1,
                 "landmarks": args.landmarks,
@@ -291,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
         runs.append(row)
         if args.json:  # a crash loses one run at most
             Path(args.json).write_text(json.dumps(out) + "\n", encoding="utf-8")
-    out.update(summarise(runs, args.correction_budget))
+    out.update(summarise_by_world(runs, args.correction_budget))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     _print_summary(out)
@@ -310,6 +368,8 @@ def _print_summary(out: dict[str, Any]) -> None:
         {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out["medians"].items() if k != "from_scratch"},
     )
     print("targets:", out["targets"])
+    for kind, part in out.get("by_world", {}).items():
+        print(f"{kind}: {part['numbers'].get('runs')} runs; targets: {part['targets']}")
 
 
 if __name__ == "__main__":
