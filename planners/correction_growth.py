@@ -14,6 +14,13 @@ inside the changed regions grown by a few steps, or uniform.  After each new nod
 and the robot's side within the neighbour radius are tried (one edge batch); the first
 collision-free edge closes the path robot -> robot's side -> bridge -> merged tree -> goal.
 Every edge of it is either a valid tree edge or checked here.
+
+An event that cuts the old path in several places leaves valid nodes between the cuts that
+belong to neither side.  When a new node reaches one of them by a checked edge, that node's
+whole component (merged from there, :func:`~planners.local_correction.merge_pair_trees`) is
+hung below the new node in one operation (:meth:`planners.tree_store.Forest.add_subtree_bulk`)
+and the robot is tried from every absorbed node, so the growth need not re-grow across it
+(bench_repair's maze1_100 seed 0 event 1 failed for that reason before; 58-60 ms with it).
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from planners.insertion import SearchContext, insert_state
 from planners.local_correction import MergedTree, merge_pair_trees
+from planners.tree_store import Forest
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -116,6 +124,15 @@ def grow_to_robot(
             )
             side_pos = side_tree.forest.positions[: side_tree.forest.used]
     side_kd = cKDTree(side_pos) if len(side_pos) else None
+    # the nodes between two cuts: unreached by the merge from the goal and not on the robot's
+    # side either (an event that cuts the old path in several places leaves such components);
+    # the growth absorbs a component when it touches it, so it need not grow across it
+    middle = side.copy()
+    if side_tree is not None:
+        middle[side_tree.source_slot[side_tree.source_slot >= 0]] = False
+    middle_slots = np.flatnonzero(middle)
+    middle_kd = cKDTree(forest.positions[middle_slots]) if middle_slots.size else None
+    absorbed = np.zeros(forest.used, dtype=bool)
     # the frontier: the robot side's nodes nearest to the merged tree (refreshed as it grows)
     frontier = side_pos
     frontier_at = -1
@@ -158,21 +175,30 @@ def grow_to_robot(
         slot = added.get(0)
         if slot is None:
             continue
-        # try the robot and its side of the cut within the neighbour radius (one batch)
         radius = sub.radius(0)
-        cands: list[int] = [-1] if np.linalg.norm(robot - q_new) <= radius else []
-        if side_kd is not None:
-            cands += sorted(side_kd.query_ball_point(q_new, radius))
-        if not cands:
+        new_slots = [slot]
+        if middle_kd is not None:
+            touched = _touch_middle(ctx, q_new, radius, middle_kd, middle_slots, absorbed)
+            if touched >= 0:
+                comp = merge_pair_trees(
+                    forest,
+                    ctx.connections,
+                    trees[0],
+                    trees[-1],
+                    bad_nodes,
+                    bad_edges,
+                    bypass,
+                    root_slot=touched,
+                    via_trees=trees,
+                )
+                new_slots += _absorb(ctx, mforest, slot, comp, absorbed)
+        # try the robot and its side of the cut within the neighbour radius (one batch)
+        closed = _close(ctx, mforest, np.array(new_slots, dtype=np.intp), robot, radius, side_kd, side_pos)
+        if closed is None:
             continue
-        ends = np.array([robot if c < 0 else side_pos[c] for c in cands])
-        ok = ctx.edges_valid(np.repeat(q_new[None], len(ends), axis=0), ends)
-        hits = np.flatnonzero(ok)
-        if hits.size == 0:
-            continue
+        slot, w = closed
         goal_part = mforest.positions[mforest.path_to_root(slot)]
-        w = cands[int(hits[0])]
-        if w < 0 or np.linalg.norm(robot - q_new) <= 1e-12:
+        if w < 0 or np.linalg.norm(robot - mforest.positions[slot]) <= 1e-12:
             states = np.vstack([robot[None], goal_part])
         else:
             assert side_tree is not None
@@ -186,3 +212,101 @@ def grow_to_robot(
             clock() - started,
         )
     return GrowthOutcome(None, iterations, mforest.node_count - nodes_before, clock() - started)
+
+
+CLOSE_CANDIDATES = 64
+"""Edges checked at most per attempt to close the path (cheapest first)."""
+
+
+def _touch_middle(
+    ctx: SearchContext,
+    q_new: FloatArray,
+    radius: float,
+    middle_kd: cKDTree,
+    middle_slots: IntArray,
+    absorbed: NDArray[np.bool_],
+) -> int:
+    """The nearest node between the cuts, not yet absorbed, that ``q_new`` reaches by a
+    collision-free edge within ``radius`` (-1: none)."""
+    hits = np.asarray(middle_kd.query_ball_point(q_new, radius), dtype=np.intp)
+    if hits.size == 0:
+        return -1
+    slots = middle_slots[hits]
+    slots = slots[~absorbed[slots]]
+    if slots.size == 0:
+        return -1
+    pos = ctx.forest.positions[slots]
+    order = np.argsort(np.linalg.norm(pos - q_new, axis=1))[:CLOSE_CANDIDATES]
+    ok = ctx.edges_valid(np.repeat(q_new[None], len(order), axis=0), pos[order])
+    found = np.flatnonzero(ok)
+    return int(slots[order[found[0]]]) if found.size else -1
+
+
+def _absorb(ctx: SearchContext, mforest: Forest, at: int, comp: MergedTree, absorbed: NDArray[np.bool_]) -> list[int]:
+    """Hang the component ``comp`` (a tree rooted at the touched node) below merged slot ``at``
+    (the new node, whose edge to the touched node was checked) in one bulk operation; returns
+    the new merged slots."""
+    cforest = comp.forest
+    root = cforest.roots[0]
+    order = cforest.subtree(root)  # parents first
+    local = np.full(cforest.used, -1, dtype=np.intp)
+    local[order] = np.arange(len(order))
+    parents = np.where(cforest.parents[order] >= 0, local[np.maximum(cforest.parents[order], 0)], -1)
+    e = float(ctx.cost.segments(mforest.positions[at][None], cforest.positions[root][None])[0])
+    edges = cforest.edge_costs[order].copy()
+    edges[0] = e
+    costs = mforest.costs[at] + e + cforest.costs[order]
+    slots = mforest.add_subtree_bulk(0, at, cforest.positions[order], parents, edges, cforest.state_costs[order], costs)
+    src = comp.source_slot[order]
+    absorbed[src[src >= 0]] = True
+    # the merge keeps one copy of a connection state: its twins (the same state in the other
+    # trees) are absorbed with it, or a later touch of a twin would absorb the component again
+    a, b, _, _ = ctx.connections.arrays()
+    for _ in range(4):
+        hit = absorbed[a] != absorbed[b]
+        if not np.any(hit):
+            break
+        absorbed[a[hit]] = True
+        absorbed[b[hit]] = True
+    return list(slots.tolist())
+
+
+def _close(
+    ctx: SearchContext,
+    mforest: Forest,
+    slots: IntArray,
+    robot: FloatArray,
+    radius: float,
+    side_kd: cKDTree | None,
+    side_pos: FloatArray,
+) -> tuple[int, int] | None:
+    """A collision-free edge from one of the merged ``slots`` to the robot (-1) or to a node of
+    the robot's side within ``radius``, cheapest first: (merged slot, side row) or None."""
+    pos = mforest.positions[slots]
+    pairs_m: list[IntArray] = []
+    pairs_w: list[IntArray] = []
+    near_robot = np.flatnonzero(np.linalg.norm(pos - robot, axis=1) <= radius)
+    pairs_m.append(near_robot)
+    pairs_w.append(np.full(len(near_robot), -1, dtype=np.intp))
+    if side_kd is not None:
+        for k, hits in enumerate(side_kd.query_ball_point(pos, radius)):
+            if hits:
+                pairs_m.append(np.full(len(hits), k, dtype=np.intp))
+                pairs_w.append(np.asarray(sorted(hits), dtype=np.intp))
+    rows = np.concatenate(pairs_m)
+    ws = np.concatenate(pairs_w)
+    if rows.size == 0:
+        return None
+    ends = np.repeat(robot[None, :], len(ws), axis=0)  # -1: the robot itself (side_pos may be empty)
+    on_side = ws >= 0
+    ends[on_side] = side_pos[ws[on_side]]
+    if len(slots) > 1:  # several candidates (an absorbed component): the cheapest first
+        through = mforest.costs[slots[rows]] + np.linalg.norm(ends - pos[rows], axis=1)
+        order = np.argsort(through, kind="stable")[:CLOSE_CANDIDATES]
+        rows, ws, ends = rows[order], ws[order], ends[order]
+    ok = ctx.edges_valid(pos[rows], ends)
+    hits = np.flatnonzero(ok)
+    if hits.size == 0:
+        return None
+    h = int(hits[0])
+    return int(slots[rows[h]]), int(ws[h])

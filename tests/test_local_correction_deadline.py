@@ -112,3 +112,32 @@ def test_a_correction_past_its_deadline_says_which_step_it_stopped(seed: int) ->
         assert late.grow_iterations == 0  # the growth never started past the deadline
     if full.status == "EXACT_SOLUTION":
         assert _free(everything, full.path)
+
+
+def test_two_cuts_of_the_old_path_are_corrected_through_the_nodes_between_them() -> None:
+    """Obstacles that cut the old path in two places leave valid nodes between the cuts that
+    belong to neither side.  Here the merge alone reaches the robot (an open world); the case
+    that needs the growth to absorb them (maze1_100 seed 0 event 1 of bench_repair, which failed
+    without it) is measured by that benchmark, not here: this is the no-regression check."""
+    planner, problem, world = _planner(5)
+    old = planner.result().path(0, 1)
+    dense = np.vstack([a + np.linspace(0.0, 1.0, 50)[:-1, None] * (b - a) for a, b in itertools.pairwise(old)])
+    robot = dense[len(dense) // 10]
+    cuts = [dense[int(len(dense) * f)] for f in (0.35, 0.7)]
+    blocker = world_from_dict(
+        {
+            "bounds": {"low": [0, 0], "high": [20, 20]},
+            "obstacles": [
+                {"type": "box", "center": c.tolist(), "size": [1.2, 1.2], "name": f"cut{i}"} for i, c in enumerate(cuts)
+            ],
+        }
+    ).obstacles
+    problem.checker.add_obstacles(list(blocker))
+    regions = np.stack([obstacle_region(o, 0.3 + 1e-6) for o in blocker])
+    everything = [*world.obstacles, *blocker]
+    assert not _free(everything, old)  # the old path is cut
+    fixed = planner.local_path_correction(0, 1, robot, regions=regions, old_path=old)
+    assert fixed.status == "EXACT_SOLUTION", fixed.message
+    np.testing.assert_allclose(fixed.path[0], robot)
+    np.testing.assert_allclose(fixed.path[-1], MARKS[1])
+    assert _free(everything, fixed.path)
