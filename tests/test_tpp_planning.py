@@ -131,6 +131,21 @@ def test_base_planner_attaches_the_path_of_every_move() -> None:
     assert plan_length(plan) == pytest.approx(plan.cost)
 
 
+def test_a_tour_with_every_task_unreachable_stays_at_the_base() -> None:
+    # base 0 reaches no landmark: the plan is (0, 0), every task reported unreachable, no motion
+    marks = np.array([[0.0, 0.0], [5.0, 0.0], [5.0, 5.0]])
+    costs = np.full((3, 3), np.inf)
+    np.fill_diagonal(costs, 0.0)
+    costs[1, 2] = costs[2, 1] = 5.0
+    paths = {(1, 2): marks[[1, 2]], (2, 1): marks[[2, 1]]}
+    result = MultiGoalResult(marks, costs, paths, "APPROXIMATE_SOLUTION")
+    plan = plan_tour(result, engine="auto")
+    assert plan.solved and plan.order == (0, 0) and set(plan.unreachable) == {1, 2}
+    assert list(plan.paths) == plan.moves() == [(0, 0)]
+    np.testing.assert_array_equal(plan.paths[(0, 0)], marks[[0, 0]])
+    assert plan_length(plan) == 0.0
+
+
 def test_bad_input_gives_clear_errors(monkeypatch: pytest.MonkeyPatch) -> None:
     costs = _instance(4, 0)
     with pytest.raises(UnknownNameError, match="available: auto"):

@@ -23,7 +23,7 @@ import numpy as np
 
 from ompl_ext.multigoal import MultiGoalResult
 from robots.errors import InvalidInputError
-from tasks.tpp.base_planner import plan_tour
+from tasks.tpp.base_planner import move_paths, plan_tour
 from tasks.tpp.engines import ENGINES
 from tasks.tpp.motion import MotionLayer
 from tasks.tpp.problem import FloatArray, TourPlan, tour_cost
@@ -151,10 +151,10 @@ class AnytimeTaskPlanner:
                 self.plan = candidate
             elif self.plan.solved:
                 # keep the order; its moves now have cheaper paths
-                self.plan = replace(self.plan, cost=current, paths={m: result.paths[m] for m in self.plan.moves()})
+                self.plan = replace(self.plan, cost=current, paths=move_paths(result, self.plan))
         elif self.plan.solved:
             current = tour_cost(costs, self.plan.order)
-            self.plan = replace(self.plan, cost=current, paths={m: result.paths[m] for m in self.plan.moves()})
+            self.plan = replace(self.plan, cost=current, paths=move_paths(result, self.plan))
         self._record(result)
         return changed
 

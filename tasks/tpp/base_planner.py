@@ -17,7 +17,7 @@ from ompl_ext.multigoal import MultiGoalResult
 from tasks.tpp.engines import solve_tour
 from tasks.tpp.problem import FloatArray, TourPlan, TourProblem
 
-__all__ = ["path_length", "plan_length", "plan_tour", "tour_problem"]
+__all__ = ["move_paths", "path_length", "plan_length", "plan_tour", "tour_problem"]
 
 
 def tour_problem(
@@ -52,13 +52,26 @@ def plan_tour(
     plan = solve_tour(problem, engine, time_limit, seed)
     if not plan.solved:
         return plan
+    return replace(plan, paths=move_paths(result, plan))
+
+
+def move_paths(result: MultiGoalResult, plan: TourPlan) -> dict[tuple[int, int], FloatArray]:
+    """The motion path of every move of ``plan`` from ``result``.
+
+    A move from a landmark to itself (the tour ``(base, base)`` of a problem whose every task is
+    unreachable) is the landmark's state twice: no motion, and no entry in the result's paths.
+    """
     paths: dict[tuple[int, int], FloatArray] = {}
     for i, j in plan.moves():
+        if i == j:
+            here = np.asarray(result.landmarks[i], dtype=np.float64)
+            paths[(i, j)] = np.vstack([here, here])
+            continue
         states = result.path(i, j)
         if states is None:  # the cost matrix and the path table come from one result
             raise AssertionError(f"result has a cost but no path for move {i} -> {j}")
         paths[(i, j)] = states
-    return replace(plan, paths=paths)
+    return paths
 
 
 def path_length(states: FloatArray) -> float:
