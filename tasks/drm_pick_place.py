@@ -265,11 +265,12 @@ def run_pick_place(
         bound: FloatArray,
         in_danger: bool,
         lead: int | None = None,
-    ) -> FloatArray | None:
+    ) -> tuple[FloatArray, bool] | None:
         """A configuration reached by a straight move that stays clear of the box along its
         predicted motion, and stays clear at rest there, for ``check_horizon`` s; candidates:
         home, tool lifts (:func:`lifts`), the nearest roadmap nodes outside the volume the box
-        sweeps over ``horizon`` s and seeded local moves.  None when no move is hit later than
+        sweeps over ``horizon`` s and seeded local moves; with whether it is clear (False: the
+        ranking rules' choice, hit later than staying put).  None when no move is hit later than
         staying put.  ``q``: where the move starts, ``lead`` control periods from now
         (:func:`first_hit`)."""
         margin = opts.time_margin + opts.turn_allowance * bound * opts.horizon
@@ -311,7 +312,7 @@ def run_pick_place(
             hit_at: list[float] = []
             hit = first_hit(np.vstack([q, target]), centre, velocity, bound, lead, hit_at if opts.delay_aware else None)
             if math.isinf(hit) and leaves:
-                return np.asarray(target, dtype=np.float64)
+                return np.asarray(target, dtype=np.float64), True
             if math.isinf(hit):
                 clear_inside = target if clear_inside is None else clear_inside
                 continue
@@ -320,7 +321,7 @@ def run_pick_place(
             if hit_at and (hit_at[-1], len(hit_at)) < leave_key:
                 leave, leave_key = target, (hit_at[-1], float(len(hit_at)))
         if clear_inside is not None:
-            return np.asarray(clear_inside, dtype=np.float64)
+            return np.asarray(clear_inside, dtype=np.float64), True
         immediate = opts.delay_aware and best is not None and best_hit <= opts.rollout_period + 1e-9
         _log.debug(
             "no clear escape at %s (%d moves tried); the latest hit %.3f s%s",
@@ -330,8 +331,8 @@ def run_pick_place(
             f", leaving after {leave_key[0]:.3f} s ({leave_key[1]:.0f} states hit)" if immediate else "",
         )
         if immediate and leave is not None:
-            return np.asarray(leave, dtype=np.float64)
-        return None if best is None else np.asarray(best, dtype=np.float64)
+            return np.asarray(leave, dtype=np.float64), False
+        return None if best is None else (np.asarray(best, dtype=np.float64), False)
 
     fastest = np.zeros(3)  # the largest speed bound sensed so far (per axis, m/s)
     query_costs: list[float] = []  # recent query and escape search times (clock), for the leads
@@ -341,13 +342,72 @@ def run_pick_place(
         costs.append(cost)
         del costs[:-10]
 
-    def lead_now(extra: float) -> int | None:
-        """The start of a path checked now (control periods from the sensing): the charged
-        computation time, or the elapsed one plus ``extra`` s; None without ``delay_aware``."""
+    rounds = 0  # searches finished this camera cycle (the fixed charge: ``compute_time`` each)
+
+    def lead_now(extra: float, done: bool = False) -> int | None:
+        """The start of a path checked now (control periods from the sensing): the elapsed
+        computation plus ``extra`` s (measured clock), or the charge of the finished searches
+        plus the one under way (fixed charge; ``done``: none under way); None without
+        ``delay_aware``."""
         if not opts.delay_aware:
             return None
-        spent = opts.compute_time if opts.compute_time is not None else clock() - t0 + extra
+        if opts.compute_time is not None:
+            assumed = opts.compute_time
+            if rounds == 0 and opts.assumed_compute_time is not None:
+                assumed = opts.assumed_compute_time
+            spent = rounds * opts.compute_time + (0.0 if done else assumed)
+        else:
+            spent = clock() - t0 + extra
         return max(1, math.ceil(spent / opts.control_period - 1e-9))
+
+    def charged() -> float:
+        """The computation time of this camera cycle so far (s; the fixed charge per search)."""
+        return clock() - t0 if opts.compute_time is None else rounds * opts.compute_time
+
+    def search(
+        q: FloatArray,
+        centre: FloatArray,
+        velocity: FloatArray,
+        bound: FloatArray,
+        in_danger: bool,
+        may_wait: bool,
+        roadmap_alone: bool,
+    ) -> tuple[FloatArray | None, FloatArray, str, bool, int | None, str]:
+        """One search: the DRM query to the goal, checked (:func:`timed_clear`) from where the arm
+        will be when it ends (delay-aware), else (unless ``may_wait``) an escape.  Returns the
+        path to execute (None: nothing to go to), the checked polyline (its first row: where it
+        starts), its check (``clear`` or ``ranked``), whether it is an escape, the start it
+        assumed (control periods from the sensing) and the query status."""
+        if roadmap_alone:  # no time for the fallback planner: the roadmap, else escape
+            drm.options = replace(roadmap_only, fallback=False)
+        # delay-aware: the new path starts where the old motion has taken the arm by the
+        # time the computation ends (the query from there, its check from that state)
+        lead = lead_now(opts.check_slack + _median(query_costs, 0.01))
+        q_start = q if lead is None else predicted_state(lead).position
+        started = clock()
+        new = drm.query(q_start, goals[goal_index])
+        remember(query_costs, clock() - started)
+        drm.options = roadmap_only
+        lead = lead_now(opts.check_slack)
+        if new.ok and timed_clear(new.path, centre, velocity, bound, lead):
+            out.fallbacks += int(new.fallback)
+            return (new.path[1:] if len(new.path) > 1 else new.path), new.path, "clear", False, lead, new.status
+        if may_wait:
+            return None, q[None], "clear", False, lead, new.status
+        # the goal is out of reach now and the box is coming (or the arm is moving and would
+        # have to stop in its way): escape, do not wait
+        started = clock()
+        lead = lead_now(opts.check_slack + _median(escape_costs, 0.02))
+        q_start = q if lead is None else predicted_state(lead).position
+        found = escape(q_start, centre, velocity, bound, in_danger, lead)
+        remember(escape_costs, clock() - started)
+        if found is None:
+            if in_danger:
+                out.unescaped += 1
+            return None, q[None], "clear", False, lead, new.status
+        out.escapes += 1
+        target, clear = found
+        return target[None], np.vstack([q_start, target]), "clear" if clear else "ranked", True, lead, new.status
 
     goals = [scene.place, scene.pick]
     goal_index = 0
@@ -401,58 +461,60 @@ def run_pick_place(
             if blocked and pending is None:
                 sensed = Obstacle(box.name, grown.shape, pose_at_centre(centre))
                 drm.set_obstacles([sensed], dynamic_checker=sensed_dynamic)
-                path: FloatArray | None = None
-                is_escape = False
-                if in_danger:  # no time for the fallback planner: the roadmap, else escape
-                    drm.options = replace(roadmap_only, fallback=False)
-                # delay-aware: the new path starts where the old motion has taken the arm by the
-                # time the computation ends (the query from there, its check from that state)
-                lead = lead_now(opts.check_slack + _median(query_costs, 0.01))
-                q_start = q if lead is None else predicted_state(lead).position
-                started = clock()
-                new = drm.query(q_start, goals[goal_index])
-                remember(query_costs, clock() - started)
-                drm.options = roadmap_only
-                lead = lead_now(opts.check_slack)
-                if new.ok and timed_clear(new.path, centre, velocity, bound, lead):
-                    out.fallbacks += int(new.fallback)
-                    path = new.path[1:] if len(new.path) > 1 else new.path
-                    checked = new.path
-                elif in_danger or not waiting:
-                    # the goal is out of reach now and the box is coming (or the arm is moving
-                    # and would have to stop in its way): escape, do not wait
-                    started = clock()
-                    lead = lead_now(opts.check_slack + _median(escape_costs, 0.02))
-                    q_start = q if lead is None else predicted_state(lead).position
-                    target = escape(q_start, centre, velocity, bound, in_danger, lead)
-                    remember(escape_costs, clock() - started)
-                    if target is not None:
-                        path, is_escape = target[None], True
-                        checked = np.vstack([q_start, target])
-                        out.escapes += 1
-                    elif in_danger:
-                        out.unescaped += 1
-                wall = clock() - t0 if opts.compute_time is None else opts.compute_time
-                delay = max(1, math.ceil(wall / opts.control_period - 1e-9))
+                rounds = 0
+                path, checked, verdict, is_escape, lead, status = search(
+                    q, centre, velocity, bound, in_danger, not in_danger and waiting, in_danger
+                )
+                rounds = 1
+                delay = max(1, math.ceil(charged() / opts.control_period - 1e-9))
                 if path is not None and lead is not None:
-                    if delay > lead:
+                    late = False
+                    while delay > lead:
                         # the computation outlasted the start its check assumed: check again
                         # from where the arm will really be
-                        lead = lead_now(opts.check_slack)
-                        assert lead is not None
-                        if not timed_clear(checked, centre, velocity, bound, lead):
+                        real = lead_now(opts.check_slack, done=True)
+                        assert real is not None
+                        hit = first_hit(checked, centre, velocity, bound, real)
+                        if math.isinf(hit):
+                            lead, verdict = real, "clear"
+                            break
+                        if verdict == "ranked":
+                            # an escape that was hit anyway: the ranking rule again from the real
+                            # start (hit later than staying put there; in danger staying is no option)
+                            stay = predicted_state(real).position[None]
+                            if hit > (0.0 if in_danger else first_hit(stay, centre, velocity, bound, real)) + 1e-9:
+                                lead = real
+                                break
+                        if not late:
                             out.late_starts += 1
                             late = True
-                        wall = clock() - t0
-                        delay = max(lead, math.ceil(wall / opts.control_period - 1e-9))
-                    delay = max(delay, lead)
+                        if opts.late_start == "take" or rounds > opts.late_retries:
+                            # recorded: no time is left to search again in this camera cycle
+                            out.late_taken += 1
+                            lead, verdict = real, "late"
+                            break
+                        # search again from the later start (roadmap only: no time for the
+                        # fallback planner), checked from where the arm will be then
+                        out.late_searches += 1
+                        path, checked, verdict, is_escape, lead, status = search(
+                            q, centre, velocity, bound, in_danger, False, True
+                        )
+                        rounds += 1
+                        delay = max(1, math.ceil(charged() / opts.control_period - 1e-9))
+                        if path is None or lead is None:
+                            break  # nothing is hit later than staying put: stop (below)
+                    late = verdict == "late"
+                    if lead is not None:
+                        delay = max(delay, lead, math.ceil(charged() / opts.control_period - 1e-9))
+                wall = charged()
+                new_status = status
                 if _log.isEnabledFor(logging.DEBUG):
                     _log.debug(
                         "t=%.3f danger=%s waiting=%s drm=%s escape=%s box=%s v=%s",
                         t,
                         in_danger,
                         waiting,
-                        new.status,
+                        new_status,
                         is_escape,
                         np.round(centre, 3).tolist(),
                         np.round(velocity, 2).tolist(),
@@ -464,6 +526,8 @@ def run_pick_place(
                         out.reaction_ms.append(1000.0 * delay * opts.control_period)
                     leg_start = leg_start and is_escape
                     pending = (step + delay, path, is_escape)
+                    start_state = None if lead is None else predicted_state(lead).position
+                    out.path_starts.append(((step + delay) * opts.control_period, start_state, verdict))
                 elif not waiting:
                     # nothing clear to go to and not threatened here: stop and try again next frame
                     out.waits += 1

@@ -47,6 +47,19 @@ class PickPlaceOptions:
     """When set (s), every camera cycle's computation is charged this long instead of its
     measured ``clock`` time: a reproducible run (the same seed gives the same states), for
     replaying a seed and for tests; the reaction times then report this charge."""
+    assumed_compute_time: float | None = None
+    """With ``compute_time`` set, the computation time (s) the first check of a camera cycle
+    assumes (None: ``compute_time``); smaller than ``compute_time``, every re-plan outlasts the
+    start its check assumed (a late start, reproducibly; a re-search assumes ``compute_time``)."""
+    late_start: str = "search"
+    """What a re-plan does when its computation outlasted the start its check assumed and the
+    check at the real start fails: ``search`` again from the later start (the roadmap query,
+    else an escape, each checked from where the arm will be then; up to ``late_retries``
+    times), or ``take`` the path anyway (session 8, kept for replays side by side)."""
+    late_retries: int = 2
+    """Re-searches per camera cycle after late starts (``late_start="search"``); when the last
+    one is late too and fails its check at its real start, it is taken and recorded
+    (:attr:`PickPlaceResult.late_taken`)."""
     horizon: float = 0.8
     """Prediction horizon (s) of a resting arm: an arm inside the volume the sensed box sweeps
     at its measured velocity over this time moves away (it covers a camera cycle, a re-plan and
@@ -128,6 +141,14 @@ class PickPlaceOptions:
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
         if self.compute_time is not None and not (math.isfinite(self.compute_time) and self.compute_time >= 0):
             raise InvalidInputError(f"compute_time must be >= 0 s or None, got {self.compute_time}")
+        if self.assumed_compute_time is not None and not (
+            math.isfinite(self.assumed_compute_time) and self.assumed_compute_time >= 0
+        ):
+            raise InvalidInputError(f"assumed_compute_time must be >= 0 s or None, got {self.assumed_compute_time}")
+        if self.late_start not in ("search", "take"):
+            raise InvalidInputError(f"late_start must be 'search' or 'take', got {self.late_start!r}")
+        if self.late_retries < 0:
+            raise InvalidInputError(f"late_retries must be >= 0, got {self.late_retries}")
         if self.clock not in ("cpu", "wall"):
             raise InvalidInputError(f"clock must be 'cpu' or 'wall', got {self.clock!r}")
         if any(not (math.isfinite(h) and h >= 0) for h in self.escape_lift):
@@ -166,7 +187,17 @@ class PickPlaceResult:
     """Of these, states on a path that failed its check at its real (late) start."""
     late_starts: int = 0
     """Re-plans whose computation outlasted the start time their check assumed, and whose check
-    at the real start time was not clear either (the path is still taken; with ``delay_aware``)."""
+    at the real start time was not clear either (with ``delay_aware``)."""
+    late_searches: int = 0
+    """Searches made again from the later start after a late start (``late_start="search"``)."""
+    late_taken: int = 0
+    """Paths executed although their check at their real start failed (``late_start="take"``,
+    or the last re-search late too)."""
+    path_starts: list[tuple[float, FloatArray | None, str]] = field(default_factory=list)
+    """Per executed path: its start time (s), the state its check started from (None without
+    ``delay_aware``) and ``clear`` (its check passed from there), ``ranked`` (an escape hit
+    later than staying put: the ranking rules' choice) or ``late`` (its check at its real start
+    failed: see ``late_taken``)."""
     positions: FloatArray | None = None
     times: FloatArray | None = None
     box_centres: FloatArray | None = None
@@ -185,6 +216,8 @@ class PickPlaceResult:
             "escapes": self.escapes,
             "unescaped": self.unescaped,
             "late_starts": self.late_starts,
+            "late_searches": self.late_searches,
+            "late_taken": self.late_taken,
             "collisions_while_pending": self.collisions_while_pending,
             "collisions_on_late_paths": self.collisions_on_late_paths,
         }
