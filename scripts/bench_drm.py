@@ -314,7 +314,7 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
     compute: list[float] = []
     completions: list[float] = []
     collisions = runs_with_collisions = stopped_collisions = replans = escapes = unescaped = late_starts = 0
-    pending_collisions = late_collisions = 0
+    pending_collisions = late_collisions = late_searches = late_taken = 0
     per_run: list[dict[str, Any]] = []
     statuses: dict[str, int] = {}
     collision_seeds: list[int] = []
@@ -335,6 +335,9 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
             "escapes": escapes,
             "unescaped_cycles": unescaped,
             "late_starts": late_starts,
+            "late_searches": late_searches,
+            "late_taken": late_taken,
+            "late_start_policy": pp_options.late_start,
             "collisions_while_pending": pending_collisions,
             "collisions_on_late_paths": late_collisions,
             "delay_aware": pp_options.delay_aware,
@@ -346,8 +349,9 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
             "per_run": list(per_run),
         }
 
-    bar = _progress(args.runs, "pick-and-place", args.quiet)
-    for seed in range(args.runs):
+    seeds = list(range(args.runs)) if args.seeds is None else args.seeds
+    bar = _progress(len(seeds), "pick-and-place", args.quiet)
+    for done, seed in enumerate(seeds, start=1):
         pp_scene = load_pick_place_scene(args.robot, seed=seed, box_speed=args.box_speed)
         out = run_pick_place(pp_scene, roadmap, pp_options)
         reactions.extend(out.reaction_ms)
@@ -363,6 +367,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         escapes += out.escapes
         unescaped += out.unescaped
         late_starts += out.late_starts
+        late_searches += out.late_searches
+        late_taken += out.late_taken
         pending_collisions += out.collisions_while_pending
         late_collisions += out.collisions_on_late_paths
         per_run.append(
@@ -372,6 +378,8 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
                 "collisions": out.collisions,
                 "replans": out.replans,
                 "late_starts": out.late_starts,
+                "late_searches": out.late_searches,
+                "late_taken": out.late_taken,
                 "collisions_while_pending": out.collisions_while_pending,
                 "completion_time_s": out.completion_time_s,
             }
@@ -380,10 +388,10 @@ def _pick_place_runs(args: argparse.Namespace, roadmap: Any, head: dict[str, Any
         if out.status == "done":
             completions.append(out.completion_time_s)
         bar.update(1)
-        if (seed + 1) % max(1, args.partial_every) == 0:
-            _partial(args, {**head, "pick_place": _pp(seed + 1)})
+        if done % max(1, args.partial_every) == 0:
+            _partial(args, {**head, "pick_place": _pp(done)})
     bar.close()
-    return _pp(args.runs)
+    return _pp(len(seeds))
 
 
 def main() -> int:
@@ -394,6 +402,7 @@ def main() -> int:
     ap.add_argument("--neighbours", type=int, default=10)
     ap.add_argument("--queries", type=int, default=100)
     ap.add_argument("--runs", type=int, default=100, help="pick-and-place runs (seeds 0..runs-1)")
+    ap.add_argument("--seeds", type=lambda text: [int(s) for s in text.split(",")], help="pick-and-place seeds: 30,34")
     ap.add_argument("--budget", type=float, default=1.0, help="per-query budget of every method (s)")
     ap.add_argument("--prm-grow", type=float, default=10.0, help="PRM growth on the static cell (s)")
     ap.add_argument("--camera", type=float, default=0.045, help="camera cycle (s)")

@@ -27,7 +27,16 @@ arm that waits next to it, so here the prediction is added):
 - delay-aware (``delay_aware``): a new path starts when its computation ends, not at the
   sensing; its query and its timed check start from the state the old commanded motion
   reaches by then (:meth:`OnlineTrajectoryGenerator.predict`), and the box is predicted from
-  then on (with ``box_acceleration``: a box slower than it has been may speed up again).
+  then on (with ``box_acceleration``: a box slower than it has been may speed up again);
+- a *late start* (the computation outlasted the start its check assumed): the path is checked
+  again from where the arm really is when it can start; when that fails (``late_start``
+  ``search``), it is not taken: the query, else an escape, is searched again from that later
+  start and checked from there (roadmap only), up to ``late_retries`` times.  A ranked escape
+  (one that is hit, but later than staying put) passes again when it is still hit later than
+  staying put from the real start.  Nothing to go to: the arm stops and waits (the ranking
+  rules prefer staying put); the last re-search late too: it is taken and recorded
+  (``late_taken``).  Every executed path records the state its check started from
+  (``path_starts``).
 
 Reaction time = from the sensing of the blocking obstacle to the first command of the new
 path: the time of the blocking check, roadmap update, query (and escape search), rounded up to

@@ -86,8 +86,57 @@ def test_predicted_state_is_where_the_generator_gets() -> None:
     assert ts[0] == 0.0 and np.allclose(qs[0], predicted.position)
 
 
+def test_predicted_state_after_a_target_switch_is_exact() -> None:
+    # mid-motion, switched to a new target: the prediction follows the trajectory the
+    # generator follows (a trajectory computed anew from a mid-motion state can differ)
+    from robots.arm.online import OnlineTrajectoryGenerator
+
+    scene = load_pick_place_scene("ur5", seed=0, static=True)
+    gen = OnlineTrajectoryGenerator(scene.cell.arm, 0.004, 0.5)
+    gen.reset(scene.pick)
+    gen.set_target(scene.place)
+    for _ in range(60):
+        gen.step()
+    gen.set_target(scene.cell.home)
+    for _ in range(25):
+        gen.step()
+    predicted = gen.predict(40)
+    for _ in range(40):
+        state = gen.step()
+    assert np.allclose(predicted.position, state.position, atol=1e-9)
+    assert np.allclose(predicted.velocity, state.velocity, atol=1e-9)
+    assert np.allclose(gen.predict(100000).position, scene.cell.home, atol=1e-9)
+
+
+def test_late_start_searches_again_from_the_real_start(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # every first check assumes a 20 ms computation, every search is charged 70 ms: the first
+    # path of a re-plan starts later than its check assumed.  Taken anyway (session 8), a path
+    # whose check failed at its real start is executed; searching again from the later start,
+    # none is, and every executed path's check started from the state the arm was really in
+    # when the path started (the executed states, not the prediction)
+    scene = load_pick_place_scene("ur5", seed=1)
+    options = PickPlaceOptions(compute_time=0.07, assumed_compute_time=0.02, max_time=15.0)
+    taken = run_pick_place(scene, ur5_roadmap, replace(options, late_start="take"))
+    assert taken.late_starts > 0 and taken.late_taken == taken.late_starts
+    assert any(verdict == "late" for _t, _q, verdict in taken.path_starts)
+    result = run_pick_place(scene, ur5_roadmap, options, keep_states=True)
+    assert result.late_starts > 0 and result.late_searches > 0
+    assert result.late_taken == 0 and all(verdict != "late" for _t, _q, verdict in result.path_starts)
+    assert result.positions is not None and len(result.path_starts) > 0
+    for start_time, checked_from, _verdict in result.path_starts:
+        assert checked_from is not None
+        executed = result.positions[round(start_time / options.control_period)]
+        assert np.allclose(executed, checked_from, atol=1e-9)
+    assert _independent_collisions(scene, result) == 0 and result.collisions == 0
+
+
 def test_bad_pick_place_options() -> None:
     from robots.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="late_start"):
+        PickPlaceOptions(late_start="ignore")
+    with pytest.raises(InvalidInputError, match="assumed_compute_time"):
+        PickPlaceOptions(assumed_compute_time=-0.01)
 
     with pytest.raises(InvalidInputError, match="camera_period"):
         PickPlaceOptions(camera_period=0.0)
