@@ -49,7 +49,6 @@ The options (with their units) and the per-run record live in :mod:`tasks.drm_pi
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
 import time
@@ -69,6 +68,7 @@ from robots.arm.pick_place import PickPlaceScene
 from robots.arm.roadmap_store import Roadmap
 from robots.errors import InvalidInputError
 from robots.world import Box, Obstacle
+from tasks.drm_box_checks import BoxCheckers, polyline_blocked
 from tasks.drm_pick_place_options import PickPlaceOptions, PickPlaceResult
 
 FloatArray = NDArray[np.float64]
@@ -97,47 +97,6 @@ def _median(values: list[float], default: float) -> float:
     return float(np.median(values)) if values else default
 
 
-def _polyline_blocked(checker: ArmCollisionChecker, q: FloatArray, waypoints: FloatArray, step: float) -> bool:
-    """True when the polyline q -> waypoints collides (single-configuration checks: the box moves
-    every cycle, which would rebuild a batch checker's broadphase pool)."""
-    points = np.vstack([q, waypoints])
-    for a, b in itertools.pairwise(points):
-        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
-        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-            if not checker.is_valid(a + s * (b - a)):
-                return True
-    return False
-
-
-class _BoxCheckers:
-    """Collision checkers against one box of varying size, cached by size rounded up to 5 mm
-    (a checker and its broadphase pool cost ~1.2 ms to build; moving one costs ~50 us)."""
-
-    def __init__(self, arm: Any, static: tuple[Obstacle, ...], name: str, limit: int = 512) -> None:
-        self.arm, self.static, self.name, self.limit = arm, static, name, limit
-        self._cache: dict[tuple[bool, tuple[int, int, int]], ArmCollisionChecker] = {}
-
-    def get(self, half: FloatArray, pose: FloatArray, full: bool) -> tuple[ArmCollisionChecker, FloatArray]:
-        """A checker (``full``: with the static cell and self-collision) holding the box of at
-        least ``half`` extents at ``pose``, and the half extents (m) of the box it holds."""
-        key_half = tuple(math.ceil(h / 0.005 - 1e-9) for h in half)
-        key = (full, (key_half[0], key_half[1], key_half[2]))
-        shape = Box(tuple(0.005 * k for k in key[1]))  # type: ignore[arg-type]
-        checker = self._cache.get(key)
-        if checker is None:
-            if len(self._cache) >= self.limit:
-                self._cache.clear()
-            box = Obstacle(self.name, shape, pose)
-            checker = (
-                ArmCollisionChecker(self.arm, (*self.static, box))
-                if full
-                else ArmCollisionChecker(self.arm, (box,), CollisionOptions(self_collision=False))
-            )
-            self._cache[key] = checker
-        checker.set_obstacle_pose(self.name, pose)
-        return checker, 0.005 * np.asarray(key[1], dtype=np.float64)
-
-
 def run_pick_place(
     scene: PickPlaceScene, roadmap: Roadmap, options: PickPlaceOptions | None = None, keep_states: bool = False
 ) -> PickPlaceResult:
@@ -156,7 +115,7 @@ def run_pick_place(
     sensed_full = ArmCollisionChecker(arm, (*scene.cell.obstacles, grown))
     sensed_dynamic = ArmCollisionChecker(arm, (grown,), CollisionOptions(self_collision=False))
     switch.switch(sensed_full)
-    checkers = _BoxCheckers(arm, tuple(scene.cell.obstacles), box.name)
+    checkers = BoxCheckers(arm, tuple(scene.cell.obstacles), box.name)
     truth = ArmCollisionChecker(arm, (*scene.cell.obstacles, box))
     nodes = np.asarray(roadmap.nodes, dtype=np.float64)
     rng = np.random.default_rng(opts.seed)
@@ -464,7 +423,7 @@ def run_pick_place(
             blocked = (
                 waiting
                 or in_danger
-                or _polyline_blocked(sensed_dynamic, q, waypoints[index:], opts.check_step)
+                or polyline_blocked(sensed_dynamic, q, waypoints[index:], opts.check_step)
                 or not timed_clear(remaining, centre, velocity, bound)
             )
             if blocked and pending is None:
