@@ -117,8 +117,9 @@ def test_failed_moves_recovered_or_reported(method: str) -> None:
     recovered = [r for r in rec["records"] if r["row"] >= 0]
     if any(r["point"] == 0 for r in rec["records"]):  # the plan chose point 0's pocketed posture
         assert recovered and recovered[0]["point"] == 0 and 0 in rec["rechosen_points"]
-    for r in rec["records"]:
-        assert r["failed_row"] not in r["tried"] and len(r["tried"]) <= opts.recovery_postures
+    for r in rec["records"]:  # a deferred point's second round may try every posture again
+        first = r["tried"] if not r["deferred"] else r["tried"][: -(opts.recovery_postures + 1)]
+        assert r["failed_row"] not in first and len(r["tried"]) <= 2 * opts.recovery_postures + 1
 
 
 def test_without_recovery_the_failed_move_is_kept() -> None:

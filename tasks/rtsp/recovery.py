@@ -14,17 +14,22 @@ RRT-Connect), so planning longer does not help.  :func:`plan_tour_motions` then 
    and re-solve its open tour from there (to the cluster's exit point when it is left, as
    :func:`tasks.rtsp.stages.plan_cluster_tour` does); RoboTSP keeps its task-space order and
    re-runs its layered-graph assignment from the reached configuration;
-3. when no posture is reached the point is left out of the tour and reported unreached (with
-   the rows tried), and the arm goes on from where it is.
+3. when no posture is reached the point is *deferred*, not dropped: the arm goes on from where
+   it is, and after the tour's last point every deferred point is tried again from the arm's
+   configuration there (a move that cannot be found from one configuration may be found from
+   another: on cell D, session 8, the points of one pocket failed from one side of a pillar and
+   were reached by the other methods from the other), every posture nearest first, the nearest
+   with the full planner.  Only a point no posture is reached of, from both configurations, is
+   reported unreached (with the rows tried).
 
 Every target the full planner found no path to is remembered for the rest of the tour: a later
-target joined to one of them by a free straight move likely lies in the same unreachable
-component (else that one would be reachable through it), so it gets only the recovery planner's
-short attempt, and such other postures are skipped - on cell D the points of one pocket come one
-after another in a tour, and each failed move costs the planner's whole budget (~16 s).  A
-planner failure is not a proof (a hard move may fail where a path exists), so the inference only
-shortens the budget: the short attempt still reaches a target that is reachable after all.  The
-record names the points the inference came from (``via``).
+target joined to one of them by a free straight move may lie in the same unreachable component,
+so it gets only the recovery planner's short attempt.  A planner failure is not a proof
+(a hard move may fail where a path exists), so the inference only shortens a budget and never
+removes a candidate (session 8: skipping every posture joined to one failed target left 26 points
+of cell D unreached that the other methods reached), and a remembered target is forgotten as soon
+as a configuration the arm reached is joined to it by a free straight move (then it is reachable).
+The record names the points the inference came from (``via``).
 
 Every recovery is a :class:`PostureRecovery` record kept in the plan and the result.  The same
 function plans the serial pipeline's moves (:mod:`tasks.rtsp.motion_stages`) and the partial
@@ -72,7 +77,9 @@ class PostureRecovery:
     IK row changed in the re-plan; ``planning_time_s`` the wall time of the failed move and of the
     recovery (the accepted move's own time is in its segment); ``via`` the points whose
     unreached configurations a free straight move joins to this point's (its target then had
-    the short attempt only, such other postures none: likely the same unreachable component)."""
+    the short attempt); ``deferred`` the point was tried again after the tour's last point,
+    from the arm's configuration there (``tried`` then holds both rounds' rows, ``row`` the
+    outcome of the second)."""
 
     point: int
     failed_row: int
@@ -82,6 +89,7 @@ class PostureRecovery:
     rechosen: tuple[int, ...] = ()
     planning_time_s: float = 0.0
     via: tuple[int, ...] = ()
+    deferred: bool = False
 
     @property
     def recovered(self) -> bool:
@@ -99,6 +107,7 @@ class PostureRecovery:
             "rechosen": list(self.rechosen),
             "planning_time_s": self.planning_time_s,
             "via": list(self.via),
+            "deferred": self.deferred,
         }
 
     @classmethod
@@ -113,6 +122,7 @@ class PostureRecovery:
             tuple(int(p) for p in data.get("rechosen", ())),
             float(data.get("planning_time_s", 0.0)),
             tuple(int(p) for p in data.get("via", ())),
+            bool(data.get("deferred", False)),
         )
 
 
@@ -200,16 +210,30 @@ class _Unreached:
         self.configurations.append(np.asarray(q, dtype=np.float64))
         self.points.append(point)
 
+    def _free(self, q: FloatArray) -> NDArray[np.bool_]:
+        from ompl_ext.validity import check_edges
+
+        ends = np.vstack(self.configurations)
+        q = np.asarray(q, dtype=np.float64)
+        return np.asarray(
+            check_edges(self.checker, np.repeat(q[None, :], ends.shape[0], 0), ends, self.resolution), dtype=bool
+        )
+
     def joined(self, q: FloatArray) -> int:
         """The point of an unreached configuration a free straight move joins to ``q``, else -1."""
         if not self.configurations:
             return -1
-        from ompl_ext.validity import check_edges
-
-        ends = np.vstack(self.configurations)
-        free = np.asarray(check_edges(self.checker, np.repeat(q[None, :], ends.shape[0], 0), ends, self.resolution))
-        hits = np.flatnonzero(free)
+        hits = np.flatnonzero(self._free(q))
         return self.points[int(hits[0])] if hits.size else -1
+
+    def forget_joined(self, reached: FloatArray) -> None:
+        """Forget the configurations a free straight move joins to ``reached`` (a configuration
+        the arm reached): they are in the arm's free component, so they were no evidence."""
+        if not self.configurations:
+            return
+        keep = ~self._free(reached)
+        self.configurations = [c for c, k in zip(self.configurations, keep, strict=True) if k]
+        self.points = [p for p, k in zip(self.points, keep, strict=True) if k]
 
 
 def _replan_rest(
@@ -250,6 +274,36 @@ def _replan_rest(
     return [pending[j - 1] for j in order[1:]], {**rows, **new_rows}
 
 
+def _try_postures(
+    planner: Any,
+    cand_planner: Any,
+    dead: _Unreached,
+    current: FloatArray,
+    sols: FloatArray,
+    rows: list[int],
+    via: list[int],
+    *,
+    full_first: bool,
+) -> tuple[int, SegmentResult | None, list[int], float]:
+    """Plan the moves from ``current`` to ``sols[rows]`` in turn until one is reached (the first
+    with ``planner`` when ``full_first``, the others with ``cand_planner``): the row reached (-1:
+    none), its move, the rows tried and the time of the moves that failed.  A candidate joined to
+    a remembered unreached target is still tried (its point goes to ``via``)."""
+    tried: list[int] = []
+    spent = 0.0
+    for j, r in enumerate(rows):
+        joined = dead.joined(sols[r])
+        if joined >= 0:
+            via.append(joined)
+        tried.append(r)
+        use = planner if (full_first and j == 0) else cand_planner
+        attempt = use.plan(current, sols[r])
+        if _ok(attempt):
+            return r, attempt, tried, spent
+        spent += attempt.planning_time_s + attempt.parameterisation_time_s
+    return -1, None, tried, spent
+
+
 def plan_tour_motions(
     planner: Any,
     start: FloatArray,
@@ -266,7 +320,9 @@ def plan_tour_motions(
     ``rows`` (aligned with ``order``), then home when ``home`` is given; a failed move is
     recovered as the module says (``postures``: at most that many other postures tried per
     failed move, 0: no recovery - the failed move is kept and the plan is partial; ``recovery``:
-    the candidates' segment planner, default ``planner``)."""
+    the candidates' segment planner, default ``planner``).  A point no posture is reached of is
+    tried again after the tour's last point (the module's step 3) and is in ``unreached`` only
+    when that fails too."""
     if len(order) != len(rows):
         raise InvalidInputError(f"order and rows must align, got {len(order)} and {len(rows)}")
     current = np.asarray(start, dtype=np.float64)
@@ -275,9 +331,19 @@ def plan_tour_motions(
     visited: list[int] = []
     segments: list[SegmentResult] = []
     recoveries: list[PostureRecovery] = []
-    unreached: list[int] = []
+    deferred: dict[int, int] = {}  # local index -> position of its record in ``recoveries``
     cand_planner = planner if recovery is None else recovery
     dead = _Unreached(planner.checker, planner.options.resolution)
+
+    def accept(k: int, segment: SegmentResult, target: FloatArray) -> FloatArray:
+        segments.append(segment)
+        visited.append(k)
+        if on_segment is not None:
+            on_segment(segment)
+        if postures > 0:
+            dead.forget_joined(target)
+        return target
+
     while pending:
         k = pending.pop(0)
         sols = context.sets[k]
@@ -285,7 +351,7 @@ def plan_tour_motions(
         target = sols[row_of[k]]
         via: list[int] = []
         source = dead.joined(target) if postures > 0 else -1
-        if source >= 0:  # likely in a component known unreachable: only the short attempt
+        if source >= 0:  # perhaps in a component known unreachable: the short attempt first
             via.append(source)
             segment = cand_planner.plan(current, target)
         else:
@@ -294,34 +360,26 @@ def plan_tour_motions(
             if source < 0 and segment.status == "failed":  # no path (not: a path that failed the check)
                 dead.add(target, point)
             cands, count = posture_candidates(sols, current, context.weights, row_of[k], postures)
-            tried: list[int] = []
             spent = segment.planning_time_s + segment.parameterisation_time_s
-            reached_row = -1
-            for r in cands:
-                joined = dead.joined(sols[r])
-                if joined >= 0:
-                    via.append(joined)
-                    continue
-                tried.append(r)
-                attempt = cand_planner.plan(current, sols[r])
-                if _ok(attempt):
-                    reached_row, segment = r, attempt
-                    break
-                spent += attempt.planning_time_s + attempt.parameterisation_time_s
+            reached_row, found, tried, more = _try_postures(
+                planner, cand_planner, dead, current, sols, cands, via, full_first=False
+            )
+            spent += more
             record = PostureRecovery(
                 point, row_of[k], reached_row, tuple(tried), count, (), spent, tuple(sorted(set(via)))
             )
-            if reached_row < 0:
-                log.warning(
-                    "point %d: no move reaches any of the %d other postures tried (of %d)%s; left unreached",
+            if found is None:
+                log.info(
+                    "point %d: no move reaches any of the %d other postures tried (of %d)%s; again after the tour",
                     point,
                     len(tried),
                     count,
-                    f", the others join unreached points {record.via}" if record.via else "",
+                    f", some join unreached points {record.via}" if record.via else "",
                 )
+                deferred[k] = len(recoveries)
                 recoveries.append(record)
-                unreached.append(k)
                 continue  # the arm stays where it is
+            segment = found
             row_of[k] = reached_row
             before = {j: row_of[j] for j in pending}
             pending, row_of = _replan_rest(context, sols[reached_row], pending, row_of)
@@ -335,11 +393,36 @@ def plan_tour_motions(
                 len(changed),
             )
             target = sols[reached_row]
-        segments.append(segment)
-        visited.append(k)
-        if on_segment is not None:
-            on_segment(segment)
-        current = target  # without recovery a failed move is kept and the next starts at its target
+        # without recovery a failed move is kept and the next starts at its target
+        current = accept(k, segment, target)
+    unreached: list[int] = []
+    for k, at in deferred.items():  # step 3: again, from where the arm is after the tour
+        sols = context.sets[k]
+        first = recoveries[at]
+        cands, _count = posture_candidates(sols, current, context.weights, -1, postures + 1)
+        via = list(first.via)
+        reached_row, found, tried, spent = _try_postures(
+            planner, cand_planner, dead, current, sols, cands, via, full_first=True
+        )
+        recoveries[at] = replace(
+            first,
+            row=reached_row,
+            tried=first.tried + tuple(tried),
+            planning_time_s=first.planning_time_s + spent,
+            via=tuple(sorted(set(via))),
+            deferred=True,
+        )
+        if found is None:
+            log.warning(
+                "point %d: no move reaches any of its %d postures, from two arm configurations; left unreached",
+                first.point,
+                first.postures,
+            )
+            unreached.append(k)
+            continue
+        row_of[k] = reached_row
+        log.info("point %d: reached at IK row %d after the tour", first.point, reached_row)
+        current = accept(k, found, sols[reached_row])
     if home is not None:
         segments.append(planner.plan(current, np.asarray(home, dtype=np.float64)))
         if on_segment is not None:
