@@ -114,7 +114,7 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
         "wait_budget_s": item["wait_budget_s"],
         "replan_deadline_s": item["replan_deadline_s"],
     }
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     motion, layer = make_motion_layer(item["motion"], world, item["seed"], motion_options)
     ours = run_tour(world, motion, TourOptions(policy="da-tpp", **common))
     scratch = run_tour(
@@ -137,6 +137,7 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
     row["hindsight_length"] = hind
     row["from_scratch"] = kpis(scratch)
     row["wall_s"] = time.perf_counter() - started
+    row["cpu_s"] = time.process_time() - cpu_started
     return row
 
 
@@ -188,6 +189,14 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
     numbers = {
         "runs": len(all_runs),
         "errors": errors,
+        # a tour that hit a bound of tasks.tpp.tour (max_events, max_steps) ends ABORTED, its
+        # reason in the run's abort_reason; counted here and failing every_reachable_landmark_visited
+        "aborted": [
+            {"world": r["world"], "seed": r["seed"], "policy": policy, "reason": row.get("abort_reason", "")}
+            for r in runs
+            for policy, row in (("da-tpp", r), ("from_scratch", r["from_scratch"]))
+            if row["status"] == "ABORTED"
+        ],
         "local_correction_median_s": statistics.median(local) if local else None,
         "global_replan_mean_s": mean(glob) if glob else None,
         "initial_planning_mean_s": mean(initial),

@@ -118,6 +118,11 @@ class TourOptions:
     path yet (after a deadline-limited re-plan): the planner works while the robot drives."""
     policy: str = "da-tpp"
     max_events: int = 60
+    """A run with more events stops: status ``ABORTED``, the reason in ``abort_reason``."""
+    max_steps: int = 0
+    """Bound on the drive loop's iterations (a scan and a step each): past it the run stops with
+    status ``ABORTED`` and the reason in ``abort_reason`` (a tour always ends, never silently);
+    0: 20 times the initial tour's length in steps, plus 1000."""
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -135,6 +140,8 @@ class TourOptions:
             raise InvalidInputError(f"eta_d: expected a number >= 1, got {self.eta_d}")
         if not (self.speed > 0 and math.isfinite(self.speed)):
             raise InvalidInputError(f"speed: expected a finite speed > 0, got {self.speed}")
+        if self.max_steps < 0:
+            raise InvalidInputError(f"max_steps: expected an integer >= 0 (0: automatic), got {self.max_steps}")
         if self.sensor_range < 0 or self.step < 0 or self.anytime_share < 0:
             raise InvalidInputError("sensor_range, step and anytime_share: expected numbers >= 0")
         if not (self.wait_budget_s >= 0 and math.isfinite(self.wait_budget_s)):
@@ -192,6 +199,10 @@ class TourResult:
     drove, until every task it left out was connected again (equal to the duration when it left
     none out)."""
     simulated_time_s: float = 0.0
+    abort_reason: str = ""
+    """Why a run stopped with status ``ABORTED`` (the bound it hit); empty otherwise."""
+    drive_steps: int = 0
+    """Iterations of the drive loop (a sensor scan and a step of at most ``TourOptions.step``)."""
     unreachable: list[int] = field(default_factory=list)
     events: list[TourEvent] = field(default_factory=list)
     executed_path: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -402,10 +413,21 @@ class _Run:
         route = plan.paths[(plan.order[0], goal)]
         anytime.visited(goal)
         virtual_goal = False
+        max_steps = opts.max_steps or 20 * math.ceil(res.initial_length / self.step) + 1000
         while True:
             if len(res.events) > opts.max_events:
                 res.status = "ABORTED"
+                res.abort_reason = f"more than max_events = {opts.max_events} events"
                 break
+            if res.drive_steps >= max_steps:
+                res.status = "ABORTED"
+                res.abort_reason = (
+                    f"drive loop bound: {res.drive_steps} steps (max_steps {max_steps}; "
+                    f"{'set' if opts.max_steps else '20 x the initial tour length / step + 1000'})"
+                )
+                logger.warning("tour aborted: %s", res.abort_reason)
+                break
+            res.drive_steps += 1
             at_goal = len(route) < 2 or float(np.linalg.norm(route[-1] - pos)) <= 1e-9
             if at_goal:
                 if self.sim_t < self.busy_until:
