@@ -8,7 +8,8 @@ surface or beyond ``range``.  Only obstacles whose bounding circle comes within 
 origin take part (an exact cull: no ray point within range can reach the others), and every box
 is measured in one array operation (session 8b: per-obstacle calls over the 213 boxes of
 ``clutter25_100`` made one scan ~0.13 s CPU and a tour take over 20 minutes).  An obstacle hit
-by at least one ray is *seen*; the planner is told about the whole obstacle (its footprint, as an object detector would deliver it).
+by at least one ray is *seen*; the planner is told about the whole obstacle (its footprint, as an
+object detector would deliver it).
 """
 
 from __future__ import annotations
