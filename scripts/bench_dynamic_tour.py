@@ -195,7 +195,7 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
             {"world": r["world"], "seed": r["seed"], "policy": policy, "reason": row.get("abort_reason", "")}
             for r in runs
             for policy, row in (("da-tpp", r), ("from_scratch", r["from_scratch"]))
-            if row["status"] == "ABORTED"
+            if row.get("status") == "ABORTED"
         ],
         "local_correction_median_s": statistics.median(local) if local else None,
         "global_replan_mean_s": mean(glob) if glob else None,
