@@ -273,7 +273,7 @@ def test_replan_with_a_deadline_returns_a_start_that_can_go_somewhere() -> None:
 
 
 def test_the_free_prefix_of_a_route_ends_where_the_robot_first_touches_the_obstacle() -> None:
-    from tasks.tpp.tour import _free_prefix
+    from tasks.tpp.routes import free_prefix as _free_prefix
 
     route = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
     wall = _box("wall", 4.0, 2.0, 2.0, 0.2)  # across the second leg, y in [1.9, 2.1]

@@ -51,6 +51,8 @@ standstill (one record, its causes joined by ``+``).  Simulated time is exactly 
 time plus the waits.
 
 Every executed state and the segments between them are checked against the true world.
+The options and the result live in :mod:`tasks.tpp.tour_options`, the route geometry in
+:mod:`tasks.tpp.routes`.
 """
 
 from __future__ import annotations
@@ -59,216 +61,36 @@ import logging
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from robots.disc_robot import DiscRobotChecker, signed_distance_2d
+from robots.disc_robot import DiscRobotChecker
 from robots.errors import InvalidInputError
 from robots.world import Obstacle, World
 from tasks.tpp.anytime import AnytimeOptions, AnytimeTaskPlanner
 from tasks.tpp.base_planner import path_length, plan_length
-from tasks.tpp.engines import ENGINES
 from tasks.tpp.motion import MotionLayer, MotionOptions
 from tasks.tpp.problem import FloatArray, TourPlan
+from tasks.tpp.routes import advance_along, free_prefix, point_at, route_blocked, route_from
 from tasks.tpp.sensing import RangeSensor
+from tasks.tpp.tour_options import POLICIES, TourEvent, TourOptions, TourResult
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["POLICIES", "TourEvent", "TourOptions", "TourResult", "collisions_in", "hindsight_length", "run_tour"]
-
-POLICIES = ("da-tpp", "from-scratch")
+__all__ = [
+    "POLICIES",
+    "TourEvent",
+    "TourOptions",
+    "TourResult",
+    "collisions_in",
+    "hindsight_length",
+    "run_tour",
+]
 
 CLOCK = time.process_time
 """The planner's time is CPU time of this process: what the robot's waits are charged from (the
 machine may be shared; wall-clock time would charge other processes' work to the planner)."""
-
-
-@dataclass(frozen=True)
-class TourOptions:
-    """Parameters of a simulated tour (units: the world's; times: s)."""
-
-    engine: str = "auto"
-    task_time_s: float = 1.0
-    eta_a: float = 0.95
-    """Anytime bound (Eq. 5.1; thesis run 0.95)."""
-    eta_d: float = 1.05
-    """Dynamic bound (Eq. 5.2; thesis 1.05)."""
-    speed: float = 0.15
-    """Driving speed (world units per simulated second; thesis P3DX 0.15 m/s)."""
-    sensor_range: float = 0.0
-    """0: the world's ``sensing_range``, or 30 % of its largest extent when that is 0."""
-    fov_deg: float = 240.0
-    rays: int = 121
-    step: float = 0.0
-    """Travel between scans; 0: half the robot radius (at least 1/400 of the extent)."""
-    anytime: bool = True
-    anytime_share: float = 0.05
-    """Planner seconds of tree expansion per simulated second of driving."""
-    wait_budget_s: float = 0.5
-    """The local-correction budget (CPU s): the whole correction stops at it, and the robot (which
-    drives on meanwhile) should never wait longer; also the deadline of a global re-plan when the
-    robot stands still (past it the re-plan returns once the robot can go somewhere)."""
-    replan_deadline_s: float = 0.5
-    """Longest deadline (s) of a global re-plan while the robot drives on its corrected path: the
-    virtual landmark is placed at most this far ahead in driving time (see the module doc)."""
-    pending_share: float = 1.0
-    """Planner seconds of tree expansion per simulated second while some remaining landmark has no
-    path yet (after a deadline-limited re-plan): the planner works while the robot drives."""
-    policy: str = "da-tpp"
-    max_events: int = 60
-    """A run with more events stops: status ``ABORTED``, the reason in ``abort_reason``."""
-    max_steps: int = 0
-    """Bound on the drive loop's iterations (a scan and a step each): past it the run stops with
-    status ``ABORTED`` and the reason in ``abort_reason`` (a tour always ends, never silently);
-    0: 20 times the initial tour's length in steps, plus 1000."""
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.policy not in POLICIES:
-            from robots.errors import UnknownNameError
-
-            raise UnknownNameError("tour policy", self.policy, POLICIES)
-        if self.engine not in ENGINES:
-            from robots.errors import UnknownNameError
-
-            raise UnknownNameError("task-planning engine", self.engine, list(ENGINES))
-        if not 0 < self.eta_a <= 1:
-            raise InvalidInputError(f"eta_a: expected a number in (0, 1], got {self.eta_a}")
-        if not self.eta_d >= 1:
-            raise InvalidInputError(f"eta_d: expected a number >= 1, got {self.eta_d}")
-        if not (self.speed > 0 and math.isfinite(self.speed)):
-            raise InvalidInputError(f"speed: expected a finite speed > 0, got {self.speed}")
-        if self.max_steps < 0:
-            raise InvalidInputError(f"max_steps: expected an integer >= 0 (0: automatic), got {self.max_steps}")
-        if self.sensor_range < 0 or self.step < 0 or self.anytime_share < 0:
-            raise InvalidInputError("sensor_range, step and anytime_share: expected numbers >= 0")
-        if not (self.wait_budget_s >= 0 and math.isfinite(self.wait_budget_s)):
-            raise InvalidInputError(f"wait_budget_s: expected a finite time >= 0 s, got {self.wait_budget_s}")
-        if not (self.replan_deadline_s > 0 and math.isfinite(self.replan_deadline_s)):
-            raise InvalidInputError(f"replan_deadline_s: expected a finite time > 0 s, got {self.replan_deadline_s}")
-        if not (self.pending_share > 0 and math.isfinite(self.pending_share)):
-            raise InvalidInputError(f"pending_share: expected a finite number > 0, got {self.pending_share}")
-
-
-@dataclass(frozen=True)
-class TourEvent:
-    time_s: float
-    """Simulated time of the event."""
-    kind: str
-    """``local_correction``, ``global_replan``, ``anytime_replan``, ``replan_from_scratch``,
-    ``pending_connected`` (landmarks left out by a deadline-limited re-plan back in the plan) or
-    ``final_connect`` (the robot at the end of its plan, waiting for landmarks still unconnected)."""
-    duration_s: float
-    """Planner CPU time (s, :data:`CLOCK`)."""
-    detail: str = ""
-
-
-@dataclass
-class TourResult:
-    """The key performance indicators of thesis Table 5.2 and the run's trace."""
-
-    status: str
-    task_plan: list[int] = field(default_factory=list)
-    executed_order: list[int] = field(default_factory=list)
-    initial_length: float = math.nan
-    executed_length: float = 0.0
-    hindsight_length: float | None = None
-    collisions: int = 0
-    local_corrections: int = 0
-    global_replans: int = 0
-    anytime_replans: int = 0
-    initial_planning_time_s: float = 0.0
-    mean_local_correction_s: float | None = None
-    mean_global_replan_s: float | None = None
-    max_wait_s: float = 0.0
-    """Longest time the robot stood still waiting for the planner."""
-    waits: list[dict[str, Any]] = field(default_factory=list)
-    """Every wait for the planner: ``time_s`` (simulated, when it began), ``duration_s``, ``cause``
-    (``local_correction``: it reached the correction's start before the correction ended;
-    ``global_replan_standing``: no correction and no free route ahead, the robot stood during the
-    re-plan; ``replan_from_scratch``; ``virtual_landmark``: it reached the virtual landmark before
-    the re-plan had finished; ``final_connect``; several joined by ``+`` for one standstill) and
-    ``detail`` (the planner times behind it: CPU, budget, deadline, why past it)."""
-    replan_phases: list[dict[str, Any]] = field(default_factory=list)
-    """Where the time of every global re-plan went, when the motion layer records it
-    (:attr:`tasks.tpp.repairing.RepairingMotionLayer.replan_phases`)."""
-    global_replan_total_s: list[float] = field(default_factory=list)
-    """Per global re-plan: its duration plus the planner time spent afterwards, while the robot
-    drove, until every task it left out was connected again (equal to the duration when it left
-    none out)."""
-    simulated_time_s: float = 0.0
-    abort_reason: str = ""
-    """Why a run stopped with status ``ABORTED`` (the bound it hit); empty otherwise."""
-    drive_steps: int = 0
-    """Iterations of the drive loop (a sensor scan and a step of at most ``TourOptions.step``)."""
-    unreachable: list[int] = field(default_factory=list)
-    events: list[TourEvent] = field(default_factory=list)
-    executed_path: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
-    seen_obstacles: list[str] = field(default_factory=list)
-    frames: list[dict[str, Any]] = field(default_factory=list)
-    """Snapshots for the animation (not in the JSON)."""
-
-    def to_json(self) -> dict[str, Any]:
-        out = {k: v for k, v in self.__dict__.items() if k not in ("frames", "events", "executed_path")}
-        out["events"] = [e.__dict__ for e in self.events]
-        out["executed_path"] = self.executed_path.tolist()
-        for key in ("initial_length",):
-            if not math.isfinite(out[key]):
-                out[key] = None
-        return out
-
-
-def _resample(route: FloatArray, spacing: float) -> FloatArray:
-    """Points along a polyline at most ``spacing`` apart (vertices included)."""
-    if len(route) < 2:
-        return route
-    seg = np.diff(route, axis=0)
-    lengths = np.linalg.norm(seg, axis=1)
-    counts = np.maximum(1, np.ceil(lengths / spacing).astype(int))
-    parts = [route[k] + seg[k] * (np.arange(counts[k])[:, None] / counts[k]) for k in range(len(seg))]
-    return np.vstack([*parts, route[-1:]])
-
-
-def _advance(route: FloatArray, distance: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Move ``distance`` along ``route`` (route[0] is the robot).
-
-    Returns the new position, the rest of the route (starting there) and the points passed
-    (the route's vertices crossed, then the new position), so that the executed polyline is the
-    driven one.
-    """
-    left = distance
-    for k in range(len(route) - 1):
-        seg = route[k + 1] - route[k]
-        length = float(np.linalg.norm(seg))
-        if length >= left:
-            if length - left <= 1e-12:
-                return route[k + 1].copy(), route[k + 1 :].copy(), route[1 : k + 2].copy()
-            point = route[k] + seg * (left / length)
-            return point, np.vstack([point[None], route[k + 1 :]]), np.vstack([route[1 : k + 1], point[None]])
-        left -= length
-    return route[-1].copy(), route[-1:].copy(), route[1:].copy()
-
-
-def _point_at(route: FloatArray, distance: float) -> tuple[FloatArray, FloatArray]:
-    """The point at arc length ``distance`` and the route up to it."""
-    point, rest, _ = _advance(route, distance)
-    travelled = len(route) - len(rest) + 1
-    return point, np.vstack([route[:travelled], point[None]])
-
-
-def _free_prefix(route: FloatArray, obstacles: Sequence[Obstacle], radius: float, spacing: float) -> float:
-    """Arc length along ``route`` to its first sample (``spacing`` apart) that touches ``obstacles``."""
-    samples = _resample(route, spacing)
-    touching = np.flatnonzero(signed_distance_2d(list(obstacles), samples) <= radius + 1e-6)
-    end = samples if not touching.size else samples[: int(touching[0]) + 1]
-    return path_length(end)
-
-
-def _blocks(route: FloatArray, obstacle: Obstacle, radius: float, spacing: float) -> bool:
-    samples = _resample(route, spacing)
-    return bool(np.min(signed_distance_2d([obstacle], samples)) <= radius + 1e-6)
 
 
 class _Run:
@@ -458,7 +280,9 @@ class _Run:
             fresh = [k for k in scan.seen if k in self.hidden]
             self.seen.update(fresh)
             blocking = [
-                k for k in fresh if k not in self.permanent and _blocks(route, self.truth[k], self.radius, self.spacing)
+                k
+                for k in fresh
+                if k not in self.permanent and route_blocked(route, self.truth[k], self.radius, self.spacing)
             ]
             if blocking:
                 outcome = self._handle(pos, goal, route, [self.truth[k] for k in blocking], blocking, anytime)
@@ -474,7 +298,7 @@ class _Run:
                     self._wait(self.hold_release - self.sim_t, self.hold_cause, self.hold_detail)
                 self.hold_left = math.inf
             before_pos = pos
-            pos, route, passed = _advance(route, min(self.step, self.hold_left))
+            pos, route, passed = advance_along(route, min(self.step, self.hold_left))
             executed.extend(p.copy() for p in passed)
             if math.isfinite(self.hold_left):
                 self.hold_left -= path_length(np.vstack([before_pos[None], passed]))
@@ -539,7 +363,7 @@ class _Run:
         remaining = sorted(set(anytime.tasks or []) | ({goal} if goal < len(self.world.landmarks) else set()))
         corrected: FloatArray | None = None
         delay = max(0.0, self.busy_until - self.sim_t)  # the planner still works on an earlier job
-        free = max(0.0, _free_prefix(route, obstacles, self.radius, self.spacing) - 2.0 * self.radius)
+        free = max(0.0, free_prefix(route, obstacles, self.radius, self.spacing) - 2.0 * self.radius)
         lead = 0.0  # arc length the robot drives ahead while the correction runs
         spent = delay  # planner time (from now) until the global re-plan can start
         correction_detail = ""
@@ -547,7 +371,7 @@ class _Run:
             lead = min(free, opts.speed * (delay + 2.0 * opts.wait_budget_s))
             if lead <= 1e-9:
                 lead = 0.0
-            start_point, to_start = _point_at(route, lead) if lead > 0 else (pos.copy(), pos[None].copy())
+            start_point, to_start = point_at(route, lead) if lead > 0 else (pos.copy(), pos[None].copy())
             rest = route_from(route, lead) if lead > 0 else route
             correction = self.motion.correct(
                 start_point, self.origin, goal, rest, obstacles, deadline_s=opts.wait_budget_s
@@ -585,12 +409,12 @@ class _Run:
         reach = lead + opts.speed * max(0.0, target_t - leaves_start)
         if corrected is not None:
             ahead = min(reach, lead + 0.8 * (path_length(corrected) - lead))
-            virtual, drive = _point_at(corrected, ahead)
+            virtual, drive = point_at(corrected, ahead)
         elif opts.policy == "da-tpp":
             # no correction: the current route is still free up to near the obstacle, so the
             # robot drives on along it (a robot diameter short of the first contact) meanwhile
             ahead = min(reach, free)
-            virtual, drive = _point_at(route, ahead) if ahead > 1e-6 else (pos.copy(), pos[None].copy())
+            virtual, drive = point_at(route, ahead) if ahead > 1e-6 else (pos.copy(), pos[None].copy())
         else:  # baseline (a): the robot stops for the re-plan
             ahead = 0.0
             virtual, drive = pos.copy(), pos[None].copy()
@@ -638,12 +462,6 @@ class _Run:
             route = np.vstack([pos[None], plan.paths[(v, nxt)][1:]])
             return route, nxt, False
         return drive, v, True
-
-
-def route_from(route: FloatArray, distance: float) -> FloatArray:
-    """The rest of ``route`` from arc length ``distance`` (starting at that point)."""
-    _, rest, _ = _advance(route, distance)
-    return rest
 
 
 def run_tour(world: World, motion: MotionLayer, options: TourOptions | None = None, frames: bool = False) -> TourResult:
