@@ -96,7 +96,14 @@ def grow_to_robot(
     nodes_before = mforest.node_count
     # the robot's side: the pair's valid nodes the merge from the goal did not reach, as a
     # tree rooted at the node the robot attaches to
-    bad_nodes, bad_edges, bypass = removed
+    bad_nodes = removed[0]
+
+    def merge_from(root_slot: int) -> MergedTree:
+        """The pair's valid trees (after the local repair) merged from ``root_slot``."""
+        return merge_pair_trees(
+            forest, ctx.connections, trees[0], trees[-1], *removed, root_slot=root_slot, via_trees=trees
+        )
+
     reached = np.zeros(forest.used, dtype=bool)
     reached[merged.source_slot[merged.source_slot >= 0]] = True
     side = forest.alive & np.isin(forest.tree_ids, list(trees)) & ~reached
@@ -111,17 +118,7 @@ def grow_to_robot(
         ok = ctx.edges_valid(np.repeat(robot[None], len(order), axis=0), forest.positions[order])
         if np.any(ok):
             anchor = int(order[int(np.flatnonzero(ok)[0])])
-            side_tree = merge_pair_trees(
-                forest,
-                ctx.connections,
-                trees[0],
-                trees[-1],
-                bad_nodes,
-                bad_edges,
-                bypass,
-                root_slot=anchor,
-                via_trees=trees,
-            )
+            side_tree = merge_from(anchor)
             side_pos = side_tree.forest.positions[: side_tree.forest.used]
     side_kd = cKDTree(side_pos) if len(side_pos) else None
     # the nodes between two cuts: unreached by the merge from the goal and not on the robot's
@@ -180,17 +177,7 @@ def grow_to_robot(
         if middle_kd is not None:
             touched = _touch_middle(ctx, q_new, radius, middle_kd, middle_slots, absorbed)
             if touched >= 0:
-                comp = merge_pair_trees(
-                    forest,
-                    ctx.connections,
-                    trees[0],
-                    trees[-1],
-                    bad_nodes,
-                    bad_edges,
-                    bypass,
-                    root_slot=touched,
-                    via_trees=trees,
-                )
+                comp = merge_from(touched)
                 new_slots += _absorb(ctx, mforest, slot, comp, absorbed)
         # try the robot and its side of the cut within the neighbour radius (one batch)
         closed = _close(ctx, mforest, np.array(new_slots, dtype=np.intp), robot, radius, side_kd, side_pos)
