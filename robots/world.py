@@ -246,3 +246,19 @@ def _mesh_to_coal(shape: Mesh) -> Any:
     model.addTriangles(faces)
     model.endModel()
     return model
+
+
+_MOVED_TO_WORLD_FILE = frozenset({"load_world", "save_world", "world_from_dict", "world_to_dict"})
+
+
+def __getattr__(name: str) -> Any:
+    """The world-file functions moved to :mod:`robots.world_file` (session 8); the old import
+    path keeps working, with a DeprecationWarning (imported lazily: world_file imports this module)."""
+    if name in _MOVED_TO_WORLD_FILE:
+        import warnings
+
+        from robots import world_file
+
+        warnings.warn(f"robots.world.{name} moved to robots.world_file.{name}", DeprecationWarning, stacklevel=2)
+        return getattr(world_file, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

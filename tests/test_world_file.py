@@ -111,3 +111,17 @@ def test_syntax_error_and_missing_file(tmp_path: Path) -> None:
         load_world(path)
     with pytest.raises(WorldFileError, match="existing world file"):
         load_world(tmp_path / "absent.json")
+
+
+def test_the_moved_functions_keep_their_old_import_paths() -> None:
+    import robots.arm.loading
+    import robots.arm.model
+    import robots.world
+    import robots.world_file
+
+    with pytest.warns(DeprecationWarning, match="robots.world_file.load_world"):
+        assert robots.world.load_world is robots.world_file.load_world
+    with pytest.warns(DeprecationWarning, match="robots.arm.loading.load_arm"):
+        assert robots.arm.model.load_arm is robots.arm.loading.load_arm
+    with pytest.raises(AttributeError):
+        _ = robots.world.no_such_name

@@ -252,3 +252,21 @@ def check_joint_limits(
             raise RobotModelError(f"{name}: {what} limits must be > 0, got {arr}")
     if np.any(home < lower - 1e-9) or np.any(home > upper + 1e-9):
         raise RobotModelError(f"{name}: home {home} is outside the joint limits [{lower}, {upper}]")
+
+
+_MOVED_TO_LOADING = frozenset(
+    {"load_arm", "build_arm", "ArmOverrides", "KR6_URDF", "KR6_SRDF", "BUILTIN_ARMS", "INSPECTION_TOOL"}
+)
+
+
+def __getattr__(name: str) -> Any:
+    """Loading moved to :mod:`robots.arm.loading` (session 8); the old import path keeps working,
+    with a DeprecationWarning (imported lazily: loading imports this module)."""
+    if name in _MOVED_TO_LOADING:
+        import warnings
+
+        from robots.arm import loading
+
+        warnings.warn(f"robots.arm.model.{name} moved to robots.arm.loading.{name}", DeprecationWarning, stacklevel=2)
+        return getattr(loading, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
