@@ -24,14 +24,11 @@ that owns the voxel index.
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import logging
-import math
 import time
-from collections.abc import Iterable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,229 +37,30 @@ from ompl import geometric as og
 
 from ompl_ext.ompl_planners import solve_simplified
 from ompl_ext.planner_base import TampPlanner
-from ompl_ext.spaces import array_to_path, array_to_state, goal_state_array
+from ompl_ext.spaces import array_to_path, array_to_state, goal_state_array, space_bounds
 from ompl_ext.validity import check_edges, checker_of, resolution_of
-from robots.arm.trajectory import time_parameterize
+from planners.drm_bridge import find_bridge
+from planners.drm_graph import astar, dijkstra_cost, query_components, roadmap_labels, sides_meet
+from planners.drm_options import BREAKDOWN_KEYS, SPLINE_CHECK_SPACING, DrmOptions, DrmResult, WorkspaceMapper
+from planners.drm_postprocess import parameterise_path, shortcut_greedy
 from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["BREAKDOWN_KEYS", "DRM", "DrmOptions", "DrmResult", "WorkspaceMapper", "astar", "dijkstra_cost"]
+# the planner's public names keep their ``planners.drm`` import path (README, registry)
+__all__ = [
+    "BREAKDOWN_KEYS",
+    "DRM",
+    "SPLINE_CHECK_SPACING",
+    "DrmOptions",
+    "DrmResult",
+    "WorkspaceMapper",
+    "astar",
+    "dijkstra_cost",
+    "parameterise_path",
+]
 
 logger = logging.getLogger(__name__)
-
-BREAKDOWN_KEYS = ("update", "insert", "search", "smooth", "parameterise")
-
-SPLINE_CHECK_SPACING = 0.01
-"""Average joint-space spacing (rad) of the samples of a timed trajectory checked against the
-obstacles (the spacing ``scripts/bench_drm.py`` accepts trajectories at)."""
-
-
-class WorkspaceMapper(Protocol):
-    """What the DRM planner needs from the robot side: the graph and the voxel index."""
-
-    @property
-    def nodes(self) -> FloatArray:
-        """(N, dof) joint configurations."""
-        ...
-
-    @property
-    def edges(self) -> NDArray[np.int32]:
-        """(E, 2) node indices."""
-        ...
-
-    @property
-    def edge_lengths(self) -> FloatArray:
-        """(E,) edge costs (joint-space length)."""
-        ...
-
-    def blocked(
-        self, obstacles: Iterable[Any] = (), points: FloatArray | None = None, inflate: float = 0.0, t: float = 0.0
-    ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
-        """Node ids and edge ids the obstacles (and point cloud) invalidate."""
-        ...
-
-
-@dataclass(frozen=True)
-class DrmOptions:
-    """Options of :class:`DRM`."""
-
-    insert_neighbours: int = 8
-    """Nearest valid nodes tried as connections of the start and of the goal."""
-    shortcut_attempts: int = 12
-    """Most shortcut edge checks per query (0: no shortcutting)."""
-    fallback: bool = True
-    """Answer with RRT-Connect from scratch when the roadmap has no valid path."""
-    fallback_time: float = 1.0
-    """RRT-Connect's budget (s), simplification included."""
-    velocity_limits: tuple[float, ...] | None = None
-    """Joint speed limits (rad/s) for TOPP-RA; None: no time parameterisation."""
-    acceleration_limits: tuple[float, ...] | None = None
-    """Joint acceleration limits (rad/s^2) for TOPP-RA."""
-    speed_scale: float = 0.5
-    """Fraction of the limits the trajectory may use (the thesis executes at 50 %)."""
-    check_resolution: float | None = None
-    """Joint-space spacing (rad) of the independent dense check; None: a quarter of the space's
-    edge resolution (a path checked only at the planner's own spacing can graze an obstacle
-    between its samples: seen on the fallback's paths).  Half the resolution, capped at
-    :data:`SPLINE_CHECK_SPACING`, was tried in session 7 (the dense checks of shortcuts and
-    roadmap edges were a third of a bridged query) and let through a path that an independent
-    0.005 rad check finds in collision (``tests/test_drm.py``), so the quarter stays."""
-    inflate: float = 0.0
-    """Growth of every obstacle before its voxels are looked up (m)."""
-    topp_gridpoints_per_segment: int = 10
-    """TOPP-RA grid points per path segment (at least 40 in all): its run time grows with the grid."""
-    max_repairs: int = 3
-    """Re-searches after the dense check rejects a roadmap edge (mapping tolerance)."""
-    bridge_attempts: int = 24
-    """When the valid roadmap falls apart so that start and goal reach different components:
-    straight connections tried between the two sides (nearest pairs first, each checked with the
-    full checker, coarse-to-fine) before the fallback; 0: none.  Measured on a UR5 with 1-2
-    boxes: the roadmap split into 53-169 components and a quarter of the queries fell back."""
-    bridge_max_length: float | None = None
-    """Longest bridge (rad); None: the longest roadmap edge."""
-    max_bridges: int = 3
-    """Bridges added per query at most (each followed by a new A* search)."""
-    bridge_iterations: int = 400
-    """When no straight bridge is free: iterations of an RRT-Connect between the two sides
-    (forests rooted at every node each side reaches, so it only has to cross the gap;
-    :func:`robots.arm.roadmap_connect.forest_rrt_connect`) before the fallback; 0: none."""
-    bridge_step: float = 0.3
-    """Extension step (rad) of that RRT-Connect."""
-
-    def __post_init__(self) -> None:
-        if self.insert_neighbours < 1:
-            raise InvalidInputError(f"insert_neighbours must be >= 1, got {self.insert_neighbours}")
-        if self.shortcut_attempts < 0 or self.max_repairs < 0:
-            raise InvalidInputError("shortcut_attempts and max_repairs must be >= 0")
-        if self.bridge_attempts < 0 or self.max_bridges < 0 or self.bridge_iterations < 0:
-            raise InvalidInputError("bridge_attempts and max_bridges must be >= 0")
-        if self.bridge_max_length is not None and not self.bridge_max_length > 0:
-            raise InvalidInputError(f"bridge_max_length must be > 0 rad, got {self.bridge_max_length}")
-        if not (math.isfinite(self.fallback_time) and self.fallback_time > 0):
-            raise InvalidInputError(f"fallback_time must be > 0 s, got {self.fallback_time}")
-        if (self.velocity_limits is None) != (self.acceleration_limits is None):
-            raise InvalidInputError("give both velocity_limits and acceleration_limits, or neither")
-        if not (0 < self.speed_scale <= 1):
-            raise InvalidInputError(f"speed_scale must be in (0, 1], got {self.speed_scale}")
-        if self.check_resolution is not None and not self.check_resolution > 0:
-            raise InvalidInputError(f"check_resolution must be > 0 rad, got {self.check_resolution}")
-
-
-@dataclass
-class DrmResult:
-    """One query's outcome."""
-
-    status: str
-    """``exact``, ``invalid_start``, ``invalid_goal``, ``no_path`` or ``failed_check``."""
-    path: FloatArray
-    """(K, dof) joint waypoints (empty without a path)."""
-    fallback: bool = False
-    """True when RRT-Connect answered because the roadmap had no valid path."""
-    trajectory: Any = None
-    """The timed trajectory (``sample(t)``, ``duration``) or None."""
-    execution_time_s: float | None = None
-    breakdown_s: dict[str, float] = field(default_factory=dict)
-    message: str = ""
-    roadmap_path: FloatArray | None = None
-    """The A* path before shortcutting (roadmap nodes between start and goal)."""
-    bridges: int = 0
-    """Connections added between roadmap components for this query (checked online): straight
-    ones and RRT-Connect motions between the two sides."""
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "exact"
-
-    @property
-    def query_time_s(self) -> float:
-        return float(sum(self.breakdown_s.get(k, 0.0) for k in (*BREAKDOWN_KEYS, "check")))
-
-
-def astar(
-    adjacency: list[list[tuple[int, int, float]]],
-    edge_ok: list[bool],
-    heuristic: list[float],
-    source: int,
-    target: int,
-) -> tuple[list[int], float] | None:
-    """A* from ``source`` to ``target``; ``adjacency[u]`` = [(v, edge id, cost)], edges usable when
-    ``edge_ok[id]``.  Returns (node sequence, cost) or None."""
-    # flat lists instead of dicts and sets: profiled, the search on a 3000-node roadmap was the
-    # largest Python cost of a query (~25 ms per search with dicts on a loaded machine)
-    size = len(adjacency)
-    inf = math.inf
-    best = [inf] * size
-    best[source] = 0.0
-    parent = [-1] * size
-    closed = bytearray(size)
-    heap = [(heuristic[source], 0.0, source)]
-    pop, push = heapq.heappop, heapq.heappush
-    while heap:
-        _, g, u = pop(heap)
-        if closed[u]:
-            continue
-        if u == target:
-            seq = [u]
-            while parent[seq[-1]] != -1:
-                seq.append(parent[seq[-1]])
-            return seq[::-1], g
-        closed[u] = 1
-        for v, e, c in adjacency[u]:
-            if closed[v] or not edge_ok[e]:
-                continue
-            ng = g + c
-            if ng < best[v]:
-                best[v] = ng
-                parent[v] = u
-                push(heap, (ng + heuristic[v], ng, v))
-    return None
-
-
-def dijkstra_cost(count: int, edges: NDArray[np.int32], costs: FloatArray, source: int, target: int) -> float:
-    """Shortest path cost by scipy's Dijkstra (the reference A* is tested against)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    m = coo_matrix((costs, (edges[:, 0], edges[:, 1])), shape=(count, count)).tocsr()
-    dist = dijkstra(m, directed=False, indices=source)
-    return float(dist[target])
-
-
-def parameterise_path(
-    path: FloatArray,
-    checker: Any,
-    resolution: float,
-    velocity_limits: Any,
-    acceleration_limits: Any,
-    speed_scale: float = 0.5,
-    gridpoints_per_segment: int = 10,
-) -> Any:
-    """TOPP-RA along ``path`` within ``speed_scale`` x the limits; when the spline leaves the checked
-    polyline into a collision (checked as densely as the path), rest-to-rest straight moves instead.
-
-    The post-processing every method of ``scripts/bench_drm.py`` shares."""
-    from robots.arm.shortcut import SplicedTrajectory
-
-    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-    grid = max(40, gridpoints_per_segment * (len(path) - 1))
-    traj = time_parameterize(path, velocity_limits, acceleration_limits, speed_scale, gridpoints=grid)
-    if traj.ok and len(path) == 2:
-        return traj
-    if traj.ok:
-        # the spline is sampled in time at the acceptance check's spacing (SPLINE_CHECK_SPACING
-        # rad of path on average; profiled: sampling toppra's spline and checking the samples
-        # was 64 % of a query at 2 samples per ``resolution``)
-        count = max(2, math.ceil(length / max(resolution, SPLINE_CHECK_SPACING)))
-        Q = traj.sample(np.linspace(0.0, traj.duration, count))[0]
-        fine = checker.all_valid(Q) if hasattr(checker, "all_valid") else np.all(checker.is_valid_batch(Q))
-        if bool(fine):
-            return traj
-    pieces = [
-        time_parameterize(path[k : k + 2], velocity_limits, acceleration_limits, speed_scale)
-        for k in range(len(path) - 1)
-    ]
-    return SplicedTrajectory.chain(pieces)
 
 
 class DRM(TampPlanner):
@@ -392,15 +190,20 @@ class DRM(TampPlanner):
         dist, idx = dist[keep][: self.options.insert_neighbours], idx[keep][: self.options.insert_neighbours]
         return [(int(i), float(d)) for i, d in zip(idx, dist, strict=True)]
 
-    def query(self, start: FloatArray, goal: FloatArray) -> DrmResult:
+    def query(self, start: FloatArray, goal: FloatArray, time_left: Callable[[], float] | None = None) -> DrmResult:
         """Answer one query from ``start`` to ``goal`` (dof,) with the current obstacles (no OMPL problem needed).
 
         Start and goal connections are checked lazily (as in Lazy PRM): A* may use any of the
         ``insert_neighbours`` nearest valid nodes; the connections on the path found are checked
         with the space's checker, a blocked one is removed and A* runs again.  The roadmap edges
         on the path get the independent dense check against the current obstacles.
+
+        ``time_left`` (optional; s, on the caller's clock) is a deadline: no bridge is searched
+        and no fallback started once it is <= 0, and the fallback's budget is at most what is
+        left; a query cut short says so (``DrmResult.deadline``, status ``no_path``).
         """
         opts = self.options
+        cut = False
         checker = self._checker()
         res = self._resolution()
         dense = opts.check_resolution or res / 4.0
@@ -473,6 +276,9 @@ class DRM(TampPlanner):
             if found is None:
                 # the valid graph is split between start and goal: bridge it (checked online)
                 if bridges >= opts.max_bridges or opts.bridge_attempts == 0:
+                    break
+                if time_left is not None and time_left() <= 0.0:
+                    cut = True
                     break
                 t0 = time.perf_counter()
                 bridge = self._bridge(adjacency, edge_ok, start, goal, checker, res, dense)
@@ -560,12 +366,18 @@ class DRM(TampPlanner):
 
         fallback = False
         if path is None:
+            budget = opts.fallback_time if time_left is None else min(opts.fallback_time, time_left())
+            if cut or (opts.fallback and budget <= 0.0):
+                cut_short = "the deadline passed"
+                return DrmResult(
+                    "no_path", empty, breakdown_s=breakdown, message=cut_short, bridges=bridges, deadline=True
+                )
             if not opts.fallback:
                 return DrmResult(
                     "no_path", empty, breakdown_s=breakdown, message="the valid roadmap connects no start to goal"
                 )
             t0 = time.perf_counter()
-            path = self._rrt_connect(start, goal)
+            path = self._rrt_connect(start, goal, budget)
             breakdown["search"] += time.perf_counter() - t0
             fallback = True
             if path is None:
@@ -574,7 +386,7 @@ class DRM(TampPlanner):
                     empty,
                     fallback=True,
                     breakdown_s=breakdown,
-                    message=f"no roadmap path and RRT-Connect found none in {opts.fallback_time} s",
+                    message=f"no roadmap path and RRT-Connect found none in {budget:.3f} s",
                 )
             if not bool(check_edges(checker, path[:-1], path[1:], dense).all()):
                 # OMPL checked the fallback's edges at the space's resolution only
@@ -609,150 +421,32 @@ class DRM(TampPlanner):
         res: float,
         dense: float,
     ) -> tuple[int, int, float, FloatArray | None] | None:
-        """A free connection (u, v, length, interior waypoints or None for a straight one) between
-        what the start reaches in the valid graph and what the goal reaches (roadmap nodes, or
-        the start/goal themselves): straight, nearest pairs first, at most ``bridge_attempts``
-        checks; else an RRT-Connect motion of at most ``bridge_iterations``; None when neither."""
-        from scipy.spatial import cKDTree
-
-        opts = self.options
-        n = len(self._nodes)
+        """A checked connection between what start and goal reach (:func:`planners.drm_bridge.find_bridge`)."""
         labels = self._components(adjacency, edge_ok)
-        side_s, side_g = np.flatnonzero(labels[:n] == labels[n]), np.flatnonzero(labels[:n] == labels[n + 1])
-        ids_s = np.append(side_s, n)  # the start itself may bridge too
-        ids_g = np.append(side_g, n + 1)
-        pts_s = np.vstack([self._nodes[side_s], start[None]])
-        pts_g = np.vstack([self._nodes[side_g], goal[None]])
-        limit = opts.bridge_max_length or self._longest_edge
-        k = min(4, len(ids_g))
-        dist, idx = cKDTree(pts_g).query(pts_s, k=k, distance_upper_bound=limit)
-        dist, idx = np.asarray(dist).reshape(len(ids_s), -1), np.asarray(idx).reshape(len(ids_s), -1)
-        rows = np.repeat(np.arange(len(ids_s)), dist.shape[1])
-        dist, idx = dist.ravel(), idx.ravel()
-        keep = np.isfinite(dist)
-        rows, dist, idx = rows[keep], dist[keep], idx[keep]
-        # the direct start -> goal move was tried already by A*
-        order = np.argsort(dist, kind="stable")
-        tried = 0
-        for j in order:
-            u, v = int(ids_s[rows[j]]), int(ids_g[idx[j]])
-            if u == n and v == n + 1:
-                continue
-            if tried >= opts.bridge_attempts:
-                break
-            tried += 1
-            if bool(check_edges(checker, pts_s[rows[j]][None], pts_g[idx[j]][None], res)[0]):
-                logger.debug("DRM: bridged %d -> %d (%.3f rad) after %d checks", u, v, dist[j], tried)
-                return u, v, float(dist[j]), None
-        if opts.bridge_iterations == 0:
-            return None
-        # no straight bridge: RRT-Connect across the gap, from every node of each side at once
-        from ompl_ext.spaces import space_bounds
-        from robots.arm.roadmap_connect import ConnectOptions, forest_rrt_connect, shortcut_path
-
-        lower, upper = space_bounds(self.getSpaceInformation())
-        rrt = ConnectOptions(step=opts.bridge_step, resolution=res, max_iterations=opts.bridge_iterations)
-        found = forest_rrt_connect(checker, lower, upper, pts_s, pts_g, self.rng, rrt)
-        if found is None:
-            return None
-        motion, root_s, root_g = found
-        motion = shortcut_path(checker, motion, res)
-        if not bool(check_edges(checker, motion[:-1], motion[1:], dense).all()):
-            return None  # checked at the edge resolution only, and something lies between the samples
-        u, v = int(ids_s[root_s]), int(ids_g[root_g])
-        length = float(np.sum(np.linalg.norm(np.diff(motion, axis=0), axis=1)))
-        logger.debug("DRM: RRT-Connect bridged %d -> %d (%d waypoints, %.3f rad)", u, v, len(motion), length)
-        return u, v, length, np.asarray(motion[1:-1], dtype=np.float64)
+        bounds = space_bounds(self.getSpaceInformation())
+        return find_bridge(
+            self._nodes, labels, start, goal, checker, res, dense, self.options, self._longest_edge, bounds, self.rng
+        )
 
     def _roadmap_labels(self) -> NDArray[np.int32]:
         """Connected-component labels of the roadmap nodes over the valid roadmap edges (cached
         until the next update or a rejected edge)."""
         if self._labels is None:
-            from scipy.sparse import coo_matrix
-            from scipy.sparse.csgraph import connected_components
-
-            n, e = len(self._nodes), len(self._edges)
-            valid = self._edges[self._edge_ok[:e]]
-            m = coo_matrix((np.ones(len(valid)), (valid[:, 0], valid[:, 1])), shape=(n, n))
-            self._labels = np.asarray(connected_components(m, directed=False)[1], dtype=np.int32)
+            self._labels = roadmap_labels(len(self._nodes), self._edges, self._edge_ok)
         return self._labels
 
     def _sides_meet(
         self, adjacency: list[list[tuple[int, int, float]]], edge_ok: list[bool], bridged: list[tuple[int, int]]
     ) -> bool:
-        """Whether the usable connections of start and goal (and the bridges) reach a common
-        component of the valid roadmap: then A* can find a path, else it cannot."""
-        n = len(self._nodes)
-        labels = self._roadmap_labels()
-        start_links = [(v, eid) for v, eid, _c in adjacency[n] if edge_ok[eid]]
-        if any(v == n + 1 for v, _eid in start_links):
-            return True  # the direct move, unchecked yet
-
-        # components as vertices (start -1, goal -2), the query's edges between them
-        def tag(w: int) -> int:
-            return -1 if w == n else -2 if w == n + 1 else int(labels[w])
-
-        links: dict[int, set[int]] = {}
-        pairs = [(n, v) for v, _eid in start_links]
-        pairs += [(n + 1, v) for v, eid, _c in adjacency[n + 1] if edge_ok[eid]]
-        pairs += bridged
-        for a, b in pairs:
-            ta, tb = tag(a), tag(b)
-            links.setdefault(ta, set()).add(tb)
-            links.setdefault(tb, set()).add(ta)
-        seen, frontier = {-1}, [-1]
-        while frontier:
-            nxt = [w for u in frontier for w in links.get(u, ()) if w not in seen]
-            seen.update(nxt)
-            frontier = nxt
-        return -2 in seen
+        return sides_meet(self._roadmap_labels(), adjacency, edge_ok, bridged)
 
     def _components(self, adjacency: list[list[tuple[int, int, float]]], edge_ok: list[bool]) -> NDArray[np.int32]:
-        """Connected-component labels of the roadmap nodes, start (n) and goal (n + 1) over the
-        usable edges: the valid roadmap edges and the query's own (connections, bridges)."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        n, e = len(self._nodes), len(self._edges)
-        valid = self._edges[self._edge_ok[:e]]
-        extra = (
-            [
-                (u, v)
-                for u in (n, n + 1)  # every query edge has the start, the goal or a touched node at one end
-                for v, eid, _c in adjacency[u]
-                if edge_ok[eid]
-            ]
-            + [
-                (u, v)
-                for u in set(self._touched)
-                for v, eid, _c in adjacency[u][self._base_degree[u] :]
-                if edge_ok[eid]
-            ]
+        return query_components(
+            len(self._nodes), self._edges, self._edge_ok, adjacency, edge_ok, self._touched, self._base_degree
         )
-        pairs = np.vstack([valid, np.asarray(extra, dtype=np.int64).reshape(-1, 2)])
-        m = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n + 2, n + 2))
-        return np.asarray(connected_components(m, directed=False)[1], dtype=np.int32)
 
     def _shortcut(self, path: FloatArray, checker: Any, res: float) -> FloatArray:
-        """Greedy shortcuts: from each kept waypoint, the farthest later one reachable straight."""
-        budget = self.options.shortcut_attempts
-        if budget == 0 or len(path) <= 2:
-            return path
-        out = [path[0]]
-        i = 0
-        last = len(path) - 1
-        while i < last:
-            j = last
-            moved = False
-            while j > i + 1 and budget > 0:
-                budget -= 1
-                if bool(check_edges(checker, path[i][None], path[j][None], res)[0]):
-                    moved = True
-                    break
-                j = (i + 1 + j) // 2 if j - i > 3 else j - 1
-            i = j if moved else i + 1
-            out.append(path[i])
-        return np.asarray(out, dtype=np.float64)
+        return shortcut_greedy(path, checker, res, self.options.shortcut_attempts)
 
     def _parameterise(self, path: FloatArray, checker: Any, res: float) -> Any:
         opts = self.options
@@ -767,11 +461,11 @@ class DRM(TampPlanner):
             opts.topp_gridpoints_per_segment,
         )
 
-    def _rrt_connect(self, start: FloatArray, goal: FloatArray) -> FloatArray | None:
+    def _rrt_connect(self, start: FloatArray, goal: FloatArray, budget: float) -> FloatArray | None:
         si = self.getSpaceInformation()
         planner = og.RRTConnect(si)
         planner.setup()
-        out = solve_simplified(planner, si, start, goal, self.options.fallback_time)
+        out = solve_simplified(planner, si, start, goal, budget)
         del planner
         return None if out is None else np.asarray(out, dtype=np.float64)
 

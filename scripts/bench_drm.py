@@ -131,7 +131,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
     from ompl_ext.arm import make_arm_space_information
     from ompl_ext.switchable import SwitchableChecker
-    from planners.drm import BREAKDOWN_KEYS, DRM, DrmOptions, parameterise_path
+    from planners.drm import BREAKDOWN_KEYS, DRM, DrmOptions
+    from planners.drm_postprocess import parameterise_path
     from robots.arm.collision import ArmCollisionChecker, CollisionOptions
     from robots.arm.pick_place import load_pick_place_scene
     from robots.arm.roadmap import RoadmapOptions, build_roadmap

@@ -52,6 +52,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -62,14 +63,16 @@ from ompl_ext.arm import make_arm_space_information
 from ompl_ext.switchable import SwitchableChecker
 from planners.drm import DRM, DrmOptions
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
-from robots.arm.moving_obstacle import predicted_box, speed_envelope
-from robots.arm.online import MotionState, OnlineTrajectoryGenerator
+from robots.arm.moving_obstacle import speed_envelope
+from robots.arm.online import OnlineTrajectoryGenerator
 from robots.arm.pick_place import PickPlaceScene
 from robots.arm.roadmap_store import Roadmap
 from robots.errors import InvalidInputError
 from robots.world import Box, Obstacle
 from tasks.drm_box_checks import BoxCheckers, polyline_blocked
+from tasks.drm_escape import EscapeSearch
 from tasks.drm_pick_place_options import PickPlaceOptions, PickPlaceResult
+from tasks.drm_timed_checks import TimedBoxChecks
 
 FloatArray = NDArray[np.float64]
 
@@ -78,15 +81,18 @@ __all__ = ["PickPlaceOptions", "PickPlaceResult", "make_drm", "run_pick_place"]
 _log = logging.getLogger(__name__)
 
 
-def make_drm(scene: PickPlaceScene, roadmap: Roadmap, speed_scale: float = 0.5) -> tuple[DRM, SwitchableChecker, Any]:
-    """A DRM planner on ``roadmap`` for ``scene``, its switchable full checker and the space information."""
+def make_drm(
+    scene: PickPlaceScene, roadmap: Roadmap, speed_scale: float = 0.5, parameterise: bool = True
+) -> tuple[DRM, SwitchableChecker, Any]:
+    """A DRM planner on ``roadmap`` for ``scene``, its switchable full checker and the space
+    information; ``parameterise``: its paths are TOPP-RA'd at ``speed_scale`` of the limits."""
     arm = scene.cell.arm
     roadmap.check_compatible(arm, scene.cell.obstacles, scene.cell.name)
     switch = SwitchableChecker(scene.cell.checker)
     si = make_arm_space_information(arm, switch)
     options = DrmOptions(
-        velocity_limits=tuple(arm.velocity_limits),
-        acceleration_limits=tuple(arm.acceleration_limits),
+        velocity_limits=tuple(arm.velocity_limits) if parameterise else None,
+        acceleration_limits=tuple(arm.acceleration_limits) if parameterise else None,
         speed_scale=speed_scale,
         fallback_time=0.5,
     )
@@ -103,7 +109,7 @@ def run_pick_place(
     """Simulate pick -> place -> pick with re-planning around the moving box (see the module docstring)."""
     opts = options or PickPlaceOptions()
     arm = scene.cell.arm
-    drm, switch, _si = make_drm(scene, roadmap, opts.speed_scale)
+    drm, switch, _si = make_drm(scene, roadmap, opts.speed_scale, opts.time_parameterise)
     roadmap_only = drm.options
     clock = time.process_time if opts.clock == "cpu" else time.perf_counter
     box = scene.box
@@ -117,192 +123,14 @@ def run_pick_place(
     switch.switch(sensed_full)
     checkers = BoxCheckers(arm, tuple(scene.cell.obstacles), box.name)
     truth = ArmCollisionChecker(arm, (*scene.cell.obstacles, box))
-    nodes = np.asarray(roadmap.nodes, dtype=np.float64)
-    rng = np.random.default_rng(opts.seed)
-
+    rng = np.random.default_rng(opts.seed)  # the escape search's local moves
     gen = OnlineTrajectoryGenerator(arm, opts.control_period, opts.speed_scale)
     gen.reset(scene.pick)
+    checks = TimedBoxChecks(opts, gen, checkers, box, half)
+    escape = EscapeSearch(checks, arm, roadmap, scene.cell.home, sensed_full, rng)
+    first_hit, timed_clear, predicted_state = checks.first_hit, checks.timed_clear, checks.predicted_state
+    pose_at_centre = checks.pose_at_centre
 
-    def pose_at_centre(centre: FloatArray) -> FloatArray:
-        pose = np.array(box.pose, dtype=np.float64)
-        pose[:3, 3] = centre
-        return pose
-
-    def swept_checker(
-        centre: FloatArray, velocity: FloatArray, bound: FloatArray, t0: float, t1: float
-    ) -> ArmCollisionChecker:
-        """A checker (cell, self-collision) against the volume the box sweeps from t0 to t1 (s from
-        now) at its measured velocity, grown by ``time_margin`` and ``danger_allowance`` x the
-        travel at its speed bound ``bound`` (3,)."""
-        margin = opts.time_margin + opts.danger_allowance * bound * t1
-        swept = predicted_box(box.name, half, centre + velocity * t0, velocity, t1 - t0, margin)
-        assert isinstance(swept.shape, Box)
-        return checkers.get(np.asarray(swept.shape.half_extents), swept.pose, full=True)[0]
-
-    def first_hit(
-        points: FloatArray,
-        centre: FloatArray,
-        velocity: FloatArray,
-        bound: FloatArray,
-        lead: int | None = None,
-        hits: list[float] | None = None,
-    ) -> float:
-        """When (s after the path starts) following ``points`` (its first row: where it starts)
-        first touches the box along its predicted motion; inf when it stays clear for
-        ``check_horizon`` s.  The executor's own generator is rolled out
-        (:meth:`OnlineTrajectoryGenerator.rollout`; a single point: the arm stays there) and each
-        predicted state checked against the box where it will be then, grown by ``time_margin``,
-        ``turn_allowance`` x its travel at the speed bound ``bound`` (3,) and the
-        ``box_acceleration`` term.  ``lead`` (control periods): the path starts then, from the
-        state the old motion reaches (:meth:`OnlineTrajectoryGenerator.predict`), and the box
-        has moved on by then; None: the path starts now and the box is shifted by
-        ``reaction_allowance`` (the path being executed, and the session-7 checks).  ``hits``,
-        when given, collects every hit time (not only the first)."""
-        start = None if lead is None else predicted_state(lead)
-        offset = opts.reaction_allowance if lead is None else lead * opts.control_period
-        grow_offset = max(offset, opts.reaction_allowance) if opts.delay_aware else offset
-        if len(points) > 1:
-            ts, qs = gen.rollout(points[1:], opts.switch_distance, opts.check_horizon, opts.rollout_period, start)
-            ts, qs = ts[1:], qs[1:]  # the starting state is what it is (the old motion's)
-            if ts.size and ts[-1] < opts.check_horizon:  # at rest at the end for the rest of the horizon
-                tail = np.arange(ts[-1] + opts.rollout_period, opts.check_horizon + 1e-9, opts.rollout_period)
-                ts, qs = np.concatenate([ts, tail]), np.vstack([qs, np.repeat(qs[-1:], tail.size, axis=0)])
-        else:
-            steps = math.ceil(opts.check_horizon / opts.rollout_period)
-            ts = np.arange(1, steps + 1, dtype=np.float64) * opts.rollout_period
-            qs = np.repeat(points[:1], ts.size, axis=0)
-        checker, held = checkers.get(half + opts.time_margin, box.pose, full=True)
-        first = math.inf
-        for tau, q in zip(ts, qs, strict=True):
-            growth = opts.time_margin + opts.turn_allowance * bound * (tau + grow_offset)
-            if opts.delay_aware:
-                # a box slower now than it has been may speed up again, at most at
-                # ``box_acceleration``, to the fastest speed it has shown
-                ahead = tau + offset
-                growth = growth + np.minimum(0.5 * opts.box_acceleration * ahead**2, (fastest - bound) * ahead)
-            if np.any(half + growth > held + 1e-9):
-                checker, held = checkers.get(half + growth, box.pose, full=True)
-            checker.set_obstacle_pose(box.name, pose_at_centre(centre + velocity * (tau + offset)))
-            if not checker.is_valid(q):
-                first = min(first, float(tau))
-                if hits is None:
-                    return first
-                hits.append(float(tau))
-        return first
-
-    def timed_clear(
-        points: FloatArray, centre: FloatArray, velocity: FloatArray, bound: FloatArray, lead: int | None = None
-    ) -> bool:
-        return math.isinf(first_hit(points, centre, velocity, bound, lead))
-
-    prediction: dict[int, MotionState] = {}  # lead (control periods) -> state, this camera cycle
-
-    def predicted_state(lead: int) -> MotionState:
-        """The state the arm reaches in ``lead`` control periods on its old commanded motion (it
-        keeps its current target until a pending path starts; cached per camera cycle)."""
-        if lead not in prediction:
-            prediction[lead] = gen.predict(lead)
-        return prediction[lead]
-
-    def lifts(q: FloatArray, centre: FloatArray) -> FloatArray:
-        """Configurations with the tool raised by ``escape_lift`` (straight up, and up while moving
-        away from the box in the table plane): three damped least-squares steps on the TCP position."""
-        if not opts.escape_lift:
-            return np.zeros((0, q.size))
-        tcp = arm.fk(q)[:3, 3]
-        away = tcp[:2] - centre[:2]
-        away = away / max(float(np.linalg.norm(away)), 1e-9)
-        targets = [tcp + np.array([0.0, 0.0, h]) for h in opts.escape_lift]
-        targets += [tcp + np.array([0.12 * away[0], 0.12 * away[1], h]) for h in (0.0, *opts.escape_lift)]
-        goal = np.asarray(targets)
-        Q = np.repeat(q[None], len(goal), axis=0)
-        for _ in range(3):
-            poses, jac = arm.jacobian_batch(Q)
-            err = goal - poses[:, :3, 3]
-            Jv = jac[:, :3, :]
-            JJ = Jv @ Jv.transpose(0, 2, 1) + 1e-3 * np.eye(3)
-            Q = np.clip(
-                Q + (Jv.transpose(0, 2, 1) @ np.linalg.solve(JJ, err[:, :, None]))[:, :, 0], arm.lower, arm.upper
-            )
-        return np.asarray(Q, dtype=np.float64)
-
-    def escape(
-        q: FloatArray,
-        centre: FloatArray,
-        velocity: FloatArray,
-        bound: FloatArray,
-        in_danger: bool,
-        lead: int | None = None,
-    ) -> tuple[FloatArray, bool] | None:
-        """A configuration reached by a straight move that stays clear of the box along its
-        predicted motion, and stays clear at rest there, for ``check_horizon`` s; candidates:
-        home, tool lifts (:func:`lifts`), the nearest roadmap nodes outside the volume the box
-        sweeps over ``horizon`` s and seeded local moves; with whether it is clear (False: the
-        ranking rules' choice, hit later than staying put).  None when no move is hit later than
-        staying put.  ``q``: where the move starts, ``lead`` control periods from now
-        (:func:`first_hit`)."""
-        margin = opts.time_margin + opts.turn_allowance * bound * opts.horizon
-        swept = predicted_box(box.name, half, centre, velocity, opts.horizon, margin)
-        off = np.zeros(len(nodes), dtype=bool)
-        off[roadmap.blocked([swept])[0]] = True  # nodes the swept volume's voxels touch
-        ids = np.flatnonzero(~off)
-        near = ids[np.argsort(np.linalg.norm(nodes[ids] - q, axis=1))][: 4 * opts.escape_candidates]
-        # candidates: home, the nearest free roadmap nodes and seeded local moves (a lift off
-        # the table is seldom a roadmap node); kept where the tool gets farther from the box,
-        # nearest first
-        local = np.clip(q + rng.uniform(-1.0, 1.0, (4 * opts.escape_candidates, q.size)), arm.lower, arm.upper)
-        pool = np.vstack([scene.cell.home[None], lifts(q, centre), nodes[near], local])
-        pool = pool[sensed_full.is_valid_batch(pool)]  # clear of the box (grown) where it is now
-        # most promising first: the joint chain far from where the box will be, a short move
-        ahead = centre + velocity * opts.check_horizon
-        chain = arm.joint_frames_batch(pool)[:, :, :3, 3]  # (C, joints + tool, 3)
-        room = np.min(np.linalg.norm(chain - ahead, axis=2), axis=1)
-        score = room - opts.escape_move_cost * np.max(np.abs(pool - q), axis=1)
-        pool = pool[np.argsort(-score)][: opts.escape_candidates]
-        # in danger (inside the volume the box may sweep, any turn included), staying put is no
-        # option even when the constant-velocity check finds it clear (measured: a UR5 that stayed
-        # was hit when the box turned), and a clear move should end outside that volume
-        outside = (
-            swept_checker(centre, velocity, bound, 0.0, opts.horizon).is_valid_batch(pool)
-            if in_danger and len(pool)
-            else np.ones(len(pool), dtype=bool)
-        )
-        # a move clear over the check horizon; else the one that is hit last, when that is later
-        # than the box reaches the arm where it stands (the next camera cycle tries again)
-        best, best_hit = None, 0.0 if in_danger else first_hit(q[None], centre, velocity, bound, lead)
-        clear_inside: FloatArray | None = None
-        # when every move is hit at the first predicted state, the first hit ranks nothing (the
-        # first of the pool won: a KR6 whose tool was already inside the box's predicted volume
-        # took such moves for 0.4 s and was hit, seeds 20 and 35, session 7b); then the move that
-        # leaves the predicted volume soonest (its last hit earliest, then the fewest hit states)
-        leave, leave_key = None, (math.inf, math.inf)
-        for target, leaves in zip(pool, outside, strict=True):
-            hit_at: list[float] = []
-            hit = first_hit(np.vstack([q, target]), centre, velocity, bound, lead, hit_at if opts.delay_aware else None)
-            if math.isinf(hit) and leaves:
-                return np.asarray(target, dtype=np.float64), True
-            if math.isinf(hit):
-                clear_inside = target if clear_inside is None else clear_inside
-                continue
-            if hit > best_hit + 1e-9:
-                best, best_hit = target, hit
-            if hit_at and (hit_at[-1], len(hit_at)) < leave_key:
-                leave, leave_key = target, (hit_at[-1], float(len(hit_at)))
-        if clear_inside is not None:
-            return np.asarray(clear_inside, dtype=np.float64), True
-        immediate = opts.delay_aware and best is not None and best_hit <= opts.rollout_period + 1e-9
-        _log.debug(
-            "no clear escape at %s (%d moves tried); the latest hit %.3f s%s",
-            q.tolist(),
-            len(pool),
-            best_hit,
-            f", leaving after {leave_key[0]:.3f} s ({leave_key[1]:.0f} states hit)" if immediate else "",
-        )
-        if immediate and leave is not None:
-            return np.asarray(leave, dtype=np.float64), False
-        return None if best is None else (np.asarray(best, dtype=np.float64), False)
-
-    fastest = np.zeros(3)  # the largest speed bound sensed so far (per axis, m/s)
     query_costs: list[float] = []  # recent query and escape search times (clock), for the leads
     escape_costs: list[float] = []
 
@@ -327,6 +155,15 @@ def run_pick_place(
         else:
             spent = clock() - t0 + extra
         return max(1, math.ceil(spent / opts.control_period - 1e-9))
+
+    def time_left(lead: int | None) -> Callable[[], float] | None:
+        """The deadline of a search whose check assumes the path starts ``lead`` control periods
+        after the sensing: the time (s, measured clock) left until then, less ``check_slack``;
+        None without ``deadline`` or with the fixed charge (a search is charged whole)."""
+        if not opts.deadline or lead is None or opts.compute_time is not None:
+            return None
+        end = lead * opts.control_period - opts.check_slack
+        return lambda: end - (clock() - t0)
 
     def charged() -> float:
         """The computation time of this camera cycle so far (s; the fixed charge per search)."""
@@ -353,7 +190,8 @@ def run_pick_place(
         lead = lead_now(opts.check_slack + _median(query_costs, 0.01))
         q_start = q if lead is None else predicted_state(lead).position
         started = clock()
-        new = drm.query(q_start, goals[goal_index])
+        new = drm.query(q_start, goals[goal_index], time_left(lead))
+        out.deadline_cuts += int(new.deadline)
         remember(query_costs, clock() - started)
         drm.options = roadmap_only
         lead = lead_now(opts.check_slack)
@@ -367,7 +205,8 @@ def run_pick_place(
         started = clock()
         lead = lead_now(opts.check_slack + _median(escape_costs, 0.02))
         q_start = q if lead is None else predicted_state(lead).position
-        found = escape(q_start, centre, velocity, bound, in_danger, lead)
+        found = escape(q_start, centre, velocity, bound, in_danger, lead, time_left(lead))
+        out.deadline_cuts += int(escape.cut)
         remember(escape_costs, clock() - started)
         if found is None:
             if in_danger:
@@ -387,26 +226,27 @@ def run_pick_place(
     index = 0
     waiting = True
     leg_start = True  # the first plan of a leg (pick -> place, place -> pick) is no re-plan
-    escaping = False
+    escaping = stopping = False
     next_camera = 0.0
     previous: tuple[float, FloatArray] | None = None  # last sensing: time, box centre
     sensed_velocities: list[tuple[float, FloatArray]] = []  # (time, velocity) over speed_memory
-    pending: tuple[int, FloatArray, bool] | None = None  # (step of the first command, path, escape)
+    # (step of the first command, path, escape, stop): a new path, or a charged stop
+    pending: tuple[int, FloatArray, bool, bool] | None = None
     late, on_late_path = False, False  # this cycle's path failed its check at the real start; the one executed
     step = 0
     steps = math.ceil(opts.max_time / opts.control_period)
     positions, times, centres = [gen.state.position], [0.0], [box.pose_at(0.0)[:3, 3]]
     while step < steps:
         if pending is not None and step >= pending[0]:
-            waypoints, index, escaping, pending = pending[1], 0, pending[2], None
-            on_late_path = late
+            waypoints, index, escaping, stopping, pending = pending[1], 0, pending[2], pending[3], None
+            on_late_path = late and not stopping
             gen.set_target(waypoints[0])
-            waiting = False
+            waiting = stopping  # a charged stop: at rest there, planned again every camera frame
         if t >= next_camera - 1e-12:
             next_camera += opts.camera_period
             q = gen.state.position
             t0 = clock()
-            prediction.clear()
+            checks.new_cycle()
             late = False if pending is None else late
             centre = box.pose_at(t)[:3, 3].copy()  # the camera: the box at its true position
             velocity = np.zeros(3) if previous is None else (centre - previous[1]) / max(t - previous[0], 1e-9)
@@ -415,10 +255,10 @@ def run_pick_place(
             while sensed_velocities[0][0] < t - opts.speed_memory - 1e-9:
                 sensed_velocities.pop(0)
             bound = speed_envelope([v for _t, v in sensed_velocities])
-            fastest = np.maximum(fastest, bound)
+            checks.fastest = np.maximum(checks.fastest, bound)
             for checker in (sensed_full, sensed_dynamic):
                 checker.set_obstacle_pose(box.name, pose_at_centre(centre))
-            in_danger = not swept_checker(centre, velocity, bound, 0.0, opts.horizon).is_valid(q)
+            in_danger = not checks.swept_checker(centre, velocity, bound, 0.0, opts.horizon).is_valid(q)
             remaining = np.vstack([q, waypoints[index:]])
             blocked = (
                 waiting
@@ -456,6 +296,12 @@ def run_pick_place(
                         if not late:
                             out.late_starts += 1
                             late = True
+                        if opts.late_start == "stop":
+                            # the deadline: no new computation on the old motion; the stop
+                            # (below), commanded now
+                            out.late_stops += 1
+                            path = None
+                            break
                         if opts.late_start == "take" or rounds > opts.late_retries:
                             # recorded: no time is left to search again in this camera cycle
                             out.late_taken += 1
@@ -478,12 +324,17 @@ def run_pick_place(
                 new_status = status
                 if _log.isEnabledFor(logging.DEBUG):
                     _log.debug(
-                        "t=%.3f danger=%s waiting=%s drm=%s escape=%s box=%s v=%s",
+                        "t=%.3f danger=%s waiting=%s drm=%s escape=%s verdict=%s computed %.0f ms, start after %s "
+                        "(assumed %s) periods; box=%s v=%s",
                         t,
                         in_danger,
                         waiting,
                         new_status,
                         is_escape,
+                        verdict if path is not None else "none",
+                        1000.0 * wall,
+                        delay,
+                        lead,
                         np.round(centre, 3).tolist(),
                         np.round(velocity, 2).tolist(),
                     )
@@ -493,12 +344,22 @@ def run_pick_place(
                         out.compute_ms.append(1000.0 * wall)
                         out.reaction_ms.append(1000.0 * delay * opts.control_period)
                     leg_start = leg_start and is_escape
-                    pending = (step + delay, path, is_escape)
+                    pending = (step + delay, path, is_escape, False)
                     start_state = None if lead is None else predicted_state(lead).position
                     out.path_starts.append(((step + delay) * opts.control_period, start_state, verdict))
+                elif not waiting and opts.deadline:
+                    # nothing clear to go to: stop when the computation ends (charged: the arm
+                    # follows the old motion until then), where the old motion has taken it
+                    out.waits += 1
+                    out.stops += 1
+                    delay = max(1, math.ceil(charged() / opts.control_period - 1e-9))
+                    stop_at = predicted_state(delay).position
+                    pending = (step + delay, stop_at[None], False, True)
+                    out.path_starts.append(((step + delay) * opts.control_period, stop_at, "stop"))
                 elif not waiting:
                     # nothing clear to go to and not threatened here: stop and try again next frame
                     out.waits += 1
+                    out.stops += 1
                     waiting, on_late_path = True, False
                     waypoints, index = np.asarray([q]), 0
                     gen.set_target(q)

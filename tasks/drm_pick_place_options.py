@@ -51,11 +51,25 @@ class PickPlaceOptions:
     """With ``compute_time`` set, the computation time (s) the first check of a camera cycle
     assumes (None: ``compute_time``); smaller than ``compute_time``, every re-plan outlasts the
     start its check assumed (a late start, reproducibly; a re-search assumes ``compute_time``)."""
-    late_start: str = "search"
+    deadline: bool = True
+    """A computation deadline (session 9; with ``delay_aware``): a search whose check assumes
+    its path starts at some time stops computing when that time comes (less ``check_slack``;
+    measured clock only: a fixed charge is charged whole): the DRM query searches no further
+    bridge and starts no fallback (:meth:`planners.drm.DRM.query`'s ``time_left``), the escape
+    search takes the best move already checked.  When nothing is found, the stop is commanded
+    when the computation ends (charged: the arm follows the old motion until then), where the
+    old motion has taken the arm.  False: session 8 (no deadline, the stop commanded at the
+    sensing, uncharged)."""
+    time_parameterise: bool = False
+    """TOPP-RA every DRM path (and check the spline).  The executor follows the waypoints
+    through Ruckig and never uses it (profiled on the KR6: ~58 ms of a ~230 ms query); True:
+    session 8, whose computation times include it."""
+    late_start: str = "stop"
     """What a re-plan does when its computation outlasted the start its check assumed and the
-    check at the real start fails: ``search`` again from the later start (the roadmap query,
-    else an escape, each checked from where the arm will be then; up to ``late_retries``
-    times), or ``take`` the path anyway (session 8, kept for replays side by side)."""
+    check at the real start fails: ``stop`` (the deadline: nothing more is computed on the old
+    motion; the arm stops, commanded as ``deadline`` says), ``search`` again from the later
+    start (session 8b: the roadmap query, else an escape, each checked from where the arm will
+    be then; up to ``late_retries`` times), or ``take`` the path anyway (session 8)."""
     late_retries: int = 2
     """Re-searches per camera cycle after late starts (``late_start="search"``); when the last
     one is late too and fails its check at its real start, it is taken and recorded
@@ -145,8 +159,8 @@ class PickPlaceOptions:
             math.isfinite(self.assumed_compute_time) and self.assumed_compute_time >= 0
         ):
             raise InvalidInputError(f"assumed_compute_time must be >= 0 s or None, got {self.assumed_compute_time}")
-        if self.late_start not in ("search", "take"):
-            raise InvalidInputError(f"late_start must be 'search' or 'take', got {self.late_start!r}")
+        if self.late_start not in ("stop", "search", "take"):
+            raise InvalidInputError(f"late_start must be 'stop', 'search' or 'take', got {self.late_start!r}")
         if self.late_retries < 0:
             raise InvalidInputError(f"late_retries must be >= 0, got {self.late_retries}")
         if self.clock not in ("cpu", "wall"):
@@ -193,11 +207,20 @@ class PickPlaceResult:
     late_taken: int = 0
     """Paths executed although their check at their real start failed (``late_start="take"``,
     or the last re-search late too)."""
+    late_stops: int = 0
+    """Late starts answered by a stop (``late_start="stop"``)."""
+    stops: int = 0
+    """Stops commanded to a moving arm because nothing clear was found (with ``deadline``:
+    commanded when the computation ends, charged)."""
+    deadline_cuts: int = 0
+    """Searches the computation deadline cut short (a query without its further bridges or
+    fallback, an escape search before its last candidate)."""
     path_starts: list[tuple[float, FloatArray | None, str]] = field(default_factory=list)
     """Per executed path: its start time (s), the state its check started from (None without
     ``delay_aware``) and ``clear`` (its check passed from there), ``ranked`` (an escape hit
-    later than staying put: the ranking rules' choice) or ``late`` (its check at its real start
-    failed: see ``late_taken``)."""
+    later than staying put: the ranking rules' choice), ``late`` (its check at its real start
+    failed: see ``late_taken``) or ``stop`` (a charged stop, with ``deadline``: the state the
+    stop is commanded in)."""
     positions: FloatArray | None = None
     times: FloatArray | None = None
     box_centres: FloatArray | None = None
@@ -220,4 +243,7 @@ class PickPlaceResult:
             "late_taken": self.late_taken,
             "collisions_while_pending": self.collisions_while_pending,
             "collisions_on_late_paths": self.collisions_on_late_paths,
+            "late_stops": self.late_stops,
+            "stops": self.stops,
+            "deadline_cuts": self.deadline_cuts,
         }

@@ -7,7 +7,8 @@ import pytest
 
 from ompl_ext.arm import make_arm_space_information
 from ompl_ext.switchable import SwitchableChecker
-from planners.drm import DRM, DrmOptions, astar, dijkstra_cost
+from planners.drm import DRM, DrmOptions
+from planners.drm_graph import astar, dijkstra_cost
 from robots.arm.cells import load_cell
 from robots.arm.collision import ArmCollisionChecker, CollisionOptions
 from robots.arm.roadmap import RoadmapOptions, build_roadmap

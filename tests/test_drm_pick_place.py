@@ -115,7 +115,7 @@ def test_late_start_searches_again_from_the_real_start(ur5_roadmap) -> None:  # 
     # none is, and every executed path's check started from the state the arm was really in
     # when the path started (the executed states, not the prediction)
     scene = load_pick_place_scene("ur5", seed=1)
-    options = PickPlaceOptions(compute_time=0.07, assumed_compute_time=0.02, max_time=15.0)
+    options = PickPlaceOptions(compute_time=0.07, assumed_compute_time=0.02, max_time=15.0, late_start="search")
     taken = run_pick_place(scene, ur5_roadmap, replace(options, late_start="take"))
     assert taken.late_starts > 0 and taken.late_taken == taken.late_starts
     assert any(verdict == "late" for _t, _q, verdict in taken.path_starts)
