@@ -317,3 +317,70 @@ def test_split_components_are_joined_by_checked_motions(cell, roadmap) -> None: 
     added = out_edges[~np.isin(out_edges[:, 0] * 10**6 + out_edges[:, 1], split[:, 0] * 10**6 + split[:, 1])]
     assert len(added) == stats["added_edges"] >= 1
     assert np.all(check_edges(cell.checker, out_nodes[added[:, 0]], out_nodes[added[:, 1]], 0.005))
+
+
+class _SplitMapper:
+    """The roadmap with the edges between its two halves of nodes removed (a WorkspaceMapper)."""
+
+    def __init__(self, roadmap) -> None:  # type: ignore[no-untyped-def]
+        self.roadmap = roadmap
+        self.half = len(roadmap.nodes) // 2
+        edges = np.asarray(roadmap.edges)
+        self.keep = (edges[:, 0] < self.half) == (edges[:, 1] < self.half)
+        self.nodes = np.asarray(roadmap.nodes)
+        self.edges = edges[self.keep]
+        self.edge_lengths = np.asarray(roadmap.edge_lengths)[self.keep]
+
+    def blocked(self, obstacles=(), points=None, inflate=0.0, t=0.0):  # type: ignore[no-untyped-def]
+        nodes, edges = self.roadmap.blocked(obstacles, points, inflate, t)
+        renumber = np.cumsum(self.keep) - 1
+        edges = np.asarray(edges, dtype=np.int64)
+        return nodes, renumber[edges[self.keep[edges]]].astype(np.int32)
+
+
+def test_a_passed_deadline_stops_bridges_and_fallback(cell, roadmap) -> None:  # type: ignore[no-untyped-def]
+    # start and goal in different halves of a split roadmap: without a deadline the query is
+    # answered by a bridge or the fallback; with the deadline passed it is cut short and says so
+    mapper = _SplitMapper(roadmap)
+    switch = SwitchableChecker(cell.checker)
+    si = make_arm_space_information(cell.arm, switch)
+    drm = DRM(si, mapper, DrmOptions(fallback_time=0.3), seed=2)
+    drm.set_obstacles([])
+    from ompl_ext.validity import check_edges
+
+    start = mapper.nodes[0]
+    others = mapper.nodes[mapper.half :]
+    direct_free = check_edges(cell.checker, np.repeat(start[None], len(others), axis=0), others, 0.01)
+    assert not direct_free.all()
+    goal = others[int(np.flatnonzero(~direct_free)[0])]  # the direct move is blocked
+    free = drm.query(start, goal)
+    assert not free.deadline and (free.bridges > 0 or free.fallback)  # searched past the roadmap
+    cut = drm.query(start, goal, time_left=lambda: 0.0)
+    assert cut.status == "no_path" and cut.deadline and not cut.fallback and cut.bridges == 0
+    assert "deadline" in cut.message
+    later = drm.query(start, goal, time_left=lambda: 10.0)
+    assert not later.deadline and (later.bridges > 0 or later.fallback)
+
+
+def test_box_checkers_resized_in_place_answer_as_new_checkers(cell) -> None:  # type: ignore[no-untyped-def]
+    from tasks.drm_box_checks import BoxCheckers
+
+    arm = cell.arm
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(arm.lower, arm.upper, (150, arm.dof))
+    pose = pose_from_xyz_rpy((0.45, 0.1, 0.35))
+    checkers = BoxCheckers(arm, tuple(cell.obstacles), "box")
+    for half in ([0.05, 0.05, 0.05], [0.2, 0.1, 0.15], [0.031, 0.02, 0.08]):  # grown, then shrunk
+        for full in (True, False):
+            checker, held = checkers.get(np.asarray(half), pose, full)
+            assert np.all(held >= np.asarray(half) - 1e-12) and np.all(held - np.asarray(half) < 0.005 + 1e-12)
+            box = Obstacle("box", Box(tuple(float(h) for h in held)), pose)  # type: ignore[arg-type]
+            fresh = (
+                ArmCollisionChecker(arm, (*cell.obstacles, box))
+                if full
+                else ArmCollisionChecker(arm, (box,), CollisionOptions(self_collision=False))
+            )
+            assert np.array_equal(checker.is_valid_batch(Q), fresh.is_valid_batch(Q))
+            assert [checker.is_valid(q) for q in Q[:40]] == [fresh.is_valid(q) for q in Q[:40]]
+    with pytest.raises(InvalidInputError, match="half extents"):
+        checker.resize_box("box", np.array([0.1, -0.1, 0.1]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import replace
 
@@ -262,6 +263,31 @@ def test_late_start_replans_complete_and_stay_clear(ur5_roadmap) -> None:  # typ
     new = run_pick_place(scene, ur5_roadmap, options, keep_states=True)
     assert new.status == "done" and new.late_starts == 0
     assert _independent_collisions(scene, new) == 0 and new.collisions == 0
+
+
+def test_deadline_stops_late_starts_and_charges_the_stop(ur5_roadmap) -> None:  # type: ignore[no-untyped-def]
+    # every first check assumes a 20 ms computation, every search is charged 70 ms: each
+    # re-plan's path starts later than its check assumed.  With the deadline nothing more is
+    # computed on the old motion: a path that fails its check at its real start is replaced by
+    # a stop, commanded when the computation ends (72 ms after its sensing: charged), from the
+    # state the old motion reaches by then; no executed state touches the box (own check)
+    scene = load_pick_place_scene("ur5", seed=1)
+    options = PickPlaceOptions(compute_time=0.07, assumed_compute_time=0.02, max_time=15.0)
+    result = run_pick_place(scene, ur5_roadmap, options, keep_states=True)
+    assert result.late_starts > 0 and result.late_stops > 0
+    assert result.late_searches == 0 and result.late_taken == 0
+    verdicts = [verdict for _t, _q, verdict in result.path_starts]
+    assert "late" not in verdicts and "stop" in verdicts
+    assert result.positions is not None
+    period, camera = options.control_period, options.camera_period
+    sensings = {math.ceil(k * camera / period - 1e-9) for k in range(int(options.max_time / camera) + 2)}
+    for start_time, commanded_from, verdict in result.path_starts:
+        step = round(start_time / period)
+        assert commanded_from is not None
+        assert np.allclose(result.positions[step], commanded_from, atol=1e-9)
+        if verdict == "stop":
+            assert step - math.ceil(0.07 / period - 1e-9) in sensings  # charged, not at the sensing
+    assert _independent_collisions(scene, result) == 0 and result.collisions == 0
 
 
 KR6_ROADMAP_ENV = "OMPL_TAMP_DRM_KR6_ROADMAP"
