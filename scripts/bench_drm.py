@@ -243,6 +243,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             records[name]["ok"].append(good)
             records[name]["ex"].append(None if traj is None else float(traj.duration))
         bar.update(1)
+        if args.json is not None:  # the queries so far (a run that cannot finish still reports)
+            so_far = {name: _stats(r["t"], r["ok"], r["ex"], r["cpu"]) for name, r in records.items()}
+            _partial(args, {"robot": args.robot, "queries_done": len(records["drm"]["t"]), "methods": so_far})
     bar.close()
 
     methods = {name: _stats(r["t"], r["ok"], r["ex"], r["cpu"]) for name, r in records.items()}

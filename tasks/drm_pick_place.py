@@ -28,15 +28,23 @@ arm that waits next to it, so here the prediction is added):
   sensing; its query and its timed check start from the state the old commanded motion
   reaches by then (:meth:`OnlineTrajectoryGenerator.predict`), and the box is predicted from
   then on (with ``box_acceleration``: a box slower than it has been may speed up again);
+- a computation *deadline* (``deadline``, session 9): a search stops when the start its check
+  assumed comes (the DRM query searches no further bridge and starts no fallback, the escape
+  search takes the best move already checked); nothing found: the stop is commanded when the
+  computation ends (charged: the arm follows the old motion until then);
 - a *late start* (the computation outlasted the start its check assumed): the path is checked
-  again from where the arm really is when it can start; when that fails (``late_start``
-  ``search``), it is not taken: the query, else an escape, is searched again from that later
-  start and checked from there (roadmap only), up to ``late_retries`` times.  A ranked escape
-  (one that is hit, but later than staying put) passes again when it is still hit later than
-  staying put from the real start.  Nothing to go to: the arm stops and waits (the ranking
-  rules prefer staying put); the last re-search late too: it is taken and recorded
-  (``late_taken``).  Every executed path records the state its check started from
-  (``path_starts``).
+  again from where the arm really is when it can start; when that fails it is not taken:
+  ``late_start`` ``stop`` (the default) stops the arm (nothing more is computed on the old
+  motion), ``search`` searches the query, else an escape, again from that later start and
+  checks it from there (roadmap only), up to ``late_retries`` times.  A ranked escape (one that
+  is hit, but later than staying put) passes again when it is still hit later than staying put
+  from the real start.  Nothing to go to: the arm stops and waits (the ranking rules prefer
+  staying put); the last re-search late too: it is taken and recorded (``late_taken``).  Every
+  executed path (and charged stop) records the state its check started from (``path_starts``).
+
+The collision checks live in :mod:`tasks.drm_timed_checks` (the timed rollout checks),
+:mod:`tasks.drm_box_checks` (checkers against the box of varying size) and the escape search in
+:mod:`tasks.drm_escape`.
 
 Reaction time = from the sensing of the blocking obstacle to the first command of the new
 path: the time of the blocking check, roadmap update, query (and escape search), rounded up to
