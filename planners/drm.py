@@ -38,7 +38,7 @@ from ompl import geometric as og
 from ompl_ext.ompl_planners import solve_simplified
 from ompl_ext.planner_base import TampPlanner
 from ompl_ext.spaces import array_to_path, array_to_state, goal_state_array, space_bounds
-from ompl_ext.validity import check_edges, checker_of, resolution_of
+from ompl_ext.validity import check_edges, checker_of, edge_sample_points, resolution_of
 from planners.drm_bridge import find_bridge
 from planners.drm_graph import astar, dijkstra_cost, query_components, roadmap_labels, sides_meet
 from planners.drm_options import BREAKDOWN_KEYS, SPLINE_CHECK_SPACING, DrmOptions, DrmResult, WorkspaceMapper
@@ -107,6 +107,10 @@ class DRM(TampPlanner):
         self._dynamic_checker: Any = None
         if self.options.velocity_limits is not None:
             import toppra  # noqa: F401  (a one-time ~1 s import: paid at setup, not by the first query)
+        if len(nodes) >= 2:
+            # the edge sampler is a Numba kernel (ompl_ext.sample_kernels) whose first call loads
+            # it: profiled in session 9, 0.4 s CPU of the first UR5 query; paid at setup instead
+            edge_sample_points(nodes[:1], nodes[1:2], 0.02)
 
         self.last_result: DrmResult | None = None
         self._kept: list[Any] = []

@@ -51,7 +51,14 @@ PROFILE_LESSON = (
     "In a hard query the Python A* ran 7 times (~8 ms each; once per blocked lazy connection): it is skipped "
     "when cached component labels show the sides apart, and after two blocked connections the rest are checked "
     "in one batch. Tried and dropped: a dense check restricted to edges within one voxel of the obstacles (the "
-    "extra voxel lookup cost the easy queries more than it saved)"
+    "extra voxel lookup cost the easy queries more than it saved). "
+    "Session 9 (cProfile of the 30 UR5 queries, s9_drm_query_profile.py): the first query paid 0.4 s CPU loading "
+    "the Numba edge-sampling kernel (now loaded at DRM setup); the rest is collision checking (all_valid / "
+    "is_valid_batch: the dense 0.005 rad checks of shortcuts, roadmap edges and the TOPP-RA spline) in the "
+    "queries with long paths (40-120 ms CPU), the bridging RRT-Connect in the 3 bridged ones, and RRT-Connect's "
+    "1 s wall budget in the one fallback (357 ms CPU on the loaded machine). In the pick-and-place the KR6's "
+    "per-size box checkers (~40 ms each with their broadphase pool) were 0.7 s of every simulated second: one "
+    "checker per kind is now resized in place (~0.1 ms), and the unused TOPP-RA of each re-plan is skipped"
 )
 
 
