@@ -32,7 +32,10 @@ CPU time (:func:`cpu_seconds`: every thread of the process - the batch collision
 several - plus its child processes, live or ended), so planning ratios stay honest on a loaded
 machine, where the wall clock also counts the time other jobs held the cores.  Both are recorded
 in every row (``planning_wall_s``, ``planning_cpu_s``); ``planning_time_s`` is the chosen one
-(``planning_clock``).
+(``planning_clock``).  The same clock measures the motion planners' time budgets
+(``MotionOptions.clock``, recorded as ``budget_clock``): with ``cpu`` every OMPL query, path
+simplification and shortcut pass gets the same CPU seconds whatever the machine's load, so the
+methods of one run meet the same budget and the number of failed moves no longer follows the load.
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _bench_common import check_output_path, write_json_atomic
 
 from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
-from tasks.rtsp.motion import PLANNERS, MotionOptions
+from tasks.rtsp.motion_options import PLANNERS, MotionOptions
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.tsp import SOLVERS
@@ -200,6 +203,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
         first_time_limit=args.first_time_limit,
         simplify_time=args.simplify_time,
         shortcut_iterations=args.shortcut_iterations,
+        clock=clock,
     )
     for method in args.methods:
         settings: dict[str, Any] = {"solver": args.solver, "metric": args.metric, "population": args.population}
@@ -253,6 +257,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "planning_time_s": planning,
             "planning_time_excl_ik_s": cpu_plan if clock == "cpu" else res.planning_time_s,
             "planning_clock": clock,
+            "budget_clock": motion.clock,
             "planning_wall_s": wall_plan,
             "planning_cpu_s": cpu_total,
             "ik_time_s": t_ik,
@@ -395,7 +400,8 @@ def main(argv: list[str] | None = None) -> int:
         "--clock",
         choices=CLOCKS,
         default="wall",
-        help="planning time by the wall clock or by the process CPU time (threads and child processes included)",
+        help="planning time, and the motion planners' time budgets, by the wall clock or by the process CPU time "
+        "(threads and child processes included)",
     )
     ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
     ap.add_argument(

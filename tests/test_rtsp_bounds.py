@@ -12,7 +12,7 @@ import pytest
 from ompl_tamp.errors import InvalidInputError
 from tasks.rtsp.bounds import execution_lower_bound, joint_minimum_time
 from tasks.rtsp.metrics import configuration_distances
-from tasks.rtsp.motion import MotionOptions
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -7,13 +7,15 @@ import json
 import sys
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
 
 from ompl_tamp.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.metrics import configuration_distances
-from tasks.rtsp.motion import MotionOptions, SegmentPlanner, densify
+from tasks.rtsp.motion import SegmentPlanner, densify
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -440,3 +442,31 @@ def test_planned_segments_pass_the_replay_where_the_arc_length_check_alone_would
         if cases == 3:
             break
     assert cases == 3 and verified >= 1
+
+
+class _WallChecker(BallChecker):
+    """A wall across joint 1 (|q1| < 0.2 collides): no path joins the two sides."""
+
+    def clearance_batch(self, qs: Any) -> np.ndarray:
+        return np.abs(np.atleast_2d(qs)[:, 0]) - 0.2
+
+
+def test_cpu_clock_budgets_the_queries_in_process_cpu_time() -> None:
+    import time
+
+    with pytest.raises(UnknownNameError):
+        MotionOptions(clock="gpu")
+    planner = SegmentPlanner(FakeArm(), _WallChecker([0.0] * 3, 0.0), MotionOptions(clock="cpu", first_time_limit=0.3))
+    assert planner._clock is time.process_time
+    qa, qb = np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    c0 = time.process_time()
+    assert planner._plan_ompl(qa, qb, 0.3) is None  # no path: the query runs its whole budget
+    spent = time.process_time() - c0
+    assert 0.3 <= spent < 1.5
+    # a failed segment reports its planning time in the same clock (every attempt's budget)
+    seg = SegmentPlanner(
+        FakeArm(),
+        _WallChecker([0.0] * 3, 0.0),
+        MotionOptions(clock="cpu", first_time_limit=0.1, fallback_time_limit=0.1, time_limit=0.1, attempts=1),
+    ).plan(qa, qb)
+    assert seg.status == "failed" and seg.planning_time_s >= 0.2

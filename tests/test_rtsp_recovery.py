@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from test_rtsp_pipeline import FakeArm
 
-from tasks.rtsp.motion import MotionOptions
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.partial import PartialOptions, SubTaskPool, plan_partial
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.recovery import posture_candidates

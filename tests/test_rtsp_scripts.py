@@ -45,7 +45,7 @@ def test_bench_rtsp_cpu_clock_rows(tmp_path: Path) -> None:
     data = json.loads(out.read_text())
     validate_report("bench_rtsp", data)
     for row in data["runs"]:
-        assert row["planning_clock"] == "cpu"
+        assert row["planning_clock"] == row["budget_clock"] == "cpu"
         assert row["planning_time_s"] == row["planning_cpu_s"] > 0
         assert row["planning_cpu_s"] >= row["ik_cpu_s"] >= 0 and row["planning_wall_s"] > 0
     summarise = _script("summarise_rtsp")

@@ -52,7 +52,8 @@ class ShortcutOptions:
     as it does in TOPP-RA's constant-acceleration trajectories).  Measured on the ERICA cell's
     detours: with the accelerations 8 of 42 000 Ruckig calls raised an error, and two benchmark
     processes died of a segfault inside Ruckig's ``calculate``; with zero accelerations no call
-    failed in 42 000, for 1.3 % less time saved; ``seed``: seeds the choice of times.
+    failed in 42 000, for 1.3 % less time saved; ``seed``: seeds the choice of times;
+    ``cpu_clock``: measure ``time_budget_s`` in process CPU time instead of wall-clock time.
     """
 
     iterations: int = 40
@@ -62,6 +63,7 @@ class ShortcutOptions:
     resolution: float = 0.02
     keep_acceleration: bool = False
     seed: int = 0
+    cpu_clock: bool = False
 
     def __post_init__(self) -> None:
         if self.iterations < 0:
@@ -251,7 +253,8 @@ def shortcut_trajectory(
     from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
     opts = options if options is not None else ShortcutOptions()
-    t_start = time.perf_counter()
+    clock = time.process_time if opts.cpu_clock else time.perf_counter
+    t_start = clock()
     current = SplicedTrajectory.of(trajectory)
     original = current.duration
     lo = np.asarray(lower, dtype=np.float64)
@@ -268,7 +271,7 @@ def shortcut_trajectory(
     dt = 0.5 * opts.resolution / top_speed
     accepted = attempts = 0
     for _ in range(opts.iterations):
-        if time.perf_counter() - t_start > opts.time_budget_s or current.duration < 2 * opts.min_window_s:
+        if clock() - t_start > opts.time_budget_s or current.duration < 2 * opts.min_window_s:
             break
         t1, t2 = np.sort(rng.uniform(0.0, current.duration, 2))
         if t2 - t1 < opts.min_window_s:
@@ -310,7 +313,7 @@ def shortcut_trajectory(
             continue
         current = current.splice(float(t1), float(t2), piece)
         accepted += 1
-    elapsed = time.perf_counter() - t_start
+    elapsed = clock() - t_start
     _log.debug(
         "shortcut: %.3f -> %.3f s, %d of %d accepted in %.3f s", original, current.duration, accepted, attempts, elapsed
     )

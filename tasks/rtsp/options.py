@@ -8,7 +8,7 @@ from typing import Any
 
 from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.assignment import AssignmentOptions
-from tasks.rtsp.motion import MotionOptions
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.sequencing import MethodName, SequencingOptions
 from tasks.rtsp.xmeans import XMeansOptions
 

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
-from tasks.rtsp.motion import MotionOptions
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.options import ClusterRTSP
 from tasks.rtsp.recovery import PostureRecovery
 from tasks.rtsp.result import STAGES, RTSPResult, SegmentResult

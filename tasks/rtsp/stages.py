@@ -38,7 +38,8 @@ from tasks.rtsp.assignment import arm_joint_weights, assign_configurations
 from tasks.rtsp.cluster_rtsp import _collision_aware_tour, cluster_configurations, metric_scale, refine_choice
 from tasks.rtsp.clustered_tsp import ClusteredTour, cluster_path, global_cluster_tour
 from tasks.rtsp.metrics import configuration_distances
-from tasks.rtsp.motion import MotionOptions, SegmentPlanner
+from tasks.rtsp.motion import SegmentPlanner
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.motion_stages import (
     ProgressCallback,
     _position,
