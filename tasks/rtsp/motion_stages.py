@@ -150,16 +150,36 @@ def plan_cluster_motions(
 
 
 def plan_return_motion(
-    plan: RTSPPlan, planner: SegmentPlanner, *, start_configuration: FloatArray | None = None
+    plan: RTSPPlan,
+    planner: SegmentPlanner,
+    *,
+    start_configuration: FloatArray | None = None,
+    recovery: SegmentPlanner | None = None,
 ) -> SegmentResult:
-    """The move from the last point (or ``start_configuration``) back home."""
+    """The move from the last point (or ``start_configuration``) back home.  When it fails from
+    the last point it is recovered (:mod:`tasks.rtsp.home_recovery`: tried again from the arm's
+    earlier configurations, reached back along its own moves; at most the options'
+    ``recovery_postures`` + 1 of them, planned by ``recovery``, default
+    :func:`~tasks.rtsp.recovery.recovery_planner`) and the record kept in ``plan.return_recovery``."""
+    plan.return_recovery = None
     if start_configuration is not None:
         start = np.asarray(start_configuration, dtype=np.float64)
     else:
         configs = plan.configurations()
         start = configs[-1] if configs.shape[0] else plan.home
-    plan.return_segment = planner.plan(start, plan.home)
-    return plan.return_segment
+    segment = planner.plan(start, plan.home)
+    postures = plan.options.recovery_postures
+    if start_configuration is None and postures > 0 and (segment.status == "failed" or not segment.verified):
+        from tasks.rtsp.home_recovery import recover_return
+
+        moves = tuple(s for c in plan.visit_order() if c in plan.motions for s in plan.motions[c].segments)
+        if recovery is None:
+            recovery = recovery_planner(planner, plan.options)
+        segment, plan.return_recovery = recover_return(
+            planner, recovery, moves, plan.sequence(), plan.home, segment, postures
+        )
+    plan.return_segment = segment
+    return segment
 
 
 def plan_motions(plan: RTSPPlan, model: Any, checker: Any, progress: ProgressCallback | None = None) -> None:
@@ -180,10 +200,12 @@ def plan_motions(plan: RTSPPlan, model: Any, checker: Any, progress: ProgressCal
         progress("motion_planning", 0, total)
     for c in plan.visit_order():
         plan_cluster_motions(plan, c, planner, on_segment=tick, recovery=recovery)
-    tick(plan_return_motion(plan, planner))
+    tick(plan_return_motion(plan, planner, recovery=recovery))
     segments = plan.segments()
     # the failed moves and the recoveries' candidate moves are motion planning too
-    plan.breakdown_s["motion_planning"] = sum(s.planning_time_s for s in segments) + sum(
-        r.planning_time_s for r in plan.recoveries()
+    plan.breakdown_s["motion_planning"] = (
+        sum(s.planning_time_s for s in segments)
+        + sum(r.planning_time_s for r in plan.recoveries())
+        + (0.0 if plan.return_recovery is None else plan.return_recovery.planning_time_s)
     )
     plan.breakdown_s["parameterisation"] = sum(s.parameterisation_time_s for s in segments)

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.errors import InvalidInputError
+from tasks.rtsp.home_recovery import HomeRecovery
 from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.options import ClusterRTSP
 from tasks.rtsp.recovery import PostureRecovery
@@ -179,6 +180,8 @@ class RTSPPlan:
     cluster_tours: dict[int, ClusterTour] = field(default_factory=dict)
     motions: dict[int, ClusterMotion] = field(default_factory=dict)
     return_segment: SegmentResult | None = None
+    return_recovery: HomeRecovery | None = None
+    """The move home's recovery when it failed (:mod:`tasks.rtsp.home_recovery`)."""
     sequencing_cost: float = math.nan
     breakdown_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     distances: FloatArray | None = field(default=None, repr=False)
@@ -256,13 +259,15 @@ class RTSPPlan:
         """The recoveries in short: how many moves failed and were recovered, the points re-chosen
         (their IK row changed) and the points left unreached; every record."""
         recs = self.recoveries()
+        home = self.return_recovery
         return {
-            "failed_moves": len(recs),
-            "recovered": sum(r.recovered for r in recs),
+            "failed_moves": len(recs) + (home is not None),
+            "recovered": sum(r.recovered for r in recs) + (home is not None and home.recovered),
             "unreached": self.motion_unreached().tolist(),
             "rechosen_points": sorted({p for r in recs for p in (r.point, *r.rechosen) if r.recovered}),
             "planning_time_s": float(sum(r.planning_time_s for r in recs)),
             "records": [r.to_dict() for r in recs],
+            "home": None if home is None else home.to_dict(),
         }
 
     def to_result(self, planning_time_s: float, extra: dict[str, Any] | None = None) -> RTSPResult:
@@ -371,6 +376,7 @@ class RTSPPlan:
                 for m in self.motions.values()
             ],
             "return_segment": None if self.return_segment is None else _segment_to_dict(self.return_segment),
+            "return_recovery": None if self.return_recovery is None else self.return_recovery.to_dict(),
             "sequencing_cost": self.sequencing_cost,
             "breakdown_s": dict(self.breakdown_s),
         }
@@ -429,6 +435,8 @@ class RTSPPlan:
             )
         if data["return_segment"] is not None:
             plan.return_segment = _segment_from_dict(data["return_segment"], d)
+        if data.get("return_recovery") is not None:
+            plan.return_recovery = HomeRecovery.from_dict(data["return_recovery"])
         return plan
 
     def save_json(self, path: str | Path) -> None:

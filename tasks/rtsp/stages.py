@@ -229,6 +229,7 @@ def plan_global_tour(plan: RTSPPlan) -> GlobalTour:
     plan.cluster_tours.clear()
     plan.motions.clear()
     plan.return_segment = None
+    plan.return_recovery = None
     plan.breakdown_s["tsp"] = plan.breakdown_s.get("tsp", 0.0) + time.perf_counter() - t0
     return plan.global_tour
 
@@ -471,6 +472,7 @@ def _sequence_whole(plan: RTSPPlan, model: Any, checker: Any) -> None:
     plan.cluster_tours.clear()
     plan.motions.clear()
     plan.return_segment = None
+    plan.return_recovery = None
     reached = plan.reached
     plan.global_tour = GlobalTour(
         np.zeros(1, np.intp), np.array([reached[seq.order[0]]], np.intp), np.array([reached[seq.order[-1]]], np.intp)
