@@ -7,9 +7,11 @@ time-parameterises it with TOPP-RA (50% of the limits).  Reported per run: execu
 of trajectory durations), planning time, points reached, clusters; per case the ratios
 Cluster-RTSP / RoboTSP, and medians per cell.
 
-Methods: cluster-rtsp (the thesis's settings), cluster-rtsp+ (with the exact straight-move
-duration as TSP metric, collision-aware tour re-solves, the layered-graph refinement of the
-configurations for the final order and Eq. 6.3 in closed form), robotsp, tsp (k = 1, thesis
+Methods: cluster-rtsp (the thesis's settings), cluster-rtsp-t (the thesis's stages and 2-opt with
+the exact straight-move duration as the clustered TSP's distance and the clusters ordered by the
+whole tour's length), cluster-rtsp+ (with the exact straight-move duration as TSP metric,
+collision-aware tour re-solves, the layered-graph refinement of the configurations for the final
+order, Eq. 6.3 in closed form and the whole-tour cluster order), robotsp, tsp (k = 1, thesis
 settings).
 
 A plan with a failed (or unverified) segment is ``partial``: it is left out of every ratio, not
@@ -61,10 +63,15 @@ from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.tsp import SOLVERS
 
-METHODS = ("cluster-rtsp", "cluster-rtsp+", "robotsp", "tsp", "alternating")
+METHODS = ("cluster-rtsp", "cluster-rtsp-t", "cluster-rtsp+", "robotsp", "tsp", "alternating")
 VARIANTS: dict[str, dict[str, Any]] = {
     # the thesis's algorithm with its settings (Table 6.3)
     "cluster-rtsp": {"method": "cluster-rtsp"},
+    # the thesis's stages and solver (Algorithm 5, X-means, the free CTSP with 2-opt) with two
+    # changes of ours (session 9): the CTSP's distances are the straight moves' durations
+    # (Euclidean radians in the thesis) and the clusters are ordered by the whole tour's length
+    # (by closest-pair distances in the thesis)
+    "cluster-rtsp-t": {"method": "cluster-rtsp", "metric": "trapezoid", "cluster_order": "tour"},
     # ours on top: exact-duration TSP metric, layered-graph refinement for the order, Eq. 6.3 closed form
     "cluster-rtsp+": {
         "method": "cluster-rtsp",
@@ -72,6 +79,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
         "refine": True,
         "population": "exact",
         "edge_rounds": 3,
+        "cluster_order": "tour",  # session 9 (before: the thesis's closest-pair order)
     },
     "robotsp": {"method": "robotsp"},
     "tsp": {"method": "tsp"},
@@ -325,7 +333,12 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ratios = []
     for (cell, robot, n), by in cases.items():
         entry: dict[str, Any] = {"cell": cell, "robot": robot, "points": n}
-        for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_"), ("alternating", "alternating_")):
+        for mine, tag in (
+            ("cluster-rtsp", ""),
+            ("cluster-rtsp-t", "t_"),
+            ("cluster-rtsp+", "plus_"),
+            ("alternating", "alternating_"),
+        ):
             c = by.get(mine)
             if c is None or not comparable(c):
                 continue

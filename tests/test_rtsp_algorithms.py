@@ -279,6 +279,32 @@ def test_clustered_tour_visits_every_point_once_from_home(solver: str) -> None:
     assert sorted(single.order[1:-1].tolist()) == list(range(1, x.shape[0]))
 
 
+@pytest.mark.parametrize("k", [3, 6])
+def test_cluster_order_by_tour_keeps_the_ctsp_and_never_lengthens_it(k: int) -> None:
+    """cluster_order="tour" (k = 3: every order tried; k = 6: 2-opt moves on the order): every point once,
+    every cluster contiguous, entries and exits by the thesis's rule, and the whole tour never
+    longer than with the thesis's closest-pair order (which is among the orders tried); on some
+    instance strictly shorter."""
+    shorter = 0
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        centres = rng.uniform(-4, 4, (k, 4))
+        x = np.vstack([np.zeros((1, 4))] + [c + rng.normal(0, 1.0, (8, 4)) for c in centres])
+        labels = np.concatenate(([-1], np.repeat(np.arange(k), 8)))
+        d = configuration_distances(x)
+        thesis = clustered_tour(d, labels, home=0)
+        tour = clustered_tour(d, labels, home=0, cluster_order="tour")
+        assert tour.order[0] == 0 and tour.order[-1] == 0
+        assert sorted(tour.order[1:-1].tolist()) == list(range(1, x.shape[0]))
+        assert np.count_nonzero(np.diff(labels[tour.order[1:-1]])) == k - 1
+        assert tour.length == pytest.approx(path_length(d, tour.order))
+        assert tour.length <= thesis.length + 1e-9
+        shorter += tour.length < thesis.length - 1e-9
+    assert shorter >= 1
+    with pytest.raises(UnknownNameError):
+        clustered_tour(configuration_distances(np.zeros((3, 2))), np.array([-1, 0, 1]), home=0, cluster_order="best")
+
+
 def test_clustered_tour_singletons_and_tiny() -> None:
     x = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 0.0], [5.0, 1.0]])
     d = configuration_distances(x)

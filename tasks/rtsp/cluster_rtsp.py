@@ -124,7 +124,11 @@ def _collision_aware_tour(
         for a, b in new:
             known.add((a, b))
             pen[a, b] = pen[b, a] = (1.0 + opts.edge_penalty) * dist[a, b] + opts.edge_penalty * scale
-        tried.append(clustered_tour(pen, labels, home=0, solver=opts.solver, seed=opts.seed, check=False))
+        tried.append(
+            clustered_tour(
+                pen, labels, home=0, solver=opts.solver, seed=opts.seed, check=False, cluster_order=opts.cluster_order
+            )
+        )
     best = min(tried, key=lambda t: path_length(pen, t.order))
     log.debug("collision-aware tour: %d blocked edges found in %d tours", len(known), len(tried))
     return best
@@ -181,7 +185,9 @@ def cluster_sequence(
         acceleration_limits=acceleration_limits,
     )
     node_labels = np.concatenate(([-1], labels))
-    tour = clustered_tour(dist, node_labels, home=0, solver=opts.solver, seed=opts.seed, check=False)
+    tour = clustered_tour(
+        dist, node_labels, home=0, solver=opts.solver, seed=opts.seed, check=False, cluster_order=opts.cluster_order
+    )
     if opts.edge_rounds > 0 and edge_valid is not None:
         tour = _collision_aware_tour(tour, dist, nodes, node_labels, edge_valid, opts)
     times["tsp"] = time.perf_counter() - t2

@@ -9,11 +9,20 @@ A free CTSP: every cluster is visited contiguously, in any order.
    to its entry (and the cluster has more nodes), the exit is the closest node other than the entry.
 3. An open TSP inside each cluster from its entry to its exit.
 
+The cluster order of step 1 is the thesis's (``cluster_order="closest-pair"``, the default): a TSP over
+the closest-pair distances.  Those distances see neither how far a cluster's entry lies from its
+exit nor what the open tour between them costs, so the order they give is not the one whose whole
+tour is shortest (cell C, session 9: 0.3-1.6 % longer tours).  ``cluster_order="tour"`` (ours, session 9)
+keeps steps 2-3 as they are and chooses the order by the length of the whole tour it yields:
+every order when k <= :data:`EXHAUSTIVE_CLUSTERS`, else 2-opt moves on the cluster order from the
+thesis's order until none shortens the tour.
+
 With one cluster this is the plain TSP: one closed tour through home (thesis 6.3.2, k = 1).
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 from dataclasses import dataclass
 from typing import Any
@@ -21,15 +30,29 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.errors import InvalidInputError
+from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.tsp import check_distance_matrix, path_length, solve_path
 
-__all__ = ["ClusteredTour", "GlobalClusterTour", "cluster_path", "clustered_tour", "global_cluster_tour"]
+__all__ = [
+    "CLUSTER_ORDERS",
+    "EXHAUSTIVE_CLUSTERS",
+    "ClusteredTour",
+    "GlobalClusterTour",
+    "cluster_path",
+    "clustered_tour",
+    "global_cluster_tour",
+]
 
 log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+CLUSTER_ORDERS: tuple[str, ...] = ("closest-pair", "tour")
+"""How step 1 orders the clusters: the thesis's TSP over closest-pair distances, or by whole-tour length."""
+
+EXHAUSTIVE_CLUSTERS = 4
+"""``cluster_order="tour"`` tries every cluster order up to this many clusters (4! = 24 orders)."""
 
 
 @dataclass(frozen=True)
@@ -74,10 +97,71 @@ class GlobalClusterTour:
     exits: IntArray
 
 
+def _entries_exits(d: FloatArray, groups: list[IntArray], visit: list[int], home: int) -> tuple[list[int], list[int]]:
+    """Step 2 along ``visit`` (indices into ``groups``): the closest pairs cluster to cluster."""
+    home_arr = np.array([home], dtype=np.intp)
+    entries: list[int] = []
+    exits: list[int] = []
+    _, _, entry = _closest_pair(d, home_arr, groups[visit[0]])
+    for t, c in enumerate(visit):
+        nxt = groups[visit[t + 1]] if t + 1 < len(visit) else home_arr
+        cand = groups[c]
+        if cand.size > 1:
+            cand = cand[cand != entry]
+        _, ex, next_entry = _closest_pair(d, cand, nxt)
+        entries.append(entry)
+        exits.append(ex)
+        entry = next_entry
+    return entries, exits
+
+
+def _order_by_tour(
+    d: FloatArray, groups: list[IntArray], first: list[int], home: int, solver: str, seed: int
+) -> list[int]:
+    """``cluster_order="tour"``: the cluster order (indices into ``groups``) whose whole tour - steps 2-3
+    along it - is shortest; every order up to :data:`EXHAUSTIVE_CLUSTERS` clusters, else 2-opt
+    moves from ``first``."""
+    paths: dict[tuple[int, int, int], float] = {}
+
+    def length(visit: list[int]) -> float:
+        entries, exits = _entries_exits(d, groups, visit, home)
+        total = float(d[home, entries[0]])
+        for t, (c, en, ex) in enumerate(zip(visit, entries, exits, strict=True)):
+            key = (c, en, ex)
+            if key not in paths:
+                paths[key] = path_length(d, cluster_path(d, groups[c], en, ex, solver=solver, seed=seed))
+            nxt = entries[t + 1] if t + 1 < len(visit) else home
+            total += paths[key] + float(d[ex, nxt])
+        return total
+
+    if len(first) <= EXHAUSTIVE_CLUSTERS:
+        return list(min(itertools.permutations(first), key=lambda v: length(list(v))))
+    best, best_len = list(first), length(list(first))
+    improved = True
+    while improved:
+        improved = False
+        for i in range(len(best) - 1):
+            for j in range(i + 1, len(best)):
+                cand = best[:i] + best[i : j + 1][::-1] + best[j + 1 :]
+                cand_len = length(cand)
+                if cand_len < best_len - 1e-12:
+                    best, best_len, improved = cand, cand_len, True
+    return best
+
+
 def global_cluster_tour(
-    dist: FloatArray, labels: NDArray[Any], home: int, *, solver: str = "2opt", seed: int = 0
+    dist: FloatArray,
+    labels: NDArray[Any],
+    home: int,
+    *,
+    solver: str = "2opt",
+    seed: int = 0,
+    cluster_order: str = "closest-pair",
 ) -> GlobalClusterTour:
-    """Steps 1-2 of :func:`clustered_tour` on a checked matrix (the cluster order, entries, exits)."""
+    """Steps 1-2 of :func:`clustered_tour` on a checked matrix (the cluster order, entries, exits);
+    ``cluster_order``: one of :data:`CLUSTER_ORDERS` (the module says how each orders the clusters)."""
+    if cluster_order not in CLUSTER_ORDERS:
+        raise UnknownNameError("cluster order", cluster_order, CLUSTER_ORDERS)
     d = np.asarray(dist, dtype=np.float64)
     n = d.shape[0]
     lab = np.asarray(labels).reshape(-1)
@@ -107,19 +191,10 @@ def global_cluster_tour(
             dc[a, b] = dc[b, a] = _closest_pair(d, groups[a], groups[b])[0]
     gorder = solve_path(dc, None, start=0, end=g - 1, solver=solver, seed=seed, check=False)
     visit = [int(c) for c in gorder[1:-1]]  # indices into groups (1..k)
+    if cluster_order == "tour":
+        visit = _order_by_tour(d, groups, visit, home, solver, seed)
     # 2. entry/exit nodes from the closest pairs along the global order
-    entries: list[int] = []
-    exits: list[int] = []
-    _, _, entry = _closest_pair(d, home_arr, groups[visit[0]])
-    for t, c in enumerate(visit):
-        nxt = groups[visit[t + 1]] if t + 1 < len(visit) else home_arr
-        cand = groups[c]
-        if cand.size > 1:
-            cand = cand[cand != entry]
-        _, ex, next_entry = _closest_pair(d, cand, nxt)
-        entries.append(entry)
-        exits.append(ex)
-        entry = next_entry
+    entries, exits = _entries_exits(d, groups, visit, home)
     return GlobalClusterTour(
         names[np.asarray(visit) - 1].astype(np.intp),
         tuple(groups[c] for c in visit),
@@ -145,16 +220,18 @@ def clustered_tour(
     solver: str = "2opt",
     seed: int = 0,
     check: bool = True,
+    cluster_order: str = "closest-pair",
 ) -> ClusteredTour:
     """Solve the free CTSP on the symmetric matrix ``dist`` (N,N).
 
     ``labels`` (N,) gives each node's cluster (any integers; the entry of ``home`` is ignored);
     ``home`` is the node where the tour starts and ends.  ``solver`` is a :func:`solve_path`
-    solver name used for both levels; ``seed`` seeds LKH.  The steps one by one:
+    solver name used for both levels; ``seed`` seeds LKH; ``cluster_order`` how step 1 orders
+    the clusters (:data:`CLUSTER_ORDERS`).  The steps one by one:
     :func:`global_cluster_tour`, then :func:`cluster_path` per cluster.
     """
     d = check_distance_matrix(dist) if check else np.asarray(dist, dtype=np.float64)
-    glob = global_cluster_tour(d, labels, home, solver=solver, seed=seed)
+    glob = global_cluster_tour(d, labels, home, solver=solver, seed=seed, cluster_order=cluster_order)
     if glob.visit.size == 0:
         return ClusteredTour(
             np.array([home, home]), np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, np.intp), 0.0

@@ -46,7 +46,9 @@ class ClusterRTSP:
     this many other postures of its point tried from the arm's configuration before the point is
     left unreached, the rest of the tour re-planned from the one reached
     (:mod:`tasks.rtsp.recovery`; 0: off, the failed move is kept and the plan is partial);
-    ``recovery_time_limit``: the time (s) of the candidates' retreat attempt; ``seed``.
+    ``recovery_time_limit``: the time (s) of the candidates' retreat attempt; ``cluster_order``:
+    how the clustered TSP orders the clusters (``"closest-pair"``, the thesis; ``"tour"``, by
+    whole-tour length, ours: :mod:`tasks.rtsp.clustered_tsp`); ``seed``.
     """
 
     method: MethodName = "cluster-rtsp"
@@ -70,6 +72,7 @@ class ClusterRTSP:
     ik_sampling: str = "extended"
     recovery_postures: int = 4
     recovery_time_limit: float = 1.0
+    cluster_order: str = "closest-pair"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -110,5 +113,6 @@ class ClusterRTSP:
             clustering=XMeansOptions(k_min=self.k_min, k_max=self.k_max, seed=self.seed, penalty=self.bic_penalty),
             refine=self.refine,
             edge_rounds=self.edge_rounds,
+            cluster_order=self.cluster_order,
             seed=self.seed,
         )

@@ -30,6 +30,7 @@ from robots.errors import InvalidInputError, UnknownNameError
 from tasks.rtsp.alternating import alternating_sequence
 from tasks.rtsp.assignment import AssignmentOptions
 from tasks.rtsp.cluster_rtsp import cluster_sequence
+from tasks.rtsp.clustered_tsp import CLUSTER_ORDERS
 from tasks.rtsp.metrics import METRICS, time_metric_cost
 from tasks.rtsp.result import SequenceResult
 from tasks.rtsp.robotsp import robotsp_sequence
@@ -72,6 +73,9 @@ class SequencingOptions:
     round only has to improve on the previous tour: LKH's default, one trial per node, took ~1 s
     per round at 400 points, 20 trials 0.1-0.3 s for the same tour length on a random 409-node
     instance);
+    ``cluster_order``: how the clustered TSP orders the clusters (``"closest-pair"``: the
+    thesis's TSP over closest-pair distances; ``"tour"``: by the length of the whole tour,
+    :mod:`~tasks.rtsp.clustered_tsp`, ours);
     ``seed``: seeds every random component.
     """
 
@@ -89,6 +93,7 @@ class SequencingOptions:
     alternating_start: str = "both"
     alternating_lkh_trials: int = 20
     calibration_moves: int = 8
+    cluster_order: str = "closest-pair"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -104,6 +109,8 @@ class SequencingOptions:
             raise InvalidInputError("edge_rounds and edge_penalty must be >= 0")
         if self.alternating_start not in ALTERNATING_STARTS:
             raise UnknownNameError("alternating start", self.alternating_start, ALTERNATING_STARTS)
+        if self.cluster_order not in CLUSTER_ORDERS:
+            raise UnknownNameError("cluster order", self.cluster_order, CLUSTER_ORDERS)
         if self.calibration_moves < 0:
             raise InvalidInputError(f"calibration_moves must be >= 0, got {self.calibration_moves}")
         if self.alternating_lkh_trials < 1:

@@ -219,7 +219,9 @@ def plan_global_tour(plan: RTSPPlan) -> GlobalTour:
     t0 = time.perf_counter()
     dist = _node_distances(plan)
     labels = np.concatenate(([-1], plan.clusters.labels))
-    glob = global_cluster_tour(dist, labels, 0, solver=plan.options.solver, seed=plan.options.seed)
+    glob = global_cluster_tour(
+        dist, labels, 0, solver=plan.options.solver, seed=plan.options.seed, cluster_order=plan.options.cluster_order
+    )
     reached = plan.reached
 
     def to_points(nodes: IntArray) -> IntArray:
