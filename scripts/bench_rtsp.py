@@ -17,11 +17,12 @@ settings).
 A plan with a failed (or unverified) segment is ``partial``: it is left out of every ratio, not
 compared as if complete, and listed under ``summary.left_out``.  A move that cannot be planned is
 first recovered the same way for every method (``tasks.rtsp.recovery``: other postures of its
-point from where the arm is, the rest of the tour re-planned by the method's own stages); a point
-no posture reaches is left unreached (``motion_unreached``), and two plans are compared only when
-they left out the same points.  Cases are work items through
-robots.parallel (one at a time by default: planning times are compared); the JSON is rewritten
-after every case.
+point from where the arm is, the rest of the tour re-planned by the method's own stages; a failed
+move home is tried again from the arm's earlier configurations, ``tasks.rtsp.home_recovery``,
+recorded under ``posture_recovery.home``); a point no posture reaches is left unreached
+(``motion_unreached``), and two plans are compared only when they left out the same points.
+Cases are work items through robots.parallel (one at a time by default: planning times are
+compared); the JSON is rewritten after every case.
 
 Cells: the generated environments A-D (thesis Fig. 6.3) with the chosen robots, and the ERICA
 pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 1113 points, drawn

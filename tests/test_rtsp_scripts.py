@@ -40,7 +40,8 @@ def test_cpu_clock_charges_the_processes_children() -> None:
 def test_bench_rtsp_cpu_clock_rows(tmp_path: Path) -> None:
     bench = _script("bench_rtsp")
     out = tmp_path / "runs.json"
-    argv = ["--cells", "A", "--robots", "kr6", "--points", "8", "--methods", "cluster-rtsp", "robotsp"]
+    methods = ["cluster-rtsp", "cluster-rtsp-t", "robotsp"]
+    argv = ["--cells", "A", "--robots", "kr6", "--points", "8", "--methods", *methods]
     assert bench.main([*argv, "--no-motion", "--serial", "--clock", "cpu", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     validate_report("bench_rtsp", data)
