@@ -43,8 +43,9 @@ FloatArray = NDArray[np.float64]
 class ShortcutOptions:
     """Options of :func:`shortcut_trajectory`.
 
-    ``iterations``: random shortcut attempts (pairs of times); ``time_budget_s``: wall-clock cap
-    (s) on all attempts; ``min_window_s``: shortest stretch (s) worth replacing;
+    ``iterations``: random shortcut attempts (pairs of times); ``time_budget_s``: time cap
+    (s; wall clock, or CPU time with ``cpu_clock``) on all attempts; ``min_window_s``: shortest
+    stretch (s) worth replacing;
     ``min_gain_s``: least time saved (s) for a shortcut to be accepted; ``resolution``: largest
     joint-space step (rad) between collision-tested samples of a shortcut is half of it;
     ``keep_acceleration``: start and end each shortcut at the trajectory's own accelerations

@@ -63,7 +63,7 @@ class MotionOptions:
     ``retreat_distance``: how far (m) the tool backs out along its axis in the retreat attempts;
     ``shortcut_iterations`` / ``shortcut_time``: random time-optimal shortcuts (Ruckig between
     two states of the trajectory, :mod:`robots.arm.shortcut`) tried on every planned segment, and
-    their wall-clock cap per segment (s; 0 iterations: off) - on cell D's and the ERICA cell's
+    their time cap per segment (s, in ``clock``; 0 iterations: off) - on cell D's and the ERICA cell's
     planned segments 150 tries in <= 0.25 s shortened them by 16-17 % (1000 tries: 21 %, the rest
     is the path's own length); ``clock``: the clock every time budget above is measured in
     (``"wall"``: ``time.perf_counter``; ``"cpu"``: the process CPU time, ``time.process_time``) -
