@@ -7,19 +7,22 @@ time-parameterises it with TOPP-RA (50% of the limits).  Reported per run: execu
 of trajectory durations), planning time, points reached, clusters; per case the ratios
 Cluster-RTSP / RoboTSP, and medians per cell.
 
-Methods: cluster-rtsp (the thesis's settings), cluster-rtsp+ (with the exact straight-move
-duration as TSP metric, collision-aware tour re-solves, the layered-graph refinement of the
-configurations for the final order and Eq. 6.3 in closed form), robotsp, tsp (k = 1, thesis
+Methods: cluster-rtsp (the thesis's settings), cluster-rtsp-t (the thesis's stages and 2-opt with
+the exact straight-move duration as the clustered TSP's distance and the clusters ordered by the
+whole tour's length), cluster-rtsp+ (with the exact straight-move duration as TSP metric,
+collision-aware tour re-solves, the layered-graph refinement of the configurations for the final
+order, Eq. 6.3 in closed form and the whole-tour cluster order), robotsp, tsp (k = 1, thesis
 settings).
 
 A plan with a failed (or unverified) segment is ``partial``: it is left out of every ratio, not
 compared as if complete, and listed under ``summary.left_out``.  A move that cannot be planned is
 first recovered the same way for every method (``tasks.rtsp.recovery``: other postures of its
-point from where the arm is, the rest of the tour re-planned by the method's own stages); a point
-no posture reaches is left unreached (``motion_unreached``), and two plans are compared only when
-they left out the same points.  Cases are work items through
-robots.parallel (one at a time by default: planning times are compared); the JSON is rewritten
-after every case.
+point from where the arm is, the rest of the tour re-planned by the method's own stages; a failed
+move home is tried again from the arm's earlier configurations, ``tasks.rtsp.home_recovery``,
+recorded under ``posture_recovery.home``); a point no posture reaches is left unreached
+(``motion_unreached``), and two plans are compared only when they left out the same points.
+Cases are work items through robots.parallel (one at a time by default: planning times are
+compared); the JSON is rewritten after every case.
 
 Cells: the generated environments A-D (thesis Fig. 6.3) with the chosen robots, and the ERICA
 pipe cell given by --erica DIR (its own KR6; subsets of 425, 645, 948 and all 1113 points, drawn
@@ -32,7 +35,10 @@ CPU time (:func:`cpu_seconds`: every thread of the process - the batch collision
 several - plus its child processes, live or ended), so planning ratios stay honest on a loaded
 machine, where the wall clock also counts the time other jobs held the cores.  Both are recorded
 in every row (``planning_wall_s``, ``planning_cpu_s``); ``planning_time_s`` is the chosen one
-(``planning_clock``).
+(``planning_clock``).  The same clock measures the motion planners' time budgets
+(``MotionOptions.clock``, recorded as ``budget_clock``): with ``cpu`` every OMPL query, path
+simplification and shortcut pass gets the same CPU seconds whatever the machine's load, so the
+methods of one run meet the same budget and the number of failed moves no longer follows the load.
 """
 
 from __future__ import annotations
@@ -53,15 +59,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _bench_common import check_output_path, write_json_atomic
 
 from robots.parallel import add_engine_arguments, engine_options_from_args, iter_items
-from tasks.rtsp.motion import PLANNERS, MotionOptions
+from tasks.rtsp.motion_options import PLANNERS, MotionOptions
 from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.tsp import SOLVERS
 
-METHODS = ("cluster-rtsp", "cluster-rtsp+", "robotsp", "tsp", "alternating")
+METHODS = ("cluster-rtsp", "cluster-rtsp-t", "cluster-rtsp+", "robotsp", "tsp", "alternating")
 VARIANTS: dict[str, dict[str, Any]] = {
     # the thesis's algorithm with its settings (Table 6.3)
     "cluster-rtsp": {"method": "cluster-rtsp"},
+    # the thesis's stages and solver (Algorithm 5, X-means, the free CTSP with 2-opt) with two
+    # changes of ours (session 9): the CTSP's distances are the straight moves' durations
+    # (Euclidean radians in the thesis) and the clusters are ordered by the whole tour's length
+    # (by closest-pair distances in the thesis)
+    "cluster-rtsp-t": {"method": "cluster-rtsp", "metric": "trapezoid", "cluster_order": "tour"},
     # ours on top: exact-duration TSP metric, layered-graph refinement for the order, Eq. 6.3 closed form
     "cluster-rtsp+": {
         "method": "cluster-rtsp",
@@ -69,6 +80,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
         "refine": True,
         "population": "exact",
         "edge_rounds": 3,
+        "cluster_order": "tour",  # session 9 (before: the thesis's closest-pair order)
     },
     "robotsp": {"method": "robotsp"},
     "tsp": {"method": "tsp"},
@@ -200,6 +212,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
         first_time_limit=args.first_time_limit,
         simplify_time=args.simplify_time,
         shortcut_iterations=args.shortcut_iterations,
+        clock=clock,
     )
     for method in args.methods:
         settings: dict[str, Any] = {"solver": args.solver, "metric": args.metric, "population": args.population}
@@ -253,6 +266,7 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "planning_time_s": planning,
             "planning_time_excl_ik_s": cpu_plan if clock == "cpu" else res.planning_time_s,
             "planning_clock": clock,
+            "budget_clock": motion.clock,
             "planning_wall_s": wall_plan,
             "planning_cpu_s": cpu_total,
             "ik_time_s": t_ik,
@@ -320,7 +334,12 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ratios = []
     for (cell, robot, n), by in cases.items():
         entry: dict[str, Any] = {"cell": cell, "robot": robot, "points": n}
-        for mine, tag in (("cluster-rtsp", ""), ("cluster-rtsp+", "plus_"), ("alternating", "alternating_")):
+        for mine, tag in (
+            ("cluster-rtsp", ""),
+            ("cluster-rtsp-t", "t_"),
+            ("cluster-rtsp+", "plus_"),
+            ("alternating", "alternating_"),
+        ):
             c = by.get(mine)
             if c is None or not comparable(c):
                 continue
@@ -395,7 +414,8 @@ def main(argv: list[str] | None = None) -> int:
         "--clock",
         choices=CLOCKS,
         default="wall",
-        help="planning time by the wall clock or by the process CPU time (threads and child processes included)",
+        help="planning time, and the motion planners' time budgets, by the wall clock or by the process CPU time "
+        "(threads and child processes included)",
     )
     ap.add_argument("--no-motion", action="store_true", help="sequencing only (estimated times)")
     ap.add_argument(

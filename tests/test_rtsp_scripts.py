@@ -40,12 +40,13 @@ def test_cpu_clock_charges_the_processes_children() -> None:
 def test_bench_rtsp_cpu_clock_rows(tmp_path: Path) -> None:
     bench = _script("bench_rtsp")
     out = tmp_path / "runs.json"
-    argv = ["--cells", "A", "--robots", "kr6", "--points", "8", "--methods", "cluster-rtsp", "robotsp"]
+    methods = ["cluster-rtsp", "cluster-rtsp-t", "robotsp"]
+    argv = ["--cells", "A", "--robots", "kr6", "--points", "8", "--methods", *methods]
     assert bench.main([*argv, "--no-motion", "--serial", "--clock", "cpu", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     validate_report("bench_rtsp", data)
     for row in data["runs"]:
-        assert row["planning_clock"] == "cpu"
+        assert row["planning_clock"] == row["budget_clock"] == "cpu"
         assert row["planning_time_s"] == row["planning_cpu_s"] > 0
         assert row["planning_cpu_s"] >= row["ik_cpu_s"] >= 0 and row["planning_wall_s"] > 0
     summarise = _script("summarise_rtsp")

@@ -38,7 +38,8 @@ from tasks.rtsp.assignment import arm_joint_weights, assign_configurations
 from tasks.rtsp.cluster_rtsp import _collision_aware_tour, cluster_configurations, metric_scale, refine_choice
 from tasks.rtsp.clustered_tsp import ClusteredTour, cluster_path, global_cluster_tour
 from tasks.rtsp.metrics import configuration_distances
-from tasks.rtsp.motion import MotionOptions, SegmentPlanner
+from tasks.rtsp.motion import SegmentPlanner
+from tasks.rtsp.motion_options import MotionOptions
 from tasks.rtsp.motion_stages import (
     ProgressCallback,
     _position,
@@ -218,7 +219,9 @@ def plan_global_tour(plan: RTSPPlan) -> GlobalTour:
     t0 = time.perf_counter()
     dist = _node_distances(plan)
     labels = np.concatenate(([-1], plan.clusters.labels))
-    glob = global_cluster_tour(dist, labels, 0, solver=plan.options.solver, seed=plan.options.seed)
+    glob = global_cluster_tour(
+        dist, labels, 0, solver=plan.options.solver, seed=plan.options.seed, cluster_order=plan.options.cluster_order
+    )
     reached = plan.reached
 
     def to_points(nodes: IntArray) -> IntArray:
@@ -228,6 +231,7 @@ def plan_global_tour(plan: RTSPPlan) -> GlobalTour:
     plan.cluster_tours.clear()
     plan.motions.clear()
     plan.return_segment = None
+    plan.return_recovery = None
     plan.breakdown_s["tsp"] = plan.breakdown_s.get("tsp", 0.0) + time.perf_counter() - t0
     return plan.global_tour
 
@@ -470,6 +474,7 @@ def _sequence_whole(plan: RTSPPlan, model: Any, checker: Any) -> None:
     plan.cluster_tours.clear()
     plan.motions.clear()
     plan.return_segment = None
+    plan.return_recovery = None
     reached = plan.reached
     plan.global_tour = GlobalTour(
         np.zeros(1, np.intp), np.array([reached[seq.order[0]]], np.intp), np.array([reached[seq.order[-1]]], np.intp)
