@@ -28,6 +28,11 @@ robot drives; ``global_replan_total_*`` adds that later planner time to each re-
 like-for-like comparison with (a), whose re-plan connects everything before the robot moves).
 Every wait of the robot is in the run's ``waits`` with its cause; ``replan_phases`` says where
 each re-plan's time went (repair, virtual landmark, growth, checks).
+
+The ``--json`` report is rewritten atomically after every finished run (``complete``,
+``runs_done`` / ``runs_total``, the ``config`` it was made with); ``--resume`` keeps the runs of
+an existing report made with the same configuration and runs only the missing ones (a run that
+ended in ``ERROR`` is run again), so an interrupted benchmark loses one run per worker at most.
 """
 
 from __future__ import annotations
@@ -37,7 +42,9 @@ import faulthandler
 import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -56,6 +63,54 @@ KPIS = (
     "mean_global_replan_s",
     "max_wait_s",
 )
+
+
+ITEM_KEYS = ("world", "world_seed", "seed")
+"""The fields of a work item that identify a run (``--resume`` skips the runs already in the report)."""
+
+
+def _key(row: dict[str, Any]) -> tuple[Any, ...]:
+    return tuple(row["item"][k] for k in ITEM_KEYS) if "item" in row else ()
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    """The report, atomically (temporary file in the same folder, then rename): a crash or an
+    interrupt keeps the last complete report."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.resolve().parent))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(json.dumps(data, indent=1) + "\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _resume(path: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
+    """The finished runs of an earlier report with the same configuration (exit 2 when it differs)."""
+    if not path.is_file():
+        return []
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        print(
+            f"error: --resume {path}: expected a bench_dynamic_tour report, got unreadable JSON ({exc})",
+            file=sys.stderr,
+        )
+        raise SystemExit(2) from None
+    old_config = old.get("config")
+    differs = sorted(k for k in set(config) | set(old_config or {}) if (old_config or {}).get(k) != config.get(k))
+    if old_config is None or differs:
+        what = ", ".join(differs) if old_config is not None else "no config recorded"
+        print(
+            f"error: --resume {path}: the report was made with other settings ({what}); "
+            "use the same flags or another --json",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
+    return [r for r in old.get("runs", []) if r.get("status") != "ERROR" and _key(r)]
 
 
 def _world(item: dict[str, Any]) -> Any:
@@ -78,6 +133,7 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
         return _run_item(item)
     except Exception as exc:
         return {
+            "item": {k: item[k] for k in ITEM_KEYS},
             "world": item["world"],
             "world_seed": item["world_seed"],
             "seed": item["seed"],
@@ -133,7 +189,13 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
         ]
         return data
 
-    row = {"world": world.name, "seed": item["seed"], "motion_layer": layer, **kpis(ours)}
+    row = {
+        "item": {k: item[k] for k in ITEM_KEYS},
+        "world": world.name,
+        "seed": item["seed"],
+        "motion_layer": layer,
+        **kpis(ours),
+    }
     row["hindsight_length"] = hind
     row["from_scratch"] = kpis(scratch)
     row["wall_s"] = time.perf_counter() - started
@@ -220,7 +282,7 @@ def summarise(all_runs: list[dict[str, Any]], correction_budget: float) -> dict[
         },
         "from_scratch_collisions": sum(r["from_scratch"]["collisions"] for r in runs),
         "local_corrections_failed": sum(
-            e["kind"] == "local_correction" and e["detail"].endswith("FAILED") for r in runs for e in r["events"]
+            e["kind"] == "local_correction" and ": FAILED" in e["detail"] for r in runs for e in r["events"]
         ),
         "waits": len(waits),
         "waits_over_budget": sum(w["duration_s"] > correction_budget for w in waits),
@@ -250,7 +312,12 @@ def summarise_by_world(all_runs: list[dict[str, Any]], correction_budget: float)
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="2 runs (one office, one clutter), short budgets")
-    parser.add_argument("--json", default=None, help="write the runs and medians here")
+    parser.add_argument(
+        "--json", type=Path, default=None, help="write the runs and medians here (rewritten after every run)"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="keep the runs of an existing --json report made with the same flags"
+    )
     parser.add_argument("--runs", type=int, default=None, help="number of runs (default 50: 35 office + 15 clutter)")
     parser.add_argument("--motion", choices=("auto", "repair", "scratch"), default="auto", help="DA-TPP's motion layer")
     parser.add_argument("--engine", default="auto", help="task-planning engine")
@@ -346,23 +413,78 @@ def main(argv: list[str] | None = None) -> int:
                 "replan_deadline_s": args.replan_deadline,
             }
         )
-    runs: list[dict[str, Any]] = []
+    # the settings every run shares (a resumed report must have been made with the same ones); the
+    # runs are matched by their ITEM_KEYS, so a resumed run may ask for more or fewer worlds
+    config = {k: v for k, v in items[0].items() if k not in ITEM_KEYS} if items else {}
+    wanted = {tuple(item[k] for k in ITEM_KEYS) for item in items}
+    if args.resume and not args.json:
+        parser.error("--resume needs --json")
+    if args.json:
+        from _bench_common import check_output_path
+
+        check_output_path(args.json)
+    runs: list[dict[str, Any]] = _resume(args.json, config) if args.resume and args.json else []
+    runs = [r for r in runs if _key(r) in wanted]
+    done = {_key(r) for r in runs}
+    todo = [item for item in items if tuple(item[k] for k in ITEM_KEYS) not in done]
+    if runs:
+        print(f"bench_dynamic_tour: resuming {args.json}: {len(runs)} runs done, {len(todo)} to run", file=sys.stderr)
     out: dict[str, Any] = {
-        "machine": {"cpus": os.cpu_count(), "note": "shared machine; compare within this run"},
+        "machine": {"cpus": os.cpu_count(), "note": "shared machine; compare within this run", "code": _code_version()},
+        "config": config,
+        "complete": False,
+        "runs_total": len(items),
+        "runs_done": len(runs),
         "runs": runs,
     }
+
+    def write() -> None:
+        if args.json:
+            out["runs_done"] = len(runs)
+            out["complete"] = len(runs) == len(items)
+            if runs:  # the medians and targets of the runs so far, so that a stopped run is readable
+                out.update(summarise_by_world(runs, args.correction_budget))
+            _write_json_atomic(args.json, out)
+
+    write()
     options = EngineOptions(
         workers=args.workers, serial=args.serial, progress=False if args.quiet else None, description="tours"
     )
-    for _, row in iter_items(run_item, items, options):
-        runs.append(row)
-        if args.json:  # a crash loses one run at most
-            Path(args.json).write_text(json.dumps(out) + "\n", encoding="utf-8")
+    try:
+        for _, row in iter_items(run_item, todo, options):
+            runs.append(row)
+            write()  # a crash loses the runs in flight at most
+    except KeyboardInterrupt:
+        print(
+            f"bench_dynamic_tour: interrupted; {len(runs)} of {len(items)} runs kept in {args.json} "
+            "(run again with --resume)",
+            file=sys.stderr,
+        )
+        return 130
     out.update(summarise_by_world(runs, args.correction_budget))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+    write()
     _print_summary(out)
     return 0
+
+
+def _code_version() -> str | None:
+    """The git commit of the code that ran (with ``+dirty`` for uncommitted changes), if known."""
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit + ("+dirty" if dirty else "")
 
 
 def _print_summary(out: dict[str, Any]) -> None:

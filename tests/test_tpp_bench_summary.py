@@ -67,3 +67,41 @@ def test_summary_counts_waits_over_the_budget_and_splits_by_world() -> None:
     assert out["by_world"]["office"]["targets"]["max_wait_le_local_correction_budget"] is True
     assert out["by_world"]["clutter"]["numbers"]["runs"] == 1
     assert out["targets"]["global_replan_mean_le_0.3x_from_scratch"] is True  # 0.2 vs 1.0
+
+
+def test_report_is_written_after_every_run_and_resumes(tmp_path: Path, monkeypatch: Any) -> None:
+    """An interrupted benchmark keeps its finished runs; --resume runs only the missing ones and
+    refuses a report made with other settings."""
+    import json
+
+    import pytest
+
+    bench = _module()
+    out = tmp_path / "tour.json"
+    calls: list[tuple[str, int]] = []
+    finished: list[int] = []
+
+    def fake(item: dict[str, Any]) -> dict[str, Any]:
+        calls.append((item["world"], item["world_seed"]))
+        if out.is_file():  # every finished run is on disk before the next one starts
+            assert json.loads(out.read_text())["runs_done"] == len(finished)
+        if item["world_seed"] == 1 and item["world"] == "office" and len(calls) == 2:
+            raise KeyboardInterrupt
+        finished.append(1)
+        row = _row(f"{item['world']}_s{item['world_seed']}", item["seed"], [], 10.0)
+        return {"item": {k: item[k] for k in bench.ITEM_KEYS}, **row}
+
+    monkeypatch.setattr(bench, "run_item", fake)
+    monkeypatch.syspath_prepend(str(SCRIPT.parent))  # as when run as python scripts/bench_dynamic_tour.py
+    flags = ["--office-runs", "2", "--clutter-runs", "1", "--office-first", "--serial", "--quiet", "--json", str(out)]
+    assert bench.main(flags) == 130
+    kept = json.loads(out.read_text())
+    assert kept["runs_done"] == 1 and kept["runs_total"] == 3 and kept["complete"] is False
+    assert kept["medians"]  # a stopped report already carries its summary
+    assert bench.main([*flags, "--resume"]) == 0
+    assert calls[2:] == [("office", 1), ("clutter25_100", 0)]  # only the missing runs
+    done = json.loads(out.read_text())
+    assert done["complete"] is True and len(done["runs"]) == 3
+    with pytest.raises(SystemExit) as stop:
+        bench.main([*flags, "--resume", "--correction-budget", "0.1"])
+    assert stop.value.code == 2

@@ -377,7 +377,12 @@ class _Run:
                 start_point, self.origin, goal, rest, obstacles, deadline_s=opts.wait_budget_s
             )
             spent = delay + correction.time_s
-            self._event("local_correction", correction.time_s, f"{names}: {correction.status}")
+            self._event(
+                "local_correction",
+                correction.time_s,
+                f"{names}: {correction.status}"
+                + (f" (deadline stopped its {correction.deadline_hit})" if correction.deadline_hit else ""),
+            )
             correction_detail = (
                 f"correction {correction.status} in {correction.time_s:.3f} s CPU "
                 f"(budget {opts.wait_budget_s:.3f} s; planner busy {delay:.3f} s before it; "
