@@ -173,7 +173,8 @@ def local_path_correction(
     def post(states: FloatArray) -> FloatArray:
         if not self.options.shortcut:
             return states
-        return shortcut_path(states, self._cost.segments, self._edges_valid, ShortcutOptions()).states
+        # one triplet pass: correct_path repeats it up to its deadline
+        return shortcut_path(states, self._cost.segments, self._edges_valid, ShortcutOptions(max_passes=1)).states
 
     return correct_path(ctx, i, j, q, old, boxes, post, (low, high), self.rng, deadline, clock)
 

@@ -6,14 +6,20 @@ expansion from ``l_j`` over both trees' nodes, where the next node added is alwa
 with the lowest cost to ``l_j`` through the tree built so far (Dijkstra over both trees'
 edges plus their shared connection states, which are one state held by both trees).  The
 original trees are not touched (other pairs use them).  Rooting at the goal means the root
-never moves while the robot does (thesis 2.1.2).
+never moves while the robot does (thesis 2.1.2).  The merge itself is
+:func:`planners.tree_merge.merge_pair_trees` (re-exported here).
 
 The WHOLE correction is bounded by a deadline when one is given (the robot waits for it, or
-drives on the known-free part of its route meanwhile): the local repair's and the bypass step's
-collision checks run in chunks of :data:`CHECK_CHUNK` edges with the deadline checked between
-them, the growth checks it every iteration, and the final shortcut is skipped past it.  A
-correction stopped by its deadline says so (``deadline_hit``, ``message``): the robot's wait is
-never longer than the deadline plus one chunk's checks, and never hidden.
+drives on the known-free part of its route meanwhile).  No step starts once the deadline has
+passed, and every step is bounded: the local repair's node and edge checks and the bypass
+step's edge checks run in chunks of :data:`CHECK_CHUNK` with the deadline looked at before each
+chunk (the first one too), a merge of the pair's trees (one scipy Dijkstra) starts only before
+the deadline and a later merge (after the bypass edges, or inside the growth) only when the
+time left is at least what the first merge took, the growth looks at it every iteration, and
+the final shortcut runs pass by pass (``post_process`` is one triplet pass) with a look before
+each.  So a correction ends within its deadline plus one such step (session 8 saw 51 ms against
+50 ms: the merge after the last chunk and the whole shortcut were not looked at).  A correction
+stopped by its deadline says so (``deadline_hit``, ``message``), never hidden.
 
 Then, when changed regions are given, Algorithm 2 lines 5-7 run on the merge, vectorised
 (:func:`_local_repair`: invalid nodes and edges left out, bypass edges between valid neighbours
@@ -38,7 +44,7 @@ from planners.connections import ConnectionSet
 from planners.insertion import SearchContext, parent_candidates
 from planners.repair import ForestRepair, points_in_boxes, segments_meet_boxes
 from planners.transition_test import TransitionTest
-from planners.tree_store import Forest
+from planners.tree_merge import MergedTree, merge_pair_trees
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -48,7 +54,7 @@ Clock = Callable[[], float]
 __all__ = ["CHECK_CHUNK", "MergedTree", "PathCorrection", "correct_path", "merge_pair_trees", "remaining_path"]
 
 CHECK_CHUNK = 256
-"""Edges checked between two looks at the deadline (one chunk of a disc robot's checks takes a
+"""Edges (or states) checked between two looks at the deadline (one chunk of a disc robot's checks takes a
 few milliseconds: the granularity of a correction's deadline)."""
 
 
@@ -88,127 +94,29 @@ class PathCorrection:
         return float(self.new_cost / self.old_cost)
 
 
-@dataclass(frozen=True)
-class MergedTree:
-    """``T_merge``: a one-tree forest rooted at the goal landmark and the origin of each node."""
-
-    forest: Forest
-    source_slot: IntArray
-    """Slot in the planner's forest of each merged slot (index = merged slot; -1 unused)."""
-
-
-def merge_pair_trees(
-    forest: Forest,
-    connections: ConnectionSet,
-    start_tree: int,
-    goal_tree: int,
-    invalid_nodes: IntArray | None = None,
-    invalid_edges: IntArray | None = None,
-    extra_edges: tuple[IntArray, IntArray, FloatArray] | None = None,
-    root_slot: int | None = None,
-    via_trees: tuple[int, ...] = (),
-) -> MergedTree:
-    """Best-first merge of two trees into one rooted at ``goal_tree``'s root (see the module docstring).
-
-    ``root_slot`` (a slot of either tree): root the merge there instead (the local
-    correction's growth roots the robot's side of a cut at the node the robot attaches to).
-    ``via_trees``: more trees merged in (a pair's best path may chain several trees through
-    their connection nodes when the planner's ``graph_paths`` is on; the merge must hold them).
-
-    The cost of every merged node is its shortest cost to the goal over both trees' valid
-    edges (orphaned subtrees included: their edges are valid, only their own root is cut off)
-    and shared states; the two copies of a connection state become one node.  ``invalid_nodes``
-    (slots) and ``invalid_edges`` (child slots of invalid parent edges) are left out;
-    ``extra_edges`` (slot a, slot b, cost) are added (the bypass edges of a local repair).
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    trees = sorted({start_tree, goal_tree, *via_trees})
-    keep_node = forest.alive & np.isin(forest.tree_ids, trees)
-    if invalid_nodes is not None:
-        keep_node[invalid_nodes] = False
-    members = np.flatnonzero(keep_node)
-    local = np.full(forest.used, -1, dtype=np.intp)
-    local[members] = np.arange(len(members))
-    keep_edge = keep_node.copy()
-    if invalid_edges is not None:
-        keep_edge[invalid_edges] = False
-    child = members[(forest.parents[members] >= 0) & keep_edge[members]]
-    child = child[local[forest.parents[child]] >= 0]
-    weight = np.maximum(forest.edge_costs[child], 1e-300)
-    rows = [local[forest.parents[child]], local[child]]
-    cols = [local[child], local[forest.parents[child]]]
-    weights = [weight, weight]
-    a, b, ta, tb = connections.arrays()
-    pair = np.isin(ta, trees) & np.isin(tb, trees) & (ta != tb)
-    link_a, link_b = local[a[pair]], local[b[pair]]
-    ok = (link_a >= 0) & (link_b >= 0)
-    link_a, link_b = link_a[ok], link_b[ok]
-    rows += [link_a, link_b]
-    cols += [link_b, link_a]
-    weights += [np.full(len(link_a), 1e-300)] * 2
-    if extra_edges is not None and len(extra_edges[0]):
-        ea, eb, ew = local[extra_edges[0]], local[extra_edges[1]], np.maximum(extra_edges[2], 1e-300)
-        fine = (ea >= 0) & (eb >= 0)
-        rows += [ea[fine], eb[fine]]
-        cols += [eb[fine], ea[fine]]
-        weights += [ew[fine], ew[fine]]
-    k = len(members)
-    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(k, k))
-    root_local = int(local[forest.roots[goal_tree] if root_slot is None else root_slot])
-    dist, pred = dijkstra(graph.tocsr(), directed=True, indices=root_local, return_predecessors=True)
-    dist = np.asarray(dist, dtype=np.float64)
-    pred = np.asarray(pred, dtype=np.intp)
-    # a node reached through a link is the twin of its predecessor (the same state): collapse it
-    twin = np.zeros(k, dtype=bool)
-    via_a = pred[link_b] == link_a
-    twin[link_b[via_a]] = True
-    via_b = pred[link_a] == link_b
-    twin[link_a[via_b]] = True
-    # a bypass edge may join the same pair of nodes as a link: only a zero-length step is a twin
-    pos_m = forest.positions[members]
-    t = np.flatnonzero(twin)
-    same = np.linalg.norm(pos_m[t] - pos_m[np.maximum(pred[t], 0)], axis=1) <= 1e-12
-    twin[t[~same]] = False
-    rep = np.arange(k)
-    for _ in range(4):  # a twin's representative is its predecessor's (chains are short)
-        t = np.flatnonzero(twin)
-        rep[t] = rep[pred[t]]
-    reached = np.isfinite(dist)
-    keep = np.flatnonzero(reached & ~twin)
-    keep = np.concatenate([[root_local], keep[keep != root_local]])
-    row_of = np.full(k, -1, dtype=np.intp)
-    row_of[keep] = np.arange(len(keep))
-    parent_node = np.where(pred[keep] >= 0, rep[np.maximum(pred[keep], 0)], -1)
-    parent_row = np.where(parent_node >= 0, row_of[np.maximum(parent_node, 0)], -1)
-    parent_row[0] = -1
-    edge = np.where(parent_row >= 0, dist[keep] - dist[np.maximum(parent_node, 0)], 0.0)
-    src = members[keep]
-    merged = Forest(forest.dimension)
-    slots = merged.add_tree_bulk(forest.positions[src], parent_row, edge, forest.state_costs[src], dist[keep])
-    source = np.full(merged.used, -1, dtype=np.intp)
-    source[slots] = src
-    return MergedTree(merged, source)
+def _valid_until(
+    check: Callable[..., NDArray[np.bool_]], arrays: tuple[FloatArray, ...], deadline: float, clock: Clock
+) -> tuple[NDArray[np.bool_], int]:
+    """``check(*arrays)`` in chunks of :data:`CHECK_CHUNK` rows, looking at ``deadline`` before
+    every chunk (the first one too): (the validity of the first ``n`` rows, ``n``); ``n`` is
+    short of the row count only when the deadline came."""
+    n = len(arrays[0])
+    if not math.isfinite(deadline):
+        return (check(*arrays) if n else np.zeros(0, dtype=bool)), n
+    ok = np.zeros(n, dtype=bool)
+    done = 0
+    while done < n and clock() < deadline:
+        end = min(n, done + CHECK_CHUNK)
+        ok[done:end] = check(*(x[done:end] for x in arrays))
+        done = end
+    return ok[:done], done
 
 
 def _edges_valid_until(
     ctx: SearchContext, a: FloatArray, b: FloatArray, deadline: float, clock: Clock
 ) -> tuple[NDArray[np.bool_], int]:
-    """``ctx.edges_valid`` in chunks of :data:`CHECK_CHUNK`, stopping at ``deadline``: (the
-    validity of the first ``n`` edges, ``n``); ``n < len(a)`` only when the deadline came."""
-    n = len(a)
-    if not math.isfinite(deadline) or n <= CHECK_CHUNK:
-        return (ctx.edges_valid(a, b) if n else np.zeros(0, dtype=bool)), n
-    ok = np.zeros(n, dtype=bool)
-    done = 0
-    while done < n:
-        if clock() >= deadline:
-            break
-        end = min(n, done + CHECK_CHUNK)
-        ok[done:end] = ctx.edges_valid(a[done:end], b[done:end])
-        done = end
-    return ok[:done], done
+    """``ctx.edges_valid`` in chunks up to ``deadline`` (:func:`_valid_until`)."""
+    return _valid_until(ctx.edges_valid, (a, b), deadline, clock)
 
 
 def _local_repair(
@@ -229,14 +137,18 @@ def _local_repair(
     first, relaxing every edge) then is the rewire queue ordered by cost-to-root of RRTX's
     reduceInconsistency, over the tree edges plus these new ones.
 
-    The last value is False when ``deadline`` stopped the edge checks (the merge would not be safe).
+    The last value is False when ``deadline`` stopped the node or edge checks (the merge would not
+    be safe).
     """
     forest = ctx.forest
     out = ForestRepair()
     members = np.flatnonzero(forest.alive & np.isin(forest.tree_ids, list(trees)))
     pos = forest.positions
     inside = members[points_in_boxes(pos[members], regions)]
-    bad_nodes = inside[~ctx.states_valid(pos[inside])] if inside.size else inside
+    fine, checked = _valid_until(ctx.states_valid, (pos[inside],), deadline, clock)
+    if checked < len(inside):
+        return inside[:0], inside[:0], out, False
+    bad_nodes = inside[~fine]
     roots = np.array([forest.roots[t] for t in trees], dtype=np.intp)
     bad_nodes = np.setdiff1d(bad_nodes, roots)
     is_bad = np.zeros(forest.used, dtype=bool)
@@ -373,6 +285,9 @@ def correct_path(
 ) -> PathCorrection:
     """Algorithm 2 lines 4-9 on the planner's forest (see the module docstring).
 
+    ``post_process(states) -> states``: one shortcut pass (the same states or fewer, never a
+    costlier path), repeated until a pass removes no state or the deadline comes.
+
     ``bounds`` (low, high) and ``rng``: for the short growth of the merged tree when it does
     not reach the robot (:mod:`planners.correction_growth`; without them, no growth).
     ``deadline``: a ``clock()`` instant the whole correction stops at (local repair, bypass,
@@ -412,16 +327,31 @@ def correct_path(
                 fixed,
             )
         removed = (bad_nodes, bad_edges, None)
+    merge_from = clock()
+    if merge_from >= deadline:  # the merge is the local repair's rewire queue (Algorithm 2 line 7)
+        return stopped("local_repair", "deadline reached before the merge of the trees: re-plan globally", 0, fixed)
     merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
+    merged_at = clock()
+    merge_s = merged_at - merge_from  # what a later merge over these trees will take, about
+    if merged_at >= deadline:
+        return stopped("local_repair", "deadline reached in the merge of the trees: re-plan globally", 0, fixed)
     states = _attach(ctx, sub, robot_state)
     bypass_complete = True
     if states is None and fixed is not None and clock() < deadline:
         # the trees alone do not reach the robot any more: add the bypass edges (rewireTree)
         assert regions is not None and removed[0] is not None
         bypass, bypass_complete = _bypass_edges(ctx, trees, regions, removed[0], fixed, deadline, clock)
+        if not bypass_complete or clock() + merge_s >= deadline:
+            return stopped(
+                "bypass",
+                f"deadline reached in the bypass step ({fixed.checked_edges} edges checked, no time left "
+                f"for a merge of {merge_s:.3f} s): re-plan globally",
+                merged.forest.node_count,
+                fixed,
+            )
         removed = (removed[0], removed[1], bypass)
         merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
-        states = _attach(ctx, sub, robot_state)
+        states = _attach(ctx, sub, robot_state) if clock() < deadline else None
     if fixed is not None:
         members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, list(trees))))
         fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)
@@ -433,10 +363,11 @@ def correct_path(
     grown_nodes = grown_iterations = 0
     message = ""
     if states is None:
-        # the merge does not reach the robot: a short growth of the merged tree, in budget
+        # the merge does not reach the robot: a short growth of the merged tree, in budget (its
+        # set-up merges the robot's side of the cut: not started without the time for a merge)
         message = "no collision-free edge from the robot's configuration to the merged tree"
-        if clock() >= deadline:
-            step = "bypass" if not bypass_complete or fixed is not None else "local_repair"
+        if clock() + merge_s >= deadline:
+            step = "bypass" if fixed is not None else "local_repair"
             return stopped(
                 step, f"{message}; deadline reached before the growth: re-plan globally", forest.node_count, fixed
             )
@@ -460,12 +391,22 @@ def correct_path(
         message = f"reached by a short growth of the merged tree ({grown.nodes_added} nodes)"
     states = np.asarray(states, dtype=np.float64)
     hit = ""
-    if callable(post_process) and len(states) > 2:
-        if clock() < deadline:
-            states = post_process(states)
-        else:
-            hit = "shortcut"
-            message = (message + "; " if message else "") + "not shortcut: deadline reached"
+    if callable(post_process):
+        # the shortcut pass by pass (each one batch of edge checks), until a pass removes no
+        # state or the deadline comes
+        passes = 0
+        while len(states) > 2:
+            if clock() >= deadline:
+                hit = "shortcut"
+                message = (
+                    message + "; " if message else ""
+                ) + f"shortcut stopped by the deadline after {passes} passes"
+                break
+            shorter = np.asarray(post_process(states), dtype=np.float64)
+            passes += 1
+            if len(shorter) >= len(states):
+                break
+            states = shorter
     cost = float(np.sum(ctx.cost.segments(states[:-1], states[1:]))) if len(states) > 1 else 0.0
     return PathCorrection(
         "EXACT_SOLUTION",
