@@ -14,12 +14,15 @@ drives on the known-free part of its route meanwhile).  No step starts once the 
 passed, and every step is bounded: the local repair's node and edge checks and the bypass
 step's edge checks run in chunks of :data:`CHECK_CHUNK` with the deadline looked at before each
 chunk (the first one too), a merge of the pair's trees (one scipy Dijkstra) starts only before
-the deadline and a later merge (after the bypass edges, or inside the growth) only when the
-time left is at least what the first merge took, the growth looks at it every iteration, and
-the final shortcut runs pass by pass (``post_process`` is one triplet pass) with a look before
-each.  So a correction ends within its deadline plus one such step (session 8 saw 51 ms against
-50 ms: the merge after the last chunk and the whole shortcut were not looked at).  A correction
-stopped by its deadline says so (``deadline_hit``, ``message``), never hidden.
+the deadline (then the robot is attached to it, a bounded batch of edge checks, whatever the
+clock says: the merge's work is kept) and a later merge (after the bypass edges, or inside the
+growth) only when the time left is at least what the first merge took, the growth looks at it
+every iteration, and the final shortcut runs pass by pass (``post_process`` is one triplet
+pass) with a look before each.  So a correction ends within its deadline plus one such step
+(session 8 saw 51 ms against 50 ms: the merge after the last chunk and the whole shortcut were
+not looked at).  The longest step is the first merge, which grows with the pair's trees (about
+5 ms at 3000 merged nodes, 40-70 ms at 55 000 on a loaded machine): pruning (``max_nodes``)
+bounds it.  A correction stopped by its deadline says so (``deadline_hit``, ``message``).
 
 Then, when changed regions are given, Algorithm 2 lines 5-7 run on the merge, vectorised
 (:func:`_local_repair`: invalid nodes and edges left out, bypass edges between valid neighbours
@@ -331,10 +334,9 @@ def correct_path(
     if merge_from >= deadline:  # the merge is the local repair's rewire queue (Algorithm 2 line 7)
         return stopped("local_repair", "deadline reached before the merge of the trees: re-plan globally", 0, fixed)
     merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
-    merged_at = clock()
-    merge_s = merged_at - merge_from  # what a later merge over these trees will take, about
-    if merged_at >= deadline:
-        return stopped("local_repair", "deadline reached in the merge of the trees: re-plan globally", 0, fixed)
+    merge_s = clock() - merge_from  # what a later merge over these trees will take, about
+    # the robot's attachment is the end of the merge step (one batch of at most a few dozen edge
+    # checks): a merge that ran past the deadline is not thrown away
     states = _attach(ctx, sub, robot_state)
     bypass_complete = True
     if states is None and fixed is not None and clock() < deadline:
@@ -351,7 +353,7 @@ def correct_path(
             )
         removed = (removed[0], removed[1], bypass)
         merged, sub = _merge(ctx, start_tree, goal_tree, via, removed)
-        states = _attach(ctx, sub, robot_state) if clock() < deadline else None
+        states = _attach(ctx, sub, robot_state)
     if fixed is not None:
         members = int(np.count_nonzero(ctx.forest.alive & np.isin(ctx.forest.tree_ids, list(trees))))
         fixed.orphans = max(0, members - fixed.invalidated_nodes - merged.forest.node_count)

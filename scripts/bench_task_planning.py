@@ -8,14 +8,15 @@ precedence constraints (about m/3 pairs).  Deterministic engines run once, stoch
 engine's mean plan cost above it.  Time: wall clock of the call, and CPU time (this process
 plus the engine subprocesses).  Targets (issue 13): the default engine (``auto``) optimal on
 every instance up to 12 landmarks in < 1 s, and within 1 % of the best known plan at 20
-landmarks in < 2 s.
+landmarks in < 2 s; ``--clock cpu`` judges them on the CPU time (a shared machine charges other
+processes' work to the wall clock), ``--engines`` runs a subset (``held-karp`` always runs: it
+gives the optimum).  The report is rewritten after every instance.
 """
 
 from __future__ import annotations
 
 import argparse
 import faulthandler
-import json
 import logging
 import math
 import os
@@ -92,6 +93,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lpg-time", type=float, default=0.5, help="LPG-td search time per run (s; thesis 0.5)")
     parser.add_argument("--seed", type=int, default=1, help="world and precedence seed")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--clock", choices=("wall", "cpu"), default="wall", help="the time the targets are judged on (default wall)"
+    )
+    parser.add_argument(
+        "--engines", nargs="*", default=None, help="engines to run (default all; held-karp always runs)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     from tqdm import tqdm
@@ -112,12 +119,22 @@ def main(argv: list[str] | None = None) -> int:
         "lama": 1.0,
         "lpg": args.lpg_time,
     }
+    if args.engines is not None:
+        unknown = sorted(set(args.engines) - set(limits))
+        if unknown:
+            parser.error(f"--engines: expected names among {', '.join(limits)}, got {', '.join(unknown)}")
+        limits = {k: v for k, v in limits.items() if k in args.engines or k == "held-karp"}
+    if args.json:
+        from _bench_common import check_output_path
+
+        check_output_path(Path(args.json))
     stochastic = {"lpg"}
-    jobs = len(counts) * 2 * (len(limits) - 1 + runs)
+    jobs = len(counts) * 2 * (len(limits) - ("lpg" in limits) + runs * ("lpg" in limits))
     bar = tqdm(total=jobs, desc="engine runs", file=sys.stderr, disable=args.quiet or not sys.stderr.isatty())
     out: dict[str, Any] = {
         "machine": {"cpus": os.cpu_count(), "note": "shared machine; compare engines within one run"},
         "time_limits_s": limits,
+        "clock": args.clock,
         "instances": [],
     }
     for m in counts:
@@ -151,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                     "time_s": statistics.fmean(r["time_s"] for r in results),
                     "time_max_s": max(r["time_s"] for r in results),
                     "cpu_s": statistics.fmean(r["cpu_s"] for r in results),
+                    "cpu_max_s": max(r["cpu_s"] for r in results),
                     "message": next((r["message"] for r in results if r["message"]), ""),
                 }
                 if engine == "held-karp" and m - 1 <= MAX_EXACT_TASKS and solved:
@@ -167,32 +185,42 @@ def main(argv: list[str] | None = None) -> int:
                     (100.0 * (entry["cost"] / reference - 1.0)) if entry["cost"] is not None and reference else None
                 )
             out["instances"].append(row)
+            out["targets"] = _targets(out["instances"], args.clock)
             if args.json:
-                Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+                _write(Path(args.json), out)
     bar.close()
-    out["targets"] = _targets(out["instances"])
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+        _write(Path(args.json), out)
     _print_table(out)
     return 0
 
 
-def _targets(instances: list[dict[str, Any]]) -> dict[str, Any]:
-    small = [r for r in instances if r["landmarks"] <= 12]
+def _write(path: Path, data: Any) -> None:
+    from _bench_common import write_json_atomic
+
+    write_json_atomic(path, data)
+
+
+def _targets(instances: list[dict[str, Any]], clock: str = "wall") -> dict[str, Any]:
+    """The issue's two targets for ``auto``, on its longest call in ``clock`` time (wall or cpu)."""
+    key = "time_max_s" if clock == "wall" else "cpu_max_s"
+    with_auto = [r for r in instances if "auto" in r["engines"]]
+    small = [r for r in with_auto if r["landmarks"] <= 12]
     ok_small = all(
         r["engines"]["auto"]["gap_pct"] is not None
         and r["engines"]["auto"]["gap_pct"] <= 1e-6
-        and r["engines"]["auto"]["time_max_s"] < 1.0
+        and r["engines"]["auto"][key] < 1.0
         for r in small
     )
-    large = [r for r in instances if r["landmarks"] == 20]
+    large = [r for r in with_auto if r["landmarks"] == 20]
     ok_large = all(
         r["engines"]["auto"]["cost"] is not None
         and r["engines"]["auto"]["cost"] <= 1.01 * r["best_known"]
-        and r["engines"]["auto"]["time_max_s"] < 2.0
+        and r["engines"]["auto"][key] < 2.0
         for r in large
     )
     return {
+        "clock": clock,
         "auto_optimal_up_to_12_under_1s": ok_small if small else None,
         "auto_within_1pct_at_20_under_2s": ok_large if large else None,
     }

@@ -42,13 +42,15 @@ class WorkClock:
     def __init__(self) -> None:
         self.now = 0.0
         self.starts: list[tuple[str, float]] = []
+        self.part_of = ""
+        """The step the checks now belong to (the attachment after a merge is the merge's end)."""
 
     def __call__(self) -> float:
         self.now += READ
         return self.now
 
     def spend(self, what: str, units: float) -> None:
-        self.starts.append((what, self.now))
+        self.starts.append((self.part_of or what, self.now))
         self.now += units
 
 
@@ -129,7 +131,17 @@ def _correct(case: dict[str, Any], deadline_s: float | None, monkeypatch: Any) -
         "context",
         replace(ctx, edges_valid=costed("edges", ctx.edges_valid), states_valid=costed("states", ctx.states_valid)),
     )
+    attach = local_correction._attach
+
+    def attach_after_merge(*args: Any, **kwargs: Any) -> Any:
+        clock.part_of = "attach"
+        try:
+            return attach(*args, **kwargs)
+        finally:
+            clock.part_of = ""
+
     monkeypatch.setattr(local_correction, "merge_pair_trees", merge_costed)
+    monkeypatch.setattr(local_correction, "_attach", attach_after_merge)
     monkeypatch.setattr(dynamic_ops, "shortcut_path", shortcut_costed)
     planner.rng = np.random.default_rng(0)
     fix = planner.local_path_correction(
@@ -156,13 +168,15 @@ def test_every_deadline_is_kept_to_within_one_step(case: dict[str, Any], monkeyp
         assert sum(kind == "shortcut" for kind, _ in clock.starts) >= 2  # the shortcut takes several passes
     else:
         assert full.repair is not None and full.repair.bypass_edges > 0 and merges >= 2
-    longest_step = max(MERGE, SHORTCUT_PASS, EDGE * local_correction.CHECK_CHUNK)
+    # the robot's attachment ends a merge: at most its neighbours and 64 wider candidates
+    longest_step = max(MERGE + 200 * EDGE, SHORTCUT_PASS, EDGE * local_correction.CHECK_CHUNK)
     stopped_in = set()
     for deadline_s in np.linspace(0.0, full.time_s, 30):
         fix, clock = _correct(case, float(deadline_s), monkeypatch)
         stopped_in.add(fix.deadline_hit)
-        # no step starts past the deadline, so none ends later than one step after it
-        late = [(kind, t) for kind, t in clock.starts if t >= deadline_s + 20 * READ]
+        # no step starts past the deadline (the attachment is the end of the merge before it), so
+        # none ends later than one step after it
+        late = [(kind, t) for kind, t in clock.starts if t >= deadline_s + 20 * READ and kind != "attach"]
         assert not late, (deadline_s, late, fix.message)
         assert fix.time_s <= deadline_s + longest_step + 100 * READ, (deadline_s, fix.time_s, fix.message)
         if fix.status == "EXACT_SOLUTION":
