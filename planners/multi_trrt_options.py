@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -16,7 +17,45 @@ from robots.errors import InvalidInputError
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-__all__ = ["CostFunctions", "MultiTrrtOptions", "best_parent_exhaustive", "shrinking_ball_radius"]
+__all__ = ["PLANNER_PARAMETERS", "CostFunctions", "MultiTrrtOptions", "best_parent_exhaustive", "shrinking_ball_radius"]
+
+
+PLANNER_PARAMETERS: list[tuple[str, type, str]] = [
+    ("range", float, "0.:1.:10000."),
+    ("goal_bias", float, "0.:.05:1."),
+    ("rewire", bool, "0,1"),
+    ("rewire_factor", float, "1.0:0.01:2.0"),
+    ("max_radius", float, "0.:1.:10000."),
+    ("initial_temperature", float, "1e-12:1e-9:1."),
+    ("temperature_rate", float, "0.:0.005:1."),
+    ("max_cost", float, "0.:1.:inf"),
+    ("cost_weight", float, "-1.:0.01:1."),
+    ("length_weight", float, "-1.:0.01:1."),
+    ("edge_resolution", float, "0.:0.1:100."),
+    ("shortcut", bool, "0,1"),
+    ("shortcut_random_rounds", int, "0:10:1000"),
+    ("refine_rounds", int, "0:10:1000"),
+    ("stop_when_connected", bool, "0,1"),
+    ("max_iterations", int, "0:1000:10000000"),
+    ("max_nodes", int, "0:1000:10000000"),
+    ("stop_at_nodes", int, "0:1000:10000000"),
+    ("prune_refresh", int, "1:256:100000"),
+    ("graph_paths", bool, "0,1"),
+    ("single_tree", bool, "0,1"),
+    ("orphan_radius_factor", float, "1.:0.5:10."),
+    ("repair_rewire_rooted", bool, "0,1"),
+    ("orphan_bridge_steps", float, "0.:1.:100."),
+    ("regrow_time_s", float, "0.:0.1:60."),
+    ("regrow_iterations", int, "0:1000:10000000"),
+    ("regrow_bias", float, "0.:0.1:1."),
+    ("correction_grow_time_s", float, "0.:0.05:10."),
+    ("correction_grow_iterations", int, "0:100:1000000"),
+    ("correction_merge_all_trees", bool, "0,1"),
+    ("gap_bias", float, "0.:0.05:1."),
+    ("gap_candidates", int, "1:4:256"),
+]
+"""The planner's named parameters (OMPL ``declareParam`` style): name, type, range suggestion.
+Each is the :class:`MultiTrrtOptions` field of the same name."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +142,14 @@ class MultiTrrtOptions:
     returns ``TIMEOUT`` at once)."""
     correction_grow_iterations: int = 600
     """Iteration cap of that short growth."""
+    gap_bias: float = 0.0
+    """Probability that an iteration samples the largest coverage gap of the forest instead of
+    Alg. 1 line 7's sample (:mod:`planners.gap_exploration`; not in the thesis).  It finds
+    homotopy classes through pockets no tree has entered.  0: off, the thesis's sampling."""
+    gap_candidates: int = 8
+    """Valid uniform states drawn per gap iteration; the one farthest from every tree's nearest
+    node is the sample (more: nearer the centre of the largest empty ball, and ``gap_candidates``
+    x trees nearest-neighbour queries per gap iteration)."""
     correction_merge_all_trees: bool = True
     """With ``graph_paths``, the local correction merges every tree that can carry a path (a
     pair's best path may chain several trees); False: only the pair's two trees (Algorithm 2
@@ -142,6 +189,8 @@ class MultiTrrtOptions:
                 "seconds >= 0",
             ),
             ("correction_grow_iterations", self.correction_grow_iterations >= 0, "an integer >= 0"),
+            ("gap_bias", 0.0 <= self.gap_bias <= 1.0, "a probability in [0, 1]"),
+            ("gap_candidates", self.gap_candidates >= 1, "an integer >= 1"),
         ]
         for name, ok, expected in checks:
             if not ok:
@@ -196,3 +245,24 @@ class CostFunctions:
 
     def states(self, q: FloatArray) -> FloatArray:
         return np.asarray(self.cost_map.cost_batch(q), dtype=np.float64)
+
+
+def cost_functions_of(objective: Any, options: MultiTrrtOptions, resolution: float, planner_name: str) -> CostFunctions:
+    """The Eq. 4.1 evaluators of a problem's objective, the options' weights overriding its own
+    when >= 0 (a non-``PathCostObjective``: path length, with a warning)."""
+    from ompl_ext.costmaps import UniformCostMap
+    from ompl_ext.objectives import PathCostObjective
+
+    if isinstance(objective, PathCostObjective):
+        w_c = objective.cost_weight if options.cost_weight < 0 else options.cost_weight
+        w_l = objective.length_weight if options.length_weight < 0 else options.length_weight
+        if not math.isclose(w_c + w_l, 1.0, abs_tol=1e-9):
+            raise InvalidInputError(f"cost weights: expected w_c + w_l = 1 (Eq. 4.1), got {w_c} + {w_l}")
+        return CostFunctions(objective.cost_map, w_c, w_l, objective.resolution)
+    if objective is not None:
+        logging.getLogger("planners.multi_trrt_star").warning(
+            "%s: objective %s is not a PathCostObjective; optimising path length instead",
+            planner_name,
+            type(objective).__name__,
+        )
+    return CostFunctions(UniformCostMap(1.0), 0.0, 1.0, resolution)

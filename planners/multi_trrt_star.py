@@ -39,16 +39,23 @@ from ompl import base as ob
 
 from ompl_ext.costmaps import UniformCostMap
 from ompl_ext.multigoal import MultiGoalResult
-from ompl_ext.objectives import PathCostObjective
 from ompl_ext.planner_base import TampPlanner, TreeArrays
 from ompl_ext.spaces import array_to_path, goal_state_array, space_bounds
 from ompl_ext.validity import check_edges, checker_of, resolution_of
 from planners import dynamic_ops, landmark_input
 from planners.connections import ConnectionSet
+from planners.gap_exploration import gap_iteration
 from planners.graph_search import direct_paths, graph_paths, tree_pair_path
 from planners.insertion import Candidates, SearchContext, insert_state, parent_candidates
 from planners.local_correction import PathCorrection
-from planners.multi_trrt_options import CostFunctions, MultiTrrtOptions, best_parent_exhaustive, shrinking_ball_radius
+from planners.multi_trrt_options import (
+    PLANNER_PARAMETERS,
+    CostFunctions,
+    MultiTrrtOptions,
+    best_parent_exhaustive,
+    cost_functions_of,
+    shrinking_ball_radius,
+)
 from planners.repair import RepairReport
 from planners.result_assembly import AssemblyOptions, ResultAssembler
 from planners.transition_test import TransitionTest
@@ -67,39 +74,6 @@ __all__ = [
     "RepairReport",
     "best_parent_exhaustive",
     "shrinking_ball_radius",
-]
-
-_PARAMS: list[tuple[str, type, str]] = [
-    ("range", float, "0.:1.:10000."),
-    ("goal_bias", float, "0.:.05:1."),
-    ("rewire", bool, "0,1"),
-    ("rewire_factor", float, "1.0:0.01:2.0"),
-    ("max_radius", float, "0.:1.:10000."),
-    ("initial_temperature", float, "1e-12:1e-9:1."),
-    ("temperature_rate", float, "0.:0.005:1."),
-    ("max_cost", float, "0.:1.:inf"),
-    ("cost_weight", float, "-1.:0.01:1."),
-    ("length_weight", float, "-1.:0.01:1."),
-    ("edge_resolution", float, "0.:0.1:100."),
-    ("shortcut", bool, "0,1"),
-    ("shortcut_random_rounds", int, "0:10:1000"),
-    ("refine_rounds", int, "0:10:1000"),
-    ("stop_when_connected", bool, "0,1"),
-    ("max_iterations", int, "0:1000:10000000"),
-    ("max_nodes", int, "0:1000:10000000"),
-    ("stop_at_nodes", int, "0:1000:10000000"),
-    ("prune_refresh", int, "1:256:100000"),
-    ("graph_paths", bool, "0,1"),
-    ("single_tree", bool, "0,1"),
-    ("orphan_radius_factor", float, "1.:0.5:10."),
-    ("repair_rewire_rooted", bool, "0,1"),
-    ("orphan_bridge_steps", float, "0.:1.:100."),
-    ("regrow_time_s", float, "0.:0.1:60."),
-    ("regrow_iterations", int, "0:1000:10000000"),
-    ("regrow_bias", float, "0.:0.1:1."),
-    ("correction_grow_time_s", float, "0.:0.05:10."),
-    ("correction_grow_iterations", int, "0:100:1000000"),
-    ("correction_merge_all_trees", bool, "0,1"),
 ]
 
 
@@ -127,7 +101,7 @@ class MultiTrrtStar(TampPlanner):
     ) -> None:
         super().__init__(si, name, seed)
         self.options = options if options is not None else MultiTrrtOptions()
-        for pname, kind, suggestion in _PARAMS:
+        for pname, kind, suggestion in PLANNER_PARAMETERS:
             self.declare_typed_param(pname, kind, self._option_setter(pname), self._option_getter(pname), suggestion)
         self.add_progress_property("iterations INTEGER", lambda: self.iterations)
         self.add_progress_property("nodes INTEGER", lambda: self.forest.node_count if self.forest else 0)
@@ -254,20 +228,7 @@ class MultiTrrtStar(TampPlanner):
 
     def _cost_functions(self) -> CostFunctions:
         objective = self.getProblemDefinition().getOptimizationObjective()
-        res = self._edge_resolution()
-        if isinstance(objective, PathCostObjective):
-            w_c = objective.cost_weight if self.options.cost_weight < 0 else self.options.cost_weight
-            w_l = objective.length_weight if self.options.length_weight < 0 else self.options.length_weight
-            if not math.isclose(w_c + w_l, 1.0, abs_tol=1e-9):
-                raise InvalidInputError(f"cost weights: expected w_c + w_l = 1 (Eq. 4.1), got {w_c} + {w_l}")
-            return CostFunctions(objective.cost_map, w_c, w_l, objective.resolution)
-        if objective is not None:
-            logger.warning(
-                "%s: objective %s is not a PathCostObjective; optimising path length instead",
-                self.getName(),
-                type(objective).__name__,
-            )
-        return CostFunctions(UniformCostMap(1.0), 0.0, 1.0, res)
+        return cost_functions_of(objective, self.options, self._edge_resolution(), self.getName())
 
     def _edge_resolution(self) -> float:
         if self.options.edge_resolution > 0:
@@ -391,7 +352,10 @@ class MultiTrrtStar(TampPlanner):
             tree = expanding[self.iterations % len(expanding)]  # Alg. 1 line 6, round robin
             self.iterations += 1
             iterations_here += 1
-            self._iterate(tree, rng, low, high)
+            if opts.gap_bias > 0 and rng.random() < opts.gap_bias:
+                gap_iteration(ctx, self._iterate, rng, low, high, opts.gap_candidates)
+            else:
+                self._iterate(tree, rng, low, high)
         self.solve_time_s += time.perf_counter() - started
         self.record_progress()
         self._result_cache = None
@@ -427,9 +391,10 @@ class MultiTrrtStar(TampPlanner):
         low: FloatArray,
         high: FloatArray,
         sampler: Callable[[int], FloatArray | None] | None = None,
-    ) -> None:
+    ) -> bool:
         """One iteration of Alg. 1 (lines 7-25) for ``tree``; ``sampler(tree)`` may replace
-        line 7's sample (None from it: the usual sample), as the re-growth after a repair does."""
+        line 7's sample (None from it: the usual sample), as the re-growth after a repair and
+        the gap exploration do.  Returns whether ``tree`` got a node."""
         ctx = self.context
         assert ctx is not None
         forest, step = ctx.forest, ctx.step
@@ -438,7 +403,7 @@ class MultiTrrtStar(TampPlanner):
             q_rand = self._sample(tree, rng, low, high)
         near_slot, dist = forest.nearest(tree, q_rand)  # line 8
         if near_slot < 0 or dist <= 1e-12:
-            return
+            return False
         q_near = forest.positions[near_slot]
         q_new = q_near + (q_rand - q_near) * (step / dist) if dist > step else q_rand.copy()  # line 9
         c_new = float(ctx.cost.states(q_new[None])[0])
@@ -449,7 +414,7 @@ class MultiTrrtStar(TampPlanner):
         if not ctx.regrowing and not ctx.transition(
             tree, float(forest.state_costs[near_slot]), c_new, moved, float(rng.random())
         ):
-            return
+            return False
         # connectTrees (lines 20-25): every other tree whose nearest node is within range
         targets, forced = [tree], [near_slot]
         for other in range(forest.tree_count):
@@ -462,10 +427,11 @@ class MultiTrrtStar(TampPlanner):
         added = insert_state(ctx, q_new, c_new, targets, forced)
         mine = added.get(tree)
         if mine is None:
-            return
+            return False
         for other, slot in added.items():
             if other != tree:
                 ctx.connections.add(tree, mine, other, slot)  # lines 22-23
+        return True
 
     def parent_candidates(self, q_new: FloatArray, targets: list[int], forced: list[int]) -> Candidates:
         """Lines 11-13 for ``q_new`` in each tree of ``targets`` (see :func:`planners.insertion.parent_candidates`)."""

@@ -11,8 +11,12 @@ shared machine gives every checkpoint the same computation; the reference's buil
 charged to the planner.
 
 Per checkpoint: iterations, nodes, the per-pair ratios planner / reference, their mean and worst,
-and whether the target holds.  ``--quick``: one small world, budgets 1 and 2 s.  The report is
-rewritten after every (world, seed).
+whether the target holds, and the CPU time of the result assembly (shortcutting and refinement
+of every pair: done after the checkpoint's budget, reported so that it can be charged).
+``--gap-bias B1 B2 ...`` runs one planner per value of the coverage-gap exploration
+(``planners.gap_exploration``; 0: off) on the same world, seed and reference, one after the
+other in the same work item, so that on and off are measured side by side in one run.
+``--quick``: one small world, budgets 1 and 2 s.  The report is rewritten after every work item.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ TARGET_WORST = 1.05
 
 
 def run_item(item: dict[str, Any]) -> dict[str, Any]:
-    """One (world, seed): the reference, then the planner's costs at every checkpoint."""
+    """One (world, seed): the reference, then per gap bias one planner's costs at every checkpoint."""
     import bench_multigoal as bm
 
     from planners.grid_reference import GridReferenceOptions, grid_reference
@@ -62,15 +66,39 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
     m = len(world.landmarks)
     upper = np.triu_indices(m, 1)
     reference = ref.costs[upper]
+    variants = [
+        {"gap_bias": bias, "checkpoints": _checkpoints(bm, problem, item, bias, reference)}
+        for bias in item["gap_biases"]
+    ]
+    return {
+        "world": item["world"],
+        "seed": item["seed"],
+        "pairs": len(reference),
+        "reference_spacing": float(ref.spacing),
+        "reference_time_s": reference_s,
+        "checkpoints": variants[0]["checkpoints"],
+        "variants": variants,
+    }
+
+
+def _checkpoints(bm: Any, problem: Any, item: dict[str, Any], gap_bias: float, reference: np.ndarray) -> list[Any]:
+    """One seeded planner continued from budget to budget; its pair costs / the reference at each."""
+    world = problem.world
+    m = len(world.landmarks)
+    upper = np.triu_indices(m, 1)
     planner, _pdef = bm._allocate_ours(
         problem, world.landmarks, "multi-trrt-star", item["seed"], graph_paths=False, refine_rounds=item["refine"]
     )
+    planner.set_param("gap_bias", gap_bias)
+    planner.set_param("gap_candidates", item["gap_candidates"])
     checkpoints = []
     spent = 0.0
     for budget in item["budgets"]:
         planner.solve(bm._termination("cpu", budget - spent))
         spent = budget
+        assembly_started = time.process_time()
         result = planner.result()
+        assembly_cpu_s = time.process_time() - assembly_started
         costs = result.cost_matrix[upper]
         ratios = [float(c / r) if np.isfinite(c) and r > 0 else None for c, r in zip(costs, reference, strict=True)]
         known = [v for v in ratios if v is not None]
@@ -82,6 +110,7 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
                 "cpu_s": budget,
                 "iterations": int(planner.iterations),
                 "nodes": int(result.nodes),
+                "assembly_cpu_s": assembly_cpu_s,
                 "ratios": ratios,
                 "mean": mean,
                 "worst": worst,
@@ -91,14 +120,7 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
                 and worst <= TARGET_WORST,  # type: ignore[operator]
             }
         )
-    return {
-        "world": item["world"],
-        "seed": item["seed"],
-        "pairs": len(reference),
-        "reference_spacing": float(ref.spacing),
-        "reference_time_s": reference_s,
-        "checkpoints": checkpoints,
-    }
+    return checkpoints
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,6 +131,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="*", default=None, help="world seeds (default 0 1 2; quick 0)")
     parser.add_argument("--budgets", type=float, nargs="*", default=None, help="CPU-second checkpoints, ascending")
     parser.add_argument("--refine-rounds", type=int, default=30, help="refine_path rounds in the result assembly")
+    parser.add_argument(
+        "--gap-bias",
+        type=float,
+        nargs="*",
+        default=None,
+        help="coverage-gap exploration probabilities, one planner each, side by side (default: 0 = off)",
+    )
+    parser.add_argument("--gap-candidates", type=int, default=8, help="candidates per gap sample (planner option)")
     parser.add_argument("--reference-cells", type=int, default=None, help="grid cells along the side (600; quick 150)")
     add_engine_arguments(parser)
     args = parser.parse_args(argv)
@@ -126,9 +156,22 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--budgets: expected ascending CPU seconds > 0, got {budgets}")
     if args.refine_rounds < 0:
         parser.error(f"--refine-rounds: expected an integer >= 0, got {args.refine_rounds}")
+    gap_biases = args.gap_bias if args.gap_bias else [0.0]
+    if any(not 0.0 <= b <= 1.0 for b in gap_biases):
+        parser.error(f"--gap-bias: expected probabilities in [0, 1], got {gap_biases}")
+    if args.gap_candidates < 1:
+        parser.error(f"--gap-candidates: expected an integer >= 1, got {args.gap_candidates}")
     cells = args.reference_cells or (150 if args.quick else 600)
     items = [
-        {"world": w, "seed": s, "budgets": budgets, "refine": args.refine_rounds, "reference_cells": cells}
+        {
+            "world": w,
+            "seed": s,
+            "budgets": budgets,
+            "refine": args.refine_rounds,
+            "reference_cells": cells,
+            "gap_biases": gap_biases,
+            "gap_candidates": args.gap_candidates,
+        }
         for w in worlds
         for s in seeds
     ]
@@ -141,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
         "budgets_cpu_s": budgets,
         "refine_rounds": args.refine_rounds,
         "reference_cells": cells,
+        "gap_biases": gap_biases,
+        "gap_candidates": args.gap_candidates,
         "targets": {"mean_at_most": TARGET_MEAN, "worst_at_most": TARGET_WORST},
         "clock": "process CPU time of the work item",
         "cpu_count": os.cpu_count(),
@@ -152,13 +197,25 @@ def main(argv: list[str] | None = None) -> int:
         report["met_at"] = {
             str(b): sum(r["checkpoints"][k]["target_met"] for r in report["runs"]) for k, b in enumerate(budgets)
         }
+        report["met_at_by_gap_bias"] = {
+            str(g): {
+                str(b): sum(r["variants"][v]["checkpoints"][k]["target_met"] for r in report["runs"])
+                for k, b in enumerate(budgets)
+            }
+            for v, g in enumerate(gap_biases)
+        }
         write_json_atomic(args.json_out, report)
         if not args.quiet:
-            line = ", ".join(
-                f"{c['cpu_s']:g} s: {c['mean']:.3f}/{c['worst']:.3f}" for c in row["checkpoints"] if c["mean"]
-            )
-            print(f"{row['world']} seed {row['seed']}: mean/worst {line}", file=sys.stderr)
-    print(f"target met (of {len(items)}) at each budget: {report.get('met_at')}; wrote {args.json_out}")
+            for variant in row["variants"]:
+                line = ", ".join(
+                    f"{c['cpu_s']:g} s: {c['mean']:.3f}/{c['worst']:.3f}" for c in variant["checkpoints"] if c["mean"]
+                )
+                label = f"{row['world']} seed {row['seed']} gap {variant['gap_bias']:g}"
+                print(f"{label}: mean/worst {line}", file=sys.stderr)
+    print(
+        f"target met (of {len(items)}) at each budget, per gap bias: {report.get('met_at_by_gap_bias')}; "
+        f"wrote {args.json_out}"
+    )
     return 0
 
 
