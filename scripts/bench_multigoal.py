@@ -42,6 +42,7 @@ through robots.parallel (a local Dask cluster, ``--scheduler ADDRESS`` for an ex
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import io
 import math
@@ -49,6 +50,7 @@ import os
 import sys
 import time
 import zlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -195,6 +197,21 @@ def _post_process(problem: Any, states: np.ndarray, seed: int, refine_rounds: in
 # ----------------------------------------------------------------------------- our planners
 
 
+_OUR_OPTIONS: dict[str, Any] = {}
+"""Planner options of the running work item given to both of our planners (``--gap-bias``)."""
+
+
+@contextlib.contextmanager
+def _our_options(**options: Any) -> Iterator[None]:
+    """Give ``options`` to every planner of ours allocated within (one work item), then forget them."""
+    _OUR_OPTIONS.clear()
+    _OUR_OPTIONS.update(options)
+    try:
+        yield
+    finally:
+        _OUR_OPTIONS.clear()
+
+
 def _allocate_ours(
     problem: Any, landmarks: np.ndarray, name: str, seed: int, graph_paths: bool, refine_rounds: int = 0
 ) -> tuple[Any, Any]:
@@ -206,6 +223,8 @@ def _allocate_ours(
     planner.set_param("initial_temperature", BENCH_TEMPERATURE)
     planner.set_param("refine_rounds", refine_rounds)
     planner.set_param("graph_paths", graph_paths)
+    for option, value in _OUR_OPTIONS.items():
+        planner.set_param(option, value)
     planner.setProblemDefinition(pdef)
     planner.setup()
     return planner, pdef  # the caller keeps both: OMPL holds the problem definition by pointer
@@ -472,6 +491,8 @@ def task_arena(world_name: str, seed: int, budget_s: float, log_dir: str, with_o
             planner.set_param("initial_temperature", BENCH_TEMPERATURE)
             planner.set_param("refine_rounds", 0)
             planner.set_param("shortcut", False)  # raw paths, as OMPL's (Benchmark's simplify is off)
+            for option, value in _OUR_OPTIONS.items():
+                planner.set_param(option, value)
             return planner
 
         planners: dict[str, Any] = {"trrt-star": ours}
@@ -718,7 +739,7 @@ def _run_item(item: dict[str, Any]) -> dict[str, Any]:
 
     kind = item["kind"]
     clock = item.get("clock", "wall")
-    with peak_memory() as memory:
+    with peak_memory() as memory, _our_options(gap_bias=item.get("gap_bias", 0.0)):
         if kind == "multi_trrt_star":
             out = task_multi(
                 item["world"], item["seed"], item["budget"], item["cap"], item.get("refine_rounds", 0), clock
@@ -775,6 +796,7 @@ def build_items(
                 "pair_cap": pair_cap,
                 "refine_rounds": args.refine_rounds if args.post_processing == "refine" else 0,
                 "clock": args.clock,
+                "gap_bias": args.gap_bias,
             }
             items.append({**base, "kind": "multi_trrt_star"})
             items.append({**base, "kind": "per_pair_trrt_star"})
@@ -852,6 +874,13 @@ def main(argv: list[str] | None = None) -> int:
         help="the clock of every budget, cap and measured time: wall (default, the thesis's) or each work "
         "item's process CPU time (on a shared machine every method then gets the same computation)",
     )
+    parser.add_argument(
+        "--gap-bias",
+        type=float,
+        default=0.0,
+        help="coverage-gap exploration probability of our planners (Multi-T-RRT* and per-pair T-RRT*, the same "
+        "planner option gap_bias; default 0: off, the thesis's sampling)",
+    )
     parser.add_argument("--skip-ompl", action="store_true", help="only our planners")
     parser.add_argument("--skip-reference", action="store_true", help="no grid reference optimum")
     parser.add_argument(
@@ -905,6 +934,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.refine_rounds < 1:
         parser.error(f"--refine-rounds: expected an integer >= 1, got {args.refine_rounds}")
     refine_rounds = args.refine_rounds if args.post_processing == "refine" else 0
+    if not 0.0 <= args.gap_bias <= 1.0:
+        parser.error(f"--gap-bias: expected a probability in [0, 1], got {args.gap_bias}")
     arena_db = None if args.skip_arena else (args.arena_db or args.json_out.with_suffix(".db"))
     arena_dir = None
     if arena_db is not None:
@@ -924,6 +955,7 @@ def main(argv: list[str] | None = None) -> int:
         "pair_cap_s": pair_cap,
         "bench_initial_temperature": BENCH_TEMPERATURE,
         "bench_refine_rounds": refine_rounds,
+        "gap_bias": args.gap_bias,
         "post_processing_mode": args.post_processing,
         "clock": args.clock,
         "post_processing": POST_PROCESSING[args.post_processing].format(rounds=refine_rounds),

@@ -157,3 +157,21 @@ def test_optimality_budget_script_measures_gap_exploration_on_and_off(tmp_path: 
         assert checkpoint["iterations"] > 0 and checkpoint["assembly_cpu_s"] >= 0
         # every known pair is feasible, so no planner pair is far below the grid's upper bound
         assert all(r is None or r > 0.9 for r in checkpoint["ratios"])
+
+
+def test_bench_multigoal_gives_the_gap_bias_to_our_planners_of_one_item_only() -> None:
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    if str(root / "scripts") not in sys.path:
+        sys.path.insert(0, str(root / "scripts"))
+    import bench_multigoal as bm
+
+    problem = bm._problem("clutter25_50", 0)
+    marks = problem.world.landmarks
+    with bm._our_options(gap_bias=0.2):
+        inside, _ = bm._allocate_ours(problem, marks, "multi-trrt-star", 0, graph_paths=False)
+        single, _ = bm._allocate_ours(problem, marks[:2], "trrt-star", 0, graph_paths=False)
+    after, _ = bm._allocate_ours(problem, marks, "multi-trrt-star", 0, graph_paths=False)
+    assert inside.options.gap_bias == single.options.gap_bias == 0.2
+    assert after.options.gap_bias == 0.0
