@@ -44,7 +44,7 @@ from ompl_ext.spaces import array_to_path, goal_state_array, space_bounds
 from ompl_ext.validity import check_edges, checker_of, resolution_of
 from planners import dynamic_ops, landmark_input
 from planners.connections import ConnectionSet
-from planners.gap_exploration import gap_iteration
+from planners.gap_exploration import GapExplorer
 from planners.graph_search import direct_paths, graph_paths, tree_pair_path
 from planners.insertion import Candidates, SearchContext, insert_state, parent_candidates
 from planners.local_correction import PathCorrection
@@ -140,6 +140,8 @@ class MultiTrrtStar(TampPlanner):
         self._resolution = 1.0
         self._cost = CostFunctions(UniformCostMap(1.0), 0.0, 1.0, 1.0)
         self._pair_cache: tuple[int, FloatArray] | None = None
+        self.gap_explorer: GapExplorer | None = None
+        """The coverage-gap exploration's state (``gap_bias`` > 0; its counters for reports)."""
 
     @property
     def forest(self) -> Forest | None:
@@ -353,7 +355,9 @@ class MultiTrrtStar(TampPlanner):
             self.iterations += 1
             iterations_here += 1
             if opts.gap_bias > 0 and rng.random() < opts.gap_bias:
-                gap_iteration(ctx, self._iterate, rng, low, high, opts.gap_candidates)
+                if self.gap_explorer is None:
+                    self.gap_explorer = GapExplorer(low, ctx.step)
+                self.gap_explorer.iterate(ctx, self._iterate, rng, low, high, opts.gap_candidates)
             else:
                 self._iterate(tree, rng, low, high)
         self.solve_time_s += time.perf_counter() - started

@@ -11,8 +11,9 @@ shared machine gives every checkpoint the same computation; the reference's buil
 charged to the planner.
 
 Per checkpoint: iterations, nodes, the per-pair ratios planner / reference, their mean and worst,
-whether the target holds, and the CPU time of the result assembly (shortcutting and refinement
-of every pair: done after the checkpoint's budget, reported so that it can be charged).
+whether the target holds, the CPU time of the solve call (its budget, plus the result assembly,
+the shortcutting and refinement of every pair, which runs after the termination condition: the
+excess is what it would take to charge it), and the gap exploration's counters.
 ``--gap-bias B1 B2 ...`` runs one planner per value of the coverage-gap exploration
 (``planners.gap_exploration``; 0: off) on the same world, seed and reference, one after the
 other in the same work item, so that on and off are measured side by side in one run.
@@ -94,11 +95,12 @@ def _checkpoints(bm: Any, problem: Any, item: dict[str, Any], gap_bias: float, r
     checkpoints = []
     spent = 0.0
     for budget in item["budgets"]:
+        solve_started = time.process_time()
         planner.solve(bm._termination("cpu", budget - spent))
+        solve_cpu_s = time.process_time() - solve_started
         spent = budget
-        assembly_started = time.process_time()
         result = planner.result()
-        assembly_cpu_s = time.process_time() - assembly_started
+        gaps = planner.gap_explorer
         costs = result.cost_matrix[upper]
         ratios = [float(c / r) if np.isfinite(c) and r > 0 else None for c, r in zip(costs, reference, strict=True)]
         known = [v for v in ratios if v is not None]
@@ -110,7 +112,10 @@ def _checkpoints(bm: Any, problem: Any, item: dict[str, Any], gap_bias: float, r
                 "cpu_s": budget,
                 "iterations": int(planner.iterations),
                 "nodes": int(result.nodes),
-                "assembly_cpu_s": assembly_cpu_s,
+                "solve_cpu_s": solve_cpu_s,
+                "gap_samples": gaps.samples if gaps is not None else 0,
+                "gap_expanded": gaps.expanded if gaps is not None else 0,
+                "gap_dead_cells": gaps.dead_cells if gaps is not None else 0,
                 "ratios": ratios,
                 "mean": mean,
                 "worst": worst,
