@@ -17,10 +17,13 @@ to it then expands toward it through the ordinary iteration (steering, the T-RRT
 parent choice, rewiring, connectTrees: lines 8-25 unchanged).  When that adds nothing (the edge
 collides or the transition test rejects) the tree with the next-nearest node tries, up to
 ``GAP_TRIES`` trees: their nearest nodes lie at different places around the hole, so this is a
-cheap visibility fallback.  A cell (of the steering step's side) whose gap samples failed
-``DEAD_CELL_FAILURES`` times yields no more gap samples: enclosed free pockets would otherwise
-stay the largest gap for ever.  Every expansion obeys the transition test, so the high-cost regions
-the T-RRT avoids stay as hard to enter as before; only where the samples land changes.
+cheap visibility fallback.  Every expansion obeys the transition test, so the high-cost regions
+the T-RRT avoids stay as hard to enter as before; only where the samples land changes.  The gap
+iterations' rejections adapt the temperature (Eq. 4.3) like any other iteration's.
+
+Variants tried in single pilot runs and left out (docs/multigoal.md, session 9): cells that stop
+yielding gap samples after two failures, only holes whose state cost is below the trees' mean
+node cost, and the temperature restored after each gap iteration; none did better than this.
 """
 
 from __future__ import annotations
@@ -36,12 +39,10 @@ from planners.tree_store import Forest
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["DEAD_CELL_FAILURES", "GAP_TRIES", "GapExplorer", "GapSample", "largest_gap"]
+__all__ = ["GAP_TRIES", "GapExplorer", "GapSample", "largest_gap"]
 
 GAP_TRIES = 3
 """Trees (nearest node first) that try to expand toward one gap sample before it is dropped."""
-DEAD_CELL_FAILURES = 2
-"""Failed gap iterations after which a cell no longer yields gap samples (:class:`GapExplorer`)."""
 
 
 class GapSample:
@@ -91,33 +92,13 @@ class _Iterates(Protocol):
 
 
 class GapExplorer:
-    """The gap iterations of one search: the sampler, the cells that keep failing, the counters.
+    """The gap iterations of one search and their counters (for reports)."""
 
-    A hole the trees cannot enter (free space enclosed by obstacles, or climbing so steep that the
-    transition test keeps rejecting) would stay the largest gap for ever and take every gap
-    iteration.  So the cell (side ``cell``, state units: the steering step) of a gap sample from
-    which no tree could expand counts one failure; candidates in a cell with ``DEAD_CELL_FAILURES``
-    failures are no longer drawn as gap samples (uniform samples still reach them).
-    """
-
-    def __init__(self, low: FloatArray, cell: float) -> None:
-        self.low = np.asarray(low, dtype=np.float64)
-        self.cell = float(cell)
-        self.failures: dict[tuple[int, ...], int] = {}
+    def __init__(self) -> None:
         self.samples = 0
         """Gap iterations that had a gap sample."""
         self.expanded = 0
         """Of those, the ones where a tree got a node."""
-
-    def _key(self, q: FloatArray) -> tuple[int, ...]:
-        return tuple(int(v) for v in np.floor((q - self.low) / self.cell))
-
-    def live(self, candidates: FloatArray) -> FloatArray:
-        """The candidates outside the dead cells."""
-        if not self.failures:
-            return candidates
-        keep = [self.failures.get(self._key(q), 0) < DEAD_CELL_FAILURES for q in candidates]
-        return candidates[np.asarray(keep, dtype=bool)]
 
     def iterate(
         self,
@@ -128,13 +109,12 @@ class GapExplorer:
         high: FloatArray,
         candidates: int,
     ) -> bool:
-        """One gap iteration: draw ``candidates`` uniform states, keep the valid ones outside the
-        dead cells, expand toward the largest gap (module docstring).  Returns whether a node was added."""
+        """One gap iteration: draw ``candidates`` uniform states, keep the valid ones, expand toward
+        the largest gap (module docstring).  Returns whether a node was added."""
         forest = ctx.forest
-        samples = low + rng.random((candidates, len(low))) * (high - low)
-        samples = self.live(samples[ctx.states_valid(samples)])
         trees = [0] if ctx.options.single_tree else [t for t in range(forest.tree_count) if t not in ctx.blocked]
-        gap = largest_gap(forest, samples, trees)
+        samples = low + rng.random((candidates, len(low))) * (high - low)
+        gap = largest_gap(forest, samples[ctx.states_valid(samples)], trees)
         if gap is None:
             return False
         self.samples += 1
@@ -142,10 +122,4 @@ class GapExplorer:
         if any(iterate(tree, rng, low, high, sampler=lambda _t: state) for tree in gap.trees[:GAP_TRIES]):
             self.expanded += 1
             return True
-        key = self._key(state)
-        self.failures[key] = self.failures.get(key, 0) + 1
         return False
-
-    @property
-    def dead_cells(self) -> int:
-        return sum(count >= DEAD_CELL_FAILURES for count in self.failures.values())

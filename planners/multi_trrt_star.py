@@ -356,7 +356,7 @@ class MultiTrrtStar(TampPlanner):
             iterations_here += 1
             if opts.gap_bias > 0 and rng.random() < opts.gap_bias:
                 if self.gap_explorer is None:
-                    self.gap_explorer = GapExplorer(low, ctx.step)
+                    self.gap_explorer = GapExplorer()
                 self.gap_explorer.iterate(ctx, self._iterate, rng, low, high, opts.gap_candidates)
             else:
                 self._iterate(tree, rng, low, high)

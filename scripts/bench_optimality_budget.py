@@ -115,7 +115,6 @@ def _checkpoints(bm: Any, problem: Any, item: dict[str, Any], gap_bias: float, r
                 "solve_cpu_s": solve_cpu_s,
                 "gap_samples": gaps.samples if gaps is not None else 0,
                 "gap_expanded": gaps.expanded if gaps is not None else 0,
-                "gap_dead_cells": gaps.dead_cells if gaps is not None else 0,
                 "ratios": ratios,
                 "mean": mean,
                 "worst": worst,

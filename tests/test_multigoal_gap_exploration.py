@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from ompl_ext.multigoal import make_disc_problem
 from ompl_tamp.errors import InvalidInputError
-from planners.gap_exploration import DEAD_CELL_FAILURES, GapExplorer, largest_gap
+from planners.gap_exploration import largest_gap
 from planners.multi_trrt_star import MultiTrrtOptions, MultiTrrtStar
 from planners.tree_store import Forest
 from robots.disc_robot import signed_distance_2d
@@ -177,47 +177,3 @@ def test_bench_multigoal_gives_the_gap_bias_to_our_planners_of_one_item_only() -
     after, _ = bm._allocate_ours(problem, marks, "multi-trrt-star", 0, graph_paths=False)
     assert inside.options.gap_bias == single.options.gap_bias == 0.2
     assert after.options.gap_bias == 0.0
-
-
-def test_a_cell_whose_gap_samples_keep_failing_yields_no_more_gap_samples() -> None:
-    """An unreachable hole would stay the largest gap for ever: after DEAD_CELL_FAILURES failed
-    gap iterations its cell is skipped, and a successful expansion is counted, not penalised."""
-    from types import SimpleNamespace
-
-    forest = Forest(2)
-    forest.add_tree(np.array([0.5, 0.5]))
-    ctx = SimpleNamespace(
-        forest=forest,
-        states_valid=lambda q: np.ones(len(q), dtype=bool),
-        options=MultiTrrtOptions(),
-        blocked=set(),
-    )
-    explorer = GapExplorer(np.zeros(2), 1.0)
-    tried: list[tuple[int, ...]] = []
-
-    def failing(tree: int, rng: Any, low: Any, high: Any, sampler: Any = None) -> bool:
-        tried.append(explorer._key(sampler(tree)))
-        return False
-
-    rng = np.random.default_rng(0)
-    low, high = np.zeros(2), np.full(2, 10.0)
-    for _ in range(60):
-        explorer.iterate(ctx, failing, rng, low, high, 8)  # type: ignore[arg-type]
-    counts: dict[tuple[int, ...], int] = {}
-    for key in tried:
-        counts[key] = counts.get(key, 0) + 1
-    # one tree: one try per gap iteration; no cell is tried again once it is dead
-    assert max(counts.values()) <= DEAD_CELL_FAILURES
-    assert explorer.samples == 60 and explorer.expanded == 0
-    assert explorer.dead_cells == sum(c >= DEAD_CELL_FAILURES for c in counts.values()) > 0
-    # the far corner, the largest gap from the root at (0.5, 0.5), is among the dead cells
-    assert explorer.failures.get((9, 9), 0) == DEAD_CELL_FAILURES
-    dead = np.array([[9.5, 9.5], [0.2, 0.7]])
-    np.testing.assert_array_equal(explorer.live(dead), dead[1:])
-
-    def succeeding(tree: int, rng: Any, low: Any, high: Any, sampler: Any = None) -> bool:
-        return True
-
-    before = dict(explorer.failures)
-    assert explorer.iterate(ctx, succeeding, rng, low, high, 8)  # type: ignore[arg-type]
-    assert explorer.expanded == 1 and explorer.failures == before
