@@ -190,6 +190,7 @@ def _scratch_remaining(
     cluster_options: Any,
     snapshot: dict[str, Any] | None = None,
     repeats: bool = False,
+    clock: str = "wall",
 ) -> dict[str, Any] | None:
     """Cluster-RTSP from the arm's configuration at the k-th visit for the points visited after it,
     the obstacle frozen at its pose then; against the simulated time d-Cluster-RTSP took, and
@@ -207,15 +208,19 @@ def _scratch_remaining(
     t_k = float(result.visit_times_s[k - 1])
     q_k = result.visit_configurations[k - 1]
     span = float(result.visit_times_s[-1]) - t_k
-    idle = float(result.visit_idle_s[-1] - result.visit_idle_s[k - 1]) if result.visit_idle_s.size else 0.0
-    executed = span - idle
     # what that span was spent on (tasks.rtsp.dynamic_result.ACTIVITIES): the segments followed
     # to their end are what the scratch plan's durations compare with; the rest is the reaction
-    # to the moving obstacle (halts, stops, escapes, holds) and the idle time
+    # to the moving obstacle (halts, stops, escapes, holds, the holds for re-plans before a new
+    # motion) and the idle time waiting for a sub-task's plan
     from tasks.rtsp.dynamic_result import ACTIVITIES
 
     acts = result.visit_activity_s
     breakdown = {a: float(acts[-1, i] - acts[k - 1, i]) for i, a in enumerate(ACTIVITIES)} if acts.size else {}
+    # execution only: the span minus the idle waits for a sub-task's plan (the planning the
+    # scratch side does before its execution); a hold for a re-plan before a new motion is the
+    # obstacle's cost and is charged (session 9; until session 8 every wait was subtracted)
+    idle = breakdown.get("idle", 0.0)
+    executed = span - idle
     motion_only = breakdown.get("motion_planned", 0.0) + breakdown.get("motion_replanned", 0.0)
     frozen = run.scenario.obstacle
     from dataclasses import replace
@@ -227,14 +232,15 @@ def _scratch_remaining(
     def ik(model: Any, chk: Any, points: Any, normals: Any, **_kw: Any) -> list[Any]:
         return [s[np.asarray(chk.is_valid_batch(s), dtype=bool)] if s.shape[0] else s for s in sets]
 
-    t0 = time.perf_counter()
+    now = _clock_fn(clock)
+    t0 = now()
     try:
         plan = plan_task(
             cell.arm, checker, run.plan.points[remaining], run.plan.normals[remaining], cluster_options, home=q_k, ik=ik
         )
     except OmplTampError as exc:
         return {"progress_visits": k, "error": str(exc)}
-    scratch_planning = time.perf_counter() - t0
+    scratch_planning = now() - t0
     segs = [s for s in plan.segments if s.status != "failed"]
     scratch = float(sum(s.duration_s for s in plan.segments[:-1] if s.status != "failed"))
     # the scratch plan executed at d-Cluster-RTSP's control period (each segment whole periods,
@@ -267,6 +273,7 @@ def _scratch_remaining(
         "scratch_execution_s": scratch,
         "dynamic_execution_s": executed,
         "dynamic_idle_s": idle,
+        "dynamic_replan_wait_s": breakdown.get("replan_wait", 0.0),
         "scratch_planning_s": scratch_planning,
         # execution only: simulated time minus the time the arm idled waiting for a plan,
         # against the scratch plan's trajectory durations
@@ -284,24 +291,46 @@ def _scratch_remaining(
     }
 
 
-def _one_run(
-    name: str, seed: int, points: int, recluster_share: float | None = None, repeats: bool = False
-) -> dict[str, Any]:
+def _build(name: str, seed: int, points: int) -> tuple[Any, Any]:
+    """The cell and the scenario of one run."""
     from robots.arm.cells import load_cell
+
+    if name == "drone":
+        return load_cell("A", points=points, seed=seed), _drone_scenario(seed)
+    if name == "control":
+        return load_cell("A", points=points, seed=seed), _control_scenario()
+    cell = load_cell("erica", points=points, seed=seed)
+    return cell, _entering_scenario(cell, seed)
+
+
+def _feasibility(cell: Any, scenario: Any) -> Any:
+    """:func:`tasks.rtsp.dynamic_feasibility.check_scenario` on the run's cell (its default options)."""
+    from tasks.rtsp.dynamic_feasibility import check_scenario
+
+    return check_scenario(cell.arm, cell.checker, tuple(cell.obstacles), cell.home, scenario)
+
+
+def _clock_fn(clock: str) -> Any:
+    return time.process_time if clock == "cpu" else time.perf_counter
+
+
+def _one_run(
+    name: str,
+    seed: int,
+    points: int,
+    recluster_share: float | None = None,
+    repeats: bool = False,
+    clock: str = "wall",
+    built: tuple[Any, Any] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     from tasks.rtsp.dynamic import DynamicOptions, DynamicRTSP
     from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 
     cluster = ClusterRTSP(seed=seed)
-    if name == "drone":
-        cell = load_cell("A", points=points, seed=seed)
-        scenario = _drone_scenario(seed)
-    elif name == "control":
-        cell = load_cell("A", points=points, seed=seed)
-        scenario = _control_scenario()
-    else:
-        cell = load_cell("erica", points=points, seed=seed)
-        scenario = _entering_scenario(cell, seed)
-    t0 = time.perf_counter()
+    cell, scenario = built if built is not None else _build(name, seed, points)
+    now = _clock_fn(clock)
+    t0 = now()
     full = plan_task(
         cell.arm,
         cell.checker,
@@ -312,9 +341,10 @@ def _one_run(
         yaw_step=cell.yaw_step,
         standoff=cell.standoff,
     )
-    full_planning = time.perf_counter() - t0
+    full_planning = now() - t0
     wall = time.perf_counter()
-    run = DynamicRTSP(cell, scenario, DynamicOptions(cluster=cluster, seed=seed, recluster_share=recluster_share))
+    options = DynamicOptions(cluster=cluster, seed=seed, recluster_share=recluster_share, clock=clock, **(extra or {}))
+    run = DynamicRTSP(cell, scenario, options)
     # the plan is captured as the visits pass 20 / 50 / 80 % of the points with IK solutions
     expected = int(np.count_nonzero(run.plan.has_ik))
     due = [(frac, max(1, math.ceil(frac * expected))) for frac in PROGRESS_POINTS]
@@ -334,12 +364,14 @@ def _one_run(
         k = snap["visits"]
         if k < n_visited:
             comparisons.append(
-                {"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap, repeats) or {})}
+                {"progress": frac, **(_scratch_remaining(cell, run, result, k, cluster, snap, repeats, clock) or {})}
             )
     return {
         "scenario": name,
         "seed": seed,
         "recluster_share": recluster_share,
+        "clock": clock,
+        "options": dict(extra or {}),
         "points": int(cell.points.shape[0]),
         "visited": int(n_visited),
         "reachable": int(result.reachable_at_end.size),
@@ -354,6 +386,7 @@ def _one_run(
         "completion_time_s": result.completion_time_s,
         "wall_time_s": wall,
         "events": {k: {"count": len(v), "durations_s": v} for k, v in events.items()},
+        "activity_s": dict(result.activity_s),
         "remaining_vs_scratch": comparisons,
     }
 
@@ -450,6 +483,13 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="plan every scratch problem twice: the spread of Cluster-RTSP against itself (the noise floor)",
     )
+    parser.add_argument(
+        "--clock",
+        choices=["wall", "cpu"],
+        default="wall",
+        help="time the computations (the holds for plans and re-plans, the events, Cluster-RTSP's "
+        "planning on both sides) by the wall clock or by this process's CPU time (default wall)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -469,14 +509,38 @@ def main(argv: list[str] | None = None) -> int:
         notes.append("erica skipped: the shared erica_pipe_cell data is absent")
     shares = list(dict.fromkeys(args.recluster_share))
     # seed-major: a run cut short still has every scenario and setting on its first seeds
-    items = [(name, seed, share) for seed in seeds for name in scenarios for share in shares]
+    items = [(slot, name, share) for slot in range(len(seeds)) for name in scenarios for share in shares]
     from tqdm import tqdm
 
     bar = tqdm(items, desc="dynamic runs", unit="run", disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr)
     runs: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
-    for name, seed, share in bar:
-        runs.append(_one_run(name, seed, args.points, share, args.scratch_repeat))
+    # infeasible scenarios (tasks.rtsp.dynamic_feasibility) are not run: each is recorded with its
+    # reason and its slot gets the scenario's next spare seed, so every scenario keeps its count
+    rejected: list[dict[str, Any]] = []
+    drawn: dict[tuple[int, str], tuple[int, Any]] = {}
+    spare = {name: max(seeds) + 1 for name in scenarios}
+    seeds_run: dict[str, list[int]] = {name: [] for name in scenarios}
+    for slot, name, share in bar:
+        if (slot, name) not in drawn:
+            seed = seeds[slot]
+            while True:
+                built = _build(name, seed, args.points)
+                verdict = _feasibility(*built)
+                if verdict.feasible:
+                    break
+                rejected.append({"scenario": name, "seed": seed, "slot": slot, **verdict.to_dict()})
+                while spare[name] in seeds:
+                    spare[name] += 1
+                seed, spare[name] = spare[name], spare[name] + 1
+            drawn[(slot, name)] = (seed, verdict)
+            seeds_run[name].append(seed)
+        else:
+            built = None
+        seed, verdict = drawn[(slot, name)]
+        record = _one_run(name, seed, args.points, share, args.scratch_repeat, args.clock, built)
+        record["feasibility"] = verdict.to_dict()
+        runs.append(record)
         # the control scenario checks the comparison itself: in per_scenario only, never in the
         # medians of the task scenarios
         tasks_runs = [r for r in runs if r["scenario"] != "control"]
@@ -491,9 +555,14 @@ def main(argv: list[str] | None = None) -> int:
                 for s in scenarios
                 if any(r["scenario"] == s for r in first)
             },
+            # scenarios the generator produced that no guard could run without a collision
+            "rejected": rejected,
+            "rejected_per_scenario": {s: sum(r["scenario"] == s for r in rejected) for s in scenarios},
             "settings": {
                 "runs_per_scenario": len(seeds),
                 "seeds": seeds,
+                "seeds_run": seeds_run,
+                "clock": args.clock,
                 "points": args.points,
                 "scenarios": scenarios,
                 "recluster_share": shares,

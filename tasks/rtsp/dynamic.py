@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Generator
 from dataclasses import replace
 from typing import Any
@@ -132,9 +131,9 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
             opts.seed,
             opts.prediction_uncertainty,
         )
-        t0 = time.perf_counter()
+        t0 = self._clock()
         self.plan = plan if plan is not None else initial_plan(cell, opts.cluster, seed=opts.seed)
-        self._plan_wall = time.perf_counter() - t0 if plan is None else plan.planning_time_s
+        self._plan_wall = self._clock() - t0 if plan is None else plan.planning_time_s
         n = self.plan.points.shape[0]
         sets = [s for s in self.plan.ik_sets if s.shape[0]]
         self._stored = np.vstack(sets) if sets else np.zeros((0, self.model.dof))
@@ -219,7 +218,7 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
     def add_points(self, points: FloatArray, normals: FloatArray) -> NDArray[np.intp]:
         """Add task points during execution (IK solved now); each joins the cluster of the nearest
         centroid among the current and later ones.  Returns their indices."""
-        t0 = time.perf_counter()
+        t0 = self._clock()
         new = self.plan.add_points(self.cell, points, normals)
         k = new.size
         self.status = np.concatenate([self.status, np.full(k, PENDING, dtype=np.intp)])
@@ -236,7 +235,7 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
                 self.unreachable_now.append(p)  # the clusters are done: the final retries take it
             else:
                 self._join_nearest_cluster(p)
-        self._event("points_added", time.perf_counter() - t0, new.tolist())
+        self._event("points_added", self._clock() - t0, new.tolist())
         return new
 
     def remove_points(self, indices: object) -> None:
@@ -332,7 +331,7 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
                 break
             yield from self._retry(list(self.unreachable_now))
             if self.unreachable_now:
-                yield from self._hold(self.options.retry_period_s, idle=False)
+                yield from self._hold(self.options.retry_period_s)
         while self.t < self.options.max_time_s:
             reached = yield from self._visit(-1)
             if reached:
@@ -355,7 +354,7 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
             return
         from tasks.rtsp.xmeans import kmeans
 
-        t0 = time.perf_counter()
+        t0 = self._clock()
         q = self.assigned[points]
         found = kmeans(q, len(later), seed=self.options.seed + k)
         labels = np.asarray(found.labels, dtype=np.intp)
@@ -384,9 +383,9 @@ class DynamicRTSP(GuardedExecution, SubtaskRoutines):
             self.segments.pop(p, None)
         self._lookahead = None
         self._changed_since_cluster = 0
-        wall = time.perf_counter() - t0
+        wall = self._clock() - t0
         self._event("recluster", wall, points, f"{len(points)} points into {len(new_tour)} clusters")
-        yield from self._wait_for(wall)
+        yield from self._wait_for(wall, replan=True)
 
     def _clear_as_sensed(self) -> bool:
         """True when a point of the unreachable list has a stored configuration clear of the

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Generator
 from typing import TYPE_CHECKING, Any
 
@@ -112,12 +113,15 @@ class GuardedExecution(ExecutorState):
     def _due(self) -> bool:
         return self.t + 1e-12 >= self._next_sense
 
-    def _hold(self, duration: float, *, idle: bool = True) -> Steps:
-        """Stand still for ``duration`` s (a plan being computed), escaping when threatened."""
+    def _hold(self, duration: float, activity: str = "hold") -> Steps:
+        """Stand still for ``duration`` s, escaping when threatened; booked to ``activity``
+        (``hold``: waiting for a blocked point; ``idle`` / ``replan_wait``: a plan / a re-plan
+        being computed, both counted in ``idle_time_s``)."""
         end = self.t + duration
+        waiting = activity in ("idle", "replan_wait")
         while self.t < end - 1e-12:
-            self._advance(self.q, np.zeros_like(self.q), "idle" if idle else "hold")
-            if idle:
+            self._advance(self.q, np.zeros_like(self.q), activity)
+            if waiting:
                 self._idle += self.options.control_period_s
             yield
             if self._due():
@@ -130,10 +134,16 @@ class GuardedExecution(ExecutorState):
         offsets = np.linspace(0.0, lead, 4)
         return float(self.guard.predicted_slack(np.tile(self.q, (4, 1)), offsets).min()) <= 0
 
-    def _wait_for(self, seconds: float) -> Steps:
-        """Hold for a computation's measured wall time (``planning_delay``)."""
+    def _wait_for(self, seconds: float, replan: bool = False) -> Steps:
+        """Hold for a computation's measured time (``planning_delay``, ``clock``): a sub-task's
+        plan (``idle``) or, with ``replan``, a re-plan before a new motion (``replan_wait``: the
+        arm stands still because the obstacle changed its plan, execution time it costs)."""
         if self.options.planning_delay == "measured" and seconds > 0:
-            yield from self._hold(seconds)
+            yield from self._hold(seconds, "replan_wait" if replan else "idle")
+
+    def _clock(self) -> float:
+        """The clock computations are timed by (``DynamicOptions.clock``): wall or process CPU (s)."""
+        return time.process_time() if self.options.clock == "cpu" else time.perf_counter()
 
     def _escape(self) -> Steps:
         """Move away from the obstacle (:meth:`EscapePlanner.plan`).  At every sensing on the way
@@ -204,6 +214,18 @@ class GuardedExecution(ExecutorState):
         stop = self.guard.motion_slack(motion, times, times - tau + t_now / 2, predicted=True) > 0
         return False, stop
 
+    def _checked_rest(self, motion: TimedMotion, tau: float, step: float = 0.05) -> FloatArray:
+        """The times of ``motion`` from ``tau`` on tested against the grown sensed obstacle: the
+        whole rest, or with ``halt_lead_s`` only the part the arm reaches within one sensing
+        period plus its stopping time plus that lead (the obstacle moves on meanwhile; a part
+        blocked farther ahead is tested again at the next sensings)."""
+        times = np.arange(tau, motion.duration, step)
+        lead = self.options.halt_lead_s
+        if lead is None:
+            return times
+        horizon = tau + self.scenario.sensing_period_s + brake_time(self.qd, self.amax) + lead
+        return times[times <= horizon]
+
     def _follow(self, motion: TimedMotion, target: FloatArray) -> Steps:
         """Execute a planned segment, re-validating it every sensing; raises :class:`HaltedError`
         (after stopping or escaping) when it stops before its end.  The periods along it are
@@ -225,7 +247,7 @@ class GuardedExecution(ExecutorState):
             if self._far():
                 continue
             go, stop = self._commit_ok(motion, tau)
-            rest = np.arange(tau, motion.duration, 0.05)
+            rest = self._checked_rest(motion, tau)
             blocked = not self.plan_checker.is_valid(target) or not bool(
                 np.all(self.plan_checker.is_valid_batch(motion.positions(rest)))
             )

@@ -62,6 +62,10 @@ class DynamicOptions:
     it starts, the arm idling meanwhile); ``escape_switch_m``: by how much (m) a new escape must
     beat the running one's score when that one fails its re-test; ``hold_lead_s``: a still arm
     escapes when the obstacle could reach it within a sensing period plus this lead (s);
+    ``halt_lead_s``: a segment whose rest is blocked by the grown sensed obstacle is halted only
+    when the blocked part comes within one sensing period plus the arm's stopping time plus this
+    lead (s) (None: anywhere on the rest, the rule up to session 8; the guard's reachable-set
+    test, which keeps the arm safe, is the same either way);
     ``final_retry_s``: how long (simulated s) the unreachable list is retried at the end of the
     task; ``final_retry_max_s``: the longest (simulated s from their start) they go on while a
     listed point has had, within the last ``final_retry_s``, a stored configuration clear of the
@@ -74,7 +78,11 @@ class DynamicOptions:
     the reassignments since the last clustering reach this share of the points pending in the
     later sub-tasks, those points are clustered again (None: never);
     ``planning_delay``: ``"measured"`` (the arm holds for the wall time of each re-plan) or
-    ``"none"``; ``max_time_s``: simulated time limit of the execution (s); ``trace_period_s``:
+    ``"none"``; ``clock``: what the computations are timed by (the holds of ``planning_delay``,
+    the events' durations, the pre-execution time): ``"wall"`` (``time.perf_counter``) or
+    ``"cpu"`` (``time.process_time``: this process's CPU time, which on a shared machine does not
+    count the time other jobs held the cores; the OMPL planners' own budgets stay wall clock);
+    ``max_time_s``: simulated time limit of the execution (s); ``trace_period_s``:
     spacing of the recorded states (s); ``prediction_uncertainty``: how far (a fraction of the
     obstacle's travel at its speed bound) it may stray from the straight line of its estimated
     velocity in the guard's predictions (1: its whole reachable set); ``cluster``: the
@@ -92,12 +100,14 @@ class DynamicOptions:
     escape_switch_m: float = 0.01
     lookahead: bool = True
     hold_lead_s: float = 0.3
+    halt_lead_s: float | None = None
     final_retry_s: float = 30.0
     final_retry_max_s: float = 180.0
     retry_period_s: float = 0.5
     max_segment_attempts: int = 4
     recluster_share: float | None = None
     planning_delay: str = "measured"
+    clock: str = "wall"
     max_time_s: float = 1200.0
     trace_period_s: float = 0.04
     prediction_uncertainty: float = 0.6
@@ -116,6 +126,8 @@ class DynamicOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be >= 0, got {value}")
+        if self.halt_lead_s is not None and not (math.isfinite(self.halt_lead_s) and self.halt_lead_s >= 0):
+            raise InvalidInputError(f"halt_lead_s must be >= 0 s or None, got {self.halt_lead_s}")
         if self.planning_margin_m is not None and not self.planning_margin_m >= 0:
             raise InvalidInputError(f"planning_margin_m must be >= 0 m or None, got {self.planning_margin_m}")
         if not 0 < self.escape_limit_scale <= 1:
@@ -128,5 +140,7 @@ class DynamicOptions:
             raise InvalidInputError(f"recluster_share must be > 0 or None, got {self.recluster_share}")
         if not 0 <= self.prediction_uncertainty <= 1:
             raise InvalidInputError(f"prediction_uncertainty must lie in [0, 1], got {self.prediction_uncertainty}")
+        if self.clock not in ("wall", "cpu"):
+            raise InvalidInputError(f"clock must be 'wall' or 'cpu', got {self.clock!r}")
         if self.planning_delay not in ("measured", "none"):
             raise InvalidInputError(f"planning_delay must be 'measured' or 'none', got {self.planning_delay!r}")

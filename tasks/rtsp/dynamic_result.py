@@ -42,12 +42,17 @@ ACTIVITIES: tuple[str, ...] = (
     "stop",
     "escape",
     "hold",
+    "replan_wait",
     "idle",
 )
 """What every simulated control period of a run was spent on: following a segment to its end
 (planned with the sub-task, or re-planned with the re-planner's short budgets), the part of a
 segment followed before it was halted, a stop along a path, an escape move, holding still
-(waiting for a blocked point, a retry) and idling while a plan is computed (``idle_time_s``)."""
+(waiting for a blocked point, a retry), holding still while a re-plan of the reaction to the
+obstacle is computed (``replan_wait``: a trajectory re-plan, Algorithm 7's re-sequencing, a
+re-clustering; the arm stands still before its new motion, so this is execution time the obstacle
+cost) and idling while a sub-task's plan is computed (``idle``: the planning the from-scratch
+comparison does before its execution).  ``idle_time_s`` counts both waits for a plan."""
 
 
 @dataclass(frozen=True)
@@ -82,15 +87,17 @@ class DynamicResult:
     points with a stored IK solution free of the obstacle at its final pose, plus the visited ones;
     ``collisions``: executed states that touched anything (the obstacle at its TRUE pose at that
     time, or the static world), ``collision_times_s`` the first ones; ``pre_execution_time_s``:
-    wall time from the start of planning to the first motion command; ``execution_time_s``:
+    time (``DynamicOptions.clock``) from the start of planning to the first motion command; ``execution_time_s``:
     simulated time from the first motion to the end (back home); ``idle_time_s``: simulated time
-    the arm held still waiting for a plan; ``completion_time_s``: pre-execution + execution;
-    ``replanning_time_s``: wall time of every re-planning routine; ``trace_t`` / ``trace_q`` /
+    the arm held still waiting for a plan (a sub-task's plan, ``idle``, or a re-plan,
+    ``replan_wait``); ``completion_time_s``: pre-execution + execution;
+    ``replanning_time_s``: time (the same clock) of every re-planning routine; ``trace_t`` / ``trace_q`` /
     ``trace_qd``: the executed states (every ``trace_period_s``); ``obstacle_t`` / ``obstacle_xyz`` its true
     positions then; ``labels``: final cluster of every task point (-1: none); ``visit_idle_s``:
-    the idle time (s) accumulated up to each visit (so a window's execution-only time is its
-    span minus its idle time); ``visit_activity_s`` (n, len(ACTIVITIES)): the simulated time per
-    :data:`ACTIVITIES` accumulated up to each visit; ``activity_s``: those totals over the run."""
+    the ``idle_time_s`` (s) accumulated up to each visit (both waits; a window's execution-only
+    time is its span minus its ``idle`` activity, the re-plan waits being execution);
+    ``visit_activity_s`` (n, len(ACTIVITIES)): the simulated time per :data:`ACTIVITIES`
+    accumulated up to each visit; ``activity_s``: those totals over the run."""
 
     status: str
     visited: NDArray[np.intp]

@@ -9,8 +9,8 @@ the current one executes), the motion to a point and its visit, the retries.  A 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Generator
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -41,9 +41,11 @@ class SubtaskRoutines(ExecutorState):
             self, kind: str, duration: float, points: list[int] | tuple[int, ...] = (), detail: str = ""
         ) -> None: ...
         def _escape(self) -> Steps: ...
-        def _hold(self, duration: float, *, idle: bool = True) -> Steps: ...
-        def _wait_for(self, seconds: float) -> Steps: ...
+        def _hold(self, duration: float, activity: str = "hold") -> Steps: ...
+        def _wait_for(self, seconds: float, replan: bool = False) -> Steps: ...
+        def _clock(self) -> float: ...
         def _follow(self, motion: TimedMotion, target: FloatArray) -> Steps: ...
+        def _checked_rest(self, motion: TimedMotion, tau: float, step: float = 0.05) -> FloatArray: ...
 
     def _reassign(self, points: list[int], checker: Any) -> Any:
         alive = np.flatnonzero((self.status == PENDING) & np.all(np.isfinite(self.assigned), axis=1))
@@ -51,7 +53,8 @@ class SubtaskRoutines(ExecutorState):
             centers, counts = population_centroids(self.assigned[alive], np.maximum(self.labels[alive], 0))
         else:
             centers, counts = self.plan.home[None, :], np.ones(1)
-        return reassign_configurations(
+        t0 = self._clock()
+        res = reassign_configurations(
             [self.plan.ik_sets[p] for p in points],
             checker,
             centers,
@@ -60,6 +63,7 @@ class SubtaskRoutines(ExecutorState):
             self.plan.weights,
             self.options.reassignment,
         )
+        return replace(res, time_s=self._clock() - t0)  # timed by the executor's clock
 
     def _remaining_clusters(self) -> list[int]:
         if self._current_cluster is None:
@@ -143,7 +147,7 @@ class SubtaskRoutines(ExecutorState):
     def _chain_motions(self, cluster: int, start: FloatArray, resequence: bool) -> tuple[list[int], float]:
         """Plan the motions of ``cluster``'s remaining points from ``start`` (re-sequenced first
         as an open path in joint space when ``resequence``); (its queue, the wall time)."""
-        t0 = time.perf_counter()
+        t0 = self._clock()
         queue = [p for p in self.pending[cluster] if self.status[p] == PENDING]
         if resequence and len(queue) > 1:
             nodes = np.vstack([start[None, :], self.assigned[queue]])
@@ -155,7 +159,7 @@ class SubtaskRoutines(ExecutorState):
         # (ahead of its execution, or the first one) the motion options'
         planner = self.replanner if resequence else self.planner
         if not queue:
-            return queue, time.perf_counter() - t0
+            return queue, self._clock() - t0
         # Cluster-RTSP's own stage on the run's RTSPPlan (tasks.rtsp.stages.plan_cluster_motions):
         # the same segment planning and post-processing as the plan it is compared with
         motion = self.plan.plan_subtask(cluster, queue, self.assigned[queue], start, planner, self.tour)
@@ -167,7 +171,7 @@ class SubtaskRoutines(ExecutorState):
             if seg.status != "failed" and seg.verified:
                 self.segments[p] = (here.copy(), TimedMotion(seg.trajectory, origin))
             here = self.assigned[p]
-        return queue, time.perf_counter() - t0
+        return queue, self._clock() - t0
 
     def _plan_chain(self, cluster: int, kind: str) -> Steps:
         """Sequence the remaining points of ``cluster`` from the arm's configuration (an open
@@ -190,7 +194,7 @@ class SubtaskRoutines(ExecutorState):
                 self._first_subtask_planned = True
                 self._pre_execution += wall  # before the first motion command
             else:
-                yield from self._wait_for(wall)
+                yield from self._wait_for(wall, replan=kind == "subtask_replan")
         if kind == "subtask_plan":
             self._plan_ahead(cluster)
 
@@ -215,20 +219,22 @@ class SubtaskRoutines(ExecutorState):
             if motion is not None and not np.allclose(motion.sample(motion.duration)[0], target, atol=1e-4):
                 motion = None  # planned to a configuration the point no longer has (reassigned)
             if motion is not None and isinstance(motion, TimedMotion):
-                times = np.arange(0.0, motion.duration, 0.02)
-                if bool(np.all(self.plan_checker.is_valid_batch(motion.positions(np.append(times, motion.duration))))):
+                times = self._checked_rest(motion, 0.0, 0.02)
+                if self.options.halt_lead_s is None:
+                    times = np.append(times, motion.duration)
+                if bool(np.all(self.plan_checker.is_valid_batch(motion.positions(times)))):
                     return motion
         if not self.plan_checker.is_valid(self.q):
             # the arm stands inside the grown obstacle: no planner starts there; move away first
             yield from self._escape()
             if not self.plan_checker.is_valid(self.q):
-                yield from self._hold(self.options.retry_period_s, idle=False)
+                yield from self._hold(self.options.retry_period_s)
                 return None
-        t0 = time.perf_counter()
+        t0 = self._clock()
         seg = self.replanner.plan(self.q, target)
-        wall = time.perf_counter() - t0
+        wall = self._clock() - t0
         self._event("trajectory_replan", wall, [p] if p >= 0 else [], seg.status)
-        yield from self._wait_for(wall)
+        yield from self._wait_for(wall, replan=True)
         if seg.status == "failed" or not seg.verified:
             return None
         if not np.allclose(self.q, seg.waypoints[0], atol=1e-6):
@@ -244,7 +250,7 @@ class SubtaskRoutines(ExecutorState):
             target = self.plan.home if p < 0 else self.assigned[p]
             if not self._far() and not self.plan_checker.is_valid(target):
                 if p < 0:
-                    yield from self._hold(self.options.retry_period_s, idle=False)
+                    yield from self._hold(self.options.retry_period_s)
                     continue
                 res = self._reassign([p], self.plan_checker)
                 self._event("reassignment", res.time_s, [p])
