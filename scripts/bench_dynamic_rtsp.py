@@ -23,7 +23,8 @@ definitions:
   and timed with the same motion options in the same frozen world, over the scratch plan's
   trajectory durations;
 * ``ratio``, execution only: the simulated time d-Cluster-RTSP took (its span minus the time the
-  arm idled waiting for a plan; escapes, halts and waits for a blocked point count as execution)
+  arm idled waiting for a sub-task's plan; escapes, halts, the holds for re-plans before a new
+  motion and waits for a blocked point count as execution)
   over the scratch plan executed at the same control period (each segment whole periods, as the
   executor runs it: ``scratch_executed_s``; ``scratch_execution_s`` is the raw sum of durations);
   ``dynamic_breakdown_s`` splits that span by activity (:data:`tasks.rtsp.dynamic_result.ACTIVITIES`)
@@ -31,6 +32,15 @@ definitions:
   the scratch plan's, without halts, stops, escapes and holds);
 * ``ratio_with_idle``: the whole span over the scratch plan's wall planning time plus its
   trajectory durations.
+
+Infeasible scenarios are not run (:mod:`tasks.rtsp.dynamic_feasibility`: an obstacle touching
+the arm at home in its first 0.1 s, or an instant of its path at which none of 300 sampled arm
+postures is clear of it): each rejected seed is recorded in ``rejected`` with its reason and the
+scenario's next spare seed (above the requested ones) takes its slot, so every scenario keeps
+its run count (``settings.seeds_run``).  ``--clock cpu`` times the computations (the holds for
+plans and re-plans, the events, Cluster-RTSP's planning on both sides) by this process's CPU
+time instead of the wall clock.  A hold for a re-plan before a new motion (``replan_wait``) is
+execution time in ``ratio`` (session 9); only the waits for a sub-task's plan (``idle``) are not.
 
 ``--scratch-repeat`` plans every scratch problem a second time (``scratch_repeat_ratio``: the
 spread of Cluster-RTSP against itself on the same problem, the floor of the ratios above).
@@ -490,6 +500,13 @@ def main(argv: list[str] | None = None) -> int:
         help="time the computations (the holds for plans and re-plans, the events, Cluster-RTSP's "
         "planning on both sides) by the wall clock or by this process's CPU time (default wall)",
     )
+    parser.add_argument(
+        "--halt-lead",
+        type=float,
+        default=None,
+        help="DynamicOptions.halt_lead_s: halt a segment for a blocked rest only when the blocked part "
+        "is that close (s, beyond a sensing period and the stop); default: anywhere on the rest",
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -538,7 +555,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             built = None
         seed, verdict = drawn[(slot, name)]
-        record = _one_run(name, seed, args.points, share, args.scratch_repeat, args.clock, built)
+        extra = {} if args.halt_lead is None else {"halt_lead_s": args.halt_lead}
+        record = _one_run(name, seed, args.points, share, args.scratch_repeat, args.clock, built, extra)
         record["feasibility"] = verdict.to_dict()
         runs.append(record)
         # the control scenario checks the comparison itself: in per_scenario only, never in the

@@ -189,3 +189,17 @@ def test_obstacle_distance_against_the_boolean_checker(cell_a) -> None:  # type:
     hit = ~np.asarray(checker.is_valid_batch(Q))
     assert hit.any() and (~hit).any()
     assert np.all(d[hit] <= 2e-3) and np.all(d[~hit] > -1e-9)
+
+
+def test_ruckig_move_to_the_current_position_from_rounding_noise_speeds() -> None:
+    from tasks.rtsp.dynamic_guard import RuckigMotion
+
+    # the state of the session-9 benchmark's crash: a stop left 1e-16 rad/s, the target is here
+    q = np.array([-1.6, -1.047197551196598, 2.094395102393195, -1.82e-17, -1.047197551196598, 2.87e-18])
+    qd = np.array([3.05e-16, -8.33e-17, 5.55e-17, 0.0, 2.22e-16, -6.94e-18])
+    target = np.array([-1.6, -1.047197551196598, 2.094395102393195, 0.0, -1.047197551196598, 0.0])
+    vmax = np.array([6.283185, 5.235988, 6.283185, 6.649704, 6.771877, 10.733775])
+    amax = np.array([2.955, 3.03, 5.607, 6.0, 18.75, 3.0])
+    move = RuckigMotion(q, qd, target, vmax, amax, amax * 10)
+    assert move.ok and move.duration < 1e-3
+    assert np.allclose(move.sample(move.duration)[0], target, atol=1e-9)

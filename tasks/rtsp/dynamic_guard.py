@@ -86,12 +86,15 @@ class RuckigMotion:
         max_acceleration: FloatArray,
         max_jerk: FloatArray,
     ) -> None:
-        from ruckig import InputParameter, Result, Ruckig, Trajectory
+        from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
         dof = int(np.size(q))
         inp = InputParameter(dof)
         inp.current_position = [float(x) for x in q]
-        inp.current_velocity = [float(x) for x in qd]
+        # velocities of rounding-noise size (1e-16 rad/s left by a stop) made Ruckig 0.19.4 raise
+        # "error in step 2" for a target at the current position (session-9 benchmark, drone seed 0)
+        speed = np.where(np.abs(np.asarray(qd, dtype=np.float64)) < 1e-9, 0.0, np.asarray(qd, dtype=np.float64))
+        inp.current_velocity = [float(x) for x in speed]
         inp.current_acceleration = [0.0] * dof  # nonzero splice accelerations crashed Ruckig 0.19.4
         inp.target_position = [float(x) for x in target]
         inp.target_velocity = [0.0] * dof
@@ -100,7 +103,10 @@ class RuckigMotion:
         inp.max_acceleration = [float(x) for x in max_acceleration]
         inp.max_jerk = [float(x) for x in max_jerk]
         self._traj = Trajectory(dof)
-        result = Ruckig(dof).calculate(inp, self._traj)
+        try:
+            result = Ruckig(dof).calculate(inp, self._traj)
+        except RuckigError:  # no move to this target: ok False, the caller skips the candidate
+            result = None
         self.ok = result in (Result.Working, Result.Finished)
         self.duration = float(self._traj.duration) if self.ok else math.inf
         self.target = np.asarray(target, dtype=np.float64).copy()
