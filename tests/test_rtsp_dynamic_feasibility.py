@@ -53,7 +53,8 @@ def test_a_ball_through_the_first_link_is_rejected_and_no_posture_clears_it(cell
 
 def test_a_start_inside_the_arm_at_home_is_rejected(cell_a) -> None:  # type: ignore[no-untyped-def]
     tool = np.asarray(cell_a.arm.fk(cell_a.home))[:3, 3]
-    scenario = _scripted({"type": "box", "size": [0.2, 0.2, 0.2]}, [tool.tolist(), (tool + [0.0, 1.0, 0.0]).tolist()])
+    away = tool + np.array([0.0, 1.0, 0.0])
+    scenario = _scripted({"type": "box", "size": [0.2, 0.2, 0.2]}, [tool.tolist(), away.tolist()])
     verdict = _check(cell_a, scenario)
     assert not verdict.feasible and verdict.reason == "start_clearance" and verdict.time_s == 0.0
     # independent: the home tool point lies inside the box at t = 0
