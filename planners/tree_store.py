@@ -1,21 +1,13 @@
-"""Array storage of a forest of search trees (one tree per landmark, thesis Algorithm 1).
+"""A forest of search trees (one tree per landmark, thesis Algorithm 1) over slot arrays.
 
-Every node of every tree lives in one set of contiguous arrays (no Python object per node):
-
-* ``positions`` (capacity, d) float64, ``tree_ids`` (capacity,) int, ``parents`` (capacity,)
-  int (-1 at a root or an orphan), ``costs`` cost-to-root, ``edge_costs`` cost of the edge
-  from the parent (so ``costs[v] == costs[parents[v]] + edge_costs[v]``, the tree invariant),
-  ``state_costs`` the state cost ``c(q)`` used by the transition test, ``alive`` flags,
-  ``orphaned`` flags (a node cut off from its root: cost ``inf``, out of the spatial index so
-  it is never chosen as a parent) and ``child_counts`` (pruning condition 1, thesis 5.4.3);
-* a children lookup as intrusive doubly linked lists (``first_child``, ``next_sibling``,
-  ``prev_sibling``): attaching, detaching and re-parenting a node are O(1), listing a subtree
-  is O(subtree);
-* capacity doubling and a free-slot stack, so removed nodes (pruning, thesis 5.4.3; nodes
-  invalidated by a sensed obstacle, 5.4.1) are reused without compaction;
-* one :class:`planners.spatial_index.SpatialIndex` per tree: a compiled kd-tree
-  (:mod:`planners.search_kernels`) rebuilt geometrically plus a brute-force buffer of the nodes
-  added since the last rebuild, with removals masked out.
+The nodes live in the contiguous slot arrays of :class:`planners.slot_tree.SlotTree`
+(positions, parents, costs-to-root, edge and state costs, alive and orphan flags, child counts,
+intrusive children lists, capacity doubling and a free-slot stack).  On top of them a
+:class:`Forest` keeps the trees: their roots and sizes, one
+:class:`planners.spatial_index.SpatialIndex` per tree (a compiled kd-tree,
+:mod:`planners.search_kernels`, rebuilt geometrically plus a brute-force buffer of the nodes
+added since the last rebuild, with removals masked out), and the orphans (a node cut off from
+its root: cost ``inf``, out of the spatial index so it is never chosen as a parent).
 
 Tree repair (5.4.1) builds on: orphaning the subtrees of removed nodes
 (:meth:`Forest.remove_nodes`), re-parenting with cost propagation (:meth:`Forest.set_parent`:
@@ -30,13 +22,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ompl_ext.planner_base import TreeArrays
 from planners import search_kernels as kernels
+from planners.slot_tree import NONE, SlotTree
 from planners.spatial_index import SpatialIndex
 from robots.errors import InvalidInputError
 
@@ -47,7 +39,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["Forest", "ForestOptions", "SpatialIndex"]
 
-_NONE = -1
+_NONE = NONE
 
 
 @dataclass(frozen=True)
@@ -70,85 +62,18 @@ class ForestOptions:
             raise InvalidInputError(f"rebuild_ratio: expected a number > 0, got {self.rebuild_ratio}")
 
 
-class Forest:
-    """Contiguous storage of several rooted trees over one d-dimensional state space."""
+class Forest(SlotTree):
+    """Several rooted trees over one d-dimensional state space, in one set of slot arrays."""
 
     def __init__(self, dimension: int, options: ForestOptions | None = None) -> None:
-        if dimension < 1:
-            raise InvalidInputError(f"dimension: expected an integer >= 1, got {dimension}")
-        self.dimension = int(dimension)
         self.options = options if options is not None else ForestOptions()
-        cap = self.options.initial_capacity
-        self._pos = np.zeros((cap, self.dimension), dtype=np.float64)
-        self._tree = np.full(cap, _NONE, dtype=np.intp)
-        self._parent = np.full(cap, _NONE, dtype=np.intp)
-        self._cost = np.zeros(cap, dtype=np.float64)
-        self._edge_cost = np.zeros(cap, dtype=np.float64)
-        self._state_cost = np.zeros(cap, dtype=np.float64)
-        self._alive = np.zeros(cap, dtype=bool)
-        self._first_child = np.full(cap, _NONE, dtype=np.intp)
-        self._next_sib = np.full(cap, _NONE, dtype=np.intp)
-        self._prev_sib = np.full(cap, _NONE, dtype=np.intp)
-        self._child_count = np.zeros(cap, dtype=np.intp)
-        self._orphan = np.zeros(cap, dtype=bool)
-        self._used = 0
-        """Slots [0, _used) have been handed out at least once."""
-        self._free: list[int] = []
+        super().__init__(dimension, self.options.initial_capacity)
         self.roots: list[int] = []
         """Root slot of each tree (index = tree id)."""
         self._index: list[SpatialIndex] = []
         self._sizes: list[int] = []
         self._orphans_of: dict[int, IntArray] = {}
         """Cache: orphan slots per tree (cleared whenever an orphan flag changes)."""
-
-    # ------------------------------------------------------------------ array views
-
-    @property
-    def used(self) -> int:
-        """Number of slots handed out so far (alive or freed); arrays below have this length."""
-        return self._used
-
-    @property
-    def positions(self) -> FloatArray:
-        return self._pos[: self._used]
-
-    @property
-    def tree_ids(self) -> IntArray:
-        return self._tree[: self._used]
-
-    @property
-    def parents(self) -> IntArray:
-        return self._parent[: self._used]
-
-    @property
-    def costs(self) -> FloatArray:
-        return self._cost[: self._used]
-
-    @property
-    def edge_costs(self) -> FloatArray:
-        return self._edge_cost[: self._used]
-
-    @property
-    def state_costs(self) -> FloatArray:
-        return self._state_cost[: self._used]
-
-    @property
-    def alive(self) -> NDArray[np.bool_]:
-        return self._alive[: self._used]
-
-    @property
-    def child_counts(self) -> IntArray:
-        """Number of children of each slot (0 for dead slots)."""
-        return self._child_count[: self._used]
-
-    @property
-    def orphaned(self) -> NDArray[np.bool_]:
-        """True for alive nodes cut off from their root (cost ``inf``, not in the spatial index)."""
-        return self._orphan[: self._used]
-
-    @property
-    def capacity(self) -> int:
-        return len(self._alive)
 
     @property
     def tree_count(self) -> int:
@@ -170,90 +95,6 @@ class Forest:
         return self._index[tree]
 
     # ------------------------------------------------------------------ growth
-
-    def _arrays(self) -> dict[str, np.ndarray]:
-        """The per-slot arrays by attribute name, with the fill value of an unused slot."""
-        return {
-            "_pos": self._pos,
-            "_tree": self._tree,
-            "_parent": self._parent,
-            "_cost": self._cost,
-            "_edge_cost": self._edge_cost,
-            "_state_cost": self._state_cost,
-            "_alive": self._alive,
-            "_first_child": self._first_child,
-            "_next_sib": self._next_sib,
-            "_prev_sib": self._prev_sib,
-            "_child_count": self._child_count,
-            "_orphan": self._orphan,
-        }
-
-    _FILL: ClassVar[dict[str, int]] = {
-        "_tree": _NONE,
-        "_parent": _NONE,
-        "_first_child": _NONE,
-        "_next_sib": _NONE,
-        "_prev_sib": _NONE,
-    }
-
-    def _resize(self, new: int) -> None:
-        keep = min(new, len(self._alive))
-        for name, arr in self._arrays().items():
-            out = np.full((new, *arr.shape[1:]), self._FILL.get(name, 0), dtype=arr.dtype)
-            out[:keep] = arr[:keep]
-            setattr(self, name, out)
-
-    def _grow(self) -> None:
-        cap = len(self._alive)
-        self._resize(2 * cap)
-        logger.debug("forest capacity %d -> %d", cap, 2 * cap)
-
-    def fit_capacity(self, capacity: int) -> int:
-        """Reallocate the slot arrays to ``max(capacity, used)`` slots; returns the new capacity.
-
-        Doubling leaves up to half the slots unused; under a node cap (tree pruning, thesis
-        5.4.3) the slots in use never exceed the cap (removed slots are reused), so the planner
-        sizes its storage to the cap once it is reached.  A later growth doubles again.
-        """
-        new = max(int(capacity), self._used, 1)
-        if new != len(self._alive):
-            self._resize(new)
-        return new
-
-    def _alloc(self) -> int:
-        if self._free:
-            return self._free.pop()
-        if self._used == len(self._alive):
-            self._grow()
-        slot = self._used
-        self._used += 1
-        return slot
-
-    def _link(self, child: int, parent: int) -> None:
-        head = int(self._first_child[parent])
-        self._next_sib[child] = head
-        self._prev_sib[child] = _NONE
-        if head != _NONE:
-            self._prev_sib[head] = child
-        self._first_child[parent] = child
-        self._parent[child] = parent
-        self._child_count[parent] += 1
-
-    def _unlink(self, child: int) -> None:
-        parent = int(self._parent[child])
-        if parent == _NONE:
-            return
-        prev, nxt = int(self._prev_sib[child]), int(self._next_sib[child])
-        if prev != _NONE:
-            self._next_sib[prev] = nxt
-        else:
-            self._first_child[parent] = nxt
-        if nxt != _NONE:
-            self._prev_sib[nxt] = prev
-        self._child_count[parent] -= 1
-        self._parent[child] = _NONE
-        self._next_sib[child] = _NONE
-        self._prev_sib[child] = _NONE
 
     def add_tree(self, root: FloatArray, state_cost: float = 0.0) -> int:
         """A new tree holding only ``root`` (cost-to-root 0); returns its tree id."""
@@ -307,14 +148,7 @@ class Forest:
         tree = self.add_tree(positions[0], float(state_costs[0]))
         slots = np.empty(n, dtype=np.intp)
         slots[0] = self.roots[tree]
-        if not self._free:  # a contiguous block at the end (the usual case: a fresh forest)
-            while self._used + n - 1 > len(self._alive):
-                self._grow()
-            slots[1:] = np.arange(self._used, self._used + n - 1)
-            self._used += n - 1
-        else:
-            for k in range(1, n):
-                slots[k] = self._alloc()
+        slots[1:] = self._alloc_block(n - 1)
         rest = slots[1:]
         self._pos[rest] = positions[1:]
         self._tree[rest] = tree
@@ -333,21 +167,6 @@ class Forest:
         self._link_new(slots[child], par[child])
         self._index[tree].bulk_load(slots, self._pos)
         return slots
-
-    def _link_new(self, children: IntArray, parents: IntArray) -> None:
-        """Children lists of new ``children`` (slots) under ``parents`` (slots without children
-        yet): grouped by parent, siblings in the given order."""
-        order = np.argsort(parents, kind="stable")
-        grouped = parents[order]
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = grouped[1:] != grouped[:-1]
-        last = np.ones(len(order), dtype=bool)
-        last[:-1] = grouped[:-1] != grouped[1:]
-        cs = children[order]
-        self._next_sib[cs] = np.where(last, _NONE, np.roll(cs, -1))
-        self._prev_sib[cs] = np.where(first, _NONE, np.roll(cs, 1))
-        self._first_child[grouped[first]] = cs[first]
-        np.add.at(self._child_count, grouped, 1)
 
     def add_subtree_bulk(
         self,
@@ -374,15 +193,7 @@ class Forest:
             raise InvalidInputError(f"add_subtree_bulk: expected {n} rows in every array")
         if n == 0:
             return np.zeros(0, dtype=np.intp)
-        slots = np.empty(n, dtype=np.intp)
-        if not self._free:
-            while self._used + n > len(self._alive):
-                self._grow()
-            slots[:] = np.arange(self._used, self._used + n)
-            self._used += n
-        else:
-            for k in range(n):
-                slots[k] = self._alloc()
+        slots = self._alloc_block(n)
         self._pos[slots] = positions
         self._tree[slots] = tree
         self._edge_cost[slots] = edge_costs
@@ -405,48 +216,6 @@ class Forest:
         return slots
 
     # ------------------------------------------------------------------ structure
-
-    def children(self, slot: int) -> IntArray:
-        out: list[int] = []
-        child = int(self._first_child[slot])
-        while child != _NONE:
-            out.append(child)
-            child = int(self._next_sib[child])
-        return np.array(out, dtype=np.intp)
-
-    def subtree(self, slot: int) -> IntArray:
-        """``slot`` and all its descendants (pre-order)."""
-        out: list[int] = []
-        stack = [int(slot)]
-        first, nxt = self._first_child, self._next_sib
-        while stack:
-            v = stack.pop()
-            out.append(v)
-            child = int(first[v])
-            while child != _NONE:
-                stack.append(child)
-                child = int(nxt[child])
-        return np.array(out, dtype=np.intp)
-
-    def path_to_root(self, slot: int) -> IntArray:
-        """Slots from ``slot`` up to its tree's root (inclusive)."""
-        out = [int(slot)]
-        parent = int(self._parent[slot])
-        while parent != _NONE:
-            out.append(parent)
-            parent = int(self._parent[parent])
-            if len(out) > self._used:  # pragma: no cover - a cycle would be a bug
-                raise InvalidInputError("path_to_root: cycle in the parent links")
-        return np.array(out, dtype=np.intp)
-
-    def is_ancestor(self, u: int, v: int) -> bool:
-        """True when ``u`` is an ancestor of ``v`` (re-parenting u under v would close a cycle)."""
-        p = int(self.parents[v])
-        while p >= 0:
-            if p == u:
-                return True
-            p = int(self.parents[p])
-        return False
 
     def set_parent(self, slot: int, parent: int, edge_cost: float) -> int:
         """Re-parent ``slot`` (RRT* rewire, or reconnecting an orphan) and update its subtree.
@@ -478,14 +247,6 @@ class Forest:
             return 0
         # the subtree walk of every RRT* rewire: compiled (planners.search_kernels)
         return int(kernels.subtree_shift(self._first_child, self._next_sib, self._cost, int(slot), float(delta)))
-
-    def _recompute_top_down(self, preorder: IntArray) -> None:
-        """``cost = parent cost + edge cost`` over slots given parents first (a pre-order)."""
-        parent, cost, edge = self._parent, self._cost, self._edge_cost
-        for s in preorder.tolist():
-            p = int(parent[s])
-            if p != _NONE:
-                cost[s] = cost[p] + edge[s]
 
     def set_edge_costs(self, slots: IntArray, edge_costs: FloatArray) -> None:
         """Store new edge costs (parent -> slot); call :meth:`recompute_costs` afterwards."""
@@ -646,8 +407,7 @@ class Forest:
     def memory_breakdown(self) -> dict[str, int]:
         """:meth:`memory_bytes` per component: the per-slot arrays (allocated capacity), the
         free-slot list and each part of the spatial indexes summed over the trees."""
-        slot_arrays = int(sum(int(a.nbytes) for a in self._arrays().values()))
-        out = {"slot_arrays": slot_arrays, "free_list": 8 * len(self._free)}
+        out = {"slot_arrays": self.slot_memory_bytes(), "free_list": 8 * len(self._free)}
         for index in self._index:
             for key, value in index.memory_breakdown().items():
                 out[f"index_{key}"] = out.get(f"index_{key}", 0) + value
