@@ -18,7 +18,6 @@ failure (no path) is a status or an ``inf`` cost.
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -92,12 +91,14 @@ def repair(self: MultiTrrtStar, regions: ArrayLike, regrow_time_s: float | None 
     repair cut (None: the options' ``regrow_time_s``; 0: none, e.g. a caller with a deadline
     that re-grows the pairs it needs itself with :func:`planners.regrowth.regrow`).  Afterwards
     :meth:`result` holds the repaired cost matrix and paths (``inf`` / no path where the trees
-    hold no valid one).
+    hold no valid one).  The budget and ``RepairReport.time_s`` count in the options'
+    ``repair_clock`` (wall or this process's CPU time).
     """
     ctx = self._require_context("repair")
     low, high = space_bounds(self.getSpaceInformation())
     boxes = check_regions(regions, low, high)
-    started = time.perf_counter()
+    clock = self.options.repair_clock_fn()
+    started = clock()
     self._bind_problem()
     ctx.cost = self._cost
     checks_before = self.edge_checks
@@ -125,7 +126,7 @@ def repair(self: MultiTrrtStar, regions: ArrayLike, regrow_time_s: float | None 
         regrowth_reconnected=grown.reconnected_pairs,
         regrowth_iterations=grown.iterations,
         regrowth_time_s=grown.time_s,
-        time_s=time.perf_counter() - started,
+        time_s=clock() - started,
     )
     logger.debug("%s: repair %s", self.getName(), report)
     return report
@@ -139,7 +140,7 @@ def local_path_correction(
     regions: ArrayLike | None = None,
     old_path: ArrayLike | None = None,
     deadline_s: float | None = None,
-    clock: Callable[[], float] = time.perf_counter,
+    clock: Callable[[], float] | None = None,
 ) -> PathCorrection:
     """Algorithm 2: merge the pair's trees into one rooted at the goal, insert the robot, new path.
 
@@ -151,8 +152,11 @@ def local_path_correction(
     ``deadline_s``: seconds (of ``clock``; e.g. ``time.process_time`` for CPU time) from now the
     whole correction stops at: local repair, bypass, the short growth of the merged tree and the
     final shortcut (:func:`planners.local_correction.correct_path`); None: no deadline (the
-    growth's own ``correction_grow_time_s`` holds in any case).
+    growth's own ``correction_grow_time_s`` holds in any case).  ``clock``: the clock of the
+    deadline, of that budget and of ``PathCorrection.time_s`` (None: the options' ``repair_clock``).
     """
+    if clock is None:
+        clock = self.options.repair_clock_fn()
     deadline = clock() + deadline_s if deadline_s is not None else float("inf")
     ctx = self._require_context("local_path_correction")
     i = self._check_landmark(start_landmark, "start_landmark")
@@ -253,13 +257,15 @@ class GlobalReplanning:
 
 def global_replanning(self: MultiTrrtStar, regions: ArrayLike, robot_state: ArrayLike) -> GlobalReplanning:
     """Algorithm 3 (motion layer): repair every tree, then add the robot's configuration as a
-    virtual landmark, giving the costs from the robot to every landmark (lines 1-7)."""
-    started = time.perf_counter()
+    virtual landmark, giving the costs from the robot to every landmark (lines 1-7); ``time_s``
+    in the options' ``repair_clock``."""
+    clock = self.options.repair_clock_fn()
+    started = clock()
     self._check_state(robot_state, "robot configuration")
     report = self.repair(regions)
     index = self.add_virtual_landmark(robot_state)
     costs = self.result().cost_matrix[index].copy()
-    return GlobalReplanning(report, index, costs, time.perf_counter() - started)
+    return GlobalReplanning(report, index, costs, clock() - started)
 
 
 def planner_statistics(self: MultiTrrtStar) -> dict[str, Any]:

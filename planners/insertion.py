@@ -58,7 +58,41 @@ class SearchContext:
     regrowing: bool = False
     """True during the re-growth after a repair (:mod:`planners.regrowth`): at the node cap,
     pruning condition 3 then deletes the tree's least useful childless node even when it is
-    more useful than the new node (the re-growth must reach into the detour)."""
+    more useful than the new node (the re-growth must reach into the detour), but never a node
+    the re-growth added (``regrow_born``) nor an orphan (what the re-growth reconnects)."""
+    regrow_born: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    """Per slot: added during the current re-growth (empty outside one)."""
+    best_path_mask: NDArray[np.bool_] | None = None
+    """Per slot: on the current best path of some landmark pair
+    (:func:`planners.pruning.best_path_slots`), or added since it was computed; while set,
+    pruning may delete a childless connection node off it (None: connection nodes are never
+    deleted, thesis 5.4.3).  Set during the re-growth, and with ``prune_connection_leaves``."""
+    best_path_for: object = None
+    """The ``best_pair_cost`` array ``best_path_mask`` was computed with (a refresh replaces it)."""
+
+    def keep_new_slot(self, slot: int) -> None:
+        """A node added after ``best_path_mask`` was computed may carry a path found since: kept."""
+        mask = self.best_path_mask
+        if mask is not None and slot < len(mask):
+            mask[slot] = True
+
+    def mark_regrow_born(self, slot: int) -> None:
+        """Record that the re-growth added ``slot`` (pruning leaves it alone until the re-growth ends)."""
+        if slot >= len(self.regrow_born):
+            grown = np.zeros(max(2 * len(self.regrow_born), slot + 1, self.forest.capacity), dtype=bool)
+            grown[: len(self.regrow_born)] = self.regrow_born
+            self.regrow_born = grown
+        self.regrow_born[slot] = True
+
+    def is_regrow_born(self, slots: IntArray) -> NDArray[np.bool_]:
+        """Which of ``slots`` the current re-growth added."""
+        born = self.regrow_born
+        if born.size == 0:
+            return np.zeros(len(slots), dtype=bool)
+        inside = slots < len(born)
+        out = np.zeros(len(slots), dtype=bool)
+        out[inside] = born[slots[inside]]
+        return out
 
     def radius(self, tree: int) -> float:
         o = self.options
@@ -188,6 +222,10 @@ def insert_state(
         if at < 0:
             continue
         parent = int(cand[at])
+        if not forest.alive[parent] or forest.tree_ids[parent] != t or forest.orphaned[parent]:
+            # pruning for an earlier target of this insertion deleted it (the re-growth's pruning
+            # may take its node from another tree; the slot may even hold another tree's node now)
+            continue
         adopt = -1
         if ctx.at_cap():
             span = np.arange(starts_at[k], ends_at[k])
@@ -200,6 +238,9 @@ def insert_state(
             adopt = room
         slot = forest.add_node(t, q_new, parent, float(edge[at]), c_new)  # line 14
         ctx.transition.record_node(t, c_new)
+        if ctx.regrowing:
+            ctx.mark_regrow_born(slot)
+        ctx.keep_new_slot(slot)
         added[t] = slot
         if adopt >= 0:  # condition 1: the deleted node's child hangs from q_new now
             e = float(ctx.cost.segments(q_new[None], forest.positions[adopt][None])[0])
@@ -234,6 +275,8 @@ def insert_state(
         for node, new_slot, e in zip(node_arr[ok].tolist(), owner_arr[ok].tolist(), edge_arr[ok].tolist(), strict=True):
             if not forest.alive[node] or not forest.alive[new_slot] or forest.orphaned[new_slot]:
                 continue
+            if node == new_slot or forest.tree_ids[node] != forest.tree_ids[new_slot]:
+                continue  # the slot was pruned and reused within this insertion
             # line 17; re-test: an earlier rewire in this batch may have lowered this cost already
             if forest.costs[new_slot] + e < forest.costs[node] - 1e-12 * (1.0 + forest.costs[new_slot]):
                 if forest.orphaned[node] and forest.is_ancestor(node, new_slot):

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +18,10 @@ from robots.errors import InvalidInputError
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-__all__ = ["CostFunctions", "MultiTrrtOptions", "best_parent_exhaustive", "shrinking_ball_radius"]
+__all__ = ["REPAIR_CLOCKS", "CostFunctions", "MultiTrrtOptions", "best_parent_exhaustive", "shrinking_ball_radius"]
+
+REPAIR_CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
+"""The clocks a repair budget can be counted in (``MultiTrrtOptions.repair_clock``)."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +73,13 @@ class MultiTrrtOptions:
     prune_refresh: int = 256
     """Iterations between refreshes of the per-pair best costs used by the usefulness of
     Eq. 5.3 (pruning condition 3; a Dijkstra over the forest per refresh)."""
+    prune_connection_leaves: bool = False
+    """Pruning may also delete a childless connection node that lies on no pair's current best
+    path (refreshed with the best costs every ``prune_refresh`` iterations; nodes added since are
+    kept).  Not the thesis's rule (5.4.3 keeps every connection node), but at the cap nearly all
+    childless nodes are connection nodes (connectTrees adds every state that reaches another
+    tree as a leaf there), so with the thesis's rule most new nodes find nothing to replace.
+    No best pair cost rises either way (every pair keeps its path).  False: the thesis's rule."""
     graph_paths: bool = True
     """Paths may chain several trees through their connection nodes: the best path of a pair
     is the shortest one over the union of all trees (Dijkstra; the "joining together multiple
@@ -107,6 +119,11 @@ class MultiTrrtOptions:
     """With ``graph_paths``, the local correction merges every tree that can carry a path (a
     pair's best path may chain several trees); False: only the pair's two trees (Algorithm 2
     as written, for trees that connect pairs directly)."""
+    repair_clock: str = "wall"
+    """Clock of the repair's budgets and durations (``regrow_time_s``, ``correction_grow_time_s``,
+    ``RepairReport.time_s``, ``PathCorrection.time_s``): ``"wall"`` (``time.perf_counter``) or
+    ``"cpu"`` (``time.process_time``, this process's CPU time: on a shared machine a wall-clock
+    budget buys whatever share of the cores the other jobs leave, so what fails depends on the load)."""
 
     def __post_init__(self) -> None:
         checks = [
@@ -142,12 +159,17 @@ class MultiTrrtOptions:
                 "seconds >= 0",
             ),
             ("correction_grow_iterations", self.correction_grow_iterations >= 0, "an integer >= 0"),
+            ("repair_clock", self.repair_clock in REPAIR_CLOCKS, f"one of {', '.join(REPAIR_CLOCKS)}"),
         ]
         for name, ok, expected in checks:
             if not ok:
                 raise InvalidInputError(f"{name}: expected {expected}, got {getattr(self, name)}")
         # the transition-test fields are checked by TransitionOptions
         self.transition_options()
+
+    def repair_clock_fn(self) -> Callable[[], float]:
+        """The clock of ``repair_clock`` (seconds)."""
+        return REPAIR_CLOCKS[self.repair_clock]
 
     def transition_options(self) -> TransitionOptions:
         return TransitionOptions(self.initial_temperature, self.temperature_rate, self.max_cost)

@@ -89,6 +89,7 @@ _PARAMS: list[tuple[str, type, str]] = [
     ("max_nodes", int, "0:1000:10000000"),
     ("stop_at_nodes", int, "0:1000:10000000"),
     ("prune_refresh", int, "1:256:100000"),
+    ("prune_connection_leaves", bool, "0,1"),
     ("graph_paths", bool, "0,1"),
     ("single_tree", bool, "0,1"),
     ("orphan_radius_factor", float, "1.:0.5:10."),
@@ -100,6 +101,7 @@ _PARAMS: list[tuple[str, type, str]] = [
     ("correction_grow_time_s", float, "0.:0.05:10."),
     ("correction_grow_iterations", int, "0:100:1000000"),
     ("correction_merge_all_trees", bool, "0,1"),
+    ("repair_clock", str, "wall,cpu"),
 ]
 
 

@@ -80,12 +80,66 @@ def _reference(ctx: SearchContext, tree: int) -> tuple[FloatArray, FloatArray]:
     return roots, best_k
 
 
+def best_path_slots(ctx: SearchContext) -> NDArray[np.bool_]:
+    """Per slot of the forest: True on the current best tree path of some landmark pair
+    (the graph search's shortest paths with ``graph_paths``, else the best direct connections).
+
+    Deleting a node off every such path cannot raise any best pair cost: each pair keeps its
+    path.  The connection leaves are most of a tree's leaves at the cap (connectTrees inserts
+    every state that reaches another tree as a leaf there), so protecting every connection
+    node leaves pruning almost nothing to delete."""
+    from planners.graph_search import forest_graph_distances
+
+    forest, conns = ctx.forest, ctx.connections
+    mask = np.zeros(forest.used, dtype=bool)
+    m = forest.tree_count
+    if m < 2 or len(conns) == 0:
+        return mask
+    if ctx.options.graph_paths:
+        sources = [t for t in range(m) if t not in ctx.virtual]
+        if not sources:
+            return mask
+        dist, pred = forest_graph_distances(forest, conns, sources, ctx.virtual)
+        roots = np.asarray(forest.roots, dtype=np.intp)
+        for row, i in enumerate(sources):
+            source = int(roots[i])
+            for j in range(m):
+                v = int(roots[j])
+                if j == i or not np.isfinite(dist[row, v]):
+                    continue
+                while v != source and v >= 0:  # the whole chain: predecessors differ per source
+                    mask[v] = True
+                    v = int(pred[row, v])
+            mask[source] = True
+        return mask
+    _, best = conns.best_direct(forest.costs, m)
+    for a, b in best.values():
+        mask[forest.path_to_root(a)] = True
+        mask[forest.path_to_root(b)] = True
+    return mask
+
+
 def _protected(ctx: SearchContext, slots: IntArray, parent: int) -> NDArray[np.bool_]:
-    """Roots, connection nodes and the new node's parent (orphans may go: usefulness inf)."""
+    """Roots, connection nodes (with ``ctx.best_path_mask``: only those on a best path) and the
+    new node's parent (orphans may go: usefulness inf)."""
     forest = ctx.forest
-    out = ctx.connections.connection_mask(slots) | (slots == parent)
+    conn = ctx.connections.connection_mask(slots)
+    on_path = ctx.best_path_mask
+    if on_path is not None:
+        # a slot past the mask is newer than it: kept (it may carry a path found since)
+        inside = slots < len(on_path)
+        keep = np.ones(len(slots), dtype=bool)
+        keep[inside] = on_path[slots[inside]]
+        conn &= keep
+    out = conn | (slots == parent)
     # a root is the one alive node without a parent that is not an orphan (O(1) per slot)
     out |= (forest.parents[slots] < 0) & ~forest.orphaned[slots]
+    if ctx.regrowing:
+        # the re-growth's own nodes are the detour it is building, and the orphans are what it
+        # reconnects: deleting either (an orphan's usefulness is inf, so it went first) undid
+        # the growth at the cap (clutter25_100: 7300 iterations at the cap reconnected no pair,
+        # 1950 without a cap all six)
+        out |= forest.orphaned[slots] | ctx.is_regrow_born(slots)
     return out
 
 
@@ -105,6 +159,10 @@ def make_room(
     ``cost_new`` is ``q_new``'s cost-to-root through ``parent``.
     """
     forest = ctx.forest
+    if ctx.options.prune_connection_leaves and not ctx.regrowing and ctx.best_path_for is not ctx.best_pair_cost:
+        # refreshed with the best costs (every prune_refresh iterations); the re-growth sets its own
+        ctx.best_path_mask = best_path_slots(ctx)
+        ctx.best_path_for = ctx.best_pair_cost
     nbrs = np.unique(np.asarray(neighbours, dtype=np.intp))
     nbrs = nbrs[forest.alive[nbrs] & (forest.tree_ids[nbrs] == tree)]
     free = nbrs[~_protected(ctx, nbrs, parent)] if nbrs.size else nbrs
@@ -133,6 +191,8 @@ def make_room(
         if costly.size:
             _delete(ctx, int(costly[np.argmax(forest.state_costs[costly])]), 2)
             return -1
+    if ctx.regrowing:
+        return _make_room_regrowing(ctx, tree, parent)
     # condition 3: the childless node of the tree with the lowest usefulness, if below q_new's
     slots = forest.tree_slots(tree)
     slots = slots[(forest.child_counts[slots] == 0)]
@@ -145,11 +205,30 @@ def make_room(
     )
     mu_new, mu = float(mu_all[0]), mu_all[1:]
     k = int(np.argmax(mu))
-    # during the re-growth after a repair the new node goes in regardless: a detour around a
-    # new obstacle is costly by nature (its mu is high) but the only way to reconnect a cut pair;
-    # a childless non-connection node carries no landmark path, so no best cost rises
-    if mu[k] > mu_new or ctx.regrowing:
+    if mu[k] > mu_new:
         _delete(ctx, int(slots[k]), 3)
+        return -1
+    return None
+
+
+def _make_room_regrowing(ctx: SearchContext, tree: int, parent: int) -> int | None:
+    """Condition 3 during the re-growth after a repair (our extension): the new node goes in
+    regardless of its usefulness (a detour around a new obstacle is costly by nature, its mu is
+    high, but it is the only way to reconnect a cut pair), in place of the least useful
+    childless node of the LARGEST tree (the cap is over all trees; a small tree cut off by the
+    change would otherwise run out of its own deletable nodes and stop growing: clutter25_100
+    seed 1, 7400 iterations at the cap reconnected none of six pairs).  A childless
+    non-connection node carries no landmark path, so no best cost rises."""
+    forest = ctx.forest
+    trees = [t for t in range(forest.tree_count) if t not in ctx.blocked]
+    for donor in sorted(trees, key=lambda t: (-forest.tree_size(t), t != tree)):
+        slots = forest.tree_slots(donor)
+        slots = slots[(forest.child_counts[slots] == 0)]
+        slots = slots[~_protected(ctx, slots, parent)]
+        if slots.size == 0:
+            continue
+        mu = usefulness(ctx, donor, forest.positions[slots], forest.costs[slots])
+        _delete(ctx, int(slots[int(np.argmax(mu))]), 3)
         return -1
     return None
 

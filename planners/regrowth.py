@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -41,6 +40,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ompl_ext.spaces import space_bounds
+from planners.pruning import best_path_slots
 
 if TYPE_CHECKING:
     from planners.multi_trrt_star import MultiTrrtStar
@@ -112,14 +112,16 @@ def regrow(
     """Expand the trees of ``pairs`` (biased, see the module docstring) until they all have a
     path again or the budget is spent.
 
-    ``time_s``: wall-clock budget (s); None: the options' ``regrow_time_s``.  A caller with a
+    ``time_s``: budget (s, in the options' ``repair_clock``: wall or CPU time); None: the
+    options' ``regrow_time_s``.  A caller with a
     deadline (a global re-plan while the robot drives, :mod:`tasks.tpp.repairing`) passes what is
     left of it and continues later with another call."""
     ctx = planner.context
     assert ctx is not None
     opts = planner.options
     budget = opts.regrow_time_s if time_s is None else max(0.0, float(time_s))
-    started = time.perf_counter()
+    clock = opts.repair_clock_fn()
+    started = clock()
     nodes_before = ctx.forest.node_count
     targets = [p for p in pairs if p[0] not in ctx.blocked and p[1] not in ctx.blocked]
     if not targets or budget <= 0:
@@ -174,10 +176,13 @@ def regrow(
         return np.asarray(box[0] + rng.random(d) * (box[1] - box[0]), dtype=np.float64)
 
     ctx.regrowing = True
+    ctx.regrow_born = np.zeros(forest.capacity, dtype=bool)
     try:
-        left, iterations, budget_spent = _grow(planner, sampler, targets, started, budget)
+        left, iterations, budget_spent = _grow(planner, sampler, targets, started, budget, clock)
     finally:
         ctx.regrowing = False
+        ctx.regrow_born = np.zeros(0, dtype=bool)
+        ctx.best_path_mask, ctx.best_path_for = None, None
     planner._pair_cache = None
     planner._result_cache = None
     if opts.max_nodes and iterations:  # pruning's reference costs (Eq. 5.3) after the growth
@@ -188,7 +193,7 @@ def regrow(
         reconnected,
         iterations,
         ctx.forest.node_count - nodes_before,
-        time.perf_counter() - started,
+        clock() - started,
         budget_spent,
     )
     logger.debug("%s: re-growth %s", planner.getName(), report)
@@ -267,7 +272,8 @@ def bridge_trees(planner: MultiTrrtStar, targets: list[tuple[int, int]]) -> int:
                 break
             q = np.array(pos[b])
             slot = insert_state(ctx, q, float(forest.state_costs[b]), [ta], [a]).get(ta)
-            if slot is not None and forest.alive[b]:
+            # (pruning at the cap may have taken b itself, and its slot may hold the new node)
+            if slot is not None and slot != b and forest.alive[b] and forest.tree_ids[b] == tb:
                 ctx.connections.add(ta, slot, tb, b)
                 added += 1
             break
@@ -286,6 +292,7 @@ def _grow(
     targets: list[tuple[int, int]],
     started: float,
     budget_s: float,
+    clock: Callable[[], float],
 ) -> tuple[list[tuple[int, int]], int, bool]:
     """The loop of :func:`regrow`; returns (targets left, iterations, budget spent)."""
     opts = planner.options
@@ -302,9 +309,7 @@ def _grow(
     budget_spent = False
 
     def spent() -> bool:
-        return time.perf_counter() - started >= budget_s or bool(
-            opts.regrow_iterations and iterations >= opts.regrow_iterations
-        )
+        return clock() - started >= budget_s or bool(opts.regrow_iterations and iterations >= opts.regrow_iterations)
 
     while left:
         out_of_budget = spent()
@@ -321,6 +326,10 @@ def _grow(
             if out_of_budget:
                 budget_spent = True
                 break
+            if opts.max_nodes:
+                # at the cap most childless nodes are connection nodes (every state that reached
+                # another tree is a leaf there): the ones off every best pair path may go now
+                planner.context.best_path_mask = best_path_slots(planner.context)
             trees = sorted({t for p in left for t in p})
         tree = trees[rounds % len(trees)]
         rounds += 1

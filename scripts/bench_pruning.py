@@ -128,6 +128,62 @@ def _replay_peak(item: dict[str, Any], n_a: int, marks: list[tuple[int, list[int
     return out
 
 
+def _pruned_phase(
+    item: dict[str, Any],
+    standard: dict[int, dict[str, Any]],
+    initial: dict[str, Any],
+    params: dict[str, Any],
+    trace: str,
+) -> dict[str, Any]:
+    """Expansion with pruning at N_max = n_a from the same initial solution, for the CPU time
+    standard expansion needed to reach each n_b; ``params`` are set on the planner as well
+    (a variant of the pruning, e.g. ``prune_connection_leaves``)."""
+    n_a, chunk, cap_s = item["n_a"], item["chunk"], item["cap_s"]
+    planner, _problem = _planner(item["world"], item["seed"])
+    again = _initial(planner, n_a, cap_s)
+    if again["mean_pair_cost"] != initial["mean_pair_cost"]:
+        return {"error": f"the initial solution is not reproducible ({again['mean_pair_cost']} != {initial})"}
+    planner.set_param("max_nodes", planner.forest.node_count)
+    for name, value in params.items():
+        planner.set_param(name, value)
+    if trace == "timed":
+        tracemalloc.start()
+    elapsed = 0.0
+    per_iter: list[dict[str, Any]] = []
+    pruned: dict[int, dict[str, Any]] = {}
+    pruned_marks: list[tuple[int, list[int]]] = []
+    for n_b in sorted(standard):
+        budget = standard[n_b]["cpu_s"]
+        sizes = []
+        while elapsed < budget - 1e-3:
+            before = planner.iterations
+            rate = per_iter[-1]["s_per_iteration"] if per_iter else None
+            # the last chunk only as long as the CPU budget left (no overshoot in favour of pruning)
+            size = chunk if rate is None else max(16, min(chunk, int((budget - elapsed) / max(rate, 1e-9))))
+            dt = _chunk(planner, size, 1e9)
+            sizes.append(size)
+            elapsed += dt
+            per_iter.append(
+                {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
+            )
+        pruned_marks.append((n_b, sizes))
+        result = planner.result()
+        pruned[n_b] = {
+            "mean_pair_cost": result.mean_pair_cost(),
+            "memory_bytes": planner.memory_bytes(),
+            "memory_breakdown": planner.memory_breakdown(),
+            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
+            "nodes": result.nodes,
+            "cpu_s": elapsed,
+            "iterations": planner.iterations - again["iterations"],
+            "statistics": planner.planner_statistics(),
+            "params": {k: str(v) for k, v in params.items()},
+        }
+    if trace == "timed":
+        tracemalloc.stop()
+    return {"records": pruned, "per_iter": per_iter, "marks": pruned_marks}
+
+
 def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     """One seed: initial solution, standard expansion to every n_b, pruned expansion for the same times.
 
@@ -179,46 +235,11 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     standard_iter = per_iter
     del planner, problem
     # expansion with pruning, from the same initial solution, for the same CPU times
-    planner, _problem = _planner(item["world"], seed)
-    again = _initial(planner, n_a, cap_s)
-    if again["mean_pair_cost"] != out["initial"]["mean_pair_cost"]:
-        out["error"] = f"the initial solution is not reproducible ({again['mean_pair_cost']} != {out['initial']})"
+    thesis = _pruned_phase(item, standard, out["initial"], {}, trace)
+    if "error" in thesis:
+        out["error"] = thesis["error"]
         return out
-    planner.set_param("max_nodes", planner.forest.node_count)
-    if trace == "timed":
-        tracemalloc.start()
-    elapsed, per_iter = 0.0, []
-    pruned: dict[int, dict[str, Any]] = {}
-    pruned_marks: list[tuple[int, list[int]]] = []
-    for n_b in n_bs:
-        budget = standard[n_b]["cpu_s"]
-        sizes = []
-        while elapsed < budget - 1e-3:
-            before = planner.iterations
-            rate = per_iter[-1]["s_per_iteration"] if per_iter else None
-            # the last chunk only as long as the CPU budget left (no overshoot in favour of pruning)
-            size = chunk if rate is None else max(16, min(chunk, int((budget - elapsed) / max(rate, 1e-9))))
-            dt = _chunk(planner, size, 1e9)
-            sizes.append(size)
-            elapsed += dt
-            per_iter.append(
-                {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
-            )
-        pruned_marks.append((n_b, sizes))
-        result = planner.result()
-        pruned[n_b] = {
-            "mean_pair_cost": result.mean_pair_cost(),
-            "memory_bytes": planner.memory_bytes(),
-            "memory_breakdown": planner.memory_breakdown(),
-            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
-            "nodes": result.nodes,
-            "cpu_s": elapsed,
-            "iterations": planner.iterations - again["iterations"],
-            "statistics": planner.planner_statistics(),
-        }
-    if trace == "timed":
-        tracemalloc.stop()
-    del planner, _problem
+    pruned, per_iter, pruned_marks = thesis["records"], thesis["per_iter"], thesis["marks"]
     if trace == "replay":
         for phase, marks, capped in (("standard", standard_marks, False), ("pruned", pruned_marks, True)):
             target = standard if phase == "standard" else pruned
@@ -231,6 +252,14 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     out["standard"] = {str(k): v for k, v in standard.items()}
     out["pruned"] = {str(k): v for k, v in pruned.items()}
     out["iteration_time_s"] = {"standard": standard_iter, "pruned": per_iter}
+    if item.get("variant"):
+        # the same phase with the variant's parameters, the same CPU budgets (not replayed under tracemalloc)
+        extra = _pruned_phase(item, standard, out["initial"], item["variant"], "off" if trace == "replay" else trace)
+        if "error" in extra:
+            out["error"] = extra["error"]
+            return out
+        out["pruned_variant"] = {str(k): v for k, v in extra["records"].items()}
+        out["iteration_time_s"]["pruned_variant"] = extra["per_iter"]
     return out
 
 
@@ -253,6 +282,36 @@ def _breakdown(records: list[dict[str, Any]]) -> dict[str, float | None]:
     """Median bytes of each memory component over the seeds."""
     keys = sorted({k for r in records for k in r.get("memory_breakdown", {})})
     return {k: _median([r["memory_breakdown"].get(k) for r in records if "memory_breakdown" in r]) for k in keys}
+
+
+def _variant_summary(
+    ok: list[dict[str, Any]], key: str, std_cost: list[float], init_cost: list[float]
+) -> dict[str, Any]:
+    """The pruning variant's side (``--variant``), when the runs have one."""
+    runs = [r for r in ok if key in r.get("pruned_variant", {})]
+    if len(runs) != len(ok):
+        return {}
+    cost = [r["pruned_variant"][key]["mean_pair_cost"] for r in ok]
+    ratio = [v / s for v, s in zip(cost, std_cost, strict=True)]
+    thesis = [r["pruned"][key]["mean_pair_cost"] for r in ok]
+    stats = [r["pruned_variant"][key].get("statistics", {}) for r in ok]
+    return {
+        "pruned_variant": {
+            "params": ok[0]["pruned_variant"][key].get("params"),
+            "mean_pair_cost": _median(cost),
+            "memory_bytes": _median([r["pruned_variant"][key]["memory_bytes"] for r in ok]),
+            "nodes": _median([r["pruned_variant"][key]["nodes"] for r in ok]),
+            "cpu_s": _median([r["pruned_variant"][key]["cpu_s"] for r in ok]),
+            "iterations": _median([r["pruned_variant"][key]["iterations"] for r in ok]),
+            "per_seed": {"mean_pair_cost": cost, "statistics": stats},
+            "not_above_initial_every_seed": all(v <= i + 1e-9 for v, i in zip(cost, init_cost, strict=True)),
+            "flatness": _median([_flatness(r["iteration_time_s"]["pruned_variant"]) for r in ok]),
+        },
+        "variant_over_standard": {"mean_pair_cost": _median(ratio), "per_seed": ratio},
+        "variant_over_pruned": {
+            "mean_pair_cost": _median([v / t for v, t in zip(cost, thesis, strict=True)]),
+        },
+    }
 
 
 def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -311,6 +370,7 @@ def summarise(n_a: int, n_bs: list[int], runs: list[dict[str, Any]]) -> dict[str
                     "mean_pair_cost": _median(cost_ratio),
                     "per_seed": {"memory": memory_ratio, "mean_pair_cost": cost_ratio},
                 },
+                **_variant_summary(ok, key, std_cost, init_cost),
                 "tracemalloc_replay_matches_every_seed": all(
                     r[phase][key].get("replay_matches", True) for r in ok for phase in ("standard", "pruned")
                 ),
@@ -359,6 +419,14 @@ def main(argv: list[str] | None = None) -> int:
         help="peak of traced memory: replay each phase under tracemalloc after the timed runs (default), "
         "trace the timed runs themselves (about 5x slower, the pruned side a little more), or skip it",
     )
+    parser.add_argument(
+        "--variant",
+        nargs="*",
+        default=None,
+        metavar="NAME=VALUE",
+        help="also run a pruning variant (planner parameters, e.g. prune_connection_leaves=1) from the same "
+        "initial solution for the same CPU budgets, reported as pruned_variant beside the thesis's pruning",
+    )
     parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     parser.add_argument("--serial", action="store_true", help="run the seeds in this process")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -368,6 +436,12 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING)
     seeds = args.seeds if args.seeds is not None else (3 if args.quick else 20)
     n_bs = args.n_b if args.n_b is not None else ([10000] if args.quick else [10000, 20000, 30000])
+    variant: dict[str, str] = {}
+    for spec in args.variant or []:
+        name, sep, value = spec.partition("=")
+        if not sep:
+            parser.error(f"--variant: expected NAME=VALUE, got {spec!r}")
+        variant[name] = value
     items = [
         {
             "seed": s,
@@ -377,6 +451,7 @@ def main(argv: list[str] | None = None) -> int:
             "cap_s": args.cap,
             "world": args.world,
             "tracemalloc": args.tracemalloc,
+            "variant": variant,
         }
         for n_b in sorted(n_bs)
         for s in range(seeds)
@@ -420,6 +495,13 @@ def main(argv: list[str] | None = None) -> int:
             f"pruned {s['iteration_time_last_over_first']['pruned']}",
             file=sys.stdout,
         )
+        if "pruned_variant" in s:
+            print(
+                f"  variant {s['pruned_variant']['params']}: cost {s['pruned_variant']['mean_pair_cost']:.3f} "
+                f"(over standard {s['variant_over_standard']['mean_pair_cost']:.4f}, "
+                f"over the thesis's pruning {s['variant_over_pruned']['mean_pair_cost']:.4f})",
+                file=sys.stdout,
+            )
     print(json.dumps(report.get("targets", {}), indent=1))
     return 0
 

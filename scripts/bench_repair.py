@@ -37,17 +37,29 @@ Targets (issue 12): local correction median <= 50 ms and p95 <= 180 ms; global r
 the neighbour radius, no bridges, no rooted rewiring, no re-growth, no growth in the local
 correction, which merges only the pair's two trees), for a side-by-side run.  ``--quick``: 20
 events (2 worlds x 2 seeds x 5 events).  Items run in parallel processes through
-``robots.parallel`` (Dask).
+``robots.parallel`` (Dask), or in this process with ``--serial`` (the JSON is then rewritten
+after every event, not only after every item).
+
+``--clock cpu`` (the default): every budget and every measured duration is this process's CPU
+time (``time.process_time``): the planning phases (connection, settling, between events, the
+fresh runs), the planner's repair budgets (``repair_clock = "cpu"``: the re-growth's
+``regrow_time_s``, the local correction's ``correction_grow_time_s``) and the times compared
+(``global_repair_s``, ``local_correction_s``, the fresh run's time to the same cost).  On a
+shared machine a wall-clock budget buys whatever share of the cores the other jobs leave, so
+which corrections fail would depend on the load, not on the algorithm.  ``--clock wall``: the
+wall-clock budgets and times of sessions 5-8.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -70,12 +82,36 @@ neighbour radius only, no bridges or rooted rewiring, no re-growth; a local corr
 pair's two trees only, without growth)."""
 
 
-def _make_planner(problem: Any, seed: int, n_max: int, overrides: dict[str, Any] | None = None) -> Any:
+CLOCKS: dict[str, Callable[[], float]] = {"cpu": time.process_time, "wall": time.perf_counter}
+
+
+def _ptc(seconds: float, clock: str) -> Any:
+    """A termination condition ``seconds`` from now, in CPU time of this process or wall time."""
+    from ompl import base as ob
+
+    if clock == "wall":
+        return ob.timedPlannerTerminationCondition(seconds)
+    deadline = time.process_time() + seconds
+    return ob.PlannerTerminationCondition(lambda: time.process_time() >= deadline)
+
+
+def _solve(planner: Any, seconds: float, clock: str) -> float:
+    """``planner.solve`` for ``seconds`` of ``clock``; returns the seconds (of ``clock``) it took."""
+    now = CLOCKS[clock]
+    started = now()
+    planner.solve(_ptc(seconds, clock))
+    return now() - started
+
+
+def _make_planner(
+    problem: Any, seed: int, n_max: int, overrides: dict[str, Any] | None = None, clock: str = "cpu"
+) -> Any:
     from planners.multi_trrt_star import MultiTrrtStar
 
     planner = MultiTrrtStar(problem.si, seed=seed)
     planner.set_param("initial_temperature", TEMPERATURE)
     planner.set_param("max_nodes", n_max)
+    planner.set_param("repair_clock", clock)
     for name, value in (overrides or {}).items():
         planner.set_param(name, value)
     planner.setProblemDefinition(problem.pdef)
@@ -129,41 +165,41 @@ def _common_mean(a: Any, b: Any, pairs: list[tuple[int, int]]) -> tuple[float | 
 def _fresh(
     problem: Any, seed: int, n_max: int, equal_s: float, target: Any, cap_s: float, item: dict[str, Any]
 ) -> dict[str, Any]:
-    from ompl import base as ob
-
-    planner = _make_planner(problem, seed, n_max, item.get("overrides"))
-    planner.solve(ob.timedPlannerTerminationCondition(equal_s))
+    clock = item["clock"]
+    planner = _make_planner(problem, seed, n_max, item.get("overrides"), clock)
+    spent = _solve(planner, equal_s, clock)
     at_equal = planner.result()
     pairs = [p for p in target.pairs if math.isfinite(target.cost_matrix[p])]
     repaired_mean, fresh_mean, common = _common_mean(target, at_equal, pairs)
     out: dict[str, Any] = {
-        "equal_time_s": planner.solve_time_s,
+        "equal_time_s": spent,
         "equal_time_pairs_connected": at_equal.pairs_connected,
         "equal_time_common_pairs": common,
         # None: the fresh run connected none of the repaired pairs in that time (no ratio)
-        "repaired_over_fresh_cost_at_equal_time": (repaired_mean / fresh_mean) if fresh_mean else None,
+        "repaired_over_fresh_cost_at_equal_time": (
+            (repaired_mean / fresh_mean) if repaired_mean is not None and fresh_mean else None
+        ),
     }
     goal = float(np.mean([target.cost_matrix[p] for p in pairs])) if pairs else math.inf
     reached = None
-    while planner.solve_time_s < cap_s:
+    while spent < cap_s:
         result = planner.result()
         if all(math.isfinite(result.cost_matrix[p]) for p in pairs):
             mean = float(np.mean([result.cost_matrix[p] for p in pairs]))
             if mean <= goal * (1.0 + 1e-9):
-                reached = planner.solve_time_s
+                reached = spent
                 break
-        step = min(max(0.1, 0.1 * planner.solve_time_s), cap_s - planner.solve_time_s)
-        planner.solve(ob.timedPlannerTerminationCondition(max(step, 0.01)))
-    out["fresh_time_to_same_cost_s"] = reached if reached is not None else planner.solve_time_s
+        step = min(max(0.1, 0.1 * spent), cap_s - spent)
+        spent += _solve(planner, max(step, 0.01), clock)
+    out["fresh_time_to_same_cost_s"] = reached if reached is not None else spent
     out["fresh_reached_same_cost"] = reached is not None
     return out
 
 
-def run_item(item: dict[str, Any]) -> dict[str, Any]:
-    """One world and seed: plan, then the item's events one after another."""
+def run_item(item: dict[str, Any], on_event: Callable[[dict[str, Any]], object] | None = None) -> dict[str, Any]:
+    """One world and seed: plan, then the item's events one after another (``on_event`` is
+    called with the item's record so far after each event)."""
     import faulthandler
-
-    from ompl import base as ob
 
     from ompl_ext.logs import set_ompl_log_level
     from ompl_ext.multigoal import make_disc_problem
@@ -177,19 +213,22 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
     world = thesis_world(item["world"], seed=0)
     problem = make_disc_problem(world)
     rng = np.random.default_rng(10_000 + item["seed"])
-    planner = _make_planner(problem, item["seed"], 0, item.get("overrides"))
+    clock = item["clock"]
+    now = CLOCKS[clock]
+    planner = _make_planner(problem, item["seed"], 0, item.get("overrides"), clock)
     planner.set_param("stop_when_connected", True)
-    started = time.perf_counter()
-    planner.solve(ob.timedPlannerTerminationCondition(item["connect_cap_s"]))
+    started = now()
+    _solve(planner, item["connect_cap_s"], clock)
     planner.set_param("stop_when_connected", False)
-    out: dict[str, Any] = {"world": item["world"], "seed": item["seed"], "events": []}
+    out: dict[str, Any] = {"world": item["world"], "seed": item["seed"], "clock": clock, "events": []}
     if not planner.result().all_connected:
         out["error"] = f"not every pair connected within {item['connect_cap_s']} s"
+        out["complete"] = True
         return out
     n_max = max(3000, planner.forest.node_count)
     planner.set_param("max_nodes", n_max)
-    planner.solve(ob.timedPlannerTerminationCondition(item["settle_s"]))
-    out.update(initial_time_s=time.perf_counter() - started, n_max=n_max, nodes=planner.forest.node_count)
+    _solve(planner, item["settle_s"], clock)
+    out.update(initial_time_s=now() - started, n_max=n_max, nodes=planner.forest.node_count)
     spacing = float(np.max(world.high - world.low)) / 4000.0
     known: list[Any] = []
     for k in range(item["events"]):
@@ -254,10 +293,10 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
                 if len(correction.path)
                 else 0,
             )
-        t0 = time.perf_counter()
+        t0 = now()
         report = planner.repair(regions)
         repaired = planner.result()
-        global_s = time.perf_counter() - t0
+        global_s = now() - t0
         violations = planner.invariant_violations()
         m = len(world.landmarks)
         missing = [(a, b) for a in range(m) for b in range(a + 1, m) if not math.isfinite(repaired.cost_matrix[a, b])]
@@ -293,8 +332,39 @@ def run_item(item: dict[str, Any]) -> dict[str, Any]:
             _fresh(problem, 7919 * (item["seed"] + 1) + k, n_max, global_s, repaired, item["fresh_cap_s"], item)
         )
         out["events"].append(record)
+        if on_event is not None:
+            on_event(out)
+        if item.get("partial_path"):  # a worker process: its events so far, for a run cut short
+            _write_json(Path(item["partial_path"]), out)
         # planning continues between events (anytime), as in a run
-        planner.solve(ob.timedPlannerTerminationCondition(item["between_s"]))
+        _solve(planner, item["between_s"], clock)
+    out["complete"] = True
+    return out
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def _partial_path(json_out: str, item: dict[str, Any]) -> str:
+    return str(Path(json_out + ".partial") / f"{item['world']}_seed{item['seed']}.json")
+
+
+def _partials(json_out: str | None, items: list[dict[str, Any]], done: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The events so far of the items still running in worker processes (their partial files)."""
+    if not json_out:
+        return []
+    finished = {(r["world"], r["seed"]) for r in done}
+    out = []
+    for item in items:
+        path = Path(_partial_path(json_out, item))
+        if (item["world"], item["seed"]) not in finished and path.exists():
+            try:
+                out.append(json.loads(path.read_text(encoding="utf-8")))
+            except json.JSONDecodeError:  # pragma: no cover - replaced atomically, never half-written
+                continue
     return out
 
 
@@ -390,7 +460,18 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="the repair before issue 12's work: " + ", ".join(f"{k}={v}" for k, v in BASELINE_REPAIR.items()),
     )
+    parser.add_argument(
+        "--clock",
+        choices=sorted(CLOCKS),
+        default="cpu",
+        help="clock of every budget and measured time: cpu (this process's CPU time, default) or wall",
+    )
     parser.add_argument("--serial", action="store_true", help="run in this process")
+    parser.add_argument(
+        "--assemble",
+        action="store_true",
+        help="only rewrite --json from the finished items and the partial files of a run that was stopped",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     from robots.parallel import EngineOptions, iter_items
@@ -410,6 +491,7 @@ def main(argv: list[str] | None = None) -> int:
             "fresh_cap_s": args.fresh_cap if not args.quick else min(args.fresh_cap, 30.0),
             "grid_cells": args.grid_cells,
             "overrides": dict(BASELINE_REPAIR) if args.baseline_repair else {},
+            "clock": args.clock,
         }
         for s in range(seeds)
         for w in worlds
@@ -420,23 +502,55 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     runs: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
-    for _, run in iter_items(run_item, items, engine):
-        runs.append(run)
-        report = summarise(runs)
-        report.update(
+
+    if args.json_out:
+        Path(args.json_out + ".partial").mkdir(parents=True, exist_ok=True)
+        for item in items:
+            item["partial_path"] = _partial_path(args.json_out, item)
+    if args.assemble:
+        if not args.json_out:
+            parser.error("--assemble needs --json")
+        previous = json.loads(Path(args.json_out).read_text(encoding="utf-8"))
+        # the finished items (their events are in per_event); the others come from their partial files
+        runs = [dict(r, events=[]) for r in previous.get("items", []) if r.get("complete")]
+        for r in runs:
+            r["events"] = [
+                {k: v for k, v in e.items() if k not in ("world", "seed")}
+                for e in previous["per_event"]
+                if e["world"] == r["world"] and e["seed"] == r["seed"]
+            ]
+
+    def write(done: list[dict[str, Any]], partial: dict[str, Any] | None = None) -> dict[str, Any]:
+        running = [partial] if partial is not None else _partials(args.json_out, items, done)
+        current = done + running
+        out = summarise(current)
+        out.update(
             quick=args.quick,
-            items_done=len(runs),
+            clock=args.clock,
+            items_done=len(done),
             items_planned=len(items),
+            items_in_progress=[{"world": r["world"], "seed": r["seed"], "events": len(r["events"])} for r in running],
             wall_s=time.perf_counter() - started,
+            cpu_s=time.process_time(),
             machine="2 cores shared with other processes",
             baseline_repair=args.baseline_repair,
-            errors=[r for r in runs if "error" in r],
+            errors=[r for r in done if "error" in r],
         )
-        report["targets"] = targets(report)
+        out["targets"] = targets(out)
         if args.json_out:
-            tmp = Path(args.json_out + ".tmp")
-            tmp.write_text(json.dumps(report) + "\n", encoding="utf-8")
-            tmp.replace(args.json_out)
+            _write_json(Path(args.json_out), out)
+        return out
+
+    if args.assemble:
+        report = write(runs)
+        print(json.dumps({k: v for k, v in report.items() if k not in ("per_event", "items")}, indent=1, default=str))
+        return 0
+
+    # serial: the JSON after every event as well (a run stopped at a deadline keeps its events)
+    func = functools.partial(run_item, on_event=lambda partial: write(runs, partial)) if args.serial else run_item
+    for _, run in iter_items(func, items, engine):
+        runs.append(run)
+        report = write(runs)
     brief = {k: v for k, v in report.items() if k not in ("per_event", "items")}
     print(json.dumps(brief, indent=1, default=str))
     return 0
