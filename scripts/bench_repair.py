@@ -37,8 +37,11 @@ Targets (issue 12): local correction median <= 50 ms and p95 <= 180 ms; global r
 the neighbour radius, no bridges, no rooted rewiring, no re-growth, no growth in the local
 correction, which merges only the pair's two trees), for a side-by-side run.  ``--quick``: 20
 events (2 worlds x 2 seeds x 5 events).  Items run in parallel processes through
-``robots.parallel`` (Dask), or in this process with ``--serial`` (the JSON is then rewritten
-after every event, not only after every item).
+``robots.parallel`` (Dask), or in this process with ``--serial``.  The JSON is rewritten after
+every item; every item also writes its events so far after each event to
+``JSON.partial/WORLD_seedS.json`` (with ``--serial`` the JSON itself is rewritten after every
+event), and ``--assemble`` rewrites the JSON from the finished items and those partial files
+(a run stopped at a deadline keeps every event it finished).
 
 ``--clock cpu`` (the default): every budget and every measured duration is this process's CPU
 time (``time.process_time``): the planning phases (connection, settling, between events, the
