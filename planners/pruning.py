@@ -27,6 +27,13 @@ never deleted; neither are ``q_new``'s parent and its ancestors (deleting one wo
 ``q_new`` off, or make condition 1 close a cycle).  Deleting a childless non-connection node
 changes no path between landmarks, and condition 1 only lowers costs, so pruning never raises
 a best pair cost.
+
+Two extensions (not the thesis's): with ``prune_connection_leaves`` a childless connection node
+that lies on no pair's current best path (:func:`best_path_slots`) may go too (at the cap nearly
+every childless node is a connection node); and during the re-growth after a repair
+(:mod:`planners.regrowth`) every new node goes in, in place of the least useful childless node
+of the largest tree, never one the re-growth added nor an orphan.  Every pair keeps its best
+path either way.
 """
 
 from __future__ import annotations
@@ -121,7 +128,7 @@ def best_path_slots(ctx: SearchContext) -> NDArray[np.bool_]:
 
 def _protected(ctx: SearchContext, slots: IntArray, parent: int) -> NDArray[np.bool_]:
     """Roots, connection nodes (with ``ctx.best_path_mask``: only those on a best path) and the
-    new node's parent (orphans may go: usefulness inf)."""
+    new node's parent (orphans may go, usefulness inf, except during the re-growth)."""
     forest = ctx.forest
     conn = ctx.connections.connection_mask(slots)
     on_path = ctx.best_path_mask

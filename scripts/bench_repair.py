@@ -510,6 +510,7 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.json_out + ".partial").mkdir(parents=True, exist_ok=True)
         for item in items:
             item["partial_path"] = _partial_path(args.json_out, item)
+    previous: dict[str, Any] = {}
     if args.assemble:
         if not args.json_out:
             parser.error("--assemble needs --json")
@@ -533,8 +534,9 @@ def main(argv: list[str] | None = None) -> int:
             items_done=len(done),
             items_planned=len(items),
             items_in_progress=[{"world": r["world"], "seed": r["seed"], "events": len(r["events"])} for r in running],
-            wall_s=time.perf_counter() - started,
-            cpu_s=time.process_time(),
+            wall_s=(time.perf_counter() - started) if not args.assemble else previous.get("wall_s"),
+            cpu_s=time.process_time() if not args.assemble else previous.get("cpu_s"),
+            assembled=bool(args.assemble),
             machine="2 cores shared with other processes",
             baseline_repair=args.baseline_repair,
             errors=[r for r in done if "error" in r],
