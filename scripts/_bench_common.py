@@ -46,9 +46,10 @@ def check_json_file(path: Path | None) -> None:
         raise SystemExit(2) from None
 
 
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (temporary file, then rename)."""
-    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+def write_json_atomic(path: Path, data: Any, allow_nan: bool = False) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (temporary file, then rename).  ``allow_nan``:
+    infinite and NaN floats are written as ``Infinity``/``NaN`` (Python's JSON) instead of raising."""
+    text = json.dumps(data, indent=1, allow_nan=allow_nan) + "\n"
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.resolve().parent))
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:

@@ -44,10 +44,11 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from _bench_common import check_output_path, write_json_atomic
 
 faulthandler.enable()
 
@@ -71,21 +72,6 @@ ITEM_KEYS = ("world", "world_seed", "seed")
 
 def _key(row: dict[str, Any]) -> tuple[Any, ...]:
     return tuple(row["item"][k] for k in ITEM_KEYS) if "item" in row else ()
-
-
-def _write_json_atomic(path: Path, data: Any) -> None:
-    """The report, atomically (temporary file in the same folder, then rename): a crash or an
-    interrupt keeps the last complete report."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.resolve().parent))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(json.dumps(data, indent=1) + "\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _resume(path: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
@@ -420,8 +406,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume and not args.json:
         parser.error("--resume needs --json")
     if args.json:
-        from _bench_common import check_output_path
-
         check_output_path(args.json)
     runs: list[dict[str, Any]] = _resume(args.json, config) if args.resume and args.json else []
     runs = [r for r in runs if _key(r) in wanted]
@@ -444,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
             out["complete"] = len(runs) == len(items)
             if runs:  # the medians and targets of the runs so far, so that a stopped run is readable
                 out.update(summarise_by_world(runs, args.correction_budget))
-            _write_json_atomic(args.json, out)
+            write_json_atomic(args.json, out, allow_nan=True)
 
     write()
     options = EngineOptions(

@@ -11,6 +11,8 @@ SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_dynamic_tour.p
 
 
 def _module() -> Any:
+    if str(SCRIPT.parent) not in sys.path:  # as when run as python scripts/bench_dynamic_tour.py
+        sys.path.insert(0, str(SCRIPT.parent))
     spec = importlib.util.spec_from_file_location("bench_dynamic_tour_summary", SCRIPT)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
