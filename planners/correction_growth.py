@@ -17,7 +17,7 @@ Every edge of it is either a valid tree edge or checked here.
 
 An event that cuts the old path in several places leaves valid nodes between the cuts that
 belong to neither side.  When a new node reaches one of them by a checked edge, that node's
-whole component (merged from there, :func:`~planners.local_correction.merge_pair_trees`) is
+whole component (merged from there, :func:`~planners.tree_merge.merge_pair_trees`) is
 hung below the new node in one operation (:meth:`planners.tree_store.Forest.add_subtree_bulk`)
 and the robot is tried from every absorbed node, so the growth need not re-grow across it
 (bench_repair's maze1_100 seed 0 event 1 failed for that reason before; 58-60 ms with it).
@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from planners.insertion import SearchContext, insert_state
-from planners.local_correction import MergedTree, merge_pair_trees
+from planners.tree_merge import MergedTree, merge_pair_trees
 from planners.tree_store import Forest
 
 FloatArray = NDArray[np.float64]

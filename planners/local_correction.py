@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners.connections import ConnectionSet
+from planners.correction_growth import grow_to_robot
 from planners.insertion import SearchContext, parent_candidates
 from planners.repair import ForestRepair, points_in_boxes, segments_meet_boxes
 from planners.transition_test import TransitionTest
@@ -375,8 +376,6 @@ def correct_path(
             )
         if bounds is None or rng is None or ctx.options.correction_grow_time_s <= 0:
             return stopped("", message, forest.node_count, fixed)
-        from planners.correction_growth import grow_to_robot
-
         grown = grow_to_robot(ctx, sub, merged, trees, robot_state, removed, regions, bounds, rng, deadline, clock)
         grown_nodes, grown_iterations = grown.nodes_added, grown.iterations
         if grown.states is None:
