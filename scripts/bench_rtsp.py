@@ -64,7 +64,7 @@ from tasks.rtsp.pipeline import ClusterRTSP, plan_task
 from tasks.rtsp.result import RTSPResult
 from tasks.rtsp.tsp import SOLVERS
 
-METHODS = ("cluster-rtsp", "cluster-rtsp-t", "cluster-rtsp+", "robotsp", "tsp", "alternating")
+METHODS = ("cluster-rtsp", "cluster-rtsp-t", "cluster-rtsp-t-lkh", "cluster-rtsp+", "robotsp", "tsp", "alternating")
 VARIANTS: dict[str, dict[str, Any]] = {
     # the thesis's algorithm with its settings (Table 6.3)
     "cluster-rtsp": {"method": "cluster-rtsp"},
@@ -73,6 +73,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     # (Euclidean radians in the thesis) and the clusters are ordered by the whole tour's length
     # (by closest-pair distances in the thesis)
     "cluster-rtsp-t": {"method": "cluster-rtsp", "metric": "trapezoid", "cluster_order": "tour"},
+    # cluster-rtsp-t with both levels of the clustered TSP (the cluster order and the paths inside
+    # the clusters) solved by LKH (elkai) instead of the thesis's 2-opt (session 9b); the method's
+    # solver is fixed here, whatever --solver says
+    "cluster-rtsp-t-lkh": {"method": "cluster-rtsp", "metric": "trapezoid", "cluster_order": "tour", "solver": "lkh"},
     # ours on top: exact-duration TSP metric, layered-graph refinement for the order, Eq. 6.3 closed form
     "cluster-rtsp+": {
         "method": "cluster-rtsp",
@@ -277,6 +281,8 @@ def run_case(cell_name: str, robot: str | None, n: int | None, args: argparse.Na
             "k": res.clusters,
             "home_substituted": bool(cell.home_substituted),  # True only with --home-fallback
             "ik_sampling": sampling,
+            "tsp_solver": opts.solver,  # the method's TSP/CTSP solver (VARIANTS may fix it)
+            "tsp_metric": opts.metric,
             "estimated_time_s": res.estimated_cost,
             "breakdown_s": breakdown,
             "segments": res.extra.get("segments", {}),

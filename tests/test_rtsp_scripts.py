@@ -40,11 +40,15 @@ def test_cpu_clock_charges_the_processes_children() -> None:
 def test_bench_rtsp_cpu_clock_rows(tmp_path: Path) -> None:
     bench = _script("bench_rtsp")
     out = tmp_path / "runs.json"
-    methods = ["cluster-rtsp", "cluster-rtsp-t", "robotsp"]
+    methods = ["cluster-rtsp", "cluster-rtsp-t", "cluster-rtsp-t-lkh", "robotsp"]
     argv = ["--cells", "A", "--robots", "kr6", "--points", "8", "--methods", *methods]
     assert bench.main([*argv, "--no-motion", "--serial", "--clock", "cpu", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     validate_report("bench_rtsp", data)
+    solvers = {r["method"]: (r["tsp_solver"], r["tsp_metric"]) for r in data["runs"]}
+    # the LKH variant fixes its solver whatever --solver says (default 2opt); the rest follow it
+    assert solvers["cluster-rtsp-t-lkh"] == ("lkh", "trapezoid")
+    assert solvers["cluster-rtsp-t"] == ("2opt", "trapezoid") and solvers["cluster-rtsp"][0] == "2opt"
     for row in data["runs"]:
         assert row["planning_clock"] == row["budget_clock"] == "cpu"
         assert row["planning_time_s"] == row["planning_cpu_s"] > 0
