@@ -305,6 +305,27 @@ def test_cluster_order_by_tour_keeps_the_ctsp_and_never_lengthens_it(k: int) -> 
         clustered_tour(configuration_distances(np.zeros((3, 2))), np.array([-1, 0, 1]), home=0, cluster_order="best")
 
 
+def test_cluster_order_by_tour_with_lkh_solves_each_cluster_optimally() -> None:
+    """The cluster-rtsp-t-lkh settings (cluster_order="tour", solver="lkh"): a valid clustered
+    tour whose path through each cluster, between the entry and exit it chose, is as short as
+    brute force finds (5 nodes per cluster: 3! orders of the inner nodes)."""
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        centres = rng.uniform(-4, 4, (4, 4))
+        x = np.vstack([np.zeros((1, 4))] + [c + rng.normal(0, 1.0, (5, 4)) for c in centres])
+        labels = np.concatenate(([-1], np.repeat(np.arange(4), 5)))
+        d = configuration_distances(x)
+        tour = clustered_tour(d, labels, home=0, solver="lkh", seed=seed, cluster_order="tour")
+        inner = tour.order[1:-1]
+        assert tour.order[0] == 0 and tour.order[-1] == 0
+        assert sorted(inner.tolist()) == list(range(1, x.shape[0]))
+        assert np.count_nonzero(np.diff(labels[inner])) == 3
+        for c in range(4):
+            seg = inner[labels[inner] == c]
+            best = min(path_length(d, np.array([seg[0], *mid, seg[-1]])) for mid in itertools.permutations(seg[1:-1]))
+            assert path_length(d, seg) == pytest.approx(best)
+
+
 def test_clustered_tour_singletons_and_tiny() -> None:
     x = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 0.0], [5.0, 1.0]])
     d = configuration_distances(x)
