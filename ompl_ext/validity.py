@@ -7,6 +7,14 @@ checker and a motion validator that call the (coal-backed) checker; our Python p
 Edge resolution is an absolute distance in state units (world units for the 2-D robot, rad
 for arms): an edge of length L is checked at ``ceil(L / resolution)`` evenly spaced interior
 points plus its end point.  OMPL's own fractional resolution is set to the same spacing.
+
+Soundness of the sampled edge check (issue 12): for the 2-D disc robot of radius ``r`` a
+straight edge is free when every sample, spacing ``<= h`` and both end points included, has
+centre-to-obstacle distance ``>= sqrt(r^2 + (h/2)^2)`` (any segment point is within ``h/2`` of
+a sample along the segment; :meth:`robots.disc_robot.DiscRobotChecker.swept_margin`).  So a
+checker that offers ``edge_samples_valid(points, spacing)`` is asked with that grown radius,
+for the interior samples and for both end points; single states (``isValid``) keep radius
+``r``.  Checkers without it (arms, in joint space) are asked with plain ``is_valid_batch``.
 """
 
 from __future__ import annotations
@@ -78,9 +86,15 @@ def coarse_to_fine_order(m: int) -> NDArray[np.intp]:
 
 
 def check_edges(checker: BatchCollisionChecker, starts: ArrayLike, ends: ArrayLike, resolution: float) -> BoolArray:
-    """Validity of each straight edge (start state assumed checked), in one batch call.
+    """Validity of each straight edge, in one batch call.
 
-    Returns a bool array of shape (E,): True when every sample point of the edge is valid.
+    Returns a bool array of shape (E,).  When ``checker`` has ``edge_samples_valid`` (the disc
+    robot), an edge is valid when its samples at spacing <= ``resolution`` *and its start* are
+    clear by the swept-disc margin (module docstring): then the whole swept disc is free.  The
+    start is checked again, at the grown radius, because the bound needs every sample including
+    the end points at it; an edge leaving a state with clearance below the margin (a few
+    thousandths of a unit in the thesis worlds) is therefore refused.  Otherwise (start state
+    assumed checked) True when every sample point of the edge is valid.
     """
     a = np.asarray(starts, dtype=np.float64)
     b = np.asarray(ends, dtype=np.float64)
@@ -89,6 +103,13 @@ def check_edges(checker: BatchCollisionChecker, starts: ArrayLike, ends: ArrayLi
     if len(a) == 0:
         return np.zeros(0, dtype=bool)
     points, counts = edge_sample_points(a, b, resolution)
+    swept_valid = getattr(checker, "edge_samples_valid", None)
+    if swept_valid is not None:
+        # one batch: the starts after the samples, every row at the grown radius
+        valid = np.asarray(swept_valid(np.concatenate([points, a]), float(resolution)), dtype=bool)
+        offsets = np.cumsum(counts) - counts
+        edge_ok = np.logical_and.reduceat(valid[: points.shape[0]], offsets)
+        return np.asarray(edge_ok & valid[points.shape[0] :], dtype=bool)
     all_valid = getattr(checker, "all_valid", None)
     if len(a) == 1 and all_valid is not None:
         # One edge (OMPL's motion validator): samples coarse-to-fine with a stop at the first

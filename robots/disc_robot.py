@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -156,6 +157,7 @@ class DiscRobotChecker:
         """Number of those answered by an exact coal query."""
         robot_geom = coal.Cylinder(max(self.radius, _POINT_ROBOT_RADIUS), 4.0)
         self._robot = coal.CollisionObject(robot_geom, coal.Transform3s(np.eye(3), np.zeros(3)))
+        self._inflated_robots: dict[float, Any] = {}
         self._manager = coal.DynamicAABBTreeCollisionManager()
         self._coal_objects: list[object] = []
         for obstacle in self.obstacles:
@@ -276,11 +278,24 @@ class DiscRobotChecker:
         self._robot.setTranslation(np.array([q[0], q[1], 0.0]))
         self._robot.computeAABB()
 
-    def _coal_collides(self, q: FloatArray) -> bool:
-        self._place_robot(q)
+    def _coal_collides(self, q: FloatArray, margin: float = 0.0) -> bool:
+        """Exact collision of the disc of radius ``radius + margin`` at ``q`` (coal)."""
+        robot = self._robot if margin == 0.0 else self._inflated_robot(margin)
+        robot.setTranslation(np.array([q[0], q[1], 0.0]))
+        robot.computeAABB()
         callback = self._coal.CollisionCallBackDefault()
-        self._manager.collide(self._robot, callback)
+        self._manager.collide(robot, callback)
         return bool(callback.data.result.isCollision())
+
+    def _inflated_robot(self, margin: float) -> Any:
+        """The coal robot grown by ``margin``, built once per margin (edge checks use one or two)."""
+        cache = self._inflated_robots
+        robot = cache.get(margin)
+        if robot is None:
+            geom = self._coal.Cylinder(max(self.radius + margin, _POINT_ROBOT_RADIUS), 4.0)
+            robot = self._coal.CollisionObject(geom, self._coal.Transform3s(np.eye(3), np.zeros(3)))
+            cache[margin] = robot
+        return robot
 
     def is_valid(self, q: FloatArray) -> bool:
         """Exact validity of one state through coal (in bounds and not in collision)."""
@@ -312,9 +327,16 @@ class DiscRobotChecker:
 
     # ------------------------------------------------------------------ batch queries
 
-    def is_valid_batch(self, qs: FloatArray) -> BoolArray:
-        """Validity of each row of ``qs`` (N, 2): grid-decided where certain, coal elsewhere."""
+    def is_valid_batch(self, qs: FloatArray, margin: float = 0.0) -> BoolArray:
+        """Validity of each row of ``qs`` (N, 2): grid-decided where certain, coal elsewhere.
+
+        With ``margin`` > 0 (world units) a row is valid only when the disc grown by ``margin``
+        is free there, i.e. the centre's distance to every obstacle is at least
+        ``radius + margin`` (the edge check of :meth:`swept_margin`).
+        """
         points = _as_points(qs, "states")
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise InvalidInputError(f"margin: expected a finite number >= 0, got {margin}")
         self.checks += len(points)
         if not self.obstacles:
             return self._in_bounds(points)
@@ -332,16 +354,38 @@ class DiscRobotChecker:
             self.low,
             self.high,
             float(self.exact_band),  # beyond the band only a lower bound is exact
-            float(self.radius),
+            float(self.radius + margin),
             eps,
         )
         valid = verdict == 1
         undecided = np.flatnonzero(verdict == 2)
         if undecided.size:
             for k in undecided.tolist():
-                valid[k] = not self._coal_collides(points[k])
+                valid[k] = not self._coal_collides(points[k], margin)
             self.exact_checks += int(undecided.size)
         return valid
+
+    def swept_margin(self, spacing: float) -> float:
+        """The margin ``sqrt(r^2 + (h/2)^2) - r`` that makes a sampled edge check sound.
+
+        If the samples of a straight motion (spacing <= ``h`` = ``spacing``, both end points
+        included) all have centre-to-obstacle distance >= ``r' = sqrt(r^2 + (h/2)^2)``, the
+        whole swept disc is free, whatever the obstacle shape: an obstacle point ``q`` within
+        ``r`` of the segment has its nearest segment point ``p`` with ``q - p`` normal to the
+        segment (or ``p`` an end point, itself a sample), and ``p`` lies within ``h/2`` of a
+        sample ``s`` along the segment, so ``|q - s|^2 = |q - p|^2 + |p - s|^2 < r^2 + h^2/4``.
+        The margin is about ``h^2 / (8 r)`` (``h / 2`` for a point robot).
+        """
+        if not (math.isfinite(spacing) and spacing > 0):
+            raise InvalidInputError(f"spacing: expected a finite number > 0, got {spacing}")
+        r = self.radius
+        return float(math.hypot(r, spacing / 2.0) - r)
+
+    def edge_samples_valid(self, qs: FloatArray, spacing: float) -> BoolArray:
+        """Validity of the samples of straight motions taken at spacing <= ``spacing``: each row
+        must be clear by :meth:`swept_margin` beyond the radius (then every motion whose samples,
+        end points included, all pass is free; see :func:`ompl_ext.validity.check_edges`)."""
+        return self.is_valid_batch(qs, margin=self.swept_margin(spacing))
 
     def clearance_batch(self, qs: FloatArray) -> FloatArray:
         """Exact clearance of each row (analytic signed distance minus the radius)."""
