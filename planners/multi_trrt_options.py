@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -14,6 +13,7 @@ from numpy.typing import NDArray
 
 from ompl_ext.objectives import segment_costs
 from planners.transition_test import TransitionOptions
+from robots.clocks import CLOCKS, clock_function
 from robots.errors import InvalidInputError
 
 FloatArray = NDArray[np.float64]
@@ -29,8 +29,8 @@ __all__ = [
 ]
 
 
-REPAIR_CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
-"""The clocks a repair budget can be counted in (``MultiTrrtOptions.repair_clock``)."""
+REPAIR_CLOCKS = CLOCKS
+"""The clocks a repair budget can be counted in (``MultiTrrtOptions.repair_clock``; :mod:`robots.clocks`)."""
 
 PLANNER_PARAMETERS: list[tuple[str, type, str]] = [
     ("range", float, "0.:1.:10000."),
@@ -227,7 +227,7 @@ class MultiTrrtOptions:
 
     def repair_clock_fn(self) -> Callable[[], float]:
         """The clock of ``repair_clock`` (seconds)."""
-        return REPAIR_CLOCKS[self.repair_clock]
+        return clock_function(self.repair_clock)
 
     def transition_options(self) -> TransitionOptions:
         return TransitionOptions(self.initial_temperature, self.temperature_rate, self.max_cost)

@@ -68,6 +68,8 @@ from typing import Any
 
 import numpy as np
 
+from robots.clocks import CLOCKS
+
 TEMPERATURE = 0.1
 WORLDS = ("clutter25_100", "maze1_100", "clutter25_300", "maze1_300")
 QUICK_WORLDS = ("clutter25_100", "maze1_100")
@@ -83,9 +85,6 @@ BASELINE_REPAIR = {
 """``--baseline-repair``: the repair before issue 12's quality work (rewire queue within the
 neighbour radius only, no bridges or rooted rewiring, no re-growth; a local correction over the
 pair's two trees only, without growth)."""
-
-
-CLOCKS: dict[str, Callable[[], float]] = {"cpu": time.process_time, "wall": time.perf_counter}
 
 
 def _ptc(seconds: float, clock: str) -> Any:

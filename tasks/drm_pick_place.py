@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -75,6 +74,7 @@ from robots.arm.moving_obstacle import speed_envelope
 from robots.arm.online import OnlineTrajectoryGenerator
 from robots.arm.pick_place import PickPlaceScene
 from robots.arm.roadmap_store import Roadmap
+from robots.clocks import clock_function
 from robots.errors import InvalidInputError
 from robots.world import Box, Obstacle
 from tasks.drm_box_checks import BoxCheckers, polyline_blocked
@@ -119,7 +119,7 @@ def run_pick_place(
     arm = scene.cell.arm
     drm, switch, _si = make_drm(scene, roadmap, opts.speed_scale, opts.time_parameterise)
     roadmap_only = drm.options
-    clock = time.process_time if opts.clock == "cpu" else time.perf_counter
+    clock = clock_function(opts.clock)
     box = scene.box
     if not isinstance(box.shape, Box):
         raise InvalidInputError("the pick-and-place obstacle must be a box")

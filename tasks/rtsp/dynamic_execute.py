@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Generator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from robots.clocks import clock_function
 from tasks.rtsp.dynamic_guard import BrakedMotion, Motion, TimedMotion, brake_time
 from tasks.rtsp.dynamic_result import DynamicEvent
 from tasks.rtsp.dynamic_state import ExecutorState
@@ -143,7 +143,7 @@ class GuardedExecution(ExecutorState):
 
     def _clock(self) -> float:
         """The clock computations are timed by (``DynamicOptions.clock``): wall or process CPU (s)."""
-        return time.process_time() if self.options.clock == "cpu" else time.perf_counter()
+        return clock_function(self.options.clock)()
 
     def _escape(self) -> Steps:
         """Move away from the obstacle (:meth:`EscapePlanner.plan`).  At every sensing on the way

@@ -7,16 +7,17 @@ measured in; the planner itself stays there.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from ompl_ext.ompl_planners import OMPL_GEOMETRIC_PLANNERS
+from robots.clocks import CLOCKS as ALL_CLOCKS
+from robots.clocks import clock_function
 from robots.errors import InvalidInputError, UnknownNameError
 
 __all__ = ["CLOCKS", "PLANNERS", "MotionOptions"]
 
-CLOCKS: tuple[str, ...] = ("wall", "cpu")
+CLOCKS: tuple[str, ...] = tuple(ALL_CLOCKS)
 """Clocks a time budget can be measured in: ``wall`` (``time.perf_counter``) or ``cpu`` (the
 process CPU time of every thread, ``time.process_time``)."""
 
@@ -140,4 +141,4 @@ class MotionOptions:
 
     def clock_function(self) -> Callable[[], float]:
         """The function of :attr:`clock`: seconds of that clock (only differences are meaningful)."""
-        return time.process_time if self.clock == "cpu" else time.perf_counter
+        return clock_function(self.clock)
