@@ -12,6 +12,7 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -60,3 +61,30 @@ def write_json_atomic(path: Path, data: Any, allow_nan: bool = False) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def read_report_to_resume(
+    path: Path, kind: str, differences: Callable[[dict[str, Any]], list[str]]
+) -> dict[str, Any] | None:
+    """The earlier report at ``path`` for ``--resume`` (None when there is none yet).
+
+    Exit with code 2 and one line when it is unreadable, or when ``differences(report)`` names the
+    settings in which it differs from this run's (a resumed report must hold runs of one
+    configuration only)."""
+    if not path.is_file():
+        return None
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        print(f"error: --resume {path}: expected a {kind} report, got unreadable JSON ({exc})", file=sys.stderr)
+        raise SystemExit(2) from None
+    differs = differences(old)
+    if differs:
+        print(
+            f"error: --resume {path}: the report was made with other settings ({', '.join(differs)}); "
+            "use the same flags or another --json",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
+    report: dict[str, Any] = old
+    return report

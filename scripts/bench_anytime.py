@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _bench_common import check_output_path, write_json_atomic
+from _bench_common import check_output_path, read_report_to_resume, write_json_atomic
 
 ETAS = (0.80, 0.85, 0.90, 0.93, 0.95, 0.97)
 
@@ -202,21 +202,11 @@ def _report(config: dict[str, Any], items: list[dict[str, Any]], runs: list[dict
 
 def _resume(path: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
     """The trials of an earlier report with the same configuration (exit 2 when it differs)."""
-    if not path.is_file():
+    old = read_report_to_resume(
+        path, "bench_anytime", lambda old: [k for k in config if k != "machine" and old.get(k) != config[k]]
+    )
+    if old is None:
         return []
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        print(f"error: --resume {path}: expected a bench_anytime report, got unreadable JSON ({exc})", file=sys.stderr)
-        raise SystemExit(2) from None
-    differs = [k for k in config if k != "machine" and old.get(k) != config[k]]
-    if differs:
-        print(
-            f"error: --resume {path}: the report was made with other settings ({', '.join(differs)}); "
-            "use the same flags or another --json",
-            file=sys.stderr,
-        )
-        raise SystemExit(2)
     runs: list[dict[str, Any]] = old.get("runs", [])
     return runs
 

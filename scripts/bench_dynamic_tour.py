@@ -48,7 +48,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _bench_common import check_output_path, write_json_atomic
+from _bench_common import check_output_path, read_report_to_resume, write_json_atomic
 
 faulthandler.enable()
 
@@ -76,26 +76,16 @@ def _key(row: dict[str, Any]) -> tuple[Any, ...]:
 
 def _resume(path: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
     """The finished runs of an earlier report with the same configuration (exit 2 when it differs)."""
-    if not path.is_file():
+
+    def differences(old: dict[str, Any]) -> list[str]:
+        old_config = old.get("config")
+        if old_config is None:
+            return ["no config recorded"]
+        return sorted(k for k in set(config) | set(old_config) if old_config.get(k) != config.get(k))
+
+    old = read_report_to_resume(path, "bench_dynamic_tour", differences)
+    if old is None:
         return []
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        print(
-            f"error: --resume {path}: expected a bench_dynamic_tour report, got unreadable JSON ({exc})",
-            file=sys.stderr,
-        )
-        raise SystemExit(2) from None
-    old_config = old.get("config")
-    differs = sorted(k for k in set(config) | set(old_config or {}) if (old_config or {}).get(k) != config.get(k))
-    if old_config is None or differs:
-        what = ", ".join(differs) if old_config is not None else "no config recorded"
-        print(
-            f"error: --resume {path}: the report was made with other settings ({what}); "
-            "use the same flags or another --json",
-            file=sys.stderr,
-        )
-        raise SystemExit(2)
     return [r for r in old.get("runs", []) if r.get("status") != "ERROR" and _key(r)]
 
 
