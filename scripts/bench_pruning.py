@@ -128,6 +128,29 @@ def _replay_peak(item: dict[str, Any], n_a: int, marks: list[tuple[int, list[int
     return out
 
 
+def _timed_chunk(planner: Any, size: int, sizes: list[int], per_iter: list[dict[str, Any]]) -> float:
+    """Run ``size`` iterations; record the chunk size and the CPU time per iteration; return the CPU time."""
+    before = planner.iterations
+    dt: float = _chunk(planner, size, 1e9)
+    sizes.append(size)
+    per_iter.append({"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)})
+    return dt
+
+
+def _phase_record(planner: Any, trace: str, elapsed: float, initial_iterations: int) -> dict[str, Any]:
+    """What both expansions report at each n_b: cost, memory, nodes, CPU time, iterations since the initial solution."""
+    result = planner.result()
+    return {
+        "mean_pair_cost": result.mean_pair_cost(),
+        "memory_bytes": planner.memory_bytes(),
+        "memory_breakdown": planner.memory_breakdown(),
+        "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
+        "nodes": result.nodes,
+        "cpu_s": elapsed,
+        "iterations": planner.iterations - initial_iterations,
+    }
+
+
 def _pruned_phase(
     item: dict[str, Any],
     standard: dict[int, dict[str, Any]],
@@ -156,26 +179,13 @@ def _pruned_phase(
         budget = standard[n_b]["cpu_s"]
         sizes = []
         while elapsed < budget - 1e-3:
-            before = planner.iterations
             rate = per_iter[-1]["s_per_iteration"] if per_iter else None
             # the last chunk only as long as the CPU budget left (no overshoot in favour of pruning)
             size = chunk if rate is None else max(16, min(chunk, int((budget - elapsed) / max(rate, 1e-9))))
-            dt = _chunk(planner, size, 1e9)
-            sizes.append(size)
-            elapsed += dt
-            per_iter.append(
-                {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
-            )
+            elapsed += _timed_chunk(planner, size, sizes, per_iter)
         pruned_marks.append((n_b, sizes))
-        result = planner.result()
         pruned[n_b] = {
-            "mean_pair_cost": result.mean_pair_cost(),
-            "memory_bytes": planner.memory_bytes(),
-            "memory_breakdown": planner.memory_breakdown(),
-            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
-            "nodes": result.nodes,
-            "cpu_s": elapsed,
-            "iterations": planner.iterations - again["iterations"],
+            **_phase_record(planner, trace, elapsed, again["iterations"]),
             "statistics": planner.planner_statistics(),
             "params": {k: str(v) for k, v in params.items()},
         }
@@ -212,24 +222,9 @@ def run_seed(item: dict[str, Any]) -> dict[str, Any]:
     for n_b in n_bs:
         sizes: list[int] = []
         while planner.forest.node_count < n_b and elapsed < cap_s:
-            before = planner.iterations
-            dt = _chunk(planner, chunk, 1e9)
-            sizes.append(chunk)
-            elapsed += dt
-            per_iter.append(
-                {"nodes": planner.forest.node_count, "s_per_iteration": dt / max(planner.iterations - before, 1)}
-            )
+            elapsed += _timed_chunk(planner, chunk, sizes, per_iter)
         standard_marks.append((n_b, sizes))
-        result = planner.result()
-        standard[n_b] = {
-            "mean_pair_cost": result.mean_pair_cost(),
-            "memory_bytes": planner.memory_bytes(),
-            "memory_breakdown": planner.memory_breakdown(),
-            "tracemalloc_peak_bytes": tracemalloc.get_traced_memory()[1] if trace == "timed" else None,
-            "nodes": result.nodes,
-            "cpu_s": elapsed,
-            "iterations": planner.iterations - out["initial"]["iterations"],
-        }
+        standard[n_b] = _phase_record(planner, trace, elapsed, out["initial"]["iterations"])
     if trace == "timed":
         tracemalloc.stop()
     standard_iter = per_iter
