@@ -92,8 +92,9 @@ def check_edges(checker: BatchCollisionChecker, starts: ArrayLike, ends: ArrayLi
     robot), an edge is valid when its samples at spacing <= ``resolution`` *and its start* are
     clear by the swept-disc margin (module docstring): then the whole swept disc is free.  The
     start is checked again, at the grown radius, because the bound needs every sample including
-    the end points at it; an edge leaving a state with clearance below the margin (a few
-    thousandths of a unit in the thesis worlds) is therefore refused.  Otherwise (start state
+    the end points at it; an edge leaving a state with clearance below the margin (at the
+    default resolution 0.004 units in the 100-unit thesis worlds, 0.022 in the 300-unit ones) is
+    therefore refused.  Otherwise (start state
     assumed checked) True when every sample point of the edge is valid.
     """
     a = np.asarray(starts, dtype=np.float64)
