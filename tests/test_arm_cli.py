@@ -81,6 +81,13 @@ def test_builtin_robot_and_cell_commands_need_no_shared_data(
     assert main(["rtsp", "C", "--points", "12", "--no-motion", "--json", str(plan)]) == 0
     assert "on C:kr6 (kr6)" in capsys.readouterr().out
     assert json.loads(plan.read_text())["points_requested"] == 12
+    # the benchmarks' cluster-rtsp-t from the command: move durations and the whole-tour cluster order
+    argv = ["rtsp", "C", "--points", "12", "--no-motion", "--metric", "trapezoid", "--cluster-order", "tour"]
+    assert main([*argv, "--json", str(plan)]) == 0
+    tour = json.loads(plan.read_text())
+    assert tour["extra"]["cluster_order"] == "tour" and tour["extra"]["metric"] == "trapezoid"
+    assert sorted(tour["sequence"]) == sorted(set(tour["sequence"]))  # every reached point once
+    capsys.readouterr()
     # the ERICA cell without the data: one error line naming OMPL_TAMP_SHARED, exit code 2
     for argv in (["rtsp", "erica", "--points", "5", "--no-motion"], ["ik", "kr6", *point, "--cell", "erica"]):
         assert main(argv) == 2

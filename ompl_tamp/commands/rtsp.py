@@ -48,6 +48,7 @@ log = logging.getLogger(__name__)
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``rtsp`` sub-command to the ``ompl-tamp`` parser."""
+    from tasks.rtsp.clustered_tsp import CLUSTER_ORDERS
     from tasks.rtsp.motion import PLANNERS
     from tasks.rtsp.sequencing import METHODS
     from tasks.rtsp.tsp import SOLVERS
@@ -72,6 +73,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="TSP solver (2opt: thesis, lkh: LKH-3); default 2opt, lkh for --method alternating",
     )
     p.add_argument("--metric", choices=("euclidean", "weighted", "max_time", "trapezoid"), default="euclidean")
+    p.add_argument(
+        "--cluster-order",
+        choices=CLUSTER_ORDERS,
+        default="closest-pair",
+        help="how the clustered TSP orders the clusters: closest-pair distances (thesis) or the whole "
+        "tour's length (ours; with --metric trapezoid this is the benchmarks' cluster-rtsp-t)",
+    )
     p.add_argument("--population", choices=("xmeans", "exact"), default="xmeans", help="Eq. 6.5 or Eq. 6.3")
     p.add_argument("--refine", action="store_true", help="layered-graph configurations for the final order")
     p.add_argument("--k-max", type=positive_int, default=40, help="X-means K_max (K_min is 3)")
@@ -196,6 +204,7 @@ def _run(args: argparse.Namespace) -> int:
         k=3 if args.k is None else args.k,
         solver=args.solver if args.solver is not None else ("lkh" if args.method == "alternating" else "2opt"),
         metric=args.metric,
+        cluster_order=args.cluster_order,
         population=args.population,
         refine=args.refine,
         k_min=min(3, args.k_max),

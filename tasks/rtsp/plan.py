@@ -299,6 +299,7 @@ class RTSPPlan:
             "segments": {k: sum(s.status == k for s in segments) for k in ("direct", "planned", "failed")},
             "solver": opts.solver,
             "metric": opts.metric,
+            "cluster_order": opts.cluster_order,
             "planner": opts.motion.planner,
             "joint_weights": self.joint_weights.tolist(),
             "home_point": self.home_point.tolist(),
